@@ -5,8 +5,12 @@ one 1 kHz sample at a time, paced against the steady clock by ``real_time_factor
 fast as possible). Every ``samples_per_message`` samples it hands one batch to a publisher
 thread: a ``whiskers/deflection`` message, then ``/clock``, then the ancillary topics that are
 due at their own (simulated-time) rates, markers at a wall-clock rate. Building and sending
-messages thus overlaps the next ``mj_step`` calls (MuJoCo releases the GIL while it steps); the
-hand-over queue holds at most PUBLISH_QUEUE_BATCHES batches, so a slow subscriber side slows
+messages thus overlaps the stepping of the next batch (MuJoCo releases the GIL while it steps).
+The hand-over of a batch waits until the next batch's inputs are prepared, right before its
+stepping starts (or until the physics thread is about to sleep or wait), so that the publisher
+thread's Python work runs while the physics thread needs no GIL instead of stalling its
+Python part (waiting for the GIL is what slowed the physics thread when the two overlapped);
+the hand-over queue holds at most PUBLISH_QUEUE_BATCHES batches, so a slow subscriber side slows
 the physics instead of growing memory, and ``sim/step``, ``sim/reset`` and ``sim/set_scene``
 answer only once everything stepped before them is published. Everything that touches the core
 (commands, services) runs on the physics thread between two batches, so the core needs no
@@ -104,6 +108,7 @@ class SimNode(Node):
             maxsize=PUBLISH_QUEUE_BATCHES)
         self._published = threading.Condition()
         self._batches_queued = 0
+        self._stepped: list[tuple[Any, Callable[[], Any]]] | None = None  # not yet handed over
         self._batches_published = 0
         self._running = True
         self._warned: dict[str, float] = {}
@@ -151,6 +156,7 @@ class SimNode(Node):
         try:
             while self._running:
                 if self._paused:
+                    self._hand_over()
                     self._run_task(timeout=0.1)
                     continue
                 self._run_pending_tasks()
@@ -189,8 +195,10 @@ class SimNode(Node):
             with self._published:
                 self._published.notify_all()
 
-    def _enqueue(self, batch: list[tuple[Any, Callable[[], Any]]]) -> None:
-        while self._running:
+    def _hand_over(self) -> None:
+        """Queue the stepped batch for the publisher thread (blocks while the queue is full)."""
+        batch, self._stepped = self._stepped, None
+        while batch is not None and self._running:
             try:
                 self._outbox.put(batch, timeout=POLL_S)
             except queue.Full:
@@ -199,6 +207,8 @@ class SimNode(Node):
             return
 
     def _drain(self) -> None:
+        """Wait until everything stepped so far is published."""
+        self._hand_over()
         target = self._batches_queued
         with self._published:
             while self._running and self._batches_published < target:
@@ -218,6 +228,8 @@ class SimNode(Node):
 
     def _sleep(self, seconds: float) -> None:
         """Sleep ``seconds`` of wall time, running commands that arrive meanwhile."""
+        if seconds > 0.0:
+            self._hand_over()
         deadline = time.monotonic() + seconds
         while self._running:
             remaining = deadline - time.monotonic()
@@ -232,7 +244,7 @@ class SimNode(Node):
         period_ns = self._sample_period_ns
         # The whisk command of each sample is the trajectory's value at the sample's start.
         angles = self._whisk.angles((first + np.arange(n)) * period_ns) if sim.can_whisk else None
-        hall = sim.step_samples(n, whisk_angles=angles)
+        hall = sim.step_samples(n, whisk_angles=angles, before_stepping=self._hand_over)
         end = first + n
         end_ns = end * period_ns
         # (publisher, message builder with its arguments bound): built on the publisher thread.
@@ -242,7 +254,7 @@ class SimNode(Node):
             (self._clock_pub, partial(self._clock_msgs, end_ns)),
         ]
         self._collect_ancillary(batch, first, end, end_ns)
-        self._enqueue(batch)
+        self._stepped = batch       # handed over before the next batch steps, or before a wait
         if end // PRUNE_SAMPLES > first // PRUNE_SAMPLES:
             self._whisk.prune(end_ns)
 

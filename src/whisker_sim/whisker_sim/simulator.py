@@ -14,6 +14,7 @@ the whiskers are settled under gravity for ``simulation.settle_time`` before tim
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -102,8 +103,14 @@ class WhiskerSimulator:
         # Components are laid out in the order of their bits: the mocap block follows the lower ones.
         self._mocap_in_control = mujoco.mj_stateSize(model, self._control_spec & (int(st.mjSTATE_MOCAP_POS) - 1))
         self._ctrl_in_control = mujoco.mj_stateSize(model, self._control_spec & (int(st.mjSTATE_CTRL) - 1))
-        self._state_now = np.empty(mujoco.mj_stateSize(model, st.mjSTATE_FULLPHYSICS))
+        self._state_now = np.empty((1, mujoco.mj_stateSize(model, st.mjSTATE_FULLPHYSICS)))
         self._control_now = np.empty(mujoco.mj_stateSize(model, self._control_spec))
+        self._warmstart_now = np.empty((1, model.nv))
+        # One rollout object (no thread pool: it steps on the calling thread) and its input and
+        # output arrays per batch length, reused batch after batch: with them the rollout runs
+        # with skip_checks, and a batch costs no Python work beyond filling the controls.
+        self._rollout = rollout.Rollout(nthread=0)
+        self._rollout_buffers: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self.joint_names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, i) for i in range(model.njnt)]
         self._joint_qpos = np.array(model.jnt_qposadr, dtype=np.intp)
         self._joint_qvel = np.array(model.jnt_dofadr, dtype=np.intp)
@@ -219,11 +226,15 @@ class WhiskerSimulator:
         """Advance one sample period; return the Hall volts (W, 2)."""
         return self.step_samples(1)[0]
 
-    def step_samples(self, n: int, *, whisk_angles: np.ndarray | None = None) -> np.ndarray:
+    def step_samples(self, n: int, *, whisk_angles: np.ndarray | None = None,
+                     before_stepping: Callable[[], None] | None = None) -> np.ndarray:
         """Advance ``n`` sample periods; return Hall volts of shape (n, W, 2).
 
         ``whisk_angles`` (optional, shape (n,) or (n, W)) sets the protraction servo target
-        before each sample: the cheap way to play a whisk trajectory.
+        before each sample: the cheap way to play a whisk trajectory. ``before_stepping``
+        (optional) is called once the batch's inputs are ready, just before the physics runs in
+        C with the GIL released: the moment for handing work to another Python thread, which
+        then runs alongside the stepping instead of contending with this thread's Python part.
 
         Everything is computed for the whole batch first: the servo targets of every sample,
         the head positions while the arm moves, the stage's feed-forward setpoints. Then one
@@ -255,27 +266,47 @@ class WhiskerSimulator:
         if tracker is not None and tracker.moving:
             mocap_rows = tracker.advance(n, self.sample_period)
         if n == 0:
+            if before_stepping is not None:
+                before_stepping()
             return self.hall(np.zeros((0, self._n_whiskers, 2)))
         # One rollout of n * substeps physics steps: each sample's controls held for its substeps.
         substeps = self._substeps
+        nstep = n * substeps
+        control, states, sensordata = self._batch_buffers(nstep)
         mujoco.mj_getState(model, data, self._control_now, self._control_spec)
-        control = np.repeat(self._control_now[None, :], n * substeps, axis=0)
+        steps = control[0]                                   # (nstep, ncontrol)
+        steps[:] = self._control_now
         if ctrl_rows is not None:
-            ctrl = control[:, self._ctrl_in_control:self._ctrl_in_control + model.nu]
+            ctrl = steps[:, self._ctrl_in_control:self._ctrl_in_control + model.nu]
             ctrl[:, ctrl_columns] = np.repeat(ctrl_rows, substeps, axis=0)
         if mocap_rows is not None:
             column = self._mocap_in_control + 3 * self._head_mocap
-            control[:, column:column + 3] = np.repeat(mocap_rows, substeps, axis=0)
-        mujoco.mj_getState(model, data, self._state_now, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-        states, _ = rollout.rollout(model, data, self._state_now[None, :], control[None, :, :],
-                                    control_spec=self._control_spec, nstep=n * substeps,
-                                    # a copy: the rollout resets data before it reads this
-                                    initial_warmstart=data.qacc_warmstart[None, :].copy())
+            steps[:, column:column + 3] = np.repeat(mocap_rows, substeps, axis=0)
+        mujoco.mj_getState(model, data, self._state_now[0], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        self._warmstart_now[0] = data.qacc_warmstart        # a copy: the rollout resets data first
+        if before_stepping is not None:
+            before_stepping()
+        self._rollout.rollout([model], [data], self._state_now, control, control_spec=self._control_spec,
+                              nstep=nstep, initial_warmstart=self._warmstart_now, state=states,
+                              sensordata=sensordata, skip_checks=True)
         self.sample_index += n
         if self._follicle_qpos is None:
             return self.hall(np.zeros((n, self._n_whiskers, 2)))
         # The state after each sample's last substep; data holds the state after the batch.
         return self.hall(states[0, substeps - 1::substeps][:, self._qpos_in_state + self._follicle_qpos])
+
+    def _batch_buffers(self, nstep: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The rollout's control input and state and sensor outputs for ``nstep`` physics steps."""
+        buffers = self._rollout_buffers.get(nstep)
+        if buffers is None:
+            if len(self._rollout_buffers) >= 8:          # only a few batch lengths recur
+                self._rollout_buffers.clear()
+            model = self.model
+            buffers = (np.empty((1, nstep, self._control_now.size)),
+                       np.empty((1, nstep, self._state_now.shape[1])),
+                       np.empty((1, nstep, model.nsensordata)))
+            self._rollout_buffers[nstep] = buffers
+        return buffers
 
     def _stage_setpoint_rows(self, n: int) -> np.ndarray:
         """Stage servo targets and feed-forward velocities (n, 4) of the next ``n`` samples.
