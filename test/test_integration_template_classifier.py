@@ -24,11 +24,10 @@ from xy_stage.trial import ControlSettings, StageGeometry, TrialGrid, TrialSpec,
 from xy_stage.trial_ros import RosTrialRunner
 
 # The ROS trials are a closed loop through four processes (sim, stage controller, MI controller,
-# classifier). Now and then one trial comes out far from its direct-path template (SSE 5-56
-# against about 0.1), and the first attempt fails; the cause is not known yet. Half real time
-# gives the controllers headroom, and up to three reruns absorb it (each run asserts the same
-# numbers).
-pytestmark = [pytest.mark.timeout(240), pytest.mark.flaky(reruns=3)]
+# classifier) on simulation time: a process that falls behind the simulation bends a trial
+# (the retraction reaches the stage late and the pole pushes on). Half real time leaves headroom
+# on a loaded 2-core machine.
+pytestmark = pytest.mark.timeout(240)
 
 RADII = (0.08, 0.13, 0.18)
 SPEEDS = (0.036, 0.126, 0.216)

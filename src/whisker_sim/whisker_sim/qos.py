@@ -5,6 +5,10 @@
   nothing of a 1 kHz stream.
 * ``COMMAND``: commands and events (arm targets, stage setpoints, whisk trajectories, contact
   and whisk-cycle events, percepts). Reliable, keep-last, moderate depth.
+* ``CONTROL_FEEDBACK``: the measurement a controller closes its loop on (the stage pose for
+  the stage controller, the stage state for the MI controller). Reliable, keep-last, depth 1:
+  a controller that falls behind acts on the newest measurement instead of working through
+  a queue of stale ones, each turned into a setpoint that reaches the plant late.
 * ``LATCHED``: configuration and scene state a late joiner must still get. Reliable,
   transient-local, depth 1.
 * ``CLOCK``: ``/clock``, as rosgraph expects it (best effort would drop ticks in a recording,
@@ -27,6 +31,13 @@ SENSOR_STREAM = QoSProfile(
 COMMAND = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+CONTROL_FEEDBACK = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )

@@ -23,7 +23,7 @@ from rclpy.node import Node
 
 from whisker_interfaces.msg import ContactEvent, StageState, WhiskerDeflection
 from whisker_sim.node_main import run_node
-from whisker_sim.qos import COMMAND, SENSOR_STREAM
+from whisker_sim.qos import COMMAND, CONTROL_FEEDBACK, SENSOR_STREAM
 from whisker_sim.ros_params import declare_defaults
 from xy_stage.mi import ONSET, ContactDetector, ContactEventData
 
@@ -90,7 +90,7 @@ class MIControllerNode(Node):
         self._contact_pub = self.create_publisher(ContactEvent, 'mi/contact', COMMAND)
         self._retract_pub = self.create_publisher(PointStamped, 'xy_stage/retract', COMMAND)
         self.create_subscription(WhiskerDeflection, 'whiskers/deflection', self._on_deflection, SENSOR_STREAM)
-        self.create_subscription(StageState, 'xy_stage/state', self._on_state, SENSOR_STREAM)
+        self.create_subscription(StageState, 'xy_stage/state', self._on_state, CONTROL_FEEDBACK)
         self.get_logger().info(f'watching whisker {self.whisker or "(first)"}, threshold '
                                f'{self.detector.threshold * 1e3:.1f} mV, retract={self.retract} '
                                f'({self.retract_mode})')

@@ -10,24 +10,29 @@ The controller logic is :class:`xy_stage.controller.StageController`; this node 
 simulation time carried by the pose stamps, so it behaves the same at any real-time factor.
 A goal the stage cannot execute (outside the range, too fast, NaN) is accepted and at once
 aborted with the reason in ``result.reason`` (an action rejection cannot carry a reason).
+
+Everything runs on one executor thread: a goal's execute callback is a coroutine that awaits
+the future the pose callback completes when the controller reports the goal finished, and the
+pose callback also sends the feedback and passes cancel requests on. (A multi-threaded
+executor, needed for blocking execute callbacks, kept a whole core busy even with no goal,
+and the starved processes around it fell behind the simulation.)
 """
 
 from __future__ import annotations
 
 import math
-import threading
+from dataclasses import dataclass, field
 
-import rclpy
 from geometry_msgs.msg import PointStamped, PoseStamped
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.executors import MultiThreadedExecutor
+from rclpy.action.server import ServerGoalHandle
 from rclpy.node import Node
+from rclpy.task import Future
 
 from whisker_interfaces.action import MoveTo
 from whisker_interfaces.msg import StageSetpoint, StageState
 from whisker_sim.node_main import run_node
-from whisker_sim.qos import COMMAND, SENSOR_STREAM
+from whisker_sim.qos import COMMAND, CONTROL_FEEDBACK, SENSOR_STREAM
 from whisker_sim.ros_params import declare_defaults
 from xy_stage.controller import GoalState, StageController, StageGoal
 from xy_stage.limits import GoalRejected, load_stage_limits
@@ -35,6 +40,17 @@ from xy_stage.limits import GoalRejected, load_stage_limits
 
 def stamp_to_sec(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
+
+
+@dataclass
+class _GoalInFlight:
+    """A move_to goal the controller executes, and the future its execute callback awaits."""
+
+    handle: ServerGoalHandle
+    goal: StageGoal
+    finished: Future = field(default_factory=Future)
+    cancel_sent: bool = False
+    last_feedback_tick: int = -1
 
 
 class XYStageNode(Node):
@@ -48,21 +64,16 @@ class XYStageNode(Node):
         self.controller = StageController(self.limits, duty_cycle=float(params['duty_cycle']),
                                           latency=float(params['command_latency']),
                                           settle_timeout=float(params['settle_timeout']))
-        self._lock = threading.Lock()
         self._now: float | None = None
         self._ticks = 0
-        self._events: dict[int, threading.Event] = {}
+        self._in_flight: dict[int, _GoalInFlight] = {}
         self._cmd_pub = self.create_publisher(StageSetpoint, 'xy_stage/command', COMMAND)
         self._state_pub = self.create_publisher(StageState, 'xy_stage/state', SENSOR_STREAM)
-        io_group = MutuallyExclusiveCallbackGroup()
-        self.create_subscription(PoseStamped, 'xy_stage/pose', self._on_pose, SENSOR_STREAM,
-                                 callback_group=io_group)
-        self.create_subscription(PointStamped, 'xy_stage/retract', self._on_retract, COMMAND,
-                                 callback_group=io_group)
+        self.create_subscription(PoseStamped, 'xy_stage/pose', self._on_pose, CONTROL_FEEDBACK)
+        self.create_subscription(PointStamped, 'xy_stage/retract', self._on_retract, COMMAND)
         self._action = ActionServer(self, MoveTo, 'xy_stage/move_to', self._execute,
                                     goal_callback=lambda _goal: GoalResponse.ACCEPT,
-                                    cancel_callback=lambda _handle: CancelResponse.ACCEPT,
-                                    callback_group=ReentrantCallbackGroup())
+                                    cancel_callback=lambda _handle: CancelResponse.ACCEPT)
         lim = self.limits
         self.get_logger().info(
             f'stage range x [{lim.x_range[0] * 1e3:.0f}, {lim.x_range[1] * 1e3:.0f}] mm, '
@@ -73,32 +84,48 @@ class XYStageNode(Node):
     # ------------------------------------------------------------------ topics
     def _on_pose(self, msg: PoseStamped) -> None:
         now = stamp_to_sec(msg.header.stamp)
-        with self._lock:
-            aborted = []
-            if self._now is not None and now < self._now - 1e-9:
-                self.get_logger().warn(f'sim time went back ({self._now:.3f} -> {now:.3f} s, a reset): '
-                                       'goals aborted, holding the measured position')
-                self.controller.measure(msg.pose.position.x, msg.pose.position.y)
-                aborted = self.controller.abort_all('the simulation was reset', stamp=now)
-            self._now = now
+        aborted = []
+        if self._now is not None and now < self._now - 1e-9:
+            self.get_logger().warn(f'sim time went back ({self._now:.3f} -> {now:.3f} s, a reset): '
+                                   'goals aborted, holding the measured position')
             self.controller.measure(msg.pose.position.x, msg.pose.position.y)
-            setpoint, finished = self.controller.tick(now)
-            finished = aborted + finished
-            new_tick = setpoint.t == now
-            if new_tick:
-                self._ticks += 1
-                state = self._state_msg(msg.header.stamp)
-        for goal in finished:
-            event = self._events.get(goal.goal_id)
-            if event is not None:
-                event.set()
-        if new_tick:
+            aborted = self.controller.abort_all('the simulation was reset', stamp=now)
+        self._now = now
+        self.controller.measure(msg.pose.position.x, msg.pose.position.y)
+        self._pass_on_cancel_requests()
+        setpoint, finished = self.controller.tick(now)
+        if setpoint.t == now:                 # a new duty cycle
+            self._ticks += 1
             cmd = StageSetpoint()
             cmd.header.stamp = msg.header.stamp
             cmd.header.frame_id = msg.header.frame_id
             cmd.x, cmd.y, cmd.vx, cmd.vy = setpoint.x, setpoint.y, setpoint.vx, setpoint.vy
             self._cmd_pub.publish(cmd)
-            self._state_pub.publish(state)
+            self._state_pub.publish(self._state_msg(msg.header.stamp))
+            self._send_feedback()
+        for goal in aborted + finished:
+            flight = self._in_flight.pop(goal.goal_id, None)
+            if flight is not None and not flight.finished.done():
+                flight.finished.set_result(goal)
+
+    def _pass_on_cancel_requests(self) -> None:
+        for flight in self._in_flight.values():
+            if flight.handle.is_cancel_requested and not flight.cancel_sent and not flight.goal.done:
+                self.controller.cancel(flight.goal.goal_id, stamp=self._now)
+                flight.cancel_sent = True
+
+    def _send_feedback(self) -> None:
+        measured = self.controller.measured
+        if measured is None:
+            return
+        for flight in self._in_flight.values():
+            if self._ticks - flight.last_feedback_tick < self.feedback_every or flight.goal.done:
+                continue
+            flight.last_feedback_tick = self._ticks
+            fb = MoveTo.Feedback()
+            fb.x, fb.y = float(measured[0]), float(measured[1])
+            fb.distance_remaining = float(math.hypot(measured[0] - flight.goal.x, measured[1] - flight.goal.y))
+            flight.handle.publish_feedback(fb)
 
     def _state_msg(self, stamp) -> StageState:
         now = self._now
@@ -116,51 +143,27 @@ class XYStageNode(Node):
         return msg
 
     def _on_retract(self, msg: PointStamped) -> None:
-        with self._lock:
-            try:
-                goal = self.controller.retract(msg.point.x, msg.point.y, stamp=stamp_to_sec(msg.header.stamp))
-            except GoalRejected as exc:
-                self.get_logger().warn(f'retraction ignored: {exc}')
-                return
+        try:
+            goal = self.controller.retract(msg.point.x, msg.point.y, stamp=stamp_to_sec(msg.header.stamp))
+        except GoalRejected as exc:
+            self.get_logger().warn(f'retraction ignored: {exc}')
+            return
         self.get_logger().info(f'retraction to ({goal.x * 1e3:.1f}, {goal.y * 1e3:.1f}) mm at '
                                f'{goal.start_time:.3f} s (goal {goal.goal_id})')
 
     # ------------------------------------------------------------------ action
-    def _execute(self, handle) -> MoveTo.Result:
+    async def _execute(self, handle: ServerGoalHandle) -> MoveTo.Result:
         req = handle.request
-        event = threading.Event()
-        with self._lock:
-            try:
-                stamp = self._now if self._now is not None else 0.0
-                goal = self.controller.submit(req.x, req.y, req.speed, stamp=stamp)
-            except GoalRejected as exc:
-                self.get_logger().warn(f'move_to goal rejected: {exc}')
-                handle.abort()
-                return self._result(False, f'rejected: {exc}', self.controller.measured)
-            self._events[goal.goal_id] = event
         try:
-            return self._follow(handle, goal, event)
-        finally:
-            with self._lock:
-                self._events.pop(goal.goal_id, None)
-
-    def _follow(self, handle, goal: StageGoal, event: threading.Event) -> MoveTo.Result:
-        cancel_sent = False
-        last_fb = -1
-        while rclpy.ok(context=self.context) and not goal.done:
-            event.wait(timeout=0.02)
-            with self._lock:
-                if handle.is_cancel_requested and not cancel_sent and not goal.done:
-                    self.controller.cancel(goal.goal_id, stamp=self._now)
-                    cancel_sent = True
-                ticks = self._ticks
-                measured = self.controller.measured
-            if ticks - last_fb >= self.feedback_every and measured is not None and not goal.done:
-                last_fb = ticks
-                fb = MoveTo.Feedback()
-                fb.x, fb.y = float(measured[0]), float(measured[1])
-                fb.distance_remaining = float(math.hypot(measured[0] - goal.x, measured[1] - goal.y))
-                handle.publish_feedback(fb)
+            stamp = self._now if self._now is not None else 0.0
+            goal = self.controller.submit(req.x, req.y, req.speed, stamp=stamp)
+        except GoalRejected as exc:
+            self.get_logger().warn(f'move_to goal rejected: {exc}')
+            handle.abort()
+            return self._result(False, f'rejected: {exc}', self.controller.measured)
+        flight = _GoalInFlight(handle, goal)
+        self._in_flight[goal.goal_id] = flight
+        goal = await flight.finished
         if goal.state is GoalState.REACHED:
             handle.succeed()
             return self._result(True, '', goal.final_position)
@@ -168,8 +171,7 @@ class XYStageNode(Node):
             handle.canceled()
         else:
             handle.abort()
-        reason = goal.reason or 'node shutting down'
-        return self._result(False, reason, goal.final_position or self.controller.measured)
+        return self._result(False, goal.reason or 'aborted', goal.final_position or self.controller.measured)
 
     @staticmethod
     def _result(reached: bool, reason: str, position) -> MoveTo.Result:
@@ -181,7 +183,7 @@ class XYStageNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    run_node(XYStageNode, args=args, executor=lambda: MultiThreadedExecutor(num_threads=4))
+    run_node(XYStageNode, args=args)
 
 
 if __name__ == '__main__':
