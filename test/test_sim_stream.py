@@ -50,8 +50,12 @@ def test_1khz_in_sim_time_without_loss(graph, probe, real_time_factor):
     # /clock follows every message with the time of its last sample; it never goes backwards.
     clock = [time_ns(c.clock) for c in probe.messages('/clock')]
     assert np.all(np.diff(clock) == 10 * MS)
+    # Over the messages the probe holds (more ticks arrive meanwhile: the sim runs on), the ticks
+    # are exactly the messages' ends from the first tick seen on (either may match a bit later).
     ends = {(m.first_sample_index + m.num_samples) * MS for m in msgs}
-    assert set(clock[5:-5]) <= ends
+    inner = {c for c in clock if min(ends) <= c <= max(ends)}
+    assert len(inner) >= 100, f'{len(inner)} /clock ticks over {len(msgs)} deflection messages'
+    assert inner == {e for e in ends if e >= min(inner)}
 
 
 def test_ancillary_topics(graph, probe):
