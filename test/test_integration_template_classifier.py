@@ -13,9 +13,8 @@ from __future__ import annotations
 import time
 
 import pytest
-from geometry_msgs.msg import PoseStamped
 
-from whisker_interfaces.msg import ContactEvent, ContactPercept, StageState, WhiskerDeflection
+from whisker_interfaces.msg import ContactEvent, ContactPercept, StageState
 from whisker_perception import templates, training
 from whisker_sim.config import load_robot_config
 from whisker_sim.qos import COMMAND
@@ -26,7 +25,9 @@ from xy_stage.trial_ros import RosTrialRunner
 # The ROS trials are a closed loop through four processes (sim, stage controller, MI controller,
 # classifier) on simulation time: a process that falls behind the simulation bends a trial
 # (the retraction reaches the stage late and the pole pushes on). Half real time leaves headroom
-# on a loaded 2-core machine.
+# on a loaded 2-core machine: at real time this test process fell seconds behind the 1 kHz
+# stream in one of three runs (the runner then still records the right window, but the test
+# ran past its time limit).
 pytestmark = pytest.mark.timeout(240)
 
 RADII = (0.08, 0.13, 0.18)
@@ -53,9 +54,7 @@ def template_file(tmp_path_factory):
 def test_contact_percept_per_trial_with_radial_distance_and_speed(template_file, graph, probe):
     ts, path = template_file
     assert ts.name == '3x3' and ts.templates.shape == (9, 651, 2)
-    for topic, kind in (('xy_stage/pose', PoseStamped), ('xy_stage/state', StageState),
-                        ('whiskers/deflection', WhiskerDeflection)):
-        probe.subscribe(topic, kind)
+    probe.subscribe('xy_stage/state', StageState)
     probe.subscribe('mi/contact', ContactEvent, qos=COMMAND)
     probe.subscribe('perception/contact_percept', ContactPercept, qos=COMMAND)
     graph.start('whisker_sim', 'sim', params={'rig': 'stage', 'real_time_factor': RTF, 'marker_rate': 0.0})

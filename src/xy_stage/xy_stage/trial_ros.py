@@ -10,7 +10,10 @@ built by :func:`xy_stage.trial.finish_record` like the direct path's (``deflecti
 the noise-free base angle is not on a topic).
 
 All waiting is on simulation time carried by the messages, bounded by wall-clock timeouts
-only to fail cleanly when a node is missing.
+only to fail cleanly when a node is missing. Where the trial starts is taken from ``/clock``,
+read with a depth-1 QoS, not from the deflection stream: a runner whose process falls behind
+the 1 kHz stream still starts its record when it sends the approach goal (the deflection
+samples of the window arrive later, none lost), instead of seconds before.
 """
 
 from __future__ import annotations
@@ -23,10 +26,11 @@ from typing import Any
 import numpy as np
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
 
 from whisker_interfaces.action import MoveTo
 from whisker_interfaces.msg import ContactEvent, StageState, WhiskerDeflection
-from whisker_sim.qos import COMMAND, SENSOR_STREAM
+from whisker_sim.qos import COMMAND, CONTROL_FEEDBACK, SENSOR_STREAM
 from xy_stage.action_client import ThreadSafeActionClient
 from xy_stage.limits import StageLimits
 from xy_stage.trial import (
@@ -63,6 +67,7 @@ class RosTrialRunner:
         self._sample_period = 0.001
         self._t0: float | None = None          # sim time of sample index 0
         self._latest_index = -1
+        self._clock_ns = -1                    # newest /clock: the end of the last stepped sample
         self._pose: list[tuple[float, float, float]] = []
         self._state: list[tuple[float, int]] = []
         self._contacts: list[ContactEvent] = []
@@ -71,6 +76,7 @@ class RosTrialRunner:
         node.create_subscription(PoseStamped, 'xy_stage/pose', self._on_pose, SENSOR_STREAM)
         node.create_subscription(StageState, 'xy_stage/state', self._on_state, SENSOR_STREAM)
         node.create_subscription(ContactEvent, 'mi/contact', self._on_contact, COMMAND)
+        node.create_subscription(Clock, '/clock', self._on_clock, CONTROL_FEEDBACK)
 
     # -------------------------------------------------------------- subscriptions
     def _on_deflection(self, msg: WhiskerDeflection) -> None:
@@ -84,6 +90,16 @@ class RosTrialRunner:
             for k in range(int(msg.num_samples)):
                 self._samples[first + k] = np.array([hx[k], hy[k]])
             self._latest_index = max(self._latest_index, first + int(msg.num_samples) - 1)
+
+    def _on_clock(self, msg: Clock) -> None:
+        with self._lock:
+            self._clock_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+
+    def _last_stepped_index(self) -> int:
+        """Index of the newest sample the sim has stepped (by /clock), at least the newest received."""
+        with self._lock:
+            by_clock = round(self._clock_ns * 1e-9 / self._sample_period) - 1 if self._clock_ns >= 0 else -1
+            return max(by_clock, self._latest_index)
 
     def _on_pose(self, msg: PoseStamped) -> None:
         with self._lock:
@@ -143,13 +159,14 @@ class RosTrialRunner:
         self._wait('the deflection stream', lambda: self._latest_index >= 0)
         dt = self._sample_period
         settle = max(round(protocol.settle_time / dt), settings.baseline_samples)
-        k_settled = self._latest_index + settle
+        k_settled = self._last_stepped_index() + settle
         self._wait_samples(k_settled)
+        self._wait(f'the sim past sample {k_settled}', lambda: self._last_stepped_index() >= k_settled)
         with self._lock:
             rest = np.array([self._samples[k] for k in range(k_settled - settings.baseline_samples + 1,
                                                               k_settled + 1) if k in self._samples])
             n_contacts = len(self._contacts)
-            k0 = self._latest_index + 1
+        k0 = self._last_stepped_index() + 1
         # The approach goal is sent now; its result (preempted by the retraction) is not awaited.
         if not self._client.wait_for_server(timeout_sec=self.timeout):
             raise TimeoutError('action server xy_stage/move_to not available')
