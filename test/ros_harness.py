@@ -162,11 +162,16 @@ class Graph:
 
 
 class Probe:
-    """An rclpy node in the test process that subscribes, waits and collects."""
+    """An rclpy node in the test process that subscribes, waits and collects.
+
+    It is spun by a single-threaded executor on its own thread (its callbacks only store
+    messages): rclpy's multi-threaded executor kept a whole core busy here, which slowed every
+    other process of a test on a 2-core machine.
+    """
 
     def __init__(self, name: str = 'test_probe', *, use_sim_time: bool = False) -> None:
         import rclpy
-        from rclpy.executors import MultiThreadedExecutor
+        from rclpy.executors import SingleThreadedExecutor
         from rclpy.parameter import Parameter
 
         self._rclpy = rclpy
@@ -177,7 +182,7 @@ class Probe:
             context=self.context,
             parameter_overrides=[Parameter('use_sim_time', value=use_sim_time)],
         )
-        self.executor = MultiThreadedExecutor(num_threads=2, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._lock = threading.Lock()
         self._messages: dict[str, list[Any]] = {}

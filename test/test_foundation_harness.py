@@ -107,3 +107,21 @@ def test_wait_for_reports_the_topic_and_count_on_timeout(probe):
     probe.subscribe('nobody_publishes_here', String)
     with pytest.raises(TimeoutError, match='nobody_publishes_here: 0 messages'):
         probe.wait_for('nobody_publishes_here', count=1, timeout=0.5)
+
+
+def test_probe_takes_a_1khz_stream_with_little_cpu(graph, probe):
+    """The probe keeps up with the sim's stream (100 messages per second) on a fraction of a
+    core, so the processes under test keep the machine's cores."""
+    import time
+
+    from whisker_interfaces.msg import WhiskerDeflection
+
+    probe.subscribe('whiskers/deflection', WhiskerDeflection)
+    graph.start('whisker_sim', 'sim', params={'marker_rate': 0.0})
+    probe.wait_for('whiskers/deflection', count=50, timeout=90, graph=graph)
+    n0, c0, w0 = len(probe.messages('whiskers/deflection')), time.process_time(), time.monotonic()
+    time.sleep(4.0)
+    used = (time.process_time() - c0) / (time.monotonic() - w0)
+    rate = (len(probe.messages('whiskers/deflection')) - n0) / 4.0
+    assert rate > 50, f'{rate:.0f} deflection messages per second'
+    assert used < 0.4, f'the test process used {used:.0%} of a core taking {rate:.0f} messages/s'

@@ -13,7 +13,7 @@ import threading
 from dataclasses import asdict
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
 from whisker_sim.ros_params import declare_defaults
@@ -69,7 +69,7 @@ def main(args: list[str] | None = None) -> None:
     code = 0
     try:
         node = TrialRunnerNode()
-        executor = MultiThreadedExecutor(num_threads=2)
+        executor = SingleThreadedExecutor()
         executor.add_node(node)
         worker = threading.Thread(target=node.run, daemon=True)
         worker.start()
