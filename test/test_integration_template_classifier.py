@@ -23,16 +23,15 @@ from xy_stage.trial import ControlSettings, StageGeometry, TrialGrid, TrialSpec,
 from xy_stage.trial_ros import RosTrialRunner
 
 # The ROS trials are a closed loop through four processes (sim, stage controller, MI controller,
-# classifier) on simulation time: a process that falls behind the simulation bends a trial
-# (the retraction reaches the stage late and the pole pushes on). Half real time leaves headroom
-# on a loaded 2-core machine: at real time this test process fell seconds behind the 1 kHz
-# stream in one of three runs (the runner then still records the right window, but the test
-# ran past its time limit).
+# classifier) on simulation time: a process that falls behind the simulation bends a trial (the
+# retraction reaches the stage late and the pole pushes on), so this test also guards the
+# stack's CPU use (a multi-threaded rclpy executor in the stage controller and in this probe
+# kept a core busy each, and trials came out far from their templates now and then).
 pytestmark = pytest.mark.timeout(240)
 
 RADII = (0.08, 0.13, 0.18)
 SPEEDS = (0.036, 0.126, 0.216)
-RTF = 0.5
+RTF = 1.0
 
 # (radial distance, speed, direction) of the trials over ROS: every radial distance and speed,
 # both directions (a -x trial must be mirrored to match the templates). Left out: fast trials
