@@ -57,19 +57,10 @@ ROOT = HERE.parent
 OUT_JSON = HERE / 'results' / 'sim.json'
 OUT_MD = HERE / 'results' / 'sim.md'
 sys.path.insert(0, str(ROOT / 'test'))
+from ros_harness import process_cpu_s  # noqa: E402 - the harness lives in test/
+
 CYCLE_NS = round(1e9 / WHISK_FREQUENCY)
 KINDS = ('raw', 'core', 'node', 'node_all')
-
-
-def process_cpu_s(pid: int) -> float:
-    """CPU seconds used so far by every thread of process ``pid`` (nanosecond schedstat)."""
-    total = 0
-    for task in Path(f'/proc/{pid}/task').iterdir():
-        try:
-            total += int((task / 'schedstat').read_text().split()[0])
-        except (FileNotFoundError, ProcessLookupError):
-            pass                                   # a thread that just ended
-    return total * 1e-9
 
 
 class NodeUnderTest:

@@ -63,6 +63,17 @@ def node_command(
     return cmd
 
 
+def process_cpu_s(pid: int) -> float:
+    """CPU seconds used so far by every thread of process ``pid`` (nanosecond schedstat)."""
+    total = 0
+    for task in Path(f'/proc/{pid}/task').iterdir():
+        try:
+            total += int((task / 'schedstat').read_text().split()[0])
+        except (FileNotFoundError, ProcessLookupError):
+            pass                                   # a thread that just ended
+    return total * 1e-9
+
+
 class NodeProcess:
     """One command (normally a node executable) running as its own process group."""
 

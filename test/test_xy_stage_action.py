@@ -176,19 +176,15 @@ def test_idle_controller_uses_little_cpu(graph, probe):
     """With the simulation running and no goal, the controller ticks at its duty cycle and
     otherwise sleeps: well under half a core (a multi-threaded rclpy executor spun a whole core
     here, and starved the processes around it on a 2-core machine)."""
-    from pathlib import Path
-
-    def cpu_s(pid: int) -> float:
-        return sum(int((task / 'schedstat').read_text().split()[0])
-                   for task in Path(f'/proc/{pid}/task').iterdir()) * 1e-9
+    from ros_harness import process_cpu_s
 
     probe.subscribe('xy_stage/state', StageState)
     graph.start('whisker_sim', 'sim', params={'rig': 'stage', 'marker_rate': 0.0})
     stage = graph.start('xy_stage', 'xy_stage', params={'use_sim_time': True})
     probe.wait_for('xy_stage/state', count=20, timeout=90, graph=graph)
-    n0, c0, w0 = len(probe.messages('xy_stage/state')), cpu_s(stage.pid), time.monotonic()
+    n0, c0, w0 = len(probe.messages('xy_stage/state')), process_cpu_s(stage.pid), time.monotonic()
     time.sleep(5.0)
-    used = (cpu_s(stage.pid) - c0) / (time.monotonic() - w0)
+    used = (process_cpu_s(stage.pid) - c0) / (time.monotonic() - w0)
     ticks = len(probe.messages('xy_stage/state')) - n0
     assert ticks > 100, f'only {ticks} duty cycles in 5 s'      # it did run: ~100 Hz of sim time
     assert used < 0.4, f'xy_stage used {used:.0%} of a core while idle'

@@ -30,6 +30,7 @@ from rosgraph_msgs.msg import Clock
 
 from whisker_interfaces.action import MoveTo
 from whisker_interfaces.msg import ContactEvent, StageState, WhiskerDeflection
+from whisker_sim.messages import time_ns
 from whisker_sim.qos import COMMAND, CONTROL_FEEDBACK, SENSOR_STREAM
 from xy_stage.action_client import ThreadSafeActionClient
 from xy_stage.limits import StageLimits
@@ -93,7 +94,7 @@ class RosTrialRunner:
 
     def _on_clock(self, msg: Clock) -> None:
         with self._lock:
-            self._clock_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+            self._clock_ns = time_ns(msg.clock)
 
     def _last_stepped_index(self) -> int:
         """Index of the newest sample the sim has stepped (by /clock), at least the newest received."""
@@ -161,7 +162,6 @@ class RosTrialRunner:
         settle = max(round(protocol.settle_time / dt), settings.baseline_samples)
         k_settled = self._last_stepped_index() + settle
         self._wait_samples(k_settled)
-        self._wait(f'the sim past sample {k_settled}', lambda: self._last_stepped_index() >= k_settled)
         with self._lock:
             rest = np.array([self._samples[k] for k in range(k_settled - settings.baseline_samples + 1,
                                                               k_settled + 1) if k in self._samples])
