@@ -13,9 +13,11 @@ settled start: a 2 Hz raised-cosine whisk from 0 to 0.3 rad given as one list of
    (Hall model included, no ROS);
 3. node: the ``sim`` executable at ``real_time_factor: 0`` (started paused; the way-points
    arrive as one ``whisk/trajectory`` before it runs), with a subscriber here on ``/clock``
-   and ``whiskers/deflection``;
+   and ``whiskers/deflection``; unthrottled, it steps up to ``unthrottled_messages_per_batch``
+   messages per physics call;
 4. node, all topics: the same with subscribers on joint states, arm pose, ground truth and
-   markers too (the node builds those messages only for topics somebody subscribes to).
+   markers too (the node builds those messages only for topics somebody subscribes to; at
+   their default 100 Hz each message has one due, so batches are one message long here).
 
 The machine is shared and its load changes by the second, so the four are interleaved: each
 repetition measures one window of ``--window`` simulated seconds (whole whisk cycles) of
@@ -88,7 +90,11 @@ class NodeUnderTest:
         rclpy.init(context=self.context)
         self.node = rclpy.create_node('bench_sim_probe', context=self.context)
         self.node.create_subscription(Clock, '/clock', self._on_clock, CLOCK, raw=True)
-        self.node.create_subscription(WhiskerDeflection, 'whiskers/deflection', lambda _: None,
+        # The data subscriptions live in a node no executor spins: DDS still delivers every
+        # message into their (keep-last) histories, so the sim node does all the work of
+        # publishing to a matched reliable reader, but this process spends no Python on them.
+        self.sink = rclpy.create_node('bench_sim_sink', context=self.context)
+        self.sink.create_subscription(WhiskerDeflection, 'whiskers/deflection', lambda _: None,
                                       SENSOR_STREAM, raw=True)
         self._pause = self.node.create_client(SetPause, 'sim/set_pause')
         self._SetPause = SetPause
@@ -144,14 +150,14 @@ class NodeUnderTest:
         from whisker_interfaces.msg import GroundTruth
         from whisker_sim.qos import LATCHED, SENSOR_STREAM
         if on and not self._extra:
-            self._extra = [self.node.create_subscription(t, topic, lambda _: None, qos, raw=True)
+            self._extra = [self.sink.create_subscription(t, topic, lambda _: None, qos, raw=True)
                            for t, topic, qos in ((JointState, 'whiskers/joint_states', SENSOR_STREAM),
                                                  (PoseStamped, 'arm/pose', SENSOR_STREAM),
                                                  (GroundTruth, 'sim/ground_truth', SENSOR_STREAM),
                                                  (MarkerArray, 'whiskers/markers', LATCHED))]
         elif not on and self._extra:
             for sub in self._extra:
-                self.node.destroy_subscription(sub)
+                self.sink.destroy_subscription(sub)
             self._extra = []
         time.sleep(1.0)
 
@@ -178,6 +184,7 @@ class NodeUnderTest:
     def close(self) -> None:
         self.proc.stop()
         self.executor.shutdown(timeout_sec=2.0)
+        self.sink.destroy_node()
         self.node.destroy_node()
         self._rclpy.try_shutdown(context=self.context)
 
@@ -267,7 +274,8 @@ def main(argv: list[str] | None = None) -> int:
     from whisker_sim.ros_params import load_defaults
     from whisker_sim.simulator import WhiskerSimulator
 
-    batch = int(load_defaults('whisker_sim', 'sim')['samples_per_message'])
+    sim_defaults = load_defaults('whisker_sim', 'sim')
+    batch = int(sim_defaults['samples_per_message'])
     load_before = os.getloadavg()
     rows = []
     for n in args.segments:
@@ -289,6 +297,7 @@ def main(argv: list[str] | None = None) -> int:
         'scene': (f'g1, 1 row of 4 whiskers, hemicylinder_50, head at home, '
                   f'whisking at {WHISK_FREQUENCY:g} Hz from 0 to {WHISK_PEAK:g} rad'),
         'samples_per_message': batch,
+        'unthrottled_messages_per_batch': int(sim_defaults['unthrottled_messages_per_batch']),
         'statistics': 'median (min-max) over interleaved repetitions; ratios per repetition',
         'rows': rows,
         'targets': {'node_over_raw': 0.9, 'default_raw_rtf': 2.0},
@@ -311,7 +320,9 @@ def write_markdown(result: dict) -> None:
              f"{result['machine']}, {result['cpus']} CPUs, load average "
              f"{result['load_average_before'][0]:.2f} before, {result['load_average_after'][0]:.2f} after; "
              f"MuJoCo {result['mujoco']}; "
-             f"{result['scene']}; {result['samples_per_message']} samples per message.", '',
+             f"{result['scene']}; {result['samples_per_message']} samples per message, up to "
+             f"{result['unthrottled_messages_per_batch']} messages per physics call (the node runs "
+             'unthrottled).', '',
              f"Median (min-max) of {rows[0]['repeats']} interleaved windows of "
              f"{rows[0]['window_sim_seconds']:g} simulated s each; node / raw is the median of the "
              'per-window ratios. node: subscriber on /clock and whiskers/deflection; all topics: also '

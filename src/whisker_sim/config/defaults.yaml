@@ -17,6 +17,10 @@ sim:
     start_paused: false
     # 1 kHz samples per whiskers/deflection message (a /clock tick follows each message).
     samples_per_message: 10
+    # At real_time_factor <= 0, messages' worth of samples stepped in one physics call (and
+    # handed to the publisher thread together); commands then take effect every
+    # samples_per_message * this samples. At real_time_factor > 0, one message per call.
+    unthrottled_messages_per_batch: 5
     # Rates of the ancillary topics [Hz of simulated time]; a rate above the deflection
     # message rate means every message; 0 disables the topic.
     joint_state_rate: 100.0

@@ -189,6 +189,41 @@ def test_step_samples_is_bit_identical_to_a_loop_of_mj_step():
     assert rolled.data.xfrc_applied[rolled.model.nbody - 1, 1] == 1e-4 and rolled.time == pytest.approx(0.4)
 
 
+def _assert_same_state(a, b):
+    for field in ('joint_positions', 'joint_velocities', 'head_position', 'stage_position', 'in_contact'):
+        assert np.array_equal(getattr(a, field), getattr(b, field), equal_nan=True), field
+
+
+@pytest.mark.parametrize('rig', ['g1', 'stage'])
+def test_sample_state_inside_a_batch_is_the_state_a_shorter_batch_ends_in(rig):
+    """What a state topic publishes in the middle of a batch: one batch of 50 samples gives, after
+    each 10th sample, the state (joints, head or pole, contacts) that batches of 10 end in."""
+    coarse, fine = (WhiskerSimulator(CONFIG, rig=rig) for _ in range(2))
+    for sim in (coarse, fine):
+        if rig == 'g1':
+            sim.set_arm_target([-0.14, 0.01, 0.13], 0.05)     # the head moves during the batches
+        else:
+            sim.set_stage_setpoint(0.03, 0.0, 0.05, 0.0)      # the pole moves during the batches
+    angles = 0.3 * np.sin(np.linspace(0.0, np.pi, 600)) ** 2 if rig == 'g1' else np.full(600, None)
+    touching = moved = 0
+    for k in range(0, 600, 50):
+        batch = None if rig == 'stage' else angles[k:k + 50]
+        coarse.step_samples(50, whisk_angles=batch)
+        for j in range(10, 51, 10):
+            fine.step_samples(10, whisk_angles=None if rig == 'stage' else angles[k + j - 10:k + j])
+            _assert_same_state(coarse.sample_state(j), fine.state())
+            touching += int(fine.state().in_contact.any())
+        _assert_same_state(coarse.sample_state(50), coarse.state())
+        moved += int(not np.array_equal(coarse.sample_state(10).joint_positions, coarse.state().joint_positions))
+    assert moved == 12                          # the states inside a batch differ from its end
+    if rig == 'g1':
+        assert 5 < touching < 60                # the sweep touches the object part of the time
+    truth = coarse.ground_truth(coarse.sample_state(20))
+    assert np.array_equal(truth['in_contact'], coarse.sample_state(20).in_contact)
+    with pytest.raises(ValueError, match='1..50'):
+        coarse.sample_state(51)
+
+
 def test_stage_command_errors():
     sim = WhiskerSimulator(CONFIG, rig='stage')
     with pytest.raises(ValueError, match='outside the range'):

@@ -59,6 +59,7 @@ class WhiskerInfo:
     beam_joints: list[tuple[str, str]] = field(default_factory=list)
     segment_bodies: list[str] = field(default_factory=list)   # follicle body, then segments
     geoms: list[str] = field(default_factory=list)
+    contact_sensor: str = ''          # MuJoCo contact sensor: number of contacts of the whisker
 
 
 @dataclass
@@ -395,6 +396,13 @@ def build_model(config: dict[str, Any] | None = None, *, rig: str = 'g1', object
                          f'{sim["sample_period"]}')
     builder = _Builder(config, rig, object_name, int(rows), segments, timestep)
     built = builder.g1() if rig == 'g1' else builder.stage()
+    # Per whisker, a contact sensor counting the contacts of its subtree (every contact of a
+    # whisker geom: they collide with objects and the table only). Sensors are evaluated in
+    # every step, so a batch of steps also records when each whisker touched.
+    sensors = _sub(builder.root, 'sensor')
+    for w in built.whiskers:
+        w.contact_sensor = f'{w.name}_contact'
+        _sub(sensors, 'contact', name=w.contact_sensor, subtree1=w.segment_bodies[0], data='found', num=1)
     ET.indent(builder.root)
     built.xml = ET.tostring(builder.root, encoding='unicode')
     return built

@@ -1,10 +1,13 @@
 """The ``sim`` node: steps the MuJoCo whisker simulation and owns simulation time.
 
 A dedicated physics thread steps the core (:class:`whisker_sim.simulator.WhiskerSimulator`)
-one 1 kHz sample at a time, paced against the steady clock by ``real_time_factor`` (<= 0: as
-fast as possible). Every ``samples_per_message`` samples it hands one batch to a publisher
-thread: a ``whiskers/deflection`` message, then ``/clock``, then the ancillary topics that are
-due at their own (simulated-time) rates, markers at a wall-clock rate. Building and sending
+one batch of 1 kHz samples at a time, paced against the steady clock by ``real_time_factor``
+(<= 0: as fast as possible). A batch is one message's worth of samples (``samples_per_message``)
+or, when running as fast as possible, ``unthrottled_messages_per_batch`` messages' worth. Each
+stepped batch goes to a publisher thread as its messages: per ``samples_per_message`` samples a
+``whiskers/deflection`` message, then ``/clock``, then the ancillary topics that are due at
+their own (simulated-time) rates with the state after that message's last sample (the core's
+``sample_state``), markers at a wall-clock rate. Building and sending
 messages thus overlaps the stepping of the next batch (MuJoCo releases the GIL while it steps).
 The hand-over of a batch waits until the next batch's inputs are prepared, right before its
 stepping starts (or until the physics thread is about to sleep or wait), so that the publisher
@@ -51,7 +54,7 @@ from whisker_sim.config import load_robot_config
 from whisker_sim.pacing import RealTimePacer
 from whisker_sim.qos import CLOCK, COMMAND, LATCHED, SENSOR_STREAM
 from whisker_sim.ros_params import declare_defaults
-from whisker_sim.simulator import WhiskerSimulator
+from whisker_sim.simulator import SampleState, WhiskerSimulator
 from whisker_sim.whisk_command import WhiskCommand, parse_trajectory
 
 PACKAGE = 'whisker_sim'
@@ -60,6 +63,9 @@ RIG_FRAMES = {'g1': 'head', 'stage': 'table'}
 PRUNE_SAMPLES = 100     # drop past whisk way-points every 100 samples (it only bounds memory)
 PUBLISH_QUEUE_BATCHES = 4   # batches stepped but not yet published, at most (back-pressure)
 POLL_S = 0.1            # how often blocked threads look whether the node is shutting down
+
+# A state topic's message builder factory: (state after a sample, its stamp) -> builder.
+StateBuilder = Callable[[SampleState, int], Callable[[], Any]]
 
 
 class _RateGate:
@@ -81,9 +87,9 @@ class SimNode(Node):
         p = declare_defaults(self, PACKAGE)
         if self.get_parameter('use_sim_time').value:
             raise ValueError('sim: use_sim_time must be false: the simulator is the source of /clock')
-        spm = p['samples_per_message']
-        if spm < 1:
-            raise ValueError(f'sim parameter samples_per_message must be >= 1, got {spm}')
+        for name in ('samples_per_message', 'unthrottled_messages_per_batch'):
+            if p[name] < 1:
+                raise ValueError(f'sim parameter {name} must be >= 1, got {p[name]}')
         for name in ('joint_state_rate', 'arm_pose_rate', 'stage_pose_rate', 'ground_truth_rate',
                      'marker_rate'):
             if not math.isfinite(p[name]) or p[name] < 0.0:
@@ -99,7 +105,8 @@ class SimNode(Node):
             seed=p['seed'],
         )
         self._params = p
-        self._spm = spm
+        self._spm = p['samples_per_message']
+        self._unthrottled_batch = p['samples_per_message'] * p['unthrottled_messages_per_batch']
         self._world_frame = p['world_frame']
         self._pacer = RealTimePacer(p['real_time_factor'])
         self._paused = bool(p['start_paused'])
@@ -112,7 +119,6 @@ class SimNode(Node):
         self._batches_published = 0
         self._running = True
         self._warned: dict[str, float] = {}
-        self._on_scene_changed()
 
         self._deflection_pub = self.create_publisher(WhiskerDeflection, 'whiskers/deflection', SENSOR_STREAM)
         self._clock_pub = self.create_publisher(Clock, '/clock', CLOCK)
@@ -121,6 +127,7 @@ class SimNode(Node):
         self._stage_pub = self.create_publisher(PoseStamped, 'xy_stage/pose', SENSOR_STREAM)
         self._truth_pub = self.create_publisher(GroundTruth, 'sim/ground_truth', SENSOR_STREAM)
         self._marker_pub = self.create_publisher(MarkerArray, 'whiskers/markers', LATCHED)
+        self._on_scene_changed()
 
         self.create_subscription(ArmCommand, 'arm/command', self._on_arm_command, COMMAND)
         self.create_subscription(StageSetpoint, 'xy_stage/command', self._on_stage_command, COMMAND)
@@ -135,7 +142,8 @@ class SimNode(Node):
         self._publisher_thread = threading.Thread(target=self._run_publisher, name='publisher', daemon=True)
         self.get_logger().info(
             f'{self._scene_summary()}; real_time_factor {self._pacer.real_time_factor:g}, '
-            f'{self._spm} samples per message{", paused" if self._paused else ""}')
+            f'{self._spm} samples per message ({self._unthrottled_batch} per physics call when unthrottled)'
+            f'{", paused" if self._paused else ""}')
 
     # ----------------------------------------------------------------- lifecycle
 
@@ -162,7 +170,7 @@ class SimNode(Node):
                 self._run_pending_tasks()
                 if self._paused or not self._running:
                     continue
-                self._advance(self._spm)
+                self._advance(self._batch_samples())
                 self._sleep(self._pacer.delay(self._sim.sample_index * self._sample_period))
         except Exception as exc:
             if self._fail('physics', exc):
@@ -238,7 +246,11 @@ class SimNode(Node):
             self._run_task(timeout=remaining)
 
     def _advance(self, n: int) -> None:
-        """Step ``n`` samples and publish them (then /clock and whatever else is due)."""
+        """Step ``n`` samples in one call and queue their messages.
+
+        Per ``samples_per_message`` samples: the deflection message, then /clock, then the
+        state topics due at that message, with the state after its last sample. Markers (at a
+        wall-clock rate) at the end of the batch."""
         sim = self._sim
         first = sim.sample_index
         period_ns = self._sample_period_ns
@@ -246,39 +258,45 @@ class SimNode(Node):
         angles = self._whisk.angles((first + np.arange(n)) * period_ns) if sim.can_whisk else None
         hall = sim.step_samples(n, whisk_angles=angles, before_stepping=self._hand_over)
         end = first + n
-        end_ns = end * period_ns
         # (publisher, message builder with its arguments bound): built on the publisher thread.
-        batch = [
-            (self._deflection_pub, partial(self._deflection_msgs, hall, first_sample_index=first,
-                                           stamp_ns=(first + 1) * period_ns)),
-            (self._clock_pub, partial(self._clock_msgs, end_ns)),
-        ]
-        self._collect_ancillary(batch, first, end, end_ns)
+        batch: list[tuple[Any, Callable[[], Any]]] = []
+        for offset in range(0, n, self._spm):
+            message_first = first + offset
+            message_end = min(end, message_first + self._spm)
+            end_ns = message_end * period_ns
+            batch.append((self._deflection_pub, partial(
+                self._deflection_msgs, hall[offset:offset + self._spm], first_sample_index=message_first,
+                stamp_ns=(message_first + 1) * period_ns)))
+            batch.append((self._clock_pub, partial(self._clock_msgs, end_ns)))
+            due = self._due_state_topics(message_first, message_end)
+            if due:
+                state = sim.sample_state(message_end - first)
+                batch.extend((publisher, builder(state, end_ns)) for publisher, builder in due)
+        self._collect_markers(batch, end * period_ns)
         self._stepped = batch       # handed over before the next batch steps, or before a wait
         if end // PRUNE_SAMPLES > first // PRUNE_SAMPLES:
-            self._whisk.prune(end_ns)
+            self._whisk.prune(end * period_ns)
 
-    def _collect_ancillary(self, batch: list[tuple[Any, Callable[[], Any]]], first: int, end: int,
-                           stamp_ns: int) -> None:
-        sim = self._sim
-        if self._joint_gate.due(first, end) and self._joint_pub.get_subscription_count():
-            batch.append((self._joint_pub, partial(self._joint_msgs, sim.joint_positions(),
-                                                   sim.joint_velocities(), stamp_ns=stamp_ns)))
-        if sim.rig == 'g1' and self._arm_gate.due(first, end) and self._arm_pub.get_subscription_count():
-            batch.append((self._arm_pub, partial(self._arm_msgs, sim.head_position, stamp_ns=stamp_ns)))
-        if (sim.rig == 'stage' and self._stage_gate.due(first, end)
-                and self._stage_pub.get_subscription_count()):
-            batch.append((self._stage_pub, partial(self._stage_msgs, sim.stage_position, stamp_ns=stamp_ns)))
-        if self._truth_gate.due(first, end) and self._truth_pub.get_subscription_count():
-            batch.append((self._truth_pub, partial(self._truth_msgs, sim.ground_truth(), stamp_ns=stamp_ns)))
-        if self._marker_period > 0.0:
-            now = time.monotonic()
-            if now >= self._next_marker:
-                self._next_marker = max(self._next_marker + self._marker_period, now)
-                if self._marker_pub.get_subscription_count():
-                    batch.append((self._marker_pub, partial(
-                        self._marker_msgs, sim.whisker_polylines(), sim.in_contact(), sim.contact_points(),
-                        sim.scene_markers(), stamp_ns=stamp_ns)))
+    def _due_state_topics(self, first: int, end: int) -> list[tuple[Any, StateBuilder]]:
+        """(publisher, builder factory) of the subscribed state topics due in the samples (first, end]."""
+        return [(publisher, builder) for gate, publisher, builder in self._state_topics
+                if gate.due(first, end) and publisher.get_subscription_count()]
+
+    def _collect_markers(self, batch: list[tuple[Any, Callable[[], Any]]], stamp_ns: int) -> None:
+        if self._marker_period <= 0.0:
+            return
+        now = time.monotonic()
+        if now >= self._next_marker:
+            self._next_marker = max(self._next_marker + self._marker_period, now)
+            if self._marker_pub.get_subscription_count():
+                sim = self._sim
+                batch.append((self._marker_pub, partial(
+                    self._marker_msgs, sim.whisker_polylines(), sim.in_contact(), sim.contact_points(),
+                    sim.scene_markers(), stamp_ns=stamp_ns)))
+
+    def _batch_samples(self) -> int:
+        """Samples of the next batch: one message's worth, ``unthrottled_messages_per_batch`` when unthrottled."""
+        return self._spm if self._pacer.real_time_factor > 0.0 else self._unthrottled_batch
 
     def _on_scene_changed(self) -> None:
         """Refresh what depends on the model (after start, set_scene, reset)."""
@@ -301,10 +319,22 @@ class SimNode(Node):
         self._stage_msgs = messages.PoseMessages(RIG_FRAMES['stage'])
         self._truth_msgs = messages.GroundTruthMessages(self._whisker_names, frame_id=self._world_frame)
         self._marker_msgs = messages.MarkerArrayMessages(frame_id=self._world_frame)
-        self._joint_gate = _RateGate(p['joint_state_rate'], self._sample_period)
-        self._arm_gate = _RateGate(p['arm_pose_rate'], self._sample_period)
-        self._stage_gate = _RateGate(p['stage_pose_rate'], self._sample_period)
-        self._truth_gate = _RateGate(p['ground_truth_rate'], self._sample_period)
+        # (rate gate, publisher, builder factory: (state, stamp) -> message builder with its data bound).
+        self._state_topics: list[tuple[_RateGate, Any, StateBuilder]] = [
+            (_RateGate(p['joint_state_rate'], self._sample_period), self._joint_pub,
+             lambda state, stamp_ns: partial(self._joint_msgs, state.joint_positions, state.joint_velocities,
+                                             stamp_ns=stamp_ns)),
+            (_RateGate(p['ground_truth_rate'], self._sample_period), self._truth_pub,
+             lambda state, stamp_ns: partial(self._truth_msgs, sim.ground_truth(state), stamp_ns=stamp_ns)),
+        ]
+        if sim.rig == 'g1':
+            self._state_topics.append((_RateGate(p['arm_pose_rate'], self._sample_period), self._arm_pub,
+                                       lambda state, stamp_ns: partial(self._arm_msgs, state.head_position,
+                                                                       stamp_ns=stamp_ns)))
+        else:
+            self._state_topics.append((_RateGate(p['stage_pose_rate'], self._sample_period), self._stage_pub,
+                                       lambda state, stamp_ns: partial(self._stage_msgs, state.stage_position,
+                                                                       stamp_ns=stamp_ns)))
         self._marker_period = 1.0 / p['marker_rate'] if p['marker_rate'] > 0.0 else 0.0
         self._next_marker = time.monotonic()
         self._pacer.anchor(sim.sample_index * self._sample_period)

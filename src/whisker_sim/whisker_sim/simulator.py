@@ -5,7 +5,9 @@
 :meth:`WhiskerSimulator.step_samples` advances ``n`` sample periods (1 ms) at once: the head,
 stage and whisk commands of every sample are computed for the whole batch first, one
 ``mujoco.rollout`` call takes the batch's ``n * sample_period / timestep`` physics steps in C,
-and the Hall model converts the follicle angles of the whole batch.
+and the Hall model converts the follicle angles of the whole batch. The rollout records the
+state and sensors of every step, so :meth:`WhiskerSimulator.sample_state` gives the state
+after any sample of the last batch (what a state topic published at that sample carries).
 
 Time: ``time`` is ``sample_index * sample_period`` since the last reset (exact, no drift);
 the whiskers are settled under gravity for ``simulation.settle_time`` before time zero.
@@ -15,6 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +31,20 @@ from whisker_sim.kinematics import LimitedAccelerationTracker
 from whisker_sim.model_builder import BuiltModel, build_model
 
 _NAN3 = np.full(3, math.nan)
+
+
+@dataclass(frozen=True)
+class SampleState:
+    """The state after one sample: what the state topics (joint states, poses, ground truth) carry.
+
+    ``head_position`` is NaN on the stage rig, ``stage_position`` (pole x, y) on the G1 rig.
+    """
+
+    joint_positions: np.ndarray       # of ``WhiskerSimulator.joint_names``
+    joint_velocities: np.ndarray
+    head_position: np.ndarray         # (3,) [m]
+    stage_position: np.ndarray        # (2,) [m]
+    in_contact: np.ndarray            # (W,) bool
 
 
 class WhiskerSimulator:
@@ -119,6 +136,10 @@ class WhiskerSimulator:
             for g in w.geoms:
                 geom_whisker[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, g)] = index
         self._geom_whisker = geom_whisker
+        self._contact_columns = np.array(
+            [model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, w.contact_sensor)]
+             for w in built.whiskers], dtype=np.intp)
+        self._last_batch: tuple[int, np.ndarray, np.ndarray, np.ndarray | None] | None = None
         # Polyline: the element boundaries x = j h (j = 0..N); x = 0 is the follicle origin, x = (j+1) h
         # lies h/2 beyond the spring of segment j (the last one: the tip).
         self._poly_bodies = np.array([[bid(b) for b in w.segment_bodies] for w in built.whiskers],
@@ -162,6 +183,7 @@ class WhiskerSimulator:
         if seed is not None:
             self.seed = seed
         model, data = self.model, self.data
+        self._last_batch = None
         mujoco.mj_resetData(model, data)
         if self.rig == 'g1':
             home = np.array(self.config['g1_rig']['head']['home'], float)
@@ -268,6 +290,7 @@ class WhiskerSimulator:
         if n == 0:
             if before_stepping is not None:
                 before_stepping()
+            self._last_batch = None
             return self.hall(np.zeros((0, self._n_whiskers, 2)))
         # One rollout of n * substeps physics steps: each sample's controls held for its substeps.
         substeps = self._substeps
@@ -290,6 +313,7 @@ class WhiskerSimulator:
                               nstep=nstep, initial_warmstart=self._warmstart_now, state=states,
                               sensordata=sensordata, skip_checks=True)
         self.sample_index += n
+        self._last_batch = (n, states, sensordata, mocap_rows)
         if self._follicle_qpos is None:
             return self.hall(np.zeros((n, self._n_whiskers, 2)))
         # The state after each sample's last substep; data holds the state after the batch.
@@ -436,17 +460,52 @@ class WhiskerSimulator:
             return np.zeros((0, 3))
         return self.data.contact.pos[:self.data.ncon][involved].copy()
 
-    def ground_truth(self) -> dict[str, Any]:
-        """Scene labels: object, head pose relative to it (G1), pole pose (stage), contacts."""
+    def state(self) -> SampleState:
+        """The current state (after the last sample stepped)."""
+        return SampleState(joint_positions=self.joint_positions(), joint_velocities=self.joint_velocities(),
+                           head_position=self.head_position, stage_position=self.stage_position,
+                           in_contact=self.in_contact())
+
+    def sample_state(self, k: int) -> SampleState:
+        """The state after the first ``k`` samples of the last ``step_samples`` batch (1 <= k <= n).
+
+        Read from the rollout's record of that batch, valid until the next ``step_samples``:
+        ``sample_state(n)`` equals ``state()``. Contacts are those of the sample's last physics
+        step, as ``in_contact`` reports them after a batch.
+        """
+        if self._last_batch is None:
+            raise ValueError('sample_state needs a step_samples batch of at least one sample first')
+        n, states, sensordata, mocap_rows = self._last_batch
+        if not 1 <= k <= n:
+            raise ValueError(f'sample_state: k must lie in 1..{n} (the last batch), got {k}')
+        step = k * self._substeps - 1
+        nq, nv = self.model.nq, self.model.nv
+        qpos = states[0, step, self._qpos_in_state:self._qpos_in_state + nq]      # state: time, qpos, qvel, ...
+        qvel = states[0, step, self._qpos_in_state + nq:self._qpos_in_state + nq + nv]
+        if self.rig == 'g1':
+            head = mocap_rows[k - 1].copy() if mocap_rows is not None else self.head_position
+            stage = np.full(2, math.nan)
+        else:
+            head, stage = _NAN3.copy(), qpos[self._stage_qpos].copy()
+        return SampleState(joint_positions=qpos[self._joint_qpos].copy(),
+                           joint_velocities=qvel[self._joint_qvel].copy(), head_position=head, stage_position=stage,
+                           in_contact=sensordata[0, step, self._contact_columns] > 0.0)
+
+    def ground_truth(self, state: SampleState | None = None) -> dict[str, Any]:
+        """Scene labels: object, head pose relative to it (G1), pole pose (stage), contacts.
+
+        Of ``state`` (e.g. a ``sample_state``), or of the current state."""
+        if state is None:
+            state = self.state()
         obj = self.built.object
         truth: dict[str, Any] = dict(rig=self.rig, object_name=obj.name, object_index=obj.index,
                                      object_diameter=obj.diameter, head_in_object=_NAN3.copy(),
                                      pole_position=_NAN3.copy(), pole_radial_distance=math.nan,
-                                     in_contact=self.in_contact())
+                                     in_contact=state.in_contact)
         if self.rig == 'g1':
-            truth['head_in_object'] = self.head_position - obj.origin
+            truth['head_in_object'] = state.head_position - obj.origin
         else:
-            xy = self.stage_position
+            xy = state.stage_position
             truth['pole_position'] = np.array([xy[0], xy[1], 0.0])
             w = self.built.whiskers[0]
             offset = truth['pole_position'] - w.base_position
