@@ -174,8 +174,7 @@ class WhiskerSimulator:
         self._stage_ff_active = False       # stage rig: a setpoint's feed-forward velocity is playing
         self.hall = HallSensorModel.from_config(rig_cfg['hall'], seed=self.seed)
         self._n_whiskers = n_w
-        self._scene_bodies = {s['name']: (0 if s['body'] == 'world' else bid(s['body']))
-                              for s in built.scene_shapes}
+        self._scene_shapes = self._scene_shapes_in_bodies()
 
     # -- state -------------------------------------------------------------------------------
     def reset(self, seed: int | None = None) -> None:
@@ -532,24 +531,28 @@ class WhiskerSimulator:
         orientation (w, x, y, z), size (3,) (box: edge lengths; cylinder: diameter, diameter, height
         along its z axis)."""
         markers = []
+        for name, body, shape, size, local_pos, local_q in self._scene_shapes:
+            out_q = np.zeros(4)
+            mujoco.mju_mulQuat(out_q, self.data.xquat[body], local_q)
+            markers.append(dict(name=name, shape=shape,
+                                position=self.data.xpos[body] + self.data.xmat[body].reshape(3, 3) @ local_pos,
+                                orientation=out_q, size=size.copy()))
+        return markers
+
+    def _scene_shapes_in_bodies(self) -> list[tuple[str, int, str, np.ndarray, np.ndarray, np.ndarray]]:
+        """Per scene shape: name, body id, marker shape, size, and its pose in the body (fixed per model)."""
+        shapes = []
         for s in self.built.scene_shapes:
-            body = self._scene_bodies[s['name']]
-            rot = self.data.xmat[body].reshape(3, 3)
-            quat = self.data.xquat[body].copy()
+            body = 0 if s['body'] == 'world' else mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, s['body'])
             if s['shape'] == 'cone':           # head: its enveloping cylinder
                 rb, rt, height = s['size']
-                local_pos = np.array([0.0, 0.0, height / 2.0])
-                shape, size = 'cylinder', [2 * max(rb, rt), 2 * max(rb, rt), height]
-                local_q = np.array([1.0, 0.0, 0.0, 0.0])
+                shapes.append((s['name'], body, 'cylinder', np.array([2 * max(rb, rt), 2 * max(rb, rt), height]),
+                               np.array([0.0, 0.0, height / 2.0]), np.array([1.0, 0.0, 0.0, 0.0])))
             else:
-                local_pos = np.asarray(s.get('pos', [0.0, 0.0, 0.0]), float)
-                shape, size = s['shape'], list(s['size'])
-                local_q = _quat_z_to(np.asarray(s.get('axis', [0.0, 0.0, 1.0]), float))
-            out_q = np.zeros(4)
-            mujoco.mju_mulQuat(out_q, quat, local_q)
-            markers.append(dict(name=s['name'], shape=shape, position=self.data.xpos[body] + rot @ local_pos,
-                                orientation=out_q, size=np.array(size, float)))
-        return markers
+                shapes.append((s['name'], body, s['shape'], np.array(s['size'], float),
+                               np.asarray(s.get('pos', [0.0, 0.0, 0.0]), float),
+                               _quat_z_to(np.asarray(s.get('axis', [0.0, 0.0, 1.0]), float))))
+        return shapes
 
 
 def _quat_z_to(axis: np.ndarray) -> np.ndarray:
