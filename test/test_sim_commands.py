@@ -55,10 +55,13 @@ def trajectory(joints, points_ms, positions):
         for t, p in zip(points_ms, positions)])
 
 
-def test_head_follows_arm_command_at_the_commanded_speed(graph, probe):
+@pytest.mark.parametrize('real_time_factor', [1.0, 0.0], ids=['real_time', 'fastest'])
+def test_head_follows_arm_command_at_the_commanded_speed(graph, probe, real_time_factor):
+    """Also unthrottled, where one physics call steps 5 messages' worth: each pose carries the
+    head position of its own stamp, not that of the end of its batch."""
     probe.subscribe('whiskers/deflection', WhiskerDeflection)
     probe.subscribe('arm/pose', PoseStamped)
-    graph.start('whisker_sim', 'sim', params={'real_time_factor': 1.0})
+    graph.start('whisker_sim', 'sim', params={'real_time_factor': real_time_factor})
     wait_samples(probe, graph, 200)
     cmd = probe.publisher(ArmCommand, 'arm/command')
     target = (HOME[0] + 0.020, HOME[1], HOME[2])
@@ -77,6 +80,9 @@ def test_head_follows_arm_command_at_the_commanded_speed(graph, probe):
     cruise = (t > t0 + 0.2) & (t < t0 + 0.8)
     speed = np.polyfit(t[cruise], x[cruise], 1)[0]
     assert speed == pytest.approx(0.020, rel=0.02)
+    # Poses every 10 ms of sim time, and in the cruise every step is 20 mm/s * 10 ms = 0.2 mm.
+    assert np.all(np.diff(np.round(t * 1000)) == 10)
+    assert np.diff(x[cruise]) == pytest.approx(np.full(np.count_nonzero(cruise) - 1, 0.0002), abs=1e-7)
     assert x[-1] == pytest.approx(target[0], abs=1e-6)
     assert t[np.argmax(x >= target[0] - 1e-6)] - t0 == pytest.approx(1.02, abs=0.03)
     assert np.allclose([p.pose.position.y for p in poses], 0.0) and np.allclose(
