@@ -13,11 +13,10 @@ settled start: a 2 Hz raised-cosine whisk from 0 to 0.3 rad given as one list of
    (Hall model included, no ROS);
 3. node: the ``sim`` executable at ``real_time_factor: 0`` (started paused; the way-points
    arrive as one ``whisk/trajectory`` before it runs), with a subscriber here on ``/clock``
-   and ``whiskers/deflection``; unthrottled, it steps up to ``unthrottled_messages_per_batch``
-   messages per physics call;
+   and ``whiskers/deflection``; unthrottled, it steps ``unthrottled_messages_per_batch``
+   messages' worth per physics call;
 4. node, all topics: the same with subscribers on joint states, arm pose, ground truth and
-   markers too (the node builds those messages only for topics somebody subscribes to; at
-   their default 100 Hz each message has one due, so batches are one message long here).
+   markers too (the node builds those messages only for topics somebody subscribes to).
 
 The machine is shared and its load changes by the second, so the four are interleaved: each
 repetition measures one window of ``--window`` simulated seconds (whole whisk cycles) of
@@ -30,8 +29,9 @@ Real-time factor = simulated seconds per wall second. The node's wall time is ta
 arrival here of the ``/clock`` ticks that open and close its window. CPU real-time factor =
 simulated seconds per CPU second: of the stepping thread for raw and core, of the whole node
 process (every thread: rclpy, DDS) for the node; it shows the work done, independent of how
-much of a core the machine's load left us. The probe takes serialized messages (no
-deserialisation in Python), so that it costs the machine as little as possible.
+much of a core the machine's load left us. The probe takes only ``/clock``, serialized (no
+deserialisation in Python); the data subscriptions sit in a node no executor spins, so that
+the measuring process costs the machine as little as possible.
 
 Targets: node >= 0.9 x raw, raw >= 2 for the default model. The JSON records the machine
 and its load average.

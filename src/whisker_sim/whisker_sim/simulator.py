@@ -131,11 +131,11 @@ class WhiskerSimulator:
         self.joint_names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, i) for i in range(model.njnt)]
         self._joint_qpos = np.array(model.jnt_qposadr, dtype=np.intp)
         self._joint_qvel = np.array(model.jnt_dofadr, dtype=np.intp)
-        geom_whisker = np.full(model.ngeom + 1, -1, dtype=np.intp)   # last slot: padding
-        for index, w in enumerate(built.whiskers):
+        # Which geoms are whisker geoms (contact points); which whisker touches: its contact sensor.
+        self._is_whisker_geom = np.zeros(model.ngeom, dtype=bool)
+        for w in built.whiskers:
             for g in w.geoms:
-                geom_whisker[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, g)] = index
-        self._geom_whisker = geom_whisker
+                self._is_whisker_geom[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, g)] = True
         self._contact_columns = np.array(
             [model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, w.contact_sensor)]
              for w in built.whiskers], dtype=np.intp)
@@ -438,26 +438,21 @@ class WhiskerSimulator:
             return np.zeros((self._n_whiskers, 2))
         return self.data.qpos[self._follicle_qpos].copy()
 
-    def _whisker_contacts(self) -> tuple[np.ndarray, np.ndarray]:
-        ncon = self.data.ncon
-        if ncon == 0:
-            return np.zeros((0, 2), dtype=np.intp), np.zeros(0, dtype=bool)
-        owner = self._geom_whisker[self.data.contact.geom[:ncon]]
-        return owner, (owner >= 0).any(axis=1)
+    def _touching(self, sensordata: np.ndarray) -> np.ndarray:
+        """(W,) whether each whisker's contact sensor counts a contact in ``sensordata``."""
+        return sensordata[..., self._contact_columns] > 0.0
 
     def in_contact(self) -> np.ndarray:
         """(W,) whether each whisker touches an object (or the table) now."""
-        owner, involved = self._whisker_contacts()
-        flags = np.zeros(self._n_whiskers + 1, dtype=bool)
-        flags[owner[involved].ravel()] = True      # -1 lands in the padding slot
-        return flags[:self._n_whiskers]
+        return self._touching(self.data.sensordata)
 
     def contact_points(self) -> np.ndarray:
         """(k, 3) world positions of the current whisker contacts."""
-        _, involved = self._whisker_contacts()
-        if not involved.size:
+        ncon = self.data.ncon
+        if ncon == 0:
             return np.zeros((0, 3))
-        return self.data.contact.pos[:self.data.ncon][involved].copy()
+        involved = self._is_whisker_geom[self.data.contact.geom[:ncon]].any(axis=1)
+        return self.data.contact.pos[:ncon][involved].copy()
 
     def state(self) -> SampleState:
         """The current state (after the last sample stepped)."""
@@ -488,7 +483,7 @@ class WhiskerSimulator:
             head, stage = _NAN3.copy(), qpos[self._stage_qpos].copy()
         return SampleState(joint_positions=qpos[self._joint_qpos].copy(),
                            joint_velocities=qvel[self._joint_qvel].copy(), head_position=head, stage_position=stage,
-                           in_contact=sensordata[0, step, self._contact_columns] > 0.0)
+                           in_contact=self._touching(sensordata[0, step]))
 
     def ground_truth(self, state: SampleState | None = None) -> dict[str, Any]:
         """Scene labels: object, head pose relative to it (G1), pole pose (stage), contacts.
