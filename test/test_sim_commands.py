@@ -149,3 +149,11 @@ def test_bad_commands_are_rejected_with_a_reason_and_samples_keep_flowing(graph,
     wait_samples(probe, graph, before + 500, timeout=60)
     msgs = probe.messages('whiskers/deflection')
     assert np.all(np.diff([m.first_sample_index for m in msgs]) == 10)
+
+
+@pytest.mark.parametrize(('name', 'value'), [('unthrottled_messages_per_batch', 0), ('samples_per_message', 0)])
+def test_bad_batch_parameter_stops_the_node_with_a_reason(graph, name, value):
+    sim = graph.start('whisker_sim', 'sim', params={name: value})
+    sim.process.wait(timeout=60)
+    assert sim.process.returncode != 0
+    assert f'sim parameter {name} must be >= 1, got {value}' in sim.output()
