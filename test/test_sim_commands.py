@@ -99,6 +99,9 @@ def test_touching_whisker_deflects_far_above_noise_free_one_stays_within_it(grap
     pub = probe.publisher(JointTrajectory, 'whisk/trajectory')
     pub.publish(trajectory(['whisk'], [300], [[0.2]]))
     wait_samples(probe, graph, start + 2000)
+    # Ground truth travels on its own topic: on a loaded machine it can arrive after the deflection.
+    probe.wait_for('sim/ground_truth', timeout=60, graph=graph, predicate=lambda m: bool(m) and (
+        time_ns(m[-1].header.stamp) >= (start + 2000) * MS))
     baseline = hall_between(probe, 100, start)
     held = hall_between(probe, start + 1500, start + 2000)
     noise = baseline.std(axis=0)                              # (W, 2)

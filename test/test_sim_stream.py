@@ -23,13 +23,25 @@ def samples_up_to(seconds):
     return enough
 
 
+def samples_spanning(seconds):
+    """Enough once the messages received cover ``seconds`` of simulated time from the first one.
+
+    Counted from the first message the probe got, not from time 0: on a loaded machine discovery
+    can match the probe seconds after the sim started publishing.
+    """
+    def enough(msgs):
+        return bool(msgs) and (msgs[-1].first_sample_index + msgs[-1].num_samples
+                               - msgs[0].first_sample_index) >= seconds * 1000
+    return enough
+
+
 @pytest.mark.parametrize('real_time_factor', [1.0, 0.0], ids=['real_time', 'fastest'])
 def test_1khz_in_sim_time_without_loss(graph, probe, real_time_factor):
     probe.subscribe('whiskers/deflection', WhiskerDeflection)
     probe.subscribe('/clock', Clock, CLOCK)
     graph.start('whisker_sim', 'sim', params={'real_time_factor': real_time_factor,
                                               'samples_per_message': 10})
-    msgs = probe.wait_for('whiskers/deflection', predicate=samples_up_to(SIM_SECONDS), timeout=120,
+    msgs = probe.wait_for('whiskers/deflection', predicate=samples_spanning(SIM_SECONDS), timeout=120,
                           graph=graph)
     # The probe may join after the first messages; from its first message on, nothing is lost.
     first = [m.first_sample_index for m in msgs]
@@ -41,7 +53,9 @@ def test_1khz_in_sim_time_without_loss(graph, probe, real_time_factor):
     assert all(m.sample_period == pytest.approx(0.001) for m in msgs)
     # 1000 samples in each whole simulated second the probe saw completely.
     stamps = np.concatenate([(m.first_sample_index + 1 + np.arange(m.num_samples)) * MS for m in msgs])
-    for second in range(int(np.ceil(stamps[0] / 1e9)), SIM_SECONDS):
+    whole_seconds = range(int(np.ceil(stamps[0] / 1e9)), int(stamps[-1] // 1e9))
+    assert len(whole_seconds) >= SIM_SECONDS - 1
+    for second in whole_seconds:
         in_second = np.count_nonzero((stamps > second * 1e9) & (stamps <= (second + 1) * 1e9))
         assert abs(in_second - 1000) <= 1, f'{in_second} samples in simulated second {second}'
     # Hall values: 4 whiskers, both axes, around the 2.5 V offset.

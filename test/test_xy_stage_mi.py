@@ -84,10 +84,15 @@ def test_trial_over_ros_latency_limits_and_contact_events(stage_graph, probe, gr
     assert abs(crossing - t_onset) <= 0.0015
     assert np.all(np.diff(idx) == 1)                       # no sample lost on the way
 
-    # The retraction starts within the latency plus one duty cycle (+ one 1 ms sample) of the crossing.
+    # The retraction starts at the stage's first duty-cycle tick once the latency has passed: within
+    # the latency plus one duty cycle (+ one 1 ms sample) of the crossing while the stage keeps up.
+    # A stage node that fell behind skips ticks (its pose feedback is depth 1) and starts it at
+    # the next tick it makes, never before the latency.
     states = probe.messages('xy_stage/state')
+    ticks = sorted(_t(s.header.stamp) for s in states)
     t_retract = min(_t(s.header.stamp) for s in states if s.state == StageState.STATE_RETRACTING)
-    assert LATENCY - 1e-6 <= t_retract - t_onset <= LATENCY + DUTY + 0.001 + 1e-6
+    first_tick_due = min(t for t in ticks if t >= t_onset + LATENCY - 1e-6)
+    assert t_retract == first_tick_due, (t_onset, t_retract, [t for t in ticks if t_onset < t <= t_retract])
     assert (rec.retract_index - rec.onset_index) * 0.001 == pytest.approx(t_retract - t_onset, abs=0.0015)
     # ... and it is a move back at full speed: the commanded velocity reaches -max_speed or the
     # profile is a triangle (too short to reach it) that is accelerating at the limit.
