@@ -6,6 +6,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -22,6 +23,16 @@ def alive(pid: int) -> bool:
     except FileNotFoundError:
         return False
     return state != 'Z'
+
+
+def gone_within(pid: int, seconds: float = 5.0) -> bool:
+    """True once ``pid`` is dead or a zombie; a SIGKILL takes effect asynchronously, so poll."""
+    deadline = time.monotonic() + seconds
+    while alive(pid):
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.02)
+    return True
 
 
 def run_inner_pytest(tmp_path: Path, body: str, *extra: str) -> tuple[subprocess.CompletedProcess, list[int]]:
@@ -55,7 +66,7 @@ def test_processes_stopped_when_test_fails(tmp_path):
     assert result.returncode == 1, result.stdout + result.stderr
     assert 'deliberate failure' in result.stdout
     assert len(pids) == 1
-    assert not alive(pids[0]), f'orphan {pids[0]} left after a failing test'
+    assert gone_within(pids[0]), f'orphan {pids[0]} left after a failing test'
 
 
 def test_processes_stopped_when_test_times_out(tmp_path):
@@ -70,7 +81,7 @@ def test_processes_stopped_when_test_times_out(tmp_path):
     assert result.returncode != 0
     assert 'Timeout' in result.stdout + result.stderr
     assert len(pids) == 1
-    assert not alive(pids[0]), f'orphan {pids[0]} left after a timed-out test'
+    assert gone_within(pids[0]), f'orphan {pids[0]} left after a timed-out test'
 
 
 def test_graph_context_stops_nodes_and_their_children(tmp_path):
@@ -96,8 +107,8 @@ def test_graph_context_stops_nodes_and_their_children(tmp_path):
     except RuntimeError:
         pass
     child = int(child_pid_file.read_text())
-    assert not alive(node.pid)
-    assert not alive(child), 'a node\'s child process survived the graph'
+    assert gone_within(node.pid)
+    assert gone_within(child), 'a node\'s child process survived the graph'
 
 
 def test_wait_for_reports_the_topic_and_count_on_timeout(probe):
