@@ -65,7 +65,9 @@ def sample_message():
 
 def run_level(node, pub, kind: str, rate: float, seconds: float, workdir: Path) -> dict:
     """Publish at ``rate`` for ``seconds`` to a fresh consumer of ``kind``; return sent/received."""
-    env = dict(os.environ)
+    from whisker_sim.launcher_link import child_environment
+
+    env = child_environment()          # the recorder ends with this process, also if it is killed
     log = (workdir / f'{kind}_{int(rate)}.log').open('w+b')
     if kind == 'discard':
         cmd = [sys.executable, str(HERE), '--consume']

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from whisker_bringup.launcher import executable_path, param_argument
+from whisker_sim.launcher_link import child_environment
 
 STOP_GRACE_S = 8.0
 
@@ -95,7 +96,7 @@ class NodeProcess:
             stdout=self._log,
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
-            env={**os.environ, **(env or {})},
+            env=child_environment(env),                 # ends with this process, also on SIGKILL
             start_new_session=True,
         )
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import textwrap
@@ -136,3 +137,21 @@ def test_probe_takes_a_1khz_stream_with_little_cpu(graph, probe):
     rate = (len(probe.messages('whiskers/deflection')) - n0) / 4.0
     assert rate > 50, f'{rate:.0f} deflection messages per second'
     assert used < 0.4, f'the test process used {used:.0%} of a core taking {rate:.0f} messages/s'
+
+
+def test_node_ends_when_the_test_process_is_killed_outright(tmp_path):
+    """SIGKILL runs no teardown: the sim node still ends, told by the kernel (launcher_link)."""
+    result, pids = run_inner_pytest(tmp_path, '''
+        import os, signal
+
+        def test_killed(graph, probe):
+            from whisker_interfaces.msg import WhiskerDeflection
+            probe.subscribe('whiskers/deflection', WhiskerDeflection)
+            node = graph.start('whisker_sim', 'sim', params={'real_time_factor': 1.0})
+            probe.wait_for('whiskers/deflection', count=5, timeout=90, graph=graph)
+            open(PID_FILE, 'w').write(str(node.pid))
+            os.kill(os.getpid(), signal.SIGKILL)
+    ''')
+    assert result.returncode == -signal.SIGKILL, result.stdout + result.stderr
+    assert len(pids) == 1
+    assert gone_within(pids[0], 20.0), f'sim node {pids[0]} outlived the killed test process'

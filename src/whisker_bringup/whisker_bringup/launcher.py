@@ -26,6 +26,7 @@ from typing import Any, TextIO
 import yaml
 
 from whisker_bringup.graph import GraphSpec, NodeSpec, available_graphs, load_graph
+from whisker_sim.launcher_link import child_environment, end_with_launcher
 
 STOP_SEQUENCE = ((signal.SIGINT, 10.0), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0))
 
@@ -79,7 +80,7 @@ class RunningNode:
         self.cmd = cmd
         self.process = subprocess.Popen(
             cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-            start_new_session=True, text=True, bufsize=1,
+            env=child_environment(), start_new_session=True, text=True, bufsize=1,
         )
         self.lines: list[str] = []
         self._thread = threading.Thread(target=self._pump, args=(out, lock), daemon=True)
@@ -200,6 +201,7 @@ class Launcher:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    end_with_launcher()              # started by a harness: end with it, stopping the graph
     parser = argparse.ArgumentParser(description='Start a node graph of config/graphs.yaml as processes.')
     parser.add_argument('graph', help=f'graph name ({", ".join(available_graphs())})')
     parser.add_argument('--params-file', action='append', type=Path, default=[],

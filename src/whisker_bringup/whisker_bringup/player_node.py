@@ -35,6 +35,7 @@ from whisker_bringup.bag.metadata import BagError
 from whisker_bringup.bag.reader import open_bag
 from whisker_bringup.bag.rosqos import message_class, replay_qos
 from whisker_bringup.bag.selection import TopicSelection
+from whisker_sim.launcher_link import end_with_launcher
 from whisker_sim.qos import CLOCK
 from whisker_sim.ros_params import declare_defaults
 
@@ -256,6 +257,7 @@ class Player(Node):
 
 
 def main(args: list[str] | None = None) -> int:
+    end_with_launcher()
     rclpy.init(args=args)
     argv = remove_ros_args(sys.argv if args is None else args)[1:]
     player = None

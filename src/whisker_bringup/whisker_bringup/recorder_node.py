@@ -32,6 +32,7 @@ from std_srvs.srv import Trigger
 from whisker_bringup.bag.rosqos import message_class, qos_to_rosbag2
 from whisker_bringup.bag.selection import TopicSelection
 from whisker_bringup.bag.writer import BagWriter
+from whisker_sim.launcher_link import end_with_launcher
 from whisker_sim.qos import SENSOR_STREAM_DEPTH
 from whisker_sim.ros_params import declare_defaults
 
@@ -241,6 +242,7 @@ class Recorder(Node):
 
 
 def main(args: list[str] | None = None) -> int:
+    end_with_launcher()
     rclpy.init(args=args)
     argv = remove_ros_args(sys.argv if args is None else args)[1:]
     recorder = None

@@ -16,6 +16,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from whisker_perception.segmentation import SampleBuffer, sample_times_ns, unpack_samples
+from whisker_sim.launcher_link import end_with_launcher
 
 
 class FatalError(RuntimeError):
@@ -56,6 +57,7 @@ def spin_until_fatal(node: Node) -> int:
 
 def run(make_node: Callable[[], Node], name: str, args: list[str] | None = None) -> None:
     """The nodes' ``main``: create, spin until shutdown or a fatal error; exit code 1 on the latter."""
+    end_with_launcher()
     rclpy.init(args=args)
     code = 0
     node = None

@@ -13,6 +13,8 @@ import rclpy
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 
+from whisker_sim.launcher_link import end_with_launcher
+
 
 def run_node(
     make_node: Callable[[], Node],
@@ -21,6 +23,7 @@ def run_node(
     executor: Callable[[], Executor] | None = None,
 ) -> None:
     """Create the node with ``make_node`` and spin it until shutdown."""
+    end_with_launcher()
     rclpy.init(args=args)
     node = None
     try:

@@ -51,6 +51,7 @@ from whisker_interfaces.msg import ArmCommand, GroundTruth, StageSetpoint, Whisk
 from whisker_interfaces.srv import Reset, SetPause, SetScene, Step
 from whisker_sim import messages
 from whisker_sim.config import load_robot_config
+from whisker_sim.launcher_link import end_with_launcher
 from whisker_sim.pacing import RealTimePacer
 from whisker_sim.qos import CLOCK, COMMAND, LATCHED, SENSOR_STREAM
 from whisker_sim.ros_params import declare_defaults
@@ -517,6 +518,7 @@ class SimNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
+    end_with_launcher()
     rclpy.init(args=args)
     node = None
     try:

@@ -16,6 +16,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
+from whisker_sim.launcher_link import end_with_launcher
 from whisker_sim.ros_params import declare_defaults
 from xy_stage.limits import load_stage_limits
 from xy_stage.trial import ControlSettings, StageGeometry, TrialGrid, TrialProtocol, save_records
@@ -64,6 +65,7 @@ class TrialRunnerNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
+    end_with_launcher()
     rclpy.init(args=args)
     node = None
     code = 0
