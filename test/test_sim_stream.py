@@ -64,12 +64,13 @@ def test_1khz_in_sim_time_without_loss(graph, probe, real_time_factor):
     # /clock follows every message with the time of its last sample; it never goes backwards.
     clock = [time_ns(c.clock) for c in probe.messages('/clock')]
     assert np.all(np.diff(clock) == 10 * MS)
-    # Over the messages the probe holds (more ticks arrive meanwhile: the sim runs on), the ticks
-    # are exactly the messages' ends from the first tick seen on (either may match a bit later).
+    # Where both streams overlap, the ticks are exactly the messages' ends. The two topics are
+    # delivered independently, so either one may start later or run ahead of the other.
     ends = {(m.first_sample_index + m.num_samples) * MS for m in msgs}
-    inner = {c for c in clock if min(ends) <= c <= max(ends)}
-    assert len(inner) >= 100, f'{len(inner)} /clock ticks over {len(msgs)} deflection messages'
-    assert inner == {e for e in ends if e >= min(inner)}
+    lo, hi = max(min(ends), min(clock)), min(max(ends), max(clock))
+    ticks_in_overlap = {c for c in clock if lo <= c <= hi}
+    assert len(ticks_in_overlap) >= 100, f'{len(ticks_in_overlap)} /clock ticks over {len(msgs)} messages'
+    assert ticks_in_overlap == {e for e in ends if lo <= e <= hi}
 
 
 def test_ancillary_topics(graph, probe):
