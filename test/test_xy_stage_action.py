@@ -8,6 +8,7 @@ velocity), so these tests check the node's protocol without MuJoCo.
 from __future__ import annotations
 
 import math
+import re
 import threading
 import time
 
@@ -37,6 +38,7 @@ class KinematicStage:
         self.cond = threading.Condition()
         self.pub = probe.publisher(PoseStamped, 'xy_stage/pose')
         probe.node.create_subscription(StageSetpoint, 'xy_stage/command', self._on_cmd, 100)
+        self._skip = 0
         self.running = True
         self.thread = threading.Thread(target=self._loop, daemon=True)
         self.thread.start()
@@ -55,7 +57,8 @@ class KinematicStage:
     def _loop(self):
         while self.running:
             with self.cond:
-                self.t = round(self.t + self.period, 9)
+                self.t = round(self.t + self.period * (1 + self._skip), 9)
+                self._skip = 0
                 t = self.t
             x, y = self.position()
             msg = PoseStamped()
@@ -66,6 +69,11 @@ class KinematicStage:
             with self.cond:
                 self.cond.wait_for(lambda: self.t_sp >= t - 1e-9 or not self.running, timeout=0.5)
             time.sleep(0.002)
+
+    def skip(self, messages: int) -> None:
+        """Leave out the next ``messages`` poses, as a controller that fell behind would miss them."""
+        with self.cond:
+            self._skip = messages
 
     def stop(self):
         self.running = False
@@ -170,6 +178,20 @@ def test_preempt_and_cancel(rig):
     r4 = _wait(fourth.get_result_async())
     assert r4.result.reason == 'cancelled before it started'
     assert stage.position()[0] == pytest.approx(x_stop, abs=1e-4)
+
+
+def test_missed_pose_feedback_is_reported_as_a_gap(rig, graph):
+    stage, _client = rig
+    xy_stage = next(n for n in graph.nodes if n.name == 'xy_stage')
+    pattern = re.compile(r'fell behind the simulation: 4 pose message\(s\) between ([\d.]+) and ([\d.]+) s')
+    assert 'fell behind' not in xy_stage.output()              # lock-step: nothing missed so far
+    stage.skip(4)
+    _wait_until(lambda: pattern.search(xy_stage.output()) is not None)
+    after, before = (float(v) for v in pattern.search(xy_stage.output()).groups())
+    assert before - after == pytest.approx(0.05, abs=1e-6)
+    t_resumed = stage.t
+    _wait_until(lambda: stage.t > t_resumed + 0.2)              # the controller ticks on as before
+    assert len(pattern.findall(xy_stage.output())) == 1
 
 
 def test_idle_controller_uses_little_cpu(graph, probe):

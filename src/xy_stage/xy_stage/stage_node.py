@@ -10,6 +10,9 @@ The controller logic is :class:`xy_stage.controller.StageController`; this node 
 simulation time carried by the pose stamps, so it behaves the same at any real-time factor.
 A goal the stage cannot execute (outside the range, too fast, NaN) is accepted and at once
 aborted with the reason in ``result.reason`` (an action rejection cannot carry a reason).
+Pose feedback is depth 1: when the node falls behind it works on the newest pose, and the duty
+cycles in between are skipped; each such gap is logged as a warning
+(:class:`xy_stage.feedback.FeedbackGapMonitor`).
 
 Everything runs on one executor thread: a goal's execute callback is a coroutine that awaits
 the future the pose callback completes when the controller reports the goal finished, and the
@@ -35,6 +38,7 @@ from whisker_sim.node_main import run_node
 from whisker_sim.qos import COMMAND, CONTROL_FEEDBACK, SENSOR_STREAM
 from whisker_sim.ros_params import declare_defaults
 from xy_stage.controller import GoalState, StageController, StageGoal
+from xy_stage.feedback import FeedbackGapMonitor
 from xy_stage.limits import GoalRejected, load_stage_limits
 
 
@@ -65,6 +69,7 @@ class XYStageNode(Node):
                                           latency=float(params['command_latency']),
                                           settle_timeout=float(params['settle_timeout']))
         self._now: float | None = None
+        self._feedback = FeedbackGapMonitor()
         self._ticks = 0
         self._in_flight: dict[int, _GoalInFlight] = {}
         self._cmd_pub = self.create_publisher(StageSetpoint, 'xy_stage/command', COMMAND)
@@ -91,6 +96,12 @@ class XYStageNode(Node):
             self.controller.measure(msg.pose.position.x, msg.pose.position.y)
             aborted = self.controller.abort_all('the simulation was reset', stamp=now)
         self._now = now
+        gap = self._feedback.observe(now)
+        if gap is not None:
+            self.get_logger().warning(
+                f'fell behind the simulation: {gap.missed} pose message(s) between {gap.after:.3f} and '
+                f'{gap.before:.3f} s never processed, their duty cycles skipped '
+                f'({self._feedback.missed_total} missed since start)', throttle_duration_sec=2.0)
         self.controller.measure(msg.pose.position.x, msg.pose.position.y)
         self._pass_on_cancel_requests()
         setpoint, finished = self.controller.tick(now)
