@@ -289,15 +289,10 @@ def test_player_services_offset_and_refusals(graph, probe, tmp_path):
 def test_60s_of_every_sim_topic_at_1khz_loses_nothing(graph, tmp_path):
     """The simulator for 60 s of sim time, every topic recorded: no sample or message missing."""
     from rclpy.serialization import deserialize_message
-    from ros_harness import executable_path
 
     from whisker_bringup.bag import open_bag, read_all
     from whisker_interfaces.msg import WhiskerDeflection
 
-    try:
-        executable_path('whisker_sim', 'sim')
-    except FileNotFoundError:
-        pytest.skip('whisker_sim sim node not built')
     rec = graph.start('whisker_bringup', 'recorder',
                       params={'output': str(tmp_path / 'soak'), 'use_sim_time': True})
     time.sleep(2.0)
