@@ -64,6 +64,16 @@ def node_command(
     return cmd
 
 
+def wait_until(predicate: Callable[[], bool], *, timeout: float, poll: float = 0.01) -> bool:
+    """Poll ``predicate`` until it holds (True) or ``timeout`` seconds pass (False)."""
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(poll)
+    return True
+
+
 def process_cpu_s(pid: int) -> float:
     """CPU seconds used so far by every thread of process ``pid`` (nanosecond schedstat)."""
     total = 0

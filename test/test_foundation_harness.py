@@ -28,12 +28,9 @@ def alive(pid: int) -> bool:
 
 def gone_within(pid: int, seconds: float = 5.0) -> bool:
     """True once ``pid`` is dead or a zombie; a SIGKILL takes effect asynchronously, so poll."""
-    deadline = time.monotonic() + seconds
-    while alive(pid):
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.02)
-    return True
+    from ros_harness import wait_until
+
+    return wait_until(lambda: not alive(pid), timeout=seconds)
 
 
 def run_inner_pytest(tmp_path: Path, body: str, *extra: str) -> tuple[subprocess.CompletedProcess, list[int]]:
@@ -124,7 +121,6 @@ def test_wait_for_reports_the_topic_and_count_on_timeout(probe):
 def test_probe_takes_a_1khz_stream_with_little_cpu(graph, probe):
     """The probe keeps up with the sim's stream (100 messages per second) on a fraction of a
     core, so the processes under test keep the machine's cores."""
-    import time
 
     from whisker_interfaces.msg import WhiskerDeflection
 

@@ -14,6 +14,7 @@ import time
 
 import pytest
 from geometry_msgs.msg import PoseStamped
+from ros_harness import wait_until
 
 from whisker_interfaces.action import MoveTo
 from whisker_interfaces.msg import StageSetpoint, StageState
@@ -145,10 +146,7 @@ def test_invalid_goal_aborted_with_reason_and_node_keeps_running(rig, graph, x, 
 
 
 def _wait_until(predicate, timeout=60):
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        assert time.monotonic() < deadline, 'condition not met in time'
-        time.sleep(0.01)
+    assert wait_until(predicate, timeout=timeout), 'condition not met in time'
 
 
 def test_preempt_and_cancel(rig):
