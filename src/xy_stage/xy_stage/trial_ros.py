@@ -76,7 +76,7 @@ class RosTrialRunner:
         node.create_subscription(WhiskerDeflection, 'whiskers/deflection', self._on_deflection, SENSOR_STREAM)
         node.create_subscription(PoseStamped, 'xy_stage/pose', self._on_pose, SENSOR_STREAM)
         node.create_subscription(StageState, 'xy_stage/state', self._on_state, SENSOR_STREAM)
-        node.create_subscription(ContactEvent, 'mi/contact', self._on_contact, COMMAND)
+        self._contact_sub = node.create_subscription(ContactEvent, 'mi/contact', self._on_contact, COMMAND)
         node.create_subscription(Clock, '/clock', self._on_clock, CONTROL_FEEDBACK)
 
     # -------------------------------------------------------------- subscriptions
@@ -155,6 +155,10 @@ class RosTrialRunner:
         start = start_position(spec, geometry, protocol)
         # The controller publishes its state once it knows where the stage is: ready for goals.
         self._wait('an xy_stage/state (the xy_stage node)', lambda: bool(self._state))
+        # Contact events are volatile: one sent before discovery matched this subscription with the
+        # MI controller's publisher would be lost, and the trial would have no onset.
+        self._wait('a publisher on mi/contact (the mi_controller node)',
+                   lambda: self._contact_sub.get_publisher_count() > 0)
         for x, y in route(self._position(), start, geometry, protocol):
             self.move_to(x, y, self.limits.max_speed)
         self._wait('the deflection stream', lambda: self._latest_index >= 0)
