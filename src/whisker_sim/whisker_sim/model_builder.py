@@ -29,6 +29,7 @@ Dump a model for inspection::
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
@@ -39,6 +40,7 @@ import numpy as np
 
 from whisker_sim.beam import BeamSpec, Chain, damping_beta, discretise, integrator_beta
 from whisker_sim.config import load_robot_config, object_names
+from whisker_sim.variability import ModelVariation, WhiskerDraw
 
 WHISKERS_PER_ROW = 4
 ROW_AZIMUTH_STEP = math.pi / 3.0
@@ -112,6 +114,18 @@ def beam_spec(config: dict[str, Any], rig: str, length: float) -> BeamSpec:
                     follicle_stiffness=None if f['rigid'] else float(f['stiffness']))
 
 
+def varied_beam(spec: BeamSpec, draw: WhiskerDraw | None) -> BeamSpec:
+    """``spec`` with one module's manufacturing spread: length, diameter, modulus, follicle."""
+    if draw is None:
+        return spec
+    follicle = None if spec.follicle_stiffness is None else spec.follicle_stiffness * draw.follicle_factor
+    return dataclasses.replace(spec, length=spec.length * draw.length_factor,
+                               base_radius=spec.base_radius * draw.diameter_factor,
+                               tip_radius=spec.tip_radius * draw.diameter_factor,
+                               youngs_modulus=spec.youngs_modulus * draw.youngs_factor,
+                               follicle_stiffness=follicle)
+
+
 def g1_module_geometry(config: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
     """Base positions (x, z) in the row plane and depression angles of the G1 whisker row.
 
@@ -144,8 +158,9 @@ def g1_module_geometry(config: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
 
 class _Builder:
     def __init__(self, config: dict[str, Any], rig: str, object_name: str, rows: int, segments: int,
-                 timestep: float) -> None:
+                 timestep: float, variation: ModelVariation | None = None) -> None:
         self.config = config
+        self.variation = variation
         self.rig = rig
         self.object_name = object_name
         self.rows = rows
@@ -189,8 +204,12 @@ class _Builder:
 
     # -- whiskers ------------------------------------------------------------------------
     def whisker(self, parent: ET.Element, name: str, spec: BeamSpec, *, pos: np.ndarray,
-                axes: np.ndarray, module_mass: float | None) -> WhiskerInfo:
-        """Add module (g1) or mount (stage), follicle and chain of one whisker under ``parent``."""
+                axes: np.ndarray, module_mass: float | None, rest_curvature: float = 0.0) -> WhiskerInfo:
+        """Add module (g1) or mount (stage), follicle and chain of one whisker under ``parent``.
+
+        ``rest_curvature`` [1/m] bends the unloaded shaft in its x-z plane: each segment's frame
+        turns by curvature x segment spacing about local y (the springs rest in that shape).
+        """
         chain = discretise(spec, self.segments)
         if self.integrator_beta > 0.0:     # implicit stiffness: stable at any beta, at least h K of damping
             beta = damping_beta(chain, timestep=self.timestep, min_beta_timesteps=0.0)
@@ -235,7 +254,12 @@ class _Builder:
             if index > 0:
                 seg = f'{name}_s{index - 1}'
                 parent_start = chain.bodies[index - 1].start
-                body_el = _sub(body_el, 'body', name=seg, pos=[0.0, 0.0, body.start - parent_start])
+                spacing = body.start - parent_start
+                if rest_curvature:
+                    body_el = _sub(body_el, 'body', name=seg, pos=[0.0, 0.0, spacing],
+                                   euler=[0.0, rest_curvature * spacing, 0.0])
+                else:
+                    body_el = _sub(body_el, 'body', name=seg, pos=[0.0, 0.0, spacing])
                 k = float(chain.joint_stiffness[index - 1])
                 jx, jy = f'{seg}_x', f'{seg}_y'
                 c = joint_beta * k
@@ -269,7 +293,8 @@ class _Builder:
         self.scene_shapes.append(dict(name='head', shape='cone', body='head',
                                       size=[head_cfg['bottom_radius'], head_cfg['top_radius'],
                                             head_cfg['height']]))
-        bases, angles = g1_module_geometry(self.config)
+        bases, angles = g1_module_geometry(self.config)     # placed for the nominal lengths
+        mounting = np.zeros(3) if self.variation is None else np.asarray(self.variation.mounting_offset)
         whiskers = []
         for row in range(self.rows):
             alpha = row * ROW_AZIMUTH_STEP
@@ -280,8 +305,13 @@ class _Builder:
                                  [0.0, -1.0, 0.0],
                                  [math.cos(phi), 0.0, -math.sin(phi)]]) @ rot.T
                 pos = rot @ np.array([bx, 0.0, bz])
-                whiskers.append(self.whisker(head, f'r{row}w{k}', beam_spec(self.config, 'g1', length),
-                                             pos=pos, axes=axes, module_mass=float(head_cfg['module_mass'])))
+                draw = None if self.variation is None else self.variation.whisker(row * WHISKERS_PER_ROW + k)
+                if draw is not None:
+                    pos = pos + mounting
+                whiskers.append(self.whisker(head, f'r{row}w{k}',
+                                             varied_beam(beam_spec(self.config, 'g1', length), draw),
+                                             pos=pos, axes=axes, module_mass=float(head_cfg['module_mass']),
+                                             rest_curvature=0.0 if draw is None else draw.rest_curvature))
         obj = self.g1_object()
         return BuiltModel(xml='', rig='g1', object=obj, rows=self.rows, segments=self.segments,
                           timestep=self.timestep, whiskers=whiskers, head_body='head',
@@ -299,7 +329,12 @@ class _Builder:
         diameter = float(objects['diameters'][index])
         radius = diameter / 2.0
         half_len = float(objects['length']) / 2.0
-        body = _sub(self.world, 'body', name='object', pos=[x0, y0, 0.0])
+        if self.variation is None:
+            body = _sub(self.world, 'body', name='object', pos=[x0, y0, 0.0])
+        else:       # placed by hand each session: position, height and yaw errors
+            dx, dy, dz = self.variation.object_offset
+            body = _sub(self.world, 'body', name='object', pos=[x0 + dx, y0 + dy, dz],
+                        euler=[0.0, 0.0, self.variation.object_yaw])
         base_h = (top - radius) / 2.0
         _sub(body, 'geom', name='object_base', type='box', pos=[0.0, 0.0, base_h],
              size=[radius, half_len, base_h], **{'class': 'object'})
@@ -321,8 +356,12 @@ class _Builder:
         self.protraction_actuators = []
         follicle_pos = np.asarray(cfg['follicle']['position'], float)
         axes = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
-        whisker = self.whisker(self.world, 'w0', beam_spec(self.config, 'stage', cfg['whisker']['length']),
-                               pos=follicle_pos, axes=axes, module_mass=None)
+        draw = None if self.variation is None else self.variation.whisker(0)
+        mount_pos = follicle_pos if draw is None else follicle_pos + np.asarray(self.variation.mounting_offset)
+        whisker = self.whisker(self.world, 'w0',
+                               varied_beam(beam_spec(self.config, 'stage', cfg['whisker']['length']), draw),
+                               pos=mount_pos, axes=axes, module_mass=None,
+                               rest_curvature=0.0 if draw is None else draw.rest_curvature)
         _sub(self.world, 'geom', name='follicle_case', type='box', size='0.008 0.012 0.008',
              pos=follicle_pos - np.array([0.0, 0.013, 0.0]), **{'class': 'visual'})
         self.scene_shapes.append(dict(name='follicle_case', shape='box', body='world',
@@ -340,10 +379,12 @@ class _Builder:
         _sub(by, 'inertial', pos='0 0 0', mass=mass, diaginertia=[mass * 1e-3] * 3)
         radius, height = float(cfg['pole']['radius']), float(cfg['pole']['height'])
         if present:
+            # The pole as clamped on the carriage this session (x, y placement error).
+            px, py = (0.0, 0.0) if self.variation is None else self.variation.object_offset[:2]
             _sub(by, 'geom', name='pole', type='cylinder', size=[radius, height / 2.0],
-                 pos=[0.0, 0.0, height / 2.0], **{'class': 'object'})
+                 pos=[px, py, height / 2.0], **{'class': 'object'})
             self.scene_shapes.append(dict(name='pole', shape='cylinder', body='pole',
-                                          pos=[0.0, 0.0, height / 2.0], axis=[0.0, 0.0, 1.0],
+                                          pos=[px, py, height / 2.0], axis=[0.0, 0.0, 1.0],
                                           size=[2 * radius, 2 * radius, height]))
         for axis, m_eff in (('x', 2.0 * mass), ('y', mass)):
             _sub(self.actuator, 'position', name=f'stage_{axis}_position', joint=f'stage_{axis}',
@@ -371,8 +412,13 @@ def _cone_vertices(bottom_radius: float, top_radius: float, height: float, sides
 
 
 def build_model(config: dict[str, Any] | None = None, *, rig: str = 'g1', object_name: str | None = None,
-                rows: int = 1, segments: int | None = None, timestep: float | None = None) -> BuiltModel:
+                rows: int = 1, segments: int | None = None, timestep: float | None = None,
+                variation: ModelVariation | None = None) -> BuiltModel:
     """Generate the MJCF of ``rig`` with ``object_name`` (None: the rig's default object).
+
+    ``variation`` (``Variability.model_variation()``) builds one robot and session: each
+    module's beam and rest shape, the head's (follicle case's) mounting error, the object's
+    placement. None builds the nominal robot.
 
     Raises ValueError naming the problem for an unknown rig or object, bad rows or segments.
     """
@@ -394,7 +440,7 @@ def build_model(config: dict[str, Any] | None = None, *, rig: str = 'g1', object
     if timestep <= 0 or abs(ratio - round(ratio)) > 1e-9:
         raise ValueError(f'timestep {timestep} must be > 0 and divide the sample period '
                          f'{sim["sample_period"]}')
-    builder = _Builder(config, rig, object_name, int(rows), segments, timestep)
+    builder = _Builder(config, rig, object_name, int(rows), segments, timestep, variation)
     built = builder.g1() if rig == 'g1' else builder.stage()
     # Per whisker, a contact sensor counting the contacts of its subtree (every contact of a
     # whisker geom: they collide with objects and the table only). Sensors are evaluated in

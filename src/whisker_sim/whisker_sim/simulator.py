@@ -11,6 +11,14 @@ after any sample of the last batch (what a state topic published at that sample 
 
 Time: ``time`` is ``sample_index * sample_period`` since the last reset (exact, no drift);
 the whiskers are settled under gravity for ``simulation.settle_time`` before time zero.
+
+Variability (``whisker_sim.variability``): the simulator is one robot (``robot_seed``) in one
+session (``session_seed``) of a profile (``ideal``: the nominal robot, the default here;
+``realistic``: the default of the sim node and the experiments). The robot and session shape
+the model (each module's beam, the mountings, the object's placement) and the Hall sensors
+(per-module gain, offset, coupling, drift, 1/f noise); per trial, whisk and move the contact
+friction, whisk jitter and the arm's repeatability vary. Labels (``ground_truth``, the head
+and stage positions) are what the robot's encoders and the experimenter know: nominal.
 """
 
 from __future__ import annotations
@@ -29,6 +37,8 @@ from whisker_sim.config import load_robot_config, object_names, validate_robot_c
 from whisker_sim.hall import HallSensorModel
 from whisker_sim.kinematics import LimitedAccelerationTracker
 from whisker_sim.model_builder import BuiltModel, build_model
+from whisker_sim.variability import Variability, VariabilityProfile
+from whisker_sim.whisk_command import WhiskTrajectory
 
 _NAN3 = np.full(3, math.nan)
 
@@ -58,12 +68,18 @@ class WhiskerSimulator:
         rows: G1 rows of 4 whiskers (1..6); 1 for the stage rig.
         segments: whisker segments N (None: robot.yaml simulation.segments).
         timestep: physics step [s] (None: robot.yaml); must divide the sample period.
-        seed: seed of the Hall sensors' noise; ``reset(seed)`` restarts it.
+        seed: seed of the Hall sensors' white noise; ``reset(seed)`` restarts it.
+        variability: profile name or ``VariabilityProfile`` ('ideal': no variability).
+        robot_seed: which robot instance of the profile (per-module spread).
+        session_seed: which session of that robot; :meth:`new_session` starts another.
+        variability_file: the variability.yaml to read a profile name from (None: the package's).
     """
 
     def __init__(self, config: dict[str, Any] | str | Path | None = None, *, rig: str = 'g1',
                  object_name: str | None = None, rows: int = 1, segments: int | None = None,
-                 timestep: float | None = None, seed: int = 0) -> None:
+                 timestep: float | None = None, seed: int = 0,
+                 variability: str | VariabilityProfile = 'ideal', robot_seed: int = 0, session_seed: int = 0,
+                 variability_file: str | Path | None = None) -> None:
         if config is None or isinstance(config, (str, Path)):
             config = load_robot_config(config)
         else:
@@ -73,13 +89,21 @@ class WhiskerSimulator:
         self._segments = segments
         self._timestep = timestep
         self.seed = seed
+        self._variability_file = variability_file
+        self.variability = Variability.create(variability, rig=rig, robot_seed=robot_seed,
+                                              session_seed=session_seed, path=variability_file)
         self._build(rig, object_name, rows)
         self.reset(seed)
 
     # -- construction ------------------------------------------------------------------------
     def _build(self, rig: str, object_name: str | None, rows: int) -> None:
+        if self.variability.rig != rig:         # the other rig's modules, same robot and session seeds
+            self.variability = Variability.create(self.variability.profile, rig=rig,
+                                                  robot_seed=self.variability.robot.robot_seed,
+                                                  session_seed=self.variability.session.session_seed)
         built = build_model(self.config, rig=rig, object_name=object_name, rows=rows,
-                            segments=self._segments, timestep=self._timestep)
+                            segments=self._segments, timestep=self._timestep,
+                            variation=self.variability.model_variation())
         model = mujoco.MjModel.from_xml_string(built.xml)
         data = mujoco.MjData(model)
         self.built: BuiltModel = built
@@ -172,17 +196,36 @@ class WhiskerSimulator:
             self._stage_horizon = float(st['extrapolation_horizon'])
             self._pole_body = bid(built.pole_body)
         self._stage_ff_active = False       # stage rig: a setpoint's feed-forward velocity is playing
-        self.hall = HallSensorModel.from_config(rig_cfg['hall'], seed=self.seed)
+        self._hall_config = rig_cfg['hall']
         self._n_whiskers = n_w
+        self.hall = self._hall_model()
+        self._nominal_friction = model.geom_friction.copy()
+        self._arm_error = (np.zeros(3), np.zeros(3), self._tracker.position.copy() if self._tracker else None)
         self._scene_shapes = self._scene_shapes_in_bodies()
+
+    def _hall_model(self) -> HallSensorModel:
+        """The Hall sensors of this robot and session (the nominal ones on the ideal profile)."""
+        if self.variability.is_ideal:
+            return HallSensorModel.from_config(self._hall_config, seed=self.seed)
+        hall = self._hall_config
+        return HallSensorModel(**self.variability.hall_parameters(hall, self._n_whiskers),
+                               noise_std=hall['noise_std'], quantisation=hall['quantisation'], rails=hall['rails'],
+                               seed=self.seed,
+                               extra_noise=self.variability.sensor_noise(self._n_whiskers, self.sample_period))
 
     # -- state -------------------------------------------------------------------------------
     def reset(self, seed: int | None = None) -> None:
-        """Back to the home pose, whiskers settled, time zero; reseed the Hall noise (None: same seed)."""
+        """Back to the home pose, whiskers settled, time zero; reseed the Hall noise (None: same seed).
+
+        The session's trial streams restart too: a reset replays the session from its start.
+        """
         if seed is not None:
             self.seed = seed
         model, data = self.model, self.data
         self._last_batch = None
+        if not self.variability.is_ideal:
+            self.variability.restart_streams()
+            self.hall = self._hall_model()
         mujoco.mj_resetData(model, data)
         if self.rig == 'g1':
             home = np.array(self.config['g1_rig']['head']['home'], float)
@@ -208,7 +251,50 @@ class WhiskerSimulator:
         data.time = 0.0
         self.sample_index = 0
         self.hall.reseed(self.seed)
+        if self._tracker is not None:
+            self._arm_error = (np.zeros(3), np.zeros(3), self._tracker.position.copy())
+        self.begin_trial()
 
+    def begin_trial(self) -> dict[str, float]:
+        """Draw a new trial: contact friction and, on the stage rig, the stage's repeatability
+        error (added to every setpoint of the trial), controller latency change [s] and
+        duty-cycle phase (fraction of a duty cycle) for the trial protocol to apply.
+
+        ``reset`` calls it; a stage trial protocol calls it per trial. Returns the draws;
+        nothing changes on the ideal profile."""
+        self._stage_error = np.zeros(2)
+        if self.variability.is_ideal:
+            return {'friction_factor': 1.0, 'latency_delta': 0.0, 'duty_cycle_phase': 0.0}
+        factor = self.variability.friction_factor()
+        self.model.geom_friction[:, 0] = self._nominal_friction[:, 0] * factor
+        draws = {'friction_factor': factor, 'latency_delta': 0.0, 'duty_cycle_phase': 0.0}
+        if self.rig == 'stage':
+            stage = self.variability.stage_trial()
+            self._stage_error = np.asarray(stage.position_error)
+            draws.update(latency_delta=stage.latency_delta, duty_cycle_phase=stage.duty_cycle_phase)
+        return draws
+
+    def new_session(self, session_seed: int) -> None:
+        """Start another session of the same robot: new drift, placements, mounting; rebuild, reset."""
+        self.variability.new_session(session_seed)
+        self._build(self.rig, self.object_name, self.rows)
+        self.reset()
+
+    def describe_variability(self) -> dict[str, Any]:
+        """The profile, seeds and every draw of this robot and session (JSON-serialisable)."""
+        return self.variability.describe(self._n_whiskers)
+
+    def vary_whisk(self, trajectory: WhiskTrajectory) -> WhiskTrajectory:
+        """The whisk trajectory as this robot's whisking motors play it: the cycle's amplitude
+        (about the middle of its range) and timing jittered; unchanged on the ideal profile."""
+        factor, shift = self.variability.whisk_jitter()
+        if factor == 1.0 and shift == 0.0:
+            return trajectory
+        angles = trajectory.angles
+        mid = 0.5 * (angles.max(axis=0) + angles.min(axis=0))
+        varied = np.clip(mid + factor * (angles - mid), *self._whisk_range) if self.can_whisk else angles
+        times = trajectory.times_ns + int(round(shift * 1e9))
+        return WhiskTrajectory(trajectory.whisker_indices, times, varied)
     def set_scene(self, rig: str | None = None, object_name: str | None = None,
                   rows: int | None = None) -> None:
         """Rebuild the model with another rig, object or row count (unchanged where None) and reset.
@@ -282,10 +368,12 @@ class WhiskerSimulator:
             ctrl_rows, ctrl_columns = np.clip(angles, *self._whisk_range), self._whisk_act
         elif self._stage_ff_active:
             ctrl_rows, ctrl_columns = self._stage_setpoint_rows(n), self._stage_ctrl
-        mocap_rows = None
+        mocap_rows = head_rows = None
         tracker = self._tracker
         if tracker is not None and tracker.moving:
-            mocap_rows = tracker.advance(n, self.sample_period)
+            head_rows = mocap_rows = tracker.advance(n, self.sample_period)
+            if not self.variability.is_ideal:
+                mocap_rows = head_rows + self._arm_error_rows(head_rows)
         if n == 0:
             if before_stepping is not None:
                 before_stepping()
@@ -312,11 +400,22 @@ class WhiskerSimulator:
                               nstep=nstep, initial_warmstart=self._warmstart_now, state=states,
                               sensordata=sensordata, skip_checks=True)
         self.sample_index += n
-        self._last_batch = (n, states, sensordata, mocap_rows)
+        self._last_batch = (n, states, sensordata, head_rows)
         if self._follicle_qpos is None:
             return self.hall(np.zeros((n, self._n_whiskers, 2)))
         # The state after each sample's last substep; data holds the state after the batch.
         return self.hall(states[0, substeps - 1::substeps][:, self._qpos_in_state + self._follicle_qpos])
+
+    def _arm_error_rows(self, head_rows: np.ndarray) -> np.ndarray:
+        """The arm's repeatability error along a move: from the last move's error at the start to
+        this move's at the target, in proportion to the distance covered (no jump)."""
+        previous, current, start = self._arm_error
+        target = self._tracker.target
+        total = float(np.linalg.norm(target - start))
+        if total == 0.0:
+            return np.broadcast_to(current, head_rows.shape)
+        done = np.clip(1.0 - np.linalg.norm(target - head_rows, axis=1) / total, 0.0, 1.0)
+        return previous + done[:, None] * (current - previous)
 
     def _batch_buffers(self, nstep: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The rollout's control input and state and sensor outputs for ``nstep`` physics steps."""
@@ -382,6 +481,9 @@ class WhiskerSimulator:
         if not (isinstance(max_speed, (int, float, np.floating)) and math.isfinite(max_speed)
                 and max_speed > 0):
             raise ValueError(f'arm max_speed must be a positive number, got {max_speed!r}')
+        if not self.variability.is_ideal:
+            previous = self._arm_error_rows(self._tracker.position[None])[0]
+            self._arm_error = (previous, self.variability.arm_error(), self._tracker.position.copy())
         self._tracker.set_target(target, min(float(max_speed), self._arm_speed))
 
     def set_stage_setpoint(self, x: float, y: float, vx: float = 0.0, vy: float = 0.0) -> None:
@@ -402,6 +504,8 @@ class WhiskerSimulator:
                              f'{self._stage_lo.tolist()} .. {self._stage_hi.tolist()}')
         if np.any(np.abs(velocity) > self._stage_speed * (1.0 + 1e-6)):
             raise ValueError(f'stage velocity {velocity.tolist()} exceeds max_speed {self._stage_speed}')
+        if self._stage_error.any():              # this trial's repeatability error
+            position = np.clip(position + self._stage_error, self._stage_lo, self._stage_hi)
         self._stage_set = position
         self._stage_vel = velocity
         self._stage_set_time = self.time
