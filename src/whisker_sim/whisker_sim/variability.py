@@ -133,7 +133,8 @@ def parse_profile(name: str, body: Any, *, source: str = '<profile>', pink_band:
         raise VariabilityError(f'{where}: must be a mapping with sections {list(LEVELS) + ["calibration"]}')
     unknown = set(body) - set(LEVELS) - {'calibration'}
     if unknown:
-        raise VariabilityError(f'{where}: unknown section(s) {sorted(unknown)}; allowed: {list(LEVELS)} and calibration')
+        raise VariabilityError(f'{where}: unknown section(s) {sorted(unknown)}; '
+                               f'allowed: {list(LEVELS)} and calibration')
     magnitudes: dict[str, dict[str, Magnitude]] = {}
     for level, schema in MAGNITUDES.items():
         section = body.get(level)
@@ -469,8 +470,9 @@ class SensorNoise:
     The 1/f part is a sum of first-order low-pass (AR(1)) processes with corner frequencies one
     octave apart across ``band``, each of equal variance, whose sum has a 1/f spectrum within the
     band (about +/-1 dB); ``pink_std`` is the standard deviation of the sum. The walk adds
-    ``walk_std * sqrt(sample_period)`` per sample. State carries across batches, so the stream
-    does not depend on how it is cut into batches.
+    ``walk_std * sqrt(sample_period)`` per sample. State carries across batches and every
+    sample takes the same random numbers however the stream is cut into batches, so batches of
+    10 or 50 samples give the same noise (to floating-point rounding).
     """
 
     def __init__(self, *, n_whiskers: int, sample_period: float, pink_std: float, walk_std: float,
@@ -507,21 +509,25 @@ class SensorNoise:
 
     def sample(self, n: int) -> np.ndarray:
         """The next ``n`` samples (n, W, 2) [V]."""
-        if n > _CHUNK:     # the closed form costs n^2 per pole: long batches go in chunks
-            return np.concatenate([self.sample(min(_CHUNK, n - i)) for i in range(0, n, _CHUNK)])
-        out = np.zeros((n, *self.shape))
-        if n == 0:
-            return out
+        k = self.poles.size
+        z = self.rng.standard_normal((n, *self.shape, k + 1))   # per sample: K pole inputs, 1 walk step
+        return np.concatenate([self._filter(z[i:i + _CHUNK]) for i in range(0, n, _CHUNK)]) if n \
+            else np.zeros((0, *self.shape))
+
+    def _filter(self, z: np.ndarray) -> np.ndarray:
+        """Noise of one chunk from its random inputs (m, W, 2, K + 1); the closed form costs
+        m^2 per pole, so long batches go in chunks of at most ``_CHUNK`` samples."""
+        m = z.shape[0]
+        out = np.zeros((m, *self.shape))
         if self.pink_std > 0:
-            lower, decay = self._kernel(n)
-            e = self.rng.standard_normal((n, *self.shape, self.poles.size)) * self.innovation
+            lower, decay = self._kernel(m)
+            e = z[..., :-1] * self.innovation
             # x_t = a^(t+1) x_-1 + sum_j a^(t-j) e_j, per pole
             x = np.einsum('kij,jwck->iwck', lower, e) + decay[:, None, None, :] * self.state[None]
             self.state = x[-1]
             out += x.sum(axis=-1)
         if self.walk_step > 0:
-            steps = self.rng.standard_normal((n, *self.shape)) * self.walk_step
-            walk = self.walk[None] + np.cumsum(steps, axis=0)
+            walk = self.walk[None] + np.cumsum(z[..., -1] * self.walk_step, axis=0)
             self.walk = walk[-1]
             out += walk
         return out
