@@ -30,6 +30,7 @@ setup(
             'sweep = whisker_bringup.sweep_node:main',
             'demo = whisker_bringup.demo:main',
             'experiment = whisker_bringup.experiments.cli:main',
+            'calibrate = whisker_bringup.experiments.calibrate:main',
         ],
     },
 )

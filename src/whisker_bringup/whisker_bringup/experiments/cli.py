@@ -57,6 +57,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument('--max-runs', type=int, help='execute at most this many unfinished runs, then stop')
     p.add_argument('--no-analysis', action='store_true', help='only simulate; do not train, evaluate, report')
     p.add_argument('--no-progress', action='store_true', help='no progress bars')
+    p.add_argument('--replicates', type=int,
+                   help='repeat with seeds seed .. seed + N - 1 (independent sessions) for the fidelity table '
+                        '(default: config/fidelity.yaml, 3 full, 1 quick)')
     return p
 
 
@@ -64,6 +67,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser().parse_args(argv)
     if args.jobs is not None and args.jobs < 1:
         print(f'experiment: --jobs must be >= 1, got {args.jobs}', file=sys.stderr)
+        return 2
+    if args.replicates is not None and args.replicates < 1:
+        print(f'experiment: --replicates must be >= 1, got {args.replicates}', file=sys.stderr)
         return 2
     try:
         executor = load_executor(args.executor) if args.executor else None
@@ -83,6 +89,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             max_runs=args.max_runs,
             analyse=not args.no_analysis,
             progress=False if args.no_progress else None,
+            replicates=args.replicates,
         )
     except (ConfigError, RunConflictError, FileNotFoundError) as exc:
         print(f'experiment {args.name}: {exc}', file=sys.stderr)
@@ -102,6 +109,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f'experiment {args.name}: not analysed; run the same command again to finish and report')
     else:
         print(f'experiment {args.name}: report written to {result.report}')
+        if result.fidelity is not None:
+            n = len(result.replicates)
+            print(f'experiment {args.name}: fidelity over {n} session seed(s) in {result.fidelity}')
     return 0
 
 

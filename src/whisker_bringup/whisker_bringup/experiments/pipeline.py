@@ -19,9 +19,10 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import importlib
+import json
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -47,6 +48,8 @@ class ExperimentResult:
     out: Path
     config: dict[str, Any]
     code: dict[str, str]
+    replicates: list[ExperimentResult] = field(default_factory=list)   # every seed's result, this one first
+    fidelity: Path | None = None          # fidelity.json over the replicates (None: not analysed)
 
 
 def experiment_module(name: str) -> ModuleType:
@@ -110,6 +113,8 @@ def run_experiment(
     max_runs: int | None = None,
     analyse: bool = True,
     progress: bool | None = None,
+    replicates: int | None = None,
+    overrides: dict[str, Any] | None = None,
 ) -> ExperimentResult:
     """Run experiment ``name`` (resuming), then analyse it and write the report.
 
@@ -117,39 +122,100 @@ def run_experiment(
     ``jobs`` to every core; ``executor`` (any concurrent.futures.Executor) replaces the local
     process pool. ``max_runs`` executes at most that many unfinished runs and then stops
     without analysing if runs remain.
+
+    ``replicates`` (default: ``config/fidelity.yaml``, 3 for the full variant, 1 for quick)
+    repeats the whole experiment with seeds ``seed, seed + 1, ...``: independent sessions of
+    the same robot. Replicate 0 writes to ``bags``/``out`` as a single run would; replicate r
+    to ``<bags>-r<r>`` and ``<out>/replicate_<r>``. The report of replicate 0 then gains the
+    fidelity table over all of them (``fidelity.json``, ``fidelity.md``, ``fidelity.png`` in
+    ``out``). ``overrides`` (nested dict) go on top of the configuration of every replicate.
     """
-    module = experiment_module(name)
+    from whisker_bringup.experiments import fidelity
+
     variant = 'quick' if quick else 'full'
-    overrides = {} if seed is None else {'seed': int(seed)}
-    config = load_experiment_config(name, variant, path=config_path, overrides=overrides)
+    spec = fidelity.load_spec(name)
+    replicates = spec['replicates'][variant] if replicates is None else int(replicates)
+    if replicates < 1:
+        raise ValueError(f'replicates must be >= 1, got {replicates}')
+    base = load_experiment_config(name, variant, path=config_path, overrides=overrides)
+    base_seed = int(base['seed']) if seed is None else int(seed)
     bags_default, out_default = default_dirs(name, variant)
     bags_root = Path(bags) if bags is not None else bags_default
     out_dir = Path(out) if out is not None else out_default
+    code = provenance.code_version()  # once: every run of this invocation records the same
+    results = []
+    for r in range(replicates):
+        results.append(_run_replicate(
+            name, variant,
+            bags=bags_root if r == 0 else bags_root.with_name(f'{bags_root.name}-r{r}'),
+            out=out_dir if r == 0 else out_dir / f'replicate_{r}',
+            overrides={**(overrides or {}), 'seed': base_seed + r}, jobs=jobs, config_path=config_path,
+            executor=executor, max_runs=max_runs, analyse=analyse, progress=progress, code=code))
+    first = results[0]
+    first.replicates = results
+    if any(res.report is None for res in results):
+        first.report = None
+        return first
+    summaries = [json.loads((res.out / 'summary.json').read_text()) for res in results]
+    rows = fidelity.evaluate(spec, summaries)
+    files = fidelity.write(rows, out_dir, experiment=name, variant=variant,
+                           seeds=[base_seed + r for r in range(replicates)], code=code,
+                           calibration_scale=_calibration_scale(first.config, spec['rig']))
+    fidelity.append_to_report(first.report, files['md'].read_text(), files['png'])
+    first.fidelity = files['json']
+    return first
+
+
+def _calibration_scale(config: dict[str, Any], rig: str) -> float | None:
+    """The calibration scale of the profile the runs used (None if the config names none)."""
+    from whisker_sim.variability import load_profile
+
+    v = config.get('variability') or {}
+    if not v.get('profile') or not rig:
+        return None
+    return load_profile(v['profile'], v.get('file') or None).calibration[rig]
+
+
+def _run_replicate(
+    name: str,
+    variant: str,
+    *,
+    bags: Path,
+    out: Path,
+    overrides: dict[str, Any],
+    jobs: int | None,
+    config_path: str | None,
+    executor: cf.Executor | None,
+    max_runs: int | None,
+    analyse: bool,
+    progress: bool | None,
+    code: dict[str, str],
+) -> ExperimentResult:
+    """One complete run of the experiment with one seed: execute the unfinished runs, analyse."""
+    module = experiment_module(name)
+    config = load_experiment_config(name, variant, path=config_path, overrides=overrides)
     jobs = default_jobs() if jobs is None else int(jobs)
     runs = module.plan_runs(config)
-    code = provenance.code_version()  # once: every run of this invocation records the same
     t0 = time.perf_counter()
     summary = execute_runs(
         runs,
         module.run_worker,
-        root=bags_root,
+        root=bags,
         context=provenance.RunContext(config=config, code=code),
         jobs=jobs,
         executor=executor,
         progress=progress,
-        desc=f'{name} ({variant})',
+        desc=f'{name} ({variant}, seed {config["seed"]})',
         max_runs=max_runs,
     )
     wall = time.perf_counter() - t0
-    result = ExperimentResult(
-        report=None, execution=summary, bags=bags_root, out=out_dir, config=config, code=code
-    )
+    result = ExperimentResult(report=None, execution=summary, bags=bags, out=out, config=config, code=code)
     if len(summary.records) < len(runs) or not analyse:
         return result
     timing = execution_timing(
         module, summary, wall_s=wall, jobs=jobs, config_path=config_path, overrides=overrides
     )
     result.report = module.analyse(
-        config, bags_root=bags_root, out_dir=out_dir, execution=timing, progress=bool(progress), code=code
+        config, bags_root=bags, out_dir=out, execution=timing, progress=bool(progress), code=code
     )
     return result

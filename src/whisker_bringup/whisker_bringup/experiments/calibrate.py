@@ -1,0 +1,204 @@
+"""The ``calibrate`` command: fit the one free number of each rig against ONE number of its paper.
+
+The papers do not give the robot's session-to-session variability (sensor drift, placement and
+mounting errors). Those magnitudes are marked ``calibrated`` in whisker_sim's
+``config/variability.yaml`` and share one multiplier per rig, ``calibration.<rig>.scale``. This
+command runs the experiment at a few scales, reads the fitted quantity of ``config/fidelity.yaml``
+(Lepora: interrogation minimum shape error, 4 mm; Evans: the 13 x 50 template score, 65 %),
+interpolates the scale that reproduces the paper's value (linear in log scale between the
+bracketing points), writes it into the realistic profile and draws the fit as a PNG::
+
+    calibrate lepora2012 [--quick] [--scales 0.5 1 2] [--replicates 1] [--jobs N] [--no-write]
+
+Everything else in the fidelity table stays a prediction: it is never looked at here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import re
+import shutil
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from whisker_bringup.experiments import fidelity
+from whisker_bringup.experiments.config import ConfigError
+from whisker_bringup.experiments.pipeline import EXPERIMENTS, run_experiment, workspace_root
+
+PROFILE = 'realistic'
+
+
+def fitted_quantity(experiment: str) -> fidelity.Quantity:
+    """The quantity of ``experiment`` that calibration fits (fidelity.yaml, ``fitted: true``)."""
+    spec = fidelity.load_spec(experiment)
+    fitted = [q for q in spec['quantities'] if q.fitted]
+    if not fitted:
+        raise ConfigError(f'fidelity.yaml: {experiment} has no fitted quantity')
+    return fitted[0]
+
+
+def solve_scale(scales: Sequence[float], values: Sequence[float], target: float) -> tuple[float, bool]:
+    """The scale at which the measured quantity meets ``target``: piecewise linear in log(scale)
+    through the measured points (sorted by scale); outside their range, the nearest segment
+    extrapolated. Returns (scale, bracketed)."""
+    order = np.argsort(scales)
+    x = np.log(np.asarray(scales, dtype=float)[order])
+    y = np.asarray(values, dtype=float)[order]
+    if x.size < 2:
+        raise ValueError('calibration needs at least two scales')
+    for i in range(x.size - 1):
+        lo, hi = sorted((y[i], y[i + 1]))
+        if lo <= target <= hi and y[i + 1] != y[i]:
+            t = (target - y[i]) / (y[i + 1] - y[i])
+            return float(math.exp(x[i] + t * (x[i + 1] - x[i]))), True
+    # not bracketed: extrapolate the end segment nearer the target
+    i = 0 if abs(target - y[0]) < abs(target - y[-1]) else x.size - 2
+    slope = (y[i + 1] - y[i]) / (x[i + 1] - x[i])
+    if slope == 0:
+        raise ValueError(f'the quantity does not change with the scale ({y.tolist()}): cannot calibrate')
+    return float(math.exp(x[i] + (target - y[i]) / slope)), False
+
+
+_RIG_LINE = re.compile(r'^(?P<indent>\s+)(?P<rig>\w+): \{scale: (?P<scale>[^,}]+)(?P<rest>.*)$')
+
+
+def write_scale(path: Path, *, profile: str, rig: str, scale: float, fitted_note: str) -> None:
+    """Set ``profiles.<profile>.calibration.<rig>.scale`` in variability.yaml, keeping its comments.
+
+    The rig's entry must be a one-line flow mapping ``<rig>: {scale: s, target: '...'}`` under
+    the profile's block ``calibration:``; its ``fitted`` note is replaced.
+    """
+    lines = path.read_text().splitlines(keepends=True)
+    in_profile = in_calibration = False
+    for i, line in enumerate(lines):
+        stripped = line.strip()
+        indent = len(line) - len(line.lstrip())
+        if indent == 2 and stripped.endswith(':'):
+            in_profile, in_calibration = stripped[:-1] == profile, False
+        elif in_profile and stripped == 'calibration:':
+            in_calibration = True
+        elif in_calibration:
+            match = _RIG_LINE.match(line.rstrip('\n'))
+            if match and match['rig'] == rig:
+                rest = re.sub(r",\s*fitted: '[^']*'", '', match['rest'].rstrip().rstrip('}'))
+                lines[i] = f"{match['indent']}{rig}: {{scale: {scale:.4g}{rest}, fitted: '{fitted_note}'}}\n"
+                path.write_text(''.join(lines))
+                return
+    raise ConfigError(f'{path}: no line "{rig}: {{scale: ...}}" under profiles.{profile}.calibration')
+
+
+def plot_fit(scales: Sequence[float], values: Sequence[float], spreads: Sequence[float | None], *,
+             target: float, scale: float, quantity: fidelity.Quantity, path: Path, title: str) -> Path:
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.0, 4.0))
+    ax.errorbar(scales, values, yerr=[s or 0.0 for s in spreads], fmt='o-', color='#1f5fa8', capsize=3,
+                label='simulation (mean over session seeds)')
+    ax.axhline(target, color='#c0392b', ls='--', label=f'paper: {target:g} {quantity.unit}')
+    if quantity.tolerance:
+        ax.axhspan(target - quantity.tolerance, target + quantity.tolerance, color='#f5d5d0', alpha=0.6,
+                   label='tolerance')
+    ax.axvline(scale, color='k', lw=0.8, label=f'fitted scale {scale:.3g}')
+    ax.set_xscale('log')
+    ax.set_xlabel('calibration scale of the session variability')
+    ax.set_ylabel(f'{quantity.quantity} ({quantity.unit})')
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def calibrate(experiment: str, *, quick: bool, scales: Sequence[float], replicates: int, jobs: int | None,
+              write: bool, out: Path | None = None, progress: bool | None = None) -> dict[str, Any]:
+    """Run ``experiment`` at each scale, fit the scale, write it (``write``) and the fit's PNG/JSON."""
+    from whisker_sim.variability import default_variability_path, load_profile
+
+    variant = 'quick' if quick else 'full'
+    spec = fidelity.load_spec(experiment)
+    rig = spec['rig']
+    quantity = fitted_quantity(experiment)
+    target = float(quantity.paper)
+    root = workspace_root()
+    out = out or (root / ('docs/results/calibration' if not quick else 'results/calibration'))
+    work = root / 'results' / 'calibration' / experiment / variant
+    source = default_variability_path()
+    values, spreads = [], []
+    for s in scales:
+        variability = work / f'scale_{s:g}' / 'variability.yaml'
+        variability.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(source, variability)
+        write_scale(variability, profile=PROFILE, rig=rig, scale=float(s), fitted_note='trial scale')
+        result = run_experiment(
+            experiment, quick=quick, jobs=jobs, replicates=replicates, progress=progress,
+            bags=root / 'bags' / 'calibration' / experiment / variant / f'scale_{s:g}',
+            out=work / f'scale_{s:g}' / 'report',
+            overrides={'variability': {'profile': PROFILE, 'file': str(variability)}})
+        if result.fidelity is None:
+            raise RuntimeError(f'calibration run at scale {s:g} did not finish; run the command again to resume')
+        row = next(r for r in json.loads(result.fidelity.read_text())['quantities'] if r['fitted'])
+        values.append(float(row['simulation']))
+        spreads.append(row['spread'])
+        print(f'calibrate {experiment}: scale {s:g} -> {quantity.quantity} = {values[-1]:.3g} {quantity.unit}',
+              flush=True)
+    scale, bracketed = solve_scale(scales, values, target)
+    out.mkdir(parents=True, exist_ok=True)
+    from whisker_bringup.experiments import provenance
+
+    code = provenance.code_version()
+    note = (f'calibrate {experiment} ({variant}), scales {list(scales)}, {replicates} session seed(s), '
+            f'code {code.get("code_version")}')
+    if write:
+        write_scale(source, profile=PROFILE, rig=rig, scale=scale, fitted_note=note)
+        assert abs(load_profile(PROFILE, source).calibration[rig] - float(f'{scale:.4g}')) < 1e-12
+    record = {'experiment': experiment, 'variant': variant, 'rig': rig, 'quantity': quantity.quantity,
+              'unit': quantity.unit, 'paper': target, 'scales': list(scales), 'values': values, 'spreads': spreads,
+              'fitted_scale': scale, 'bracketed': bracketed, 'written': write, 'replicates': replicates,
+              'code_version': code.get('code_version')}
+    (out / f'{experiment}.json').write_text(json.dumps(record, indent=1))
+    plot_fit(scales, values, spreads, target=target, scale=scale, quantity=quantity, path=out / f'{experiment}.png',
+             title=f'{experiment} ({variant}): calibration of the session variability')
+    return record
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog='calibrate', description=__doc__.split('\n\n')[0])
+    p.add_argument('name', choices=sorted(EXPERIMENTS))
+    p.add_argument('--quick', action='store_true', help='calibrate on the quick variant (minutes; for trying)')
+    p.add_argument('--scales', type=float, nargs='+', default=[0.5, 1.0, 2.0], help='scales to run (>= 2, > 0)')
+    p.add_argument('--replicates', type=int, default=1, help='session seeds per scale')
+    p.add_argument('--jobs', type=int)
+    p.add_argument('--no-write', action='store_true', help='do not write the fitted scale into variability.yaml')
+    p.add_argument('--out', help='where the fit (JSON, PNG) goes (default: docs/results/calibration, quick: '
+                                 'results/calibration)')
+    args = p.parse_args(argv)
+    if len(args.scales) < 2 or any(not (s > 0 and math.isfinite(s)) for s in args.scales):
+        print(f'calibrate: --scales must be two or more positive numbers, got {args.scales}', file=sys.stderr)
+        return 2
+    if args.replicates < 1:
+        print(f'calibrate: --replicates must be >= 1, got {args.replicates}', file=sys.stderr)
+        return 2
+    try:
+        record = calibrate(args.name, quick=args.quick, scales=args.scales, replicates=args.replicates,
+                           jobs=args.jobs, write=not args.no_write, out=Path(args.out) if args.out else None)
+    except (ConfigError, ValueError, RuntimeError) as exc:
+        print(f'calibrate {args.name}: {exc}', file=sys.stderr)
+        return 1
+    state = 'written to the realistic profile' if record['written'] else 'not written (--no-write)'
+    print(f"calibrate {args.name}: fitted scale {record['fitted_scale']:.4g} "
+          f"({'interpolated' if record['bracketed'] else 'extrapolated'}), {state}")
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
