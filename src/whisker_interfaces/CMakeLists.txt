@@ -14,6 +14,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/GroundTruth.msg"
   "msg/Percept.msg"
   "msg/Posterior.msg"
+  "msg/SessionVariability.msg"
   "msg/StageSetpoint.msg"
   "msg/StageState.msg"
   "msg/WhiskCycle.msg"
