@@ -66,3 +66,25 @@ def test_marker_array():
     with pytest.raises(ValueError, match='unknown shape'):
         torus = {'shape': 'torus', 'position': (0, 0, 0), 'size': (1, 1, 1)}
         messages.marker_array([], [], np.zeros((0, 3)), [torus], stamp_ns=0, frame_id='world')
+
+
+def test_session_variability_message_carries_the_draws_as_json():
+    from whisker_sim.simulator import WhiskerSimulator
+
+    sim = WhiskerSimulator(rig='stage', variability='realistic', robot_seed=3, session_seed=11)
+    description = sim.describe_variability()
+    msg = messages.session_variability_message(description, stamp_ns=2_500_000)
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (0, 2_500_000)
+    assert (msg.profile, msg.robot_seed, msg.session_seed, msg.rig) == ('realistic', 3, 11, 'stage')
+    assert messages.session_variability_draws(msg) == description
+    # The same session gives the same text (sorted keys), another session other draws.
+    assert messages.session_variability_message(description, stamp_ns=0).draws_json == msg.draws_json
+    sim.new_session(12)
+    other = messages.session_variability_message(sim.describe_variability(), stamp_ns=0)
+    assert messages.session_variability_draws(other)['session'] != description['session']
+
+
+def test_session_variability_message_refuses_seeds_beyond_uint32():
+    description = {'profile': 'ideal', 'rig': 'g1', 'robot_seed': 2**32, 'session_seed': 0}
+    with pytest.raises(ValueError, match=r'robot_seed must be an integer in 0\.\.4294967295, got 4294967296'):
+        messages.session_variability_message(description, stamp_ns=0)

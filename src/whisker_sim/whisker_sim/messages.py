@@ -14,6 +14,7 @@ message only until the next call.
 from __future__ import annotations
 
 import array
+import json
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -25,9 +26,10 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
-from whisker_interfaces.msg import GroundTruth, WhiskerDeflection
+from whisker_interfaces.msg import GroundTruth, SessionVariability, WhiskerDeflection
 
 NS_PER_S = 1_000_000_000
+UINT32_MAX = 2**32 - 1
 
 
 def time_msg(ns: int) -> Time:
@@ -203,6 +205,33 @@ class GroundTruthMessages:
         msg.pole_radial_distance = float(truth['pole_radial_distance'])
         msg.in_contact = [bool(v) for v in truth['in_contact']]
         return msg
+
+
+def session_variability_message(description: Mapping[str, Any], *, stamp_ns: int) -> SessionVariability:
+    """sim/variability of a ``WhiskerSimulator.describe_variability()`` dict, stamped ``stamp_ns``.
+
+    Profile, seeds and rig are copied into their own fields (a subscriber can select on them
+    without parsing JSON); ``draws_json`` is the whole dict as strict JSON with sorted keys, so
+    the same session always gives the same text. ValueError if a seed does not fit the
+    message's uint32 or a draw is not finite.
+    """
+    seeds = {key: description[key] for key in ('robot_seed', 'session_seed')}
+    for key, value in seeds.items():
+        if not isinstance(value, int) or isinstance(value, bool) or not 0 <= value <= UINT32_MAX:
+            raise ValueError(f'SessionVariability.{key} must be an integer in 0..{UINT32_MAX}, got {value!r}')
+    msg = SessionVariability()
+    set_time(msg.header.stamp, stamp_ns)
+    msg.profile = str(description['profile'])
+    msg.robot_seed = seeds['robot_seed']
+    msg.session_seed = seeds['session_seed']
+    msg.rig = str(description['rig'])
+    msg.draws_json = json.dumps(description, sort_keys=True, allow_nan=False)
+    return msg
+
+
+def session_variability_draws(msg: SessionVariability) -> dict[str, Any]:
+    """The ``describe_variability()`` dict a SessionVariability carries (the inverse of the above)."""
+    return json.loads(msg.draws_json)
 
 
 WHISKER_COLOUR = ColorRGBA(r=0.85, g=0.85, b=0.80, a=1.0)
