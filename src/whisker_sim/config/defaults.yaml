@@ -12,6 +12,14 @@ sim:
     segments: 0                # rigid segments per whisker N; 0 = robot.yaml simulation.segments
     timestep: 0.0              # physics step [s]; 0 = robot.yaml simulation.timestep
     seed: 0                    # Hall-effect noise seed
+    # How the simulated robot varies (config/variability.yaml): 'realistic' (manufacturing
+    # spread, session drift and placement, per-trial jitter, 1/f noise) or 'ideal' (the nominal
+    # robot); another profile of variability_file by its name.
+    variability_profile: realistic
+    robot_seed: 0              # which robot instance of the profile (integer 0 .. 2^32-1)
+    session_seed: 0            # which session of that robot (integer 0 .. 2^32-1); sim/reset starts others
+    # Variability file; '' = the package's config/variability.yaml.
+    variability_file: ''
     # Simulated seconds per wall-clock second (steady clock); <= 0: as fast as possible.
     real_time_factor: 1.0
     start_paused: false

@@ -20,14 +20,22 @@ answer only once everything stepped before them is published. Everything that to
 locking and a command takes effect at a well-defined sample. Subscription and service
 callbacks run on the executor thread and only hand work over.
 
+Variability (``whisker_sim.variability``): the node simulates one robot (``robot_seed``) of a
+variability profile (``variability_profile``, ``realistic`` by default) in one session
+(``session_seed``; ``sim/reset`` with a session seed starts another). Every whisk trajectory is
+played with this robot's per-cycle amplitude and timing jitter, and the session's draws are
+published latched on ``sim/variability`` at start and after every reset or scene change.
+
 Rejected commands (out of range, NaN, unknown joints, wrong rig) are logged as WARN with the
-reason; the node keeps running.
+reason; the node keeps running. Bad start parameters (including a bad variability profile,
+file or seed) stop the node with one line naming the parameter and what is allowed.
 """
 
 from __future__ import annotations
 
 import math
 import queue
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -47,7 +55,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from whisker_interfaces.msg import ArmCommand, GroundTruth, StageSetpoint, WhiskerDeflection
+from whisker_interfaces.msg import ArmCommand, GroundTruth, SessionVariability, StageSetpoint, WhiskerDeflection
 from whisker_interfaces.srv import Reset, SetPause, SetScene, Step
 from whisker_sim import messages
 from whisker_sim.config import load_robot_config
@@ -56,6 +64,7 @@ from whisker_sim.pacing import RealTimePacer
 from whisker_sim.qos import CLOCK, COMMAND, LATCHED, SENSOR_STREAM
 from whisker_sim.ros_params import declare_defaults
 from whisker_sim.simulator import SampleState, WhiskerSimulator
+from whisker_sim.variability import VariabilityError, VariabilityProfile, load_profile, profile_names
 from whisker_sim.whisk_command import WhiskCommand, parse_trajectory
 
 PACKAGE = 'whisker_sim'
@@ -64,9 +73,43 @@ RIG_FRAMES = {'g1': 'head', 'stage': 'table'}
 PRUNE_SAMPLES = 100     # drop past whisk way-points every 100 samples (it only bounds memory)
 PUBLISH_QUEUE_BATCHES = 4   # batches stepped but not yet published, at most (back-pressure)
 POLL_S = 0.1            # how often blocked threads look whether the node is shutting down
+SEED_MAX = messages.UINT32_MAX  # robot and session seeds travel as uint32 (SessionVariability)
 
 # A state topic's message builder factory: (state after a sample, its stamp) -> builder.
 StateBuilder = Callable[[SampleState, int], Callable[[], Any]]
+
+
+class SimParameterError(ValueError):
+    """A start parameter of the sim node is invalid; the message names it and what is allowed."""
+
+
+def check_seed(name: str, value: Any) -> int:
+    """``value`` as a robot or session seed: an integer in 0..SEED_MAX, else SimParameterError naming ``name``."""
+    if not isinstance(value, int) or isinstance(value, bool) or not 0 <= value <= SEED_MAX:
+        raise SimParameterError(f'sim parameter {name} must be an integer in 0..{SEED_MAX}, got {value!r}')
+    return value
+
+
+def load_variability(profile: str, variability_file: str) -> VariabilityProfile:
+    """The profile ``profile`` of ``variability_file`` ('' = the package's), validated.
+
+    SimParameterError names ``variability_profile`` for a name the file does not define (with
+    the names it does) and ``variability_file`` for a file that is missing or wrong (the
+    variability module's message names the file, the dotted key and what is allowed).
+    """
+    path = variability_file or None
+    try:
+        names = profile_names(path)
+    except VariabilityError as exc:
+        raise SimParameterError(f'sim parameter variability_file: {exc}') from exc
+    if profile not in names:
+        where = variability_file or 'the package\'s variability.yaml'
+        raise SimParameterError(
+            f'sim parameter variability_profile must be one of {names} (profiles of {where}), got {profile!r}')
+    try:
+        return load_profile(profile, path)
+    except VariabilityError as exc:
+        raise SimParameterError(f'sim parameter variability_file: {exc}') from exc
 
 
 class _RateGate:
@@ -87,24 +130,9 @@ class SimNode(Node):
         super().__init__('sim')
         p = declare_defaults(self, PACKAGE)
         if self.get_parameter('use_sim_time').value:
-            raise ValueError('sim: use_sim_time must be false: the simulator is the source of /clock')
-        for name in ('samples_per_message', 'unthrottled_messages_per_batch'):
-            if p[name] < 1:
-                raise ValueError(f'sim parameter {name} must be >= 1, got {p[name]}')
-        for name in ('joint_state_rate', 'arm_pose_rate', 'stage_pose_rate', 'ground_truth_rate',
-                     'marker_rate'):
-            if not math.isfinite(p[name]) or p[name] < 0.0:
-                raise ValueError(f'sim parameter {name} must be a finite rate >= 0 Hz, got {p[name]}')
-        config = load_robot_config(p['robot_config'] or None)
-        self._sim = WhiskerSimulator(
-            config,
-            rig=p['rig'],
-            object_name=p['object'] or None,
-            rows=p['rows'],
-            segments=p['segments'] or None,
-            timestep=p['timestep'] or None,
-            seed=p['seed'],
-        )
+            raise SimParameterError('sim parameter use_sim_time must be false: the simulator is the source of /clock')
+        self._check_parameters(p)
+        self._sim = self._make_simulator(p)
         self._params = p
         self._spm = p['samples_per_message']
         self._unthrottled_batch = p['samples_per_message'] * p['unthrottled_messages_per_batch']
@@ -128,6 +156,7 @@ class SimNode(Node):
         self._stage_pub = self.create_publisher(PoseStamped, 'xy_stage/pose', SENSOR_STREAM)
         self._truth_pub = self.create_publisher(GroundTruth, 'sim/ground_truth', SENSOR_STREAM)
         self._marker_pub = self.create_publisher(MarkerArray, 'whiskers/markers', LATCHED)
+        self._variability_pub = self.create_publisher(SessionVariability, 'sim/variability', LATCHED)
         self._on_scene_changed()
 
         self.create_subscription(ArmCommand, 'arm/command', self._on_arm_command, COMMAND)
@@ -145,6 +174,44 @@ class SimNode(Node):
             f'{self._scene_summary()}; real_time_factor {self._pacer.real_time_factor:g}, '
             f'{self._spm} samples per message ({self._unthrottled_batch} per physics call when unthrottled)'
             f'{", paused" if self._paused else ""}')
+
+    @staticmethod
+    def _check_parameters(p: dict[str, Any]) -> None:
+        """SimParameterError for a start parameter out of its range (before anything is built)."""
+        for name in ('samples_per_message', 'unthrottled_messages_per_batch'):
+            if p[name] < 1:
+                raise SimParameterError(f'sim parameter {name} must be >= 1, got {p[name]}')
+        for name in ('joint_state_rate', 'arm_pose_rate', 'stage_pose_rate', 'ground_truth_rate',
+                     'marker_rate'):
+            if not math.isfinite(p[name]) or p[name] < 0.0:
+                raise SimParameterError(f'sim parameter {name} must be a finite rate >= 0 Hz, got {p[name]}')
+        for name in ('robot_seed', 'session_seed'):
+            check_seed(name, p[name])
+
+    @staticmethod
+    def _make_simulator(p: dict[str, Any]) -> WhiskerSimulator:
+        """The simulator of the start parameters: robot description, scene and variability."""
+        profile = load_variability(p['variability_profile'], p['variability_file'])
+        try:
+            config = load_robot_config(p['robot_config'] or None)
+        except (ValueError, OSError) as exc:
+            raise SimParameterError(f'sim parameter robot_config: {exc}') from exc
+        try:
+            return WhiskerSimulator(
+                config,
+                rig=p['rig'],
+                object_name=p['object'] or None,
+                rows=p['rows'],
+                segments=p['segments'] or None,
+                timestep=p['timestep'] or None,
+                seed=p['seed'],
+                variability=profile,
+                robot_seed=p['robot_seed'],
+                session_seed=p['session_seed'],
+                variability_file=p['variability_file'] or None,
+            )
+        except ValueError as exc:      # the core's message names the value and what is allowed
+            raise SimParameterError(f'sim scene parameters (rig, object, rows, segments, timestep): {exc}') from exc
 
     # ----------------------------------------------------------------- lifecycle
 
@@ -339,11 +406,22 @@ class SimNode(Node):
         self._marker_period = 1.0 / p['marker_rate'] if p['marker_rate'] > 0.0 else 0.0
         self._next_marker = time.monotonic()
         self._pacer.anchor(sim.sample_index * self._sample_period)
+        self._publish_variability()
+
+    def _publish_variability(self) -> None:
+        """Publish this session's draws on sim/variability (latched), stamped with the current sim time.
+
+        Called with everything stepped before published (start, or a service after its drain),
+        so the draws precede the first sample they apply to."""
+        self._variability_pub.publish(
+            messages.session_variability_message(self._sim.describe_variability(), stamp_ns=self._now_ns()))
 
     def _scene_summary(self) -> str:
         sim = self._sim
+        v = sim.describe_variability()
         return (f"rig '{sim.rig}', object '{sim.object_name or 'none'}', {self._num_whiskers} whisker(s) "
-                f'{self._whisker_names}, timestep {sim.timestep:g} s')
+                f'{self._whisker_names}, timestep {sim.timestep:g} s, variability {v["profile"]!r} '
+                f'(robot seed {v["robot_seed"]}, session seed {v["session_seed"]})')
 
     def _now_ns(self) -> int:
         return self._sim.sample_index * self._sample_period_ns
@@ -423,6 +501,7 @@ class SimNode(Node):
             except ValueError as exc:
                 self._reject('whisk/trajectory', str(exc))
                 return
+            traj = self._sim.vary_whisk(traj)     # this robot's whisking motors: per-cycle jitter
             if not self._whisk.apply(traj, now):
                 self._reject('whisk/trajectory',
                              f'all points lie in the past (last at {traj.times_ns[-1] * 1e-9:.3f} s, '
@@ -445,8 +524,17 @@ class SimNode(Node):
 
     def _srv_reset(self, request: Reset.Request, response: Reset.Response) -> Reset.Response:
         def apply() -> str:
+            if request.session_seed > SEED_MAX:
+                raise ValueError(f'sim/reset: session_seed must be <= {SEED_MAX} (negative keeps the '
+                                 f'current session), got {request.session_seed}')
             self._drain()
-            self._sim.reset(seed=request.seed if request.seed >= 0 else None)
+            seed = request.seed if request.seed >= 0 else None
+            if request.session_seed >= 0:
+                if seed is not None:
+                    self._sim.seed = seed                      # the Hall noise seed the rebuild starts from
+                self._sim.new_session(request.session_seed)   # rebuilds the model and resets
+            else:
+                self._sim.reset(seed=seed)
             self._on_scene_changed()
             return f'reset to t = 0 ({self._scene_summary()})'
 
@@ -513,26 +601,33 @@ class SimNode(Node):
             elif param.name in self._params and param.value != self._params[param.name]:
                 return SetParametersResult(
                     successful=False,
-                    reason=f'{param.name} is read at start only (use sim/set_scene for rig/object/rows)')
+                    reason=f'{param.name} is read at start only (use sim/set_scene for rig/object/rows, '
+                           'sim/reset for the noise and session seeds)')
         return SetParametersResult(successful=True)
 
 
-def main(args: list[str] | None = None) -> None:
+def main(args: list[str] | None = None) -> int:
+    """Run the sim node; 1 (after one line on stderr naming the parameter) on bad start parameters."""
     end_with_launcher()
     rclpy.init(args=args)
     node = None
+    status = 0
     try:
         node = SimNode()
         node.start()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except SimParameterError as exc:
+        print(f'[sim] error: {exc}', file=sys.stderr, flush=True)
+        status = 1
     finally:
         if node is not None:
             node.stop()
             node.destroy_node()
         rclpy.try_shutdown()
+    return status
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())
