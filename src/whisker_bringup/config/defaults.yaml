@@ -29,6 +29,10 @@ recorder:
     compression: zstd
     # JSON object of string values stored as the bag's custom_data, e.g. '{"seed": "1"}'.
     custom_data: ''
+    # Latched topic of the simulator's session variability (whisker_interfaces/SessionVariability):
+    # the latest message's draws_json is stored as custom_data 'variability', whatever topics are
+    # recorded. '' stores none.
+    variability_topic: sim/variability
     # Start with recording paused (call ~/resume to start writing).
     start_paused: false
 

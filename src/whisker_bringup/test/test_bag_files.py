@@ -207,3 +207,20 @@ def test_decoded_payloads_match_rclpy(tmp_path):
     msg = deserialize_message(read_all(tmp_path / 'bag', ['/whiskers/deflection'])[2].data, WhiskerDeflection)
     assert msg.first_sample_index == 2 and list(msg.hall_y) == [0.25, 0.0]
     assert msg.header.stamp.nanosec == 2_000_000
+
+
+def test_custom_data_set_while_recording_survives_a_kill(tmp_path):
+    """set_custom_data writes a rosbag2 record at once: a killed writer's bag keeps it after reindex."""
+    writer = write_bag(tmp_path / 'bag', n=200)
+    writer.set_custom_data('variability', '{"session_seed": 4}')
+    for i in range(200, 220):  # in the open chunk only: lost on a kill
+        writer.write(0, T0 + i * 1_000_000, deflection(i))
+    killed = tmp_path / 'killed'
+    shutil.copytree(tmp_path / 'bag', killed)  # the state a SIGKILL leaves on disk
+    meta = reindex(killed, log=lambda _: None)
+    assert meta.custom_data == {'seed': '7', 'config': '{"rig": "g1"}', 'variability': '{"session_seed": 4}'}
+    writer.set_custom_data('variability', '{"session_seed": 5}')   # the latest value wins
+    assert writer.close().custom_data['variability'] == '{"session_seed": 5}'
+    assert open_bag(tmp_path / 'bag').metadata.custom_data['variability'] == '{"session_seed": 5}'
+    (tmp_path / 'bag' / 'metadata.yaml').unlink()
+    assert reindex(tmp_path / 'bag', log=lambda _: None).custom_data['variability'] == '{"session_seed": 5}'

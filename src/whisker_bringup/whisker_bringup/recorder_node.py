@@ -9,6 +9,11 @@ before the first ``/clock`` are held and stamped with it. Services ``~/pause`` a
 ``~/resume`` (std_srvs/Trigger) stop and restart writing. SIGINT or SIGTERM close the bag with
 a complete ``metadata.yaml``; after SIGKILL ``bag_reindex`` recovers everything flushed.
 
+The latest session variability the simulator published (``sim/variability``, latched: it
+arrives also when the recorder starts after the simulator) is stored as the bag's custom
+data ``variability`` (its ``draws_json``), whatever topics are selected, so a run can be
+regenerated exactly; recording every topic puts the topic itself in the bag too.
+
 Usage: ``ros2 run whisker_bringup recorder [bag_dir] --ros-args -p topics:="[whiskers/deflection, /clock]"``
 """
 
@@ -32,8 +37,9 @@ from std_srvs.srv import Trigger
 from whisker_bringup.bag.rosqos import message_class, qos_to_rosbag2
 from whisker_bringup.bag.selection import TopicSelection
 from whisker_bringup.bag.writer import BagWriter
+from whisker_interfaces.msg import SessionVariability
 from whisker_sim.launcher_link import end_with_launcher
-from whisker_sim.qos import SENSOR_STREAM_DEPTH
+from whisker_sim.qos import LATCHED, SENSOR_STREAM_DEPTH
 from whisker_sim.ros_params import declare_defaults
 
 PACKAGE = 'whisker_bringup'
@@ -41,6 +47,8 @@ PACKAGE = 'whisker_bringup'
 MAX_PENDING = 200_000
 #: Most messages one callback takes from its subscription's queue before yielding to the executor.
 DRAIN_BATCH = 200
+#: The custom_data key of the session variability (the draws JSON of the latest sim/variability).
+VARIABILITY_KEY = 'variability'
 
 
 class RecorderConfigError(ValueError):
@@ -102,6 +110,8 @@ class Recorder(Node):
             self.create_service(Trigger, '~/resume', self._on_resume)
             self.create_timer(float(p['discovery_period_s']), self._discover, clock=steady)
             self.create_timer(min(0.1, float(p['flush_period_s'])), self._on_flush_timer, clock=steady)
+            if p['variability_topic']:
+                self.create_subscription(SessionVariability, p['variability_topic'], self._on_variability, LATCHED)
             self.get_logger().info(
                 f'recording {self.selects.describe()} to {self.bag_path}'
                 f'{" in sim time" if self._sim_time else ""}{" (paused)" if self._paused else ""}')
@@ -200,6 +210,15 @@ class Recorder(Node):
             self._writer.write(topic_id, stamp, data, publish_time_ns=source, sequence=seq)
         self.get_logger().info(f'/clock started: wrote {len(self._pending)} messages held until then')
         self._pending.clear()
+
+    def _on_variability(self, msg: SessionVariability) -> None:
+        """Store the session's draws as custom data (the latest wins; written to the bag at once)."""
+        if self._closed:
+            return
+        self._writer.set_custom_data(VARIABILITY_KEY, msg.draws_json)
+        self.get_logger().info(
+            f'custom_data {VARIABILITY_KEY}: profile {msg.profile!r}, rig {msg.rig!r}, robot seed {msg.robot_seed}, '
+            f'session seed {msg.session_seed} ({len(msg.draws_json)} characters of draws)')
 
     def _on_flush_timer(self) -> None:
         if self._closed:

@@ -9,8 +9,9 @@ record named ``rosbag2`` whose ``serialized_metadata`` is the bag's metadata map
 Durability: chunks are zstd-compressed and closed at least every ``flush_period_s`` (and
 whenever they reach ``chunk_size`` bytes), then handed to the operating system, so a recorder
 killed with SIGKILL loses at most the chunk in progress; ``bag_reindex`` recovers the rest.
-A ``rosbag2`` metadata record with the custom data is written when each file is opened (so
-it survives a kill), and a complete one when the file is closed.
+A ``rosbag2`` metadata record with the custom data is written when each file is opened and
+whenever custom data is set while recording (so it survives a kill: ``bag_reindex`` takes the
+file's last record), and a complete one when the file is closed.
 
 Files are split by size (checked at chunk granularity) or by message-time duration and named
 ``<bag name>_<index>.mcap`` like rosbag2 names them. A path that exists is never overwritten.
@@ -188,8 +189,17 @@ class BagWriter:
         self._open_file()
 
     def set_custom_data(self, key: str, value: str) -> None:
-        """Add or replace one custom metadata entry (stored at close)."""
+        """Add or replace one custom metadata entry.
+
+        It goes into ``metadata.yaml`` at close and, at once, into a ``rosbag2`` metadata record
+        of the current file handed to the operating system, so a bag whose recorder is killed
+        keeps it too (``bag_reindex`` takes the last record of each file).
+        """
         self._meta.custom_data[str(key)] = str(value)
+        f = self._file
+        if f is not None:
+            f.writer.add_metadata('rosbag2', {'serialized_metadata': self._meta.dumps(inner=True)})
+            f.stream.flush()
 
     def close(self) -> BagMetadata:
         """Finish the last file and write ``metadata.yaml``; returns the final metadata."""
