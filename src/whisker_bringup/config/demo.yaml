@@ -29,7 +29,7 @@ recorder:
   ros__parameters:
     use_sim_time: true
     topics: [whiskers/deflection, whisk/cycle, whisk/trajectory, sim/ground_truth, arm/pose,
-             arm/command, perception/posterior, perception/percept, /clock]
+             arm/command, perception/posterior, perception/percept, sim/variability, /clock]
 
 sweep:
   ros__parameters:
