@@ -103,8 +103,11 @@ class NodeUnderTest:
         self.executor.add_node(self.node)
         self._spin = threading.Thread(target=self.executor.spin, daemon=True)
         self._spin.start()
+        # The ideal profile: the node steps the very model and whisk the raw and core loops step
+        # (the realistic default varies the model and jitters the whisk).
         self.proc = NodeProcess(node_command('whisker_sim', 'sim', params={
-            'real_time_factor': 0.0, 'segments': segments, 'start_paused': True}), name='sim')
+            'real_time_factor': 0.0, 'segments': segments, 'start_paused': True,
+            'variability_profile': 'ideal'}), name='sim')
         if not self._pause.wait_for_service(timeout_sec=120.0):
             raise RuntimeError(f'sim node offers no sim/set_pause:\n{self.proc.output()}')
         deadline = time.monotonic() + 30.0
