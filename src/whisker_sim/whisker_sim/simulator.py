@@ -525,10 +525,11 @@ class WhiskerSimulator:
 
     @property
     def stage_position(self) -> np.ndarray:
-        """Pole (x, y) [m]; NaN on the G1 rig."""
+        """Pole (x, y) [m] as the stage's encoders report it (the trial's repeatability error
+        taken off, like every label: nominal); NaN on the G1 rig."""
         if self.rig != 'stage':
             return np.full(2, math.nan)
-        return self.data.qpos[self._stage_qpos].copy()
+        return self.data.qpos[self._stage_qpos] - self._stage_error
 
     @property
     def stage_velocity(self) -> np.ndarray:
@@ -584,7 +585,7 @@ class WhiskerSimulator:
             head = mocap_rows[k - 1].copy() if mocap_rows is not None else self.head_position
             stage = np.full(2, math.nan)
         else:
-            head, stage = _NAN3.copy(), qpos[self._stage_qpos].copy()
+            head, stage = _NAN3.copy(), qpos[self._stage_qpos] - self._stage_error
         return SampleState(joint_positions=qpos[self._joint_qpos].copy(),
                            joint_velocities=qvel[self._joint_qvel].copy(), head_position=head, stage_position=stage,
                            in_contact=self._touching(sensordata[0, step]))
