@@ -5,9 +5,16 @@ radial distance ``r`` from its base; the whisker settles; the record starts; the
 commanded to approach in the +x or -x direction at speed ``v`` (through the controller, so the
 command latency applies); when the deflection magnitude crosses the minimal-impingement
 threshold the stage retracts at full speed (again after the latency); the record holds
-``duration`` s (4 s) of both Hall axes at 1 kHz. Trials from the -x direction are mirrored
-(Hall x reflected about the trial's resting output, base-deflection x negated) so all trials
-are comparable, as in the paper.
+``duration`` s (4 s) of both Hall axes at 1 kHz. Trials from the -x direction are simulated from
+the -x side (the pole starts there and pushes the whisker toward -x); their deflections are then
+converted (Hall x reflected about the trial's resting output, base-deflection x negated: the
+record's ``mirrored`` flag) so all trials are equivalent for classification, as in the paper.
+
+Sessions: each repeat of a grid is one recording session of the robot (the paper performed the
+experiment twice), its trials randomly interleaved (:meth:`TrialGrid.trials`). On a simulator
+with variability, every trial takes the session's draws at its position in the session
+(:func:`draw_trial`): the stage's repeatability error, a change of the controller's latency and
+the phase of its duty cycle, and the contact friction.
 
 The same :class:`~xy_stage.controller.StageController` and :class:`~xy_stage.mi.ContactDetector`
 as the ROS nodes drive the ROS-free ``WhiskerSimulator`` here (:func:`run_trial`,
@@ -26,7 +33,7 @@ import json
 import math
 import random
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import MISSING, dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -119,7 +126,11 @@ class ControlSettings:
 # ---------------------------------------------------------------------------- the grid
 @dataclass(frozen=True)
 class TrialSpec:
-    """One trial of a grid: radial distance [m], speed [m/s], direction (+1/-1 in x), repeat, seed."""
+    """One trial of a grid: radial distance [m], speed [m/s], direction (+1/-1 in x), repeat, seed.
+
+    ``session_trial``: the trial's position in its repeat, which is one recording session (its
+    trial draws are the session's draws at that position, :func:`draw_trial`).
+    """
 
     index: int
     radial_distance: float
@@ -127,6 +138,7 @@ class TrialSpec:
     direction: int
     repeat: int
     seed: int
+    session_trial: int = 0
 
 
 @dataclass(frozen=True)
@@ -168,33 +180,57 @@ class TrialGrid:
     def __len__(self) -> int:
         return len(self.radial_distances) * len(self.speeds) * len(self.directions) * self.repeats
 
+    @property
+    def trials_per_repeat(self) -> int:
+        return len(self) // self.repeats
+
     def trials(self, *, seed: int = 0, shuffle: bool = True) -> list[TrialSpec]:
-        """Every trial, each with its own simulator seed; randomly interleaved as in the paper.
+        """Every trial, each with its own simulator seed: repeat after repeat (each one recording
+        session, as the paper performed the experiment twice), the trials of a repeat randomly
+        interleaved as in the paper.
 
         The order and seeds depend only on the grid and ``seed``, so a run can be resumed or
-        split (``trials[i::n]``) reproducibly.
+        split (``trials[i::n]``) reproducibly. A trial's seed depends on its grid values and
+        repeat only, not on the order.
         """
-        specs = []
+        per_repeat = [(r, v, d) for r in self.radial_distances for v in self.speeds for d in self.directions]
+        rng = random.Random(seed)
+        specs: list[TrialSpec] = []
         for repeat in range(self.repeats):
-            for r in self.radial_distances:
-                for v in self.speeds:
-                    for d in self.directions:
-                        specs.append((r, v, d, repeat))
-        order = list(range(len(specs)))
-        if shuffle:
-            random.Random(seed).shuffle(order)
-        return [TrialSpec(i, *specs[k], seed=seed * 1_000_003 + k) for i, k in enumerate(order)]
+            order = list(range(len(per_repeat)))
+            if shuffle:
+                rng.shuffle(order)
+            for position, k in enumerate(order):
+                specs.append(TrialSpec(len(specs), *per_repeat[k], repeat,
+                                       seed=seed * 1_000_003 + repeat * len(per_repeat) + k,
+                                       session_trial=position))
+        return specs
 
 
 # --------------------------------------------------------------------------- the record
+@dataclass(frozen=True)
+class TrialDraws:
+    """What the simulated robot drew for one trial (``WhiskerSimulator.begin_trial``).
+
+    The nominal values (no variability) are the defaults.
+    """
+
+    friction_factor: float = 1.0     # contact friction relative to nominal
+    latency_delta: float = 0.0       # [s] added to the controller's command latency
+    duty_cycle_phase: float = 0.0    # fraction of a duty cycle (0..1) the controller's first tick is late
+
+
 @dataclass
 class TrialRecord:
-    """One trial's data. Arrays are per sample at the Hall rate; -x trials are mirrored.
+    """One trial's data. Arrays are per sample at the Hall rate; -x trials are converted (mirrored).
 
     ``hall`` (n, 2) [V] both axes of the watched whisker; ``deflection`` (n, 2) [rad] its
     noise-free base bending (direct path only, else NaN); ``stage`` (n, 2) [m] measured pole
-    position (not mirrored); ``resting`` (2,) [V] the resting output estimated before the
+    position (not converted); ``resting`` (2,) [V] the resting output estimated before the
     record. Indices count samples from the record start; -1 where the event did not happen.
+    ``command_latency`` is the latency the controller ran the trial with (the configured one plus
+    the trial's ``latency_delta``, never below 0); ``latency_delta``, ``duty_cycle_phase`` and
+    ``friction_factor`` are the trial's draws (:class:`TrialDraws`).
     """
 
     radial_distance: float
@@ -218,6 +254,9 @@ class TrialRecord:
     # The whisker slipped past the pole before the pole started back (ground truth contact of the
     # simulator; see slipped_before_reversal). The retraction then drags it back from the far side.
     slipped: bool = False
+    latency_delta: float = 0.0
+    duty_cycle_phase: float = 0.0
+    friction_factor: float = 1.0
 
     def magnitude(self) -> np.ndarray:
         """Deflection magnitude [V] of every sample relative to the resting output."""
@@ -237,8 +276,9 @@ PEAK_SEARCH_S = 0.5  # [s] after the onset in which a trial's peak is searched (
 def finish_record(*, spec: TrialSpec, hall: np.ndarray, resting: np.ndarray, stage: np.ndarray,
                   deflection: np.ndarray, onset_index: int, retract_index: int, sample_period: float,
                   quantisation: float, threshold: float, command_latency: float,
-                  mirror_axes: Sequence[int] = (0,), in_contact: np.ndarray | None = None) -> TrialRecord:
-    """Mirror a -x trial, find its peak, and build the record (shared by the direct and ROS paths).
+                  mirror_axes: Sequence[int] = (0,), in_contact: np.ndarray | None = None,
+                  draws: TrialDraws | None = None) -> TrialRecord:
+    """Convert a -x trial, find its peak, and build the record (shared by the direct and ROS paths).
 
     The peak is the largest deflection within PEAK_SEARCH_S of the contact onset, the window the
     template classifier node searches online (its ``peak_search_s``), so that offline records
@@ -257,11 +297,13 @@ def finish_record(*, spec: TrialSpec, hall: np.ndarray, resting: np.ndarray, sta
         peak = int(np.argmax(mag))
     bend = np.hypot(deflection[:, 0], deflection[:, 1])
     peak_bend = float(np.nanmax(bend)) if np.any(np.isfinite(bend)) else math.nan
+    draws = draws or TrialDraws()
     return TrialRecord(spec.radial_distance, spec.speed, spec.direction, spec.repeat, spec.seed,
                        sample_period, hall.astype(np.float32), resting, stage.astype(np.float32),
                        deflection.astype(np.float32), int(onset_index), int(retract_index), peak,
                        float(mag[peak]), peak_bend, float(threshold), float(command_latency), mirrored,
-                       slipped_before_reversal(in_contact, stage, spec.direction, onset_index))
+                       slipped_before_reversal(in_contact, stage, spec.direction, onset_index),
+                       float(draws.latency_delta), float(draws.duty_cycle_phase), float(draws.friction_factor))
 
 
 def reflect_streams(hall: np.ndarray, deflection: np.ndarray, resting: np.ndarray, *, quantisation: float,
@@ -345,18 +387,26 @@ def route(start: Sequence[float], goal: Sequence[float], geometry: StageGeometry
 
 # ---------------------------------------------------------------------------- direct path
 class DirectStage:
-    """A :class:`StageController` driving ``WhiskerSimulator``'s stage sample by sample."""
+    """A :class:`StageController` driving ``WhiskerSimulator``'s stage sample by sample.
 
-    def __init__(self, sim: Any, limits: StageLimits, settings: ControlSettings, *, latency: float) -> None:
+    ``first_tick_delay`` [s]: the controller's first duty-cycle tick comes that long after now
+    (at the first sample from then on), so its duty cycle runs at that phase; until then the
+    stage holds its last setpoint.
+    """
+
+    def __init__(self, sim: Any, limits: StageLimits, settings: ControlSettings, *, latency: float,
+                 first_tick_delay: float = 0.0) -> None:
         self.sim = sim
         self.controller = StageController(limits, duty_cycle=settings.duty_cycle, latency=latency,
                                           settle_timeout=settings.settle_timeout)
         self.controller.measure(*sim.stage_position)
-        self._last_t: float | None = None
+        self._first_tick = float(sim.time) + float(first_tick_delay)
 
     def step(self) -> np.ndarray:
         """Advance one sample: controller tick (a new setpoint goes to the sim), physics; Hall (W, 2)."""
         t = self.sim.time
+        if t < self._first_tick - 1e-9:          # the duty cycle has not started yet
+            return self.sim.step_sample()
         self.controller.measure(*self.sim.stage_position)
         setpoint, _ = self.controller.tick(t)
         if setpoint.t == t:
@@ -376,21 +426,54 @@ class DirectStage:
                 raise RuntimeError(f'stage move to ({x:.4f}, {y:.4f}) m failed: {goal.reason}')
 
 
+def draw_trial(sim: Any, session_trial: int) -> TrialDraws:
+    """Begin the trial at position ``session_trial`` of the simulator's session: its draws.
+
+    ``WhiskerSimulator.reset`` restarts the session's trial streams (and draws one trial itself),
+    so right after a trial's reset the draws of position p are those of the (p + 1)-th
+    ``begin_trial``: the same whichever trials ran before in this process, so shards and resumed
+    runs give the same trials. This costs p draws (about 16 us each); on the ideal profile one.
+    A simulator without ``begin_trial`` (a stand-in) has no variability: the nominal draws.
+    """
+    begin = getattr(sim, 'begin_trial', None)
+    if begin is None:
+        return TrialDraws()
+    variability = getattr(sim, 'variability', None)
+    calls = 1 if variability is None or variability.is_ideal else int(session_trial) + 1
+    for _ in range(calls - 1):
+        begin()
+    d = begin()
+    return TrialDraws(float(d['friction_factor']), float(d['latency_delta']), float(d['duty_cycle_phase']))
+
+
+def trial_latency(settings: ControlSettings, draws: TrialDraws) -> float:
+    """The command latency of a trial [s]: the configured one plus the trial's change, never below 0."""
+    return max(0.0, settings.command_latency + draws.latency_delta)
+
+
 def run_trial(spec: TrialSpec, *, sim: Any, settings: ControlSettings | None = None,
               protocol: TrialProtocol | None = None, geometry: StageGeometry | None = None,
               limits: StageLimits | None = None, whisker: int = 0) -> TrialRecord:
-    """Run one trial on a ROS-free ``WhiskerSimulator`` of the stage rig and return its record."""
+    """Run one trial on a ROS-free ``WhiskerSimulator`` of the stage rig and return its record.
+
+    The trial's draws (:func:`draw_trial`) apply: the latency change to the controller's command
+    latency (the approach and the retraction), the duty-cycle phase to the controller's first
+    tick, the stage error and friction inside the simulator.
+    """
     settings = settings or ControlSettings.from_defaults()
     protocol = protocol or TrialProtocol()
     geometry = geometry or StageGeometry.from_robot_config()
     limits = limits or load_stage_limits()
     sim.reset(seed=spec.seed)
+    draws = draw_trial(sim, spec.session_trial)
+    latency = trial_latency(settings, draws)
     dt = sim.sample_period
     # Placement is set-up, not part of the experiment: no latency, top speed.
     placer = DirectStage(sim, limits, settings, latency=0.0)
     start = start_position(spec, geometry, protocol)
     placer.move(route(sim.stage_position, start, geometry, protocol), speed=limits.max_speed)
-    stage = DirectStage(sim, limits, settings, latency=settings.command_latency)
+    stage = DirectStage(sim, limits, settings, latency=latency,
+                        first_tick_delay=draws.duty_cycle_phase * settings.duty_cycle)
     settle = max(round(protocol.settle_time / dt), settings.baseline_samples)
     rest = np.array([stage.step()[whisker] for _ in range(settle)])[-settings.baseline_samples:]
     resting = rest.mean(axis=0)
@@ -423,8 +506,8 @@ def run_trial(spec: TrialSpec, *, sim: Any, settings: ControlSettings | None = N
     return finish_record(spec=spec, hall=hall, resting=resting, stage=pos, deflection=bend,
                          onset_index=onset_index, retract_index=retract_index, sample_period=dt,
                          quantisation=quant, threshold=settings.threshold,
-                         command_latency=settings.command_latency, mirror_axes=protocol.mirror_axes,
-                         in_contact=touching)
+                         command_latency=latency, mirror_axes=protocol.mirror_axes,
+                         in_contact=touching, draws=draws)
 
 
 def _quantisation(sim: Any) -> float:
@@ -480,10 +563,12 @@ def save_records(path: str | Path, records: Sequence[TrialRecord], *,
 def load_records(path: str | Path) -> tuple[list[TrialRecord], dict[str, Any]]:
     """Read an ``.npz`` written by :func:`save_records`; returns (records, metadata)."""
     with np.load(Path(path), allow_pickle=False) as data:
-        names = [f.name for f in fields(TrialRecord)]
-        missing = [n for n in names if n not in data]
+        # Fields with a default (added later) may be absent from older files: they take the default.
+        required = [f.name for f in fields(TrialRecord) if f.default is MISSING]
+        missing = [n for n in required if n not in data]
         if missing:
             raise KeyError(f'{path}: not a trial record file, missing {missing}')
+        names = [f.name for f in fields(TrialRecord) if f.name in data]
         cols = {n: data[n] for n in names}
         metadata = json.loads(str(data['metadata'])) if 'metadata' in data else {}
     records = []
