@@ -9,7 +9,9 @@ batch to a sink with everything the graph would publish at that moment (the
 ``arm/pose`` at their rates, and the whisk cycle events the pattern generator emits when it sees
 the new clock). Trajectories from the pattern reach the command track through
 :func:`whisker_sim.whisk_command.parse_trajectory`, as they reach the sim node, so whisking is
-the same waveform, to the sample, as in the graph.
+the same waveform, to the sample, as in the graph; each parsed cycle passes through
+``WhiskerSimulator.vary_whisk`` (the per-whisk amplitude and timing jitter of the robot's
+whisking motors; identity on the ideal profile), as in the sim node.
 """
 
 from __future__ import annotations
@@ -123,7 +125,8 @@ class GraphStepper:
                 now_ns=now_ns,
                 angle_limits=self.angle_limits,
             )
-            self.command.apply(parsed, now_ns)
+            # As the sim node does: the robot's whisking motors play each cycle with its jitter.
+            self.command.apply(self.sim.vary_whisk(parsed), now_ns)
         for event in events:
             if self.last_cycle is not None and event.cycle.index > self.last_cycle:
                 continue

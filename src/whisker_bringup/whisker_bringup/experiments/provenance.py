@@ -10,7 +10,10 @@ Every bag and shard an experiment writes carries, in its ``custom_data`` (rosbag
 * ``robot_config_sha256`` and ``robot_config``: the robot description the simulator used;
 * ``code_version`` (``git describe --always --dirty --tags``), ``code_commit`` (full hash) and
   ``code_dirty`` (``true`` when the working tree had uncommitted changes);
-* ``created`` (UTC ISO 8601) and ``host_python`` / ``mujoco_version`` for the toolchain.
+* ``created`` (UTC ISO 8601) and ``host_python`` / ``mujoco_version`` for the toolchain;
+* ``variability``: the simulated robot and session (``WhiskerSimulator.describe_variability()``,
+  JSON text: profile, robot and session seeds, every robot and session draw), with which the
+  run's simulator is built again exactly.
 
 So any figure can be traced back to the exact data, code and parameters behind it.
 """
@@ -19,6 +22,7 @@ from __future__ import annotations
 
 import datetime
 import hashlib
+import json
 import os
 import platform
 import subprocess
@@ -98,11 +102,13 @@ def run_metadata(
     run_params: dict[str, Any],
     robot_config: dict[str, Any] | None = None,
     code: dict[str, str] | None = None,
+    variability: dict[str, Any] | None = None,
 ) -> dict[str, str]:
     """The custom metadata (string to string) of one run; see the module docstring.
 
     ``code``: the :func:`code_version` taken when the experiment started (so every run of one
     invocation records the same version, even if the checkout changes meanwhile); now if None.
+    ``variability``: the run's ``describe_variability()``, stored as JSON text.
     """
     config_text = dump_yaml(config)
     meta = {
@@ -121,4 +127,6 @@ def run_metadata(
         robot_text = dump_yaml(robot_config)
         meta['robot_config'] = robot_text
         meta['robot_config_sha256'] = sha256_text(robot_text)
+    if variability is not None:
+        meta['variability'] = json.dumps(variability, sort_keys=True)
     return meta
