@@ -3,15 +3,20 @@
 # Units: SI (m, m/s, s). See src/whisker_bringup/README.md, section "Experiments".
 experiment: evans2010
 defaults:
-  seed: 0                   # trial order, per-trial noise seeds, train/test split and EM presentation order
+  seed: 0                   # (>= 0) trial order, per-trial noise seeds, session seeds, train/test split, EM order
   robot_config: ''          # robot description ('' = whisker_sim's config/robot.yaml)
+  # The simulated robot: a variability profile (realistic: a robot that varies like the real one;
+  # ideal: no variability), which robot instance of it, and the profile's file ('' = whisker_sim's
+  # config/variability.yaml). Each repeat of the grid is one recording session (its own Hall
+  # drift, pole placement, mounting).
+  variability: {profile: realistic, robot_seed: 0, file: ''}
   grid:
     radial_range: [0.080, 0.180]   # [m] contact distance from the whisker base, both ends included
     radial_count: 101              # 1 mm apart
     speed_range: [0.036, 0.216]    # [m/s] approach speed, both ends included
     speed_count: 26                # 7.2 mm/s apart
-    directions: [1, -1]            # +x and -x approaches (-x trials are mirrored)
-    repeats: 2                     # the experiment was performed twice
+    directions: [1, -1]            # +x and -x approaches (both simulated; -x deflections converted)
+    repeats: 2                     # the experiment was performed twice: two sessions
   protocol:                 # xy_stage.trial.TrialProtocol
     duration: 4.0           # [s] record length per trial
     start_gap: 0.010
@@ -31,6 +36,9 @@ defaults:
     hand_picked: [[26, 101], [13, 50], [7, 26]]   # (speeds, radial distances) of each template set
     em: {grid: [13, 50], alpha: 9.0, epochs: 1}   # adaptive EM templates
   score: {speed_tol: 0.05, radius_tol: 0.010}     # "within 50 mm/s of speed and 10 mm of radial distance"
+  # random: half of each (speed, radial distance) cell at random trains, from both sessions (the paper);
+  # sessions: the first session (repeat) trains, the second tests.
+  split: random
 variants:
   full: {}
   quick:

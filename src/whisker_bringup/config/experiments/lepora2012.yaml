@@ -3,8 +3,15 @@
 # Units: SI (m, m/s, s). See src/whisker_bringup/README.md, section "Experiments".
 experiment: lepora2012
 defaults:
-  seed: 0                   # base seed: run seeds are seed * 1000 + 10 * object index + (0 train, 1 test)
+  seed: 0                   # base seed (>= 0): session seeds and, from them, each sweep's noise seed
   robot_config: ''          # robot description ('' = whisker_sim's config/robot.yaml)
+  # The simulated robot: a variability profile (realistic: a robot that varies like the real one;
+  # ideal: no variability), which robot instance of it, and the profile's file ('' = whisker_sim's
+  # config/variability.yaml).
+  variability: {profile: realistic, robot_seed: 0, file: ''}
+  # Recording sessions of each role (each its own sensor drift, object placement, head mounting).
+  # Training uses every training session's sweeps; the test set is recorded in its own session.
+  sessions: {train: 1, test: 1}
   objects: [hemicylinder_30, hemicylinder_40, hemicylinder_50, hemicylinder_60, hemicylinder_70, hemicylinder_80]
   # Whisk waveform; null = the whisk_generator node's default (whisker_sim config/defaults.yaml).
   whisking: {frequency: null, amplitude: null, setpoint: null, protraction_fraction: null}

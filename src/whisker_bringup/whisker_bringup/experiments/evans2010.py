@@ -1,21 +1,26 @@
 """The Evans et al. 2010 experiment: pole contacts under minimal impingement, template classifiers.
 
-Runs: the trial grid (radial distance x speed x direction x repeat, randomly interleaved by
-:meth:`xy_stage.trial.TrialGrid.trials`) is cut into shards of ``trials_per_shard`` consecutive
-trials; each shard is one run, ``<bags>/shard_<k>/trials.npz`` (:func:`xy_stage.trial.save_records`:
-both Hall axes of every 4 s trial at 1 kHz, the measured pole path, the noise-free base
-deflection, MI onset/retraction/peak indices, labels, per-trial seeds) with the run's provenance
-(seed, configuration, code version) in the file's ``metadata`` entry. Trials run on the ROS-free
-core through the xy_stage trial protocol (:func:`xy_stage.trial.run_trial`: the same stage
-controller, latency and MI detector as the nodes).
+Runs: the trial grid (radial distance x speed x direction x repeat) is performed repeat after
+repeat, each repeat one recording session of the configured robot (``variability``; the paper
+performed the experiment twice), its trials randomly interleaved
+(:meth:`xy_stage.trial.TrialGrid.trials`). Each session is cut into shards of ``trials_per_shard``
+consecutive trials; each shard is one run, ``<bags>/shard_<k>/trials.npz``
+(:func:`xy_stage.trial.save_records`: both Hall axes of every 4 s trial at 1 kHz, the measured
+pole path, the noise-free base deflection, MI onset/retraction/peak indices, labels, per-trial
+seeds and draws) with the run's provenance (seed, configuration, code version, the session's
+variability) in the file's ``metadata`` entry. Trials run on the ROS-free core through the
+xy_stage trial protocol (:func:`xy_stage.trial.run_trial`: the same stage controller, latency
+and MI detector as the nodes; -x trials simulated from the -x side, their deflections converted).
 
 Analysis (:func:`analyse`): each trial is cut around its peak as the ``template_classifier``
 node does (:func:`whisker_perception.templates.extract_trial`: baseline before the MI onset,
-651 samples centred on the peak); per (speed, radial distance) cell, half of the trials
-(at random) train and the other half test; hand-picked template sets (the mean training trial
-of each grid pair) of every configured size and the adaptive EM templates are scored on the test
-set; the report shows the classified-value maps (Fig. 5), the mean error by radial distance
-(Fig. 4), the peak-deflection map (Fig. 2) and the table beside the paper's 65 % / 66 %.
+651 samples centred on the peak); ``split: random`` (the paper): per (speed, radial distance)
+cell, half of the trials (at random, from both sessions) train and the other half test;
+``split: sessions``: the first session trains, the second tests; hand-picked template sets (the
+mean training trial of each grid pair) of every configured size and the adaptive EM templates
+are scored on the test set; the report shows the classified-value maps (Fig. 5), the mean error
+by radial distance (Fig. 4), the peak-deflection map (Fig. 2) and the table beside the paper's
+65 % / 66 %.
 """
 
 from __future__ import annotations
@@ -28,12 +33,14 @@ from typing import Any
 
 import numpy as np
 
-from whisker_bringup.experiments import provenance
+from whisker_bringup.experiments import provenance, sessions
 from whisker_bringup.experiments.config import ConfigError, require
 from whisker_bringup.experiments.runner import RunSpec
 
 EXPERIMENT = 'evans2010'
 SHARD_FILE = 'trials.npz'
+SPLITS = ('random', 'sessions')
+SESSION_ROLE = 'repeat'  # each repeat of the grid is one recording session
 PLACEMENT_S = 0.45  # [s] simulated time to place the pole for a trial (see expected_sim_seconds)
 
 
@@ -60,18 +67,44 @@ def trial_specs(config: dict[str, Any]) -> list[Any]:
     return trial_grid(config).trials(seed=int(config['seed']))
 
 
+def repeat_sessions(config: dict[str, Any]) -> list[sessions.Session]:
+    """One recording session per repeat of the grid, seeds from the experiment seed."""
+    return sessions.sessions(int(config['seed']), SESSION_ROLE, trial_grid(config).repeats)
+
+
+def validate(config: dict[str, Any]) -> None:
+    """Check what planning the runs needs; ConfigError names the key."""
+    if require(config, 'seed', int) < 0:
+        raise ConfigError(f"experiment configuration 'seed' must be >= 0, got {config['seed']}")
+    require(config, 'trials_per_shard', int, positive=True)
+    sessions.robot_variability(config)
+    if config.get('split') not in SPLITS:
+        raise ConfigError(
+            f"experiment configuration 'split' is {config.get('split')!r}: expected one of {list(SPLITS)}"
+        )
+    if config['split'] == 'sessions' and trial_grid(config).repeats != 2:
+        raise ConfigError(
+            "experiment configuration 'split: sessions' needs grid.repeats 2 (train on one, test on the other)"
+        )
+
+
 def plan_runs(config: dict[str, Any]) -> list[RunSpec]:
-    """Shards of consecutive (interleaved) trials."""
-    require(config, 'seed', int)
-    per = require(config, 'trials_per_shard', int, positive=True)
-    n = len(trial_grid(config))
-    width = len(str(max(0, (n - 1) // per)))
+    """Shards of consecutive (interleaved) trials of one session each, with the run's robot and session."""
+    validate(config)
+    per = int(config['trials_per_shard'])
+    robot = sessions.robot_variability(config)
+    per_session = trial_grid(config).trials_per_repeat
+    bounds = []  # (session, first trial, trial count) of every shard; a shard never spans two sessions
+    for session in repeat_sessions(config):
+        for offset in range(0, per_session, per):
+            bounds.append((session, session.index * per_session + offset, min(per, per_session - offset)))
+    width = len(str(max(0, len(bounds) - 1)))
     return [
         RunSpec(
             f'shard_{k:0{width}d}',
-            {'first': first, 'count': min(per, n - first), 'seed': int(config['seed'])},
+            {'first': first, 'count': count, 'seed': int(config['seed']), **sessions.run_params(robot, session)},
         )
-        for k, first in enumerate(range(0, n, per))
+        for k, (session, first, count) in enumerate(bounds)
     ]
 
 
@@ -118,7 +151,8 @@ def run_shard(spec: RunSpec, run_dir: str, context: provenance.RunContext) -> di
     first, count = int(spec.params['first']), int(spec.params['count'])
     specs = trial_specs(config)[first : first + count]
     robot = load_robot_config(config['robot_config'] or None)
-    sim = WhiskerSimulator(robot, rig='stage', object_name='pole', seed=specs[0].seed)
+    sim = WhiskerSimulator(robot, rig='stage', object_name='pole', seed=specs[0].seed,
+                           **sessions.simulator_kwargs(spec.params))
     kwargs = dict(
         settings=control_settings(config),
         protocol=protocol(config),
@@ -142,6 +176,7 @@ def run_shard(spec: RunSpec, run_dir: str, context: provenance.RunContext) -> di
         },
         robot_config=robot,
         code=context.code,
+        variability=sim.describe_variability(),
     )
     # The run directory is a bag of the trial windows (ROS tools, replay) holding the shard too.
     out = Path(run_dir)
@@ -203,7 +238,10 @@ def aligned_trials(
 
 
 def split(speeds: np.ndarray, radii: np.ndarray, *, rng: np.random.Generator) -> np.ndarray:
-    """Boolean training mask: in every (speed, radius) cell, a random half (rounded up) trains."""
+    """Boolean training mask: in every (speed, radius) cell, a random half (rounded up) trains.
+
+    The paper's split ("signals were placed in the training or test sets at random"): both
+    sessions' trials are mixed."""
     train = np.zeros(speeds.size, dtype=bool)
     cells: dict[tuple[float, float], list[int]] = {}
     for i, key in enumerate(zip(np.round(speeds, 9), np.round(radii, 9))):
@@ -212,6 +250,15 @@ def split(speeds: np.ndarray, radii: np.ndarray, *, rng: np.random.Generator) ->
         members = rng.permutation(cells[key])
         train[members[: math.ceil(len(members) / 2)]] = True
     return train
+
+
+def training_mask(config: dict[str, Any], records: list[Any], index: np.ndarray, speeds: np.ndarray,
+                  radii: np.ndarray, *, rng: np.random.Generator) -> np.ndarray:
+    """Which aligned trials train (the rest test), by ``config['split']``: ``random`` (the paper:
+    :func:`split`, both sessions mixed) or ``sessions`` (the first session, repeat 0, trains)."""
+    if config['split'] == 'sessions':
+        return np.array([records[int(i)].repeat == 0 for i in index], dtype=bool)
+    return split(speeds, radii, rng=rng)
 
 
 def chance_score(
@@ -297,7 +344,7 @@ def analyse(
     records = load_trials(bags_root, config)
     trials, speeds, radii, index = aligned_trials(records, config)
     rng = np.random.default_rng(int(config['seed']))
-    train = split(speeds, radii, rng=rng)
+    train = training_mask(config, records, index, speeds, radii, rng=rng)
     test = ~train
     results, files = [], {}
     for ns, nr in config['templates']['hand_picked']:

@@ -1,7 +1,12 @@
 """The Lepora et al. 2012 experiment: sweeps over six hemi-cylinders, Bayesian perception.
 
-Runs (one bag each, under ``<bags>/<run>/``): for every object a ``train_<object>`` and a
-``test_<object>`` sweep of the G1 head. A sweep: the head goes to the start (whiskers held
+Runs (one bag each, under ``<bags>/<run>/``): for every recording session and object a sweep of
+the G1 head, ``train_<object>`` and ``test_<object>`` in the first training and test session,
+``train_s<k>_<object>`` / ``test_s<k>_<object>`` in session k >= 1 (``sessions``: how many of
+each; the training set is every training session's sweeps). Each session is its own draw of the
+configured robot's variability (``variability``: Hall drift, object placement, head mounting;
+:mod:`whisker_bringup.experiments.sessions`), so the test set is recorded apart from the
+training set, as on the real robot. A sweep: the head goes to the start (whiskers held
 retracted, no recording), settles, then moves ``whisks / frequency * speed`` along ``direction``
 at ``speed`` (the paper: 404 whisks at 2 Hz and 0.5 mm/s, 0.25 mm per whisk) while whisking
 open loop; the bag holds the whole sweep. The test sweep uses another noise seed and starts
@@ -25,12 +30,13 @@ from typing import Any
 
 import numpy as np
 
-from whisker_bringup.experiments import provenance
+from whisker_bringup.experiments import provenance, sessions
 from whisker_bringup.experiments.config import ConfigError, require
 from whisker_bringup.experiments.runner import RunSpec
 
 EXPERIMENT = 'lepora2012'
 ROLES = ('train', 'test')
+MAX_OBJECTS = 100  # run seeds give each object of a session one of 100 (see run_seed)
 TOPICS = ['/whiskers/deflection', '/whisk/cycle', '/sim/ground_truth', '/arm/pose']
 
 
@@ -38,9 +44,16 @@ TOPICS = ['/whiskers/deflection', '/whisk/cycle', '/sim/ground_truth', '/arm/pos
 def validate(config: dict[str, Any]) -> None:
     """Check the parameters the runs and the analysis need; ConfigError names the key."""
     require(config, 'seed', int)
+    if config['seed'] < 0:
+        raise ConfigError(f"experiment configuration 'seed' must be >= 0, got {config['seed']}")
     objects = require(config, 'objects', list)
-    if not objects or len(set(objects)) != len(objects):
-        raise ConfigError(f"experiment configuration 'objects' must be distinct object names, got {objects}")
+    if not objects or len(set(objects)) != len(objects) or len(objects) > MAX_OBJECTS:
+        raise ConfigError(
+            f"experiment configuration 'objects' must be 1..{MAX_OBJECTS} distinct object names, got {objects}"
+        )
+    sessions.robot_variability(config)
+    for role in ROLES:
+        sessions.session_count(config, role)
     require(config, 'sweep.whisks', int, positive=True)
     require(config, 'sweep.speed', (int, float), positive=True)
     require(config, 'sweep.approach_speed', (int, float), positive=True)
@@ -62,24 +75,43 @@ def validate(config: dict[str, Any]) -> None:
     require(config, 'evaluation.null_map_sequences_per_class', int, positive=True)
 
 
+def run_name(role: str, session_index: int, obj: str) -> str:
+    """``<role>_<object>`` in a role's first session, ``<role>_s<k>_<object>`` in session k >= 1."""
+    return f'{role}_{obj}' if session_index == 0 else f'{role}_s{session_index}_{obj}'
+
+
+def run_seed(session_seed: int, object_index: int) -> int:
+    """The Hall noise seed of one sweep: distinct for every session and object."""
+    return session_seed * MAX_OBJECTS + object_index
+
+
+def role_sessions(config: dict[str, Any], role: str) -> list[sessions.Session]:
+    """The recording sessions of ``role`` (``sessions.<role>`` of them), seeds from the experiment seed."""
+    return sessions.sessions(int(config['seed']), role, sessions.session_count(config, role))
+
+
 def plan_runs(config: dict[str, Any]) -> list[RunSpec]:
-    """Every run of the experiment, with its seed and start shift."""
+    """Every run of the experiment: per session of each role, one sweep per object, with the run's
+    robot and session, noise seed and start shift."""
     validate(config)
-    base = int(config['seed'])
+    robot = sessions.robot_variability(config)
     runs = []
-    for i, obj in enumerate(config['objects']):
-        for r, role in enumerate(ROLES):
-            runs.append(
-                RunSpec(
-                    f'{role}_{obj}',
-                    {
-                        'object': obj,
-                        'role': role,
-                        'seed': base * 1000 + 10 * i + r,
-                        'start_shift': float(config['sweep']['test_start_shift']) if role == 'test' else 0.0,
-                    },
+    for role in ROLES:
+        shift = float(config['sweep']['test_start_shift']) if role == 'test' else 0.0
+        for session in role_sessions(config, role):
+            for i, obj in enumerate(config['objects']):
+                runs.append(
+                    RunSpec(
+                        run_name(role, session.index, obj),
+                        {
+                            'object': obj,
+                            'role': role,
+                            'seed': run_seed(session.seed, i),
+                            'start_shift': shift,
+                            **sessions.run_params(robot, session),
+                        },
+                    )
                 )
-            )
     return runs
 
 
@@ -130,7 +162,8 @@ def record_sweep(spec: RunSpec, run_dir: str, context: provenance.RunContext) ->
     config = context.config
     p = spec.params
     robot = load_robot_config(config['robot_config'] or None)
-    sim = WhiskerSimulator(robot, rig='g1', object_name=p['object'], seed=int(p['seed']))
+    sim = WhiskerSimulator(robot, rig='g1', object_name=p['object'], seed=int(p['seed']),
+                           **sessions.simulator_kwargs(p))
     params = whisk_parameters(config.get('whisking'))
     rates = GraphRates.sim_defaults()
     limits = tuple(robot['g1_rig']['whisking']['angle_range'])
@@ -154,6 +187,7 @@ def record_sweep(spec: RunSpec, run_dir: str, context: provenance.RunContext) ->
         },
         robot_config=robot,
         code=context.code,
+        variability=sim.describe_variability(),
     )
     whisks = int(config['sweep']['whisks'])
     point_ns = round(float(load_point_period()) * 1e9)
@@ -213,7 +247,12 @@ def threshold_list(spec: list) -> tuple[float, ...]:
 
 
 def run_bags(bags_root: Path, config: dict[str, Any], role: str) -> list[Path]:
-    return [bags_root / f'{role}_{obj}' for obj in config['objects']]
+    """The bags of every session of ``role``, session after session, objects in configured order."""
+    return [
+        bags_root / run_name(role, session.index, obj)
+        for session in role_sessions(config, role)
+        for obj in config['objects']
+    ]
 
 
 def _trend_checks(res: dict) -> dict[str, bool]:
@@ -401,7 +440,7 @@ def analyse(
         'null_map': figures.null_map(null_map, model.classes, out_dir / 'null_by_position_map.png'),
         'rig': figures.rig_picture(config, out_dir / 'rig.png'),
         'deflections': figures.sweep_deflections(
-            bags_root / f'train_{figures.fig2_object(config)}', out_dir / 'sweep_deflections.png'
+            bags_root / run_name('train', 0, figures.fig2_object(config)), out_dir / 'sweep_deflections.png'
         ),
         'posteriors': figures.example_posteriors(
             ll, truth, model.classes, out_dir / 'posteriors_vs_whisks.png', n_whisks=int(ev['max_whisks'])

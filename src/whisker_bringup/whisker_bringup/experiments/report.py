@@ -64,10 +64,13 @@ def cost_section(timing: dict[str, Any], *, unit: str) -> str:
 
 def provenance_section(config: dict[str, Any], bags_root: Path, out_dir: Path, code: dict[str, str]) -> str:
     rel = os.path.relpath(bags_root, out_dir)
+    robot = config['variability']
     return (
         f'Code `{code["code_version"]}` (commit `{code["code_commit"]}`), variant `{config["variant"]}`, '
-        f'seed {config["seed"]}. Data: the bags under [`{bags_root}`]({rel}); each carries its seed, '
-        'configuration and code version in its custom metadata (`metadata.yaml`, `custom_data`).\n'
+        f'seed {config["seed"]}; simulated robot: variability profile `{robot["profile"]}`, robot seed '
+        f'{robot["robot_seed"]}. Data: the bags under [`{bags_root}`]({rel}); each carries its seed, '
+        'configuration, code version and its session\'s variability draws in its custom metadata '
+        '(`metadata.yaml`, `custom_data`).\n'
     )
 
 
@@ -130,7 +133,8 @@ def write_lepora_report(
     parts = [
         f'# Lepora et al. 2012 in simulation (`{config["variant"]}` variant)\n',
         provenance_section(config, bags_root, out_dir, summary['code']),
-        f'\n{len(config["objects"])} hemi-cylinders, one training and one test sweep each: '
+        f'\n{len(config["objects"])} hemi-cylinders, one sweep each in each of '
+        f'{config["sessions"]["train"]} training and {config["sessions"]["test"]} test recording session(s): '
         f'{sweep["whisks"]} whisks at {sweep["speed"] * 1000:g} mm/s, the test sweep with another noise seed '
         'and starting '
         f'{sweep["test_start_shift"] * 1000:g} mm further along. {summary["classes"]} percept classes '
@@ -196,6 +200,8 @@ def write_evans_report(
     """``<out_dir>/report.md`` of an evans2010 run."""
     g = config['grid']
     tol = config['score']
+    split = ('the first session trains, the second tests' if config['split'] == 'sessions'
+             else 'half of each cell at random, from both sessions')
     parts = [
         f'# Evans et al. 2010 in simulation (`{config["variant"]}` variant)\n',
         provenance_section(config, bags_root, out_dir, summary['code']),
@@ -205,8 +211,8 @@ def write_evans_report(
         f'{len(g["directions"])} directions x {g["repeats"]} repeats = {summary["trials"]} trials of '
         f'{config["protocol"]["duration"]:g} s under minimal-impingement control; contact detected in '
         f'{summary["contacts"]}, {summary["usable_trials"]} with a complete window around the peak: '
-        f'{summary["train_trials"]} training and {summary["test_trials"]} test trials (half of each cell '
-        'at random). Score: fraction of test trials classified within '
+        f'{summary["train_trials"]} training and {summary["test_trials"]} test trials ({split}; '
+        'each repeat is one recording session). Score: fraction of test trials classified within '
         f'{tol["speed_tol"] * 1000:g} mm/s of speed and {tol["radius_tol"] * 1000:g} mm of radial '
         'distance.\n',
         '\n## The simulated rig and its signals\n',

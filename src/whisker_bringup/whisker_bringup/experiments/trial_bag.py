@@ -15,7 +15,8 @@ Only the recorded window of each trial is in the bag (not the placement and sett
 trials): trial ``k`` starts ``gap_s`` after the end of trial ``k - 1``, sample indices and
 stamps follow the timeline (sample ``i`` at ``(i + 1)`` sample periods), so indices jump
 between trials where the bag has no samples. The custom metadata holds the caller's
-provenance plus ``trials``: one JSON object per trial with its start time and labels.
+provenance plus ``trials``: one JSON object per trial with its start time, labels and the
+trial's draws of the simulated robot (command latency, its change, duty-cycle phase, friction).
 """
 
 from __future__ import annotations
@@ -74,7 +75,11 @@ def write_trial_bag(
         labels.append({'start_time': round((start + 1) * period, 9), 'samples': n,
                        'radial_distance': float(rec.radial_distance), 'speed': float(rec.speed),
                        'direction': int(rec.direction), 'repeat': int(rec.repeat), 'seed': int(rec.seed),
-                       'onset_index': int(rec.onset_index), 'peak_index': int(rec.peak_index)})
+                       'onset_index': int(rec.onset_index), 'peak_index': int(rec.peak_index),
+                       # the trial's draws of the simulated robot (nominal on the ideal profile)
+                       'command_latency': float(rec.command_latency), 'latency_delta': float(rec.latency_delta),
+                       'duty_cycle_phase': float(rec.duty_cycle_phase),
+                       'friction_factor': float(rec.friction_factor)})
         start += n + gap_samples
     meta['trials'] = json.dumps(labels)
     with GraphBag(path, TOPICS, custom_data=meta) as bag:
