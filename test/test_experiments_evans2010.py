@@ -48,6 +48,11 @@ def test_shards_hold_every_trial_with_provenance(quick: dict) -> None:
     assert meta['code_version'] == quick['second'].code['code_version']  # shard_05 ran in the second call
     assert meta['code_commit'] == quick['second'].code['code_commit']
     assert yaml.safe_load(meta['run_params'])['trial_seeds'] == [s.seed for s in expected]
+    # shard_05 is the last shard of the first session (repeat 0) of the realistic robot.
+    variability = json.loads(meta['variability'])
+    assert variability['profile'] == 'realistic' and {r.repeat for r in records} == {0}
+    assert variability['session_seed'] == evans2010.plan_runs(config)[5].params['session_seed']
+    assert variability['session_seed'] != evans2010.plan_runs(config)[6].params['session_seed']
 
 
 def test_each_shard_is_a_bag_of_its_trial_windows(quick: dict) -> None:
@@ -69,7 +74,7 @@ def test_each_shard_is_a_bag_of_its_trial_windows(quick: dict) -> None:
     assert len(by_topic['/whiskers/deflection']) == len(by_topic['/xy_stage/pose']) == 400 * len(records)
     assert len(by_topic['/mi/contact']) == sum(r.onset_index >= 0 for r in records) > 0
     bag_meta = yaml.safe_load((shard / 'metadata.yaml').read_text())['rosbag2_bagfile_information']['custom_data']
-    for key in ('seed', 'config', 'code_version', 'code_commit', 'run_params'):
+    for key in ('seed', 'config', 'code_version', 'code_commit', 'run_params', 'variability'):
         assert bag_meta[key] == meta[key], key
     labels = json.loads(bag_meta['trials'])
     assert [(t['radial_distance'], t['speed'], t['direction']) for t in labels] == [

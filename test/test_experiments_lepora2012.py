@@ -7,6 +7,7 @@ module; it is first interrupted (at most 4 runs, plus a half-written run) and th
 
 from __future__ import annotations
 
+import json
 import re
 import subprocess
 from pathlib import Path
@@ -73,6 +74,10 @@ def test_bags_have_the_graph_topics_and_provenance(quick: dict) -> None:
     assert custom['code_version'] == ran_in.code['code_version']
     assert custom['code_commit'] == ran_in.code['code_commit']
     assert 'g1_rig' in yaml.safe_load(custom['robot_config'])
+    variability = json.loads(custom['variability'])  # the test session of the realistic robot
+    assert variability['profile'] == 'realistic' and variability['session_seed'] == spec.params['session_seed']
+    train = next(r for r in lepora2012.plan_runs(config) if r.name == 'train_hemicylinder_60')
+    assert train.params['session_seed'] != spec.params['session_seed']
     assert (quick['bags'] / spec.name / DONE_MARKER).is_file()
 
 
@@ -93,8 +98,6 @@ def test_report_shows_the_papers_trends(quick: dict) -> None:
         'null_by_position_map.png',
     ):
         assert f']({figure})' in text
-    import json
-
     summary = json.loads((report.parent / 'summary.json').read_text())
     trends = summary['trends']
     for trend in (
@@ -110,7 +113,9 @@ def test_report_shows_the_papers_trends(quick: dict) -> None:
     inter = res['interrogation']['without_replacement']
     comp = summary['paper_comparison']
     assert inter[-1]['position_error_mm'] < 0.5 * inter[0]['position_error_mm']
-    assert comp['interrogation_min_shape_error_mm'] < 0.5 * comp['chance_shape_error_mm']
+    # The test sweeps are another recording session of the realistic robot (its own Hall drift,
+    # object placement and head mounting), so shape errors stay well above the ideal robot's.
+    assert comp['interrogation_min_shape_error_mm'] < 0.6 * comp['chance_shape_error_mm']
     assert comp['interrogation_min_position_error_mm'] < 0.1 * comp['chance_position_error_mm']
     null = np.array([p['null_rate'] for p in res['free_response']['unforced']])
     assert null[0] < 0.1 and null[-1] > 0.6
