@@ -84,15 +84,18 @@ def _draw_scene_side(ax: Any, markers: list[dict], head_cfg: dict, head_pos: np.
 
 
 def rig_picture(config: dict[str, Any], path: Path, *, settle_s: float = 0.4) -> Path:
-    """Side views of the simulated G1 rig over the Fig. 2 object at the sweep's start, middle and end."""
+    """Side views of the simulated G1 rig over the Fig. 2 object at the sweep's start, middle and end
+    (the configured robot in the first training session, where that object's sweep was recorded)."""
+    from whisker_bringup.experiments import sessions
     from whisker_bringup.experiments.drive import whisk_parameters
-    from whisker_bringup.experiments.lepora2012 import sweep_geometry
+    from whisker_bringup.experiments.lepora2012 import plan_runs, run_name, sweep_geometry
     from whisker_sim.config import load_robot_config
     from whisker_sim.simulator import WhiskerSimulator
 
     robot = load_robot_config(config['robot_config'] or None)
     obj = fig2_object(config)
-    sim = WhiskerSimulator(robot, rig='g1', object_name=obj, seed=0)
+    first = next(r for r in plan_runs(config) if r.name == run_name('train', 0, obj))
+    sim = WhiskerSimulator(robot, rig='g1', object_name=obj, seed=0, **sessions.simulator_kwargs(first.params))
     params = whisk_parameters(config.get('whisking'))
     start, end, _ = sweep_geometry(config, sim.head_position, 0.0)
     n_settle = int(round(settle_s / sim.sample_period))
