@@ -122,6 +122,10 @@ def test_recorded_bag_carries_the_draws_in_its_metadata(graph, probe, tmp_path):
             rec.output()
     published = probe.wait_for('sim/variability', graph=graph, predicate=lambda m: NEXT_SESSION in sessions(probe))
     latest = published[-1].draws_json
+    # The recorded topic comes through the recorder's own (raw) subscription: wait until its
+    # second message is written too before stopping the recorder.
+    assert wait_until(lambda: messages_in_file(tmp_path / 'all' / 'all_0.mcap', '/sim/variability') == 2,
+                      timeout=60, poll=0.1), everything.output()
 
     # A clean close: metadata.yaml's custom_data holds the latest draws, exactly as published.
     assert everything.stop() == 0, everything.output()
