@@ -152,10 +152,14 @@ def test_recorded_bag_carries_the_draws_in_its_metadata(graph, probe, tmp_path):
 
 
 def _variability_file(tmp_path, edit) -> str:
-    """A copy of the package's variability.yaml with ``edit`` applied to its data."""
+    """A copy of the package's variability.yaml with ``edit`` applied to its data (a string
+    ``edit`` is the file's whole text instead)."""
+    path = tmp_path / 'variability.yaml'
+    if isinstance(edit, str):
+        path.write_text(edit)
+        return str(path)
     data = yaml.safe_load(default_variability_path().read_text())
     edit(data)
-    path = tmp_path / 'variability.yaml'
     path.write_text(yaml.safe_dump(data))
     return str(path)
 
@@ -182,10 +186,12 @@ def _drop_trial_section(data):
     ({'variability_file': 'NEGATIVE'}, f'{HALL_GAIN}: must be a finite number 0 .. 0.2 (relative), got -0.05'),
     ({'variability_file': 'NAN'}, f'{HALL_GAIN}: must be a finite number 0 .. 0.2 (relative), got nan'),
     ({'variability_file': 'NO_TRIAL'}, 'profiles.realistic.trial: missing section'),
+    ({'variability_file': 'NOT_YAML'}, 'not valid YAML: while parsing a flow node | expected the node content'),
 ], ids=['unknown-profile', 'negative-robot-seed', 'session-seed-too-large', 'negative-magnitude',
-        'nan-magnitude', 'missing-section'])
+        'nan-magnitude', 'missing-section', 'not-yaml'])
 def test_bad_variability_parameters_stop_the_node_with_one_line(graph, tmp_path, params, expected):
-    files = {'NEGATIVE': _set_hall_gain(-0.05), 'NAN': _set_hall_gain(math.nan), 'NO_TRIAL': _drop_trial_section}
+    files = {'NEGATIVE': _set_hall_gain(-0.05), 'NAN': _set_hall_gain(math.nan), 'NO_TRIAL': _drop_trial_section,
+             'NOT_YAML': 'profiles:\n  realistic: [1,\n'}
     if params.get('variability_file') in files:
         path = _variability_file(tmp_path, files[params['variability_file']])
         params = {**params, 'variability_file': path}

@@ -83,6 +83,11 @@ class SimParameterError(ValueError):
     """A start parameter of the sim node is invalid; the message names it and what is allowed."""
 
 
+def one_line(text: str) -> str:
+    """``text`` on one line (a YAML parser's error spans several): its stripped lines joined by ' | '."""
+    return ' | '.join(line.strip() for line in text.splitlines() if line.strip())
+
+
 def check_seed(name: str, value: Any) -> int:
     """``value`` as a robot or session seed: an integer in 0..SEED_MAX, else SimParameterError naming ``name``."""
     if not isinstance(value, int) or isinstance(value, bool) or not 0 <= value <= SEED_MAX:
@@ -619,7 +624,7 @@ def main(args: list[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except SimParameterError as exc:
-        print(f'[sim] error: {exc}', file=sys.stderr, flush=True)
+        print(f'[sim] error: {one_line(str(exc))}', file=sys.stderr, flush=True)
         status = 1
     finally:
         if node is not None:
