@@ -12,6 +12,8 @@ def test_demo_perceives_records_and_reports(tmp_path):
     from ros_harness import executable_path, project_typestore
     from rosbags.highlevel import AnyReader
 
+    from whisker_bringup.bag import open_bag
+
     bag_dir = tmp_path / 'demo_bag'
     result = subprocess.run(
         [str(executable_path('whisker_bringup', 'demo')), '--out', str(bag_dir), '--timeout', '240'],
@@ -43,3 +45,7 @@ def test_demo_perceives_records_and_reports(tmp_path):
     assert counts['/perception/posterior'] >= 180
     assert counts['/clock'] >= counts['/whiskers/deflection'] - 10
     assert sum(p.is_null for p in percepts) == summary['null_decisions']
+    # The simulated robot is the realistic one; its session's draws are in the bag and its metadata.
+    draws = json.loads(open_bag(bag_dir).metadata.custom_data['variability'])
+    assert (draws['profile'], draws['robot_seed'], draws['session_seed']) == ('realistic', 0, 0)
+    assert counts['/sim/variability'] == 1
