@@ -281,8 +281,9 @@ class WhiskerSimulator:
         self.reset()
 
     def describe_variability(self) -> dict[str, Any]:
-        """The profile, seeds and every draw of this robot and session (JSON-serialisable)."""
-        return self.variability.describe(self._n_whiskers)
+        """The profile, seeds and every draw of this robot and session (JSON-serialisable), and the
+        Hall white-noise seed: all it takes to regenerate the run."""
+        return {**self.variability.describe(self._n_whiskers), 'noise_seed': int(self.seed)}
 
     def vary_whisk(self, trajectory: WhiskTrajectory) -> WhiskTrajectory:
         """The whisk trajectory as this robot's whisking motors play it: the cycle's amplitude
