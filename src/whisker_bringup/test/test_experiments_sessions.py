@@ -251,8 +251,10 @@ def test_evans_shard_metadata_regenerates_its_session(tmp_path: Path) -> None:
     assert json.loads(meta['variability']) == described
     assert described['profile'] == 'realistic' and described['rig'] == 'stage'
     assert described['session_seed'] == runs[1].params['session_seed'] and described['robot_seed'] == 0
+    assert described['noise_seed'] == yaml.safe_load(meta['run_params'])['trial_seeds'][0]
     again = WhiskerSimulator(rig='stage', object_name='pole', variability=described['profile'],
-                             robot_seed=described['robot_seed'], session_seed=described['session_seed'])
+                             robot_seed=described['robot_seed'], session_seed=described['session_seed'],
+                             seed=described['noise_seed'])
     assert again.describe_variability() == described
     labels = json.loads(custom['trials'])
     assert [t['command_latency'] for t in labels] == [r.command_latency for r in recs_a]
@@ -277,6 +279,7 @@ def test_lepora_sweep_bag_carries_the_session(tmp_path: Path) -> None:
     described = json.loads(custom['variability'])
     assert described['profile'] == 'realistic' and described['rig'] == 'g1'
     assert described['session_seed'] == sessions.session_seed(0, 'test', 0)
+    assert described['noise_seed'] == spec.params['seed']
     assert yaml.safe_load(custom['run_params'])['session'] == 'test_0'
 
 

@@ -153,6 +153,8 @@ def run_shard(spec: RunSpec, run_dir: str, context: provenance.RunContext) -> di
     robot = load_robot_config(config['robot_config'] or None)
     sim = WhiskerSimulator(robot, rig='stage', object_name='pole', seed=specs[0].seed,
                            **sessions.simulator_kwargs(spec.params))
+    # The session as the shard starts (its noise seed: the first trial's; every trial's in trial_seeds).
+    variability = sim.describe_variability()
     kwargs = dict(
         settings=control_settings(config),
         protocol=protocol(config),
@@ -176,7 +178,7 @@ def run_shard(spec: RunSpec, run_dir: str, context: provenance.RunContext) -> di
         },
         robot_config=robot,
         code=context.code,
-        variability=sim.describe_variability(),
+        variability=variability,
     )
     # The run directory is a bag of the trial windows (ROS tools, replay) holding the shard too.
     out = Path(run_dir)
