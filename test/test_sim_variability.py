@@ -71,7 +71,7 @@ def test_sim_publishes_its_session_draws_latched_and_a_reset_starts_a_new_sessio
     # A reset without a session seed keeps the session; a scene change republishes its draws.
     assert probe.call(Reset, 'sim/reset', Reset.Request(seed=3)).success
     probe.wait_for('sim/variability', count=3, graph=graph)
-    assert draws(probe.messages('sim/variability')[-1]) == new
+    assert draws(probe.messages('sim/variability')[-1]) == {**new, 'noise_seed': 3}
     assert probe.call(SetScene, 'sim/set_scene', SetScene.Request(rows=2)).success
     probe.wait_for('sim/variability', count=4, graph=graph)
     assert draws(probe.messages('sim/variability')[-1]) == expected_draws(NEXT_SESSION, rows=2)

@@ -217,14 +217,16 @@ class WhiskerSimulator:
     def reset(self, seed: int | None = None) -> None:
         """Back to the home pose, whiskers settled, time zero; reseed the Hall noise (None: same seed).
 
-        The session's trial streams restart too: a reset replays the session from its start.
+        The session's per-trial streams (trial draws, whisk jitter, arm errors, 1/f noise and
+        offset walk) restart keyed by the noise seed: a reset with the same seed replays the
+        recording exactly, one with another seed (the next trial or sweep) draws afresh.
         """
         if seed is not None:
             self.seed = seed
         model, data = self.model, self.data
         self._last_batch = None
         if not self.variability.is_ideal:
-            self.variability.restart_streams()
+            self.variability.restart_streams(0 if self.seed is None else int(self.seed))
             self.hall = self._hall_model()
         mujoco.mj_resetData(model, data)
         if self.rig == 'g1':

@@ -322,6 +322,7 @@ class Variability:
     _whisk_rng: np.random.Generator = field(repr=False, default=None)   # type: ignore[assignment]
     _arm_rng: np.random.Generator = field(repr=False, default=None)     # type: ignore[assignment]
     trials_drawn: int = 0
+    stream_key: int = 0
 
     @classmethod
     def create(cls, profile: VariabilityProfile | str = PROFILES_DEFAULT, *, rig: str, robot_seed: int = 0,
@@ -336,11 +337,12 @@ class Variability:
         out._start_streams()
         return out
 
-    def _start_streams(self) -> None:
+    def _start_streams(self, key: int = 0) -> None:
         s, r = self.session.session_seed, self.robot.robot_seed
-        self._trial_rng = _rng(s, 'trial', self.rig, r)
-        self._whisk_rng = _rng(s, 'whisk', self.rig, r)
-        self._arm_rng = _rng(s, 'arm', self.rig, r)
+        self.stream_key = int(key)
+        self._trial_rng = _rng(s, 'trial', self.rig, r, self.stream_key)
+        self._whisk_rng = _rng(s, 'whisk', self.rig, r, self.stream_key)
+        self._arm_rng = _rng(s, 'arm', self.rig, r, self.stream_key)
         self.trials_drawn = 0
 
     def new_session(self, session_seed: int) -> None:
@@ -348,9 +350,11 @@ class Variability:
         self.session = SessionDraw.draw(self.profile, self.rig, session_seed, self.robot.robot_seed)
         self._start_streams()
 
-    def restart_streams(self) -> None:
-        """Restart the per-trial streams of this session (a reset to the session's start)."""
-        self._start_streams()
+    def restart_streams(self, key: int = 0) -> None:
+        """Restart the per-trial streams of this session, keyed by ``key`` (the simulator passes
+        its noise seed): the same key replays a recording exactly, another key (another trial or
+        sweep of the session) gets its own trial draws, whisk jitter, arm errors and 1/f noise."""
+        self._start_streams(key)
 
     @property
     def is_ideal(self) -> bool:
@@ -390,13 +394,15 @@ class Variability:
         return {'gain': gain, 'offset': offset, 'coupling': coupling}
 
     def sensor_noise(self, n_whiskers: int, sample_period: float) -> SensorNoise | None:
-        """The 1/f noise and offset walk of this session (None when both are zero)."""
+        """The 1/f noise and offset walk of this session's current recording, keyed like the
+        trial streams (None when both are zero)."""
         pink, walk = self.value('noise', 'pink'), self.value('session', 'hall_offset_walk')
         if pink == 0.0 and walk == 0.0:
             return None
         return SensorNoise(n_whiskers=n_whiskers, sample_period=sample_period, pink_std=pink,
                            walk_std=walk, band=self.profile.pink_band,
-                           rng=_rng(self.session.session_seed, 'noise', self.rig, self.robot.robot_seed))
+                           rng=_rng(self.session.session_seed, 'noise', self.rig, self.robot.robot_seed,
+                                    self.stream_key))
 
     # -- per trial / whisk / move ----------------------------------------------------------
     def friction_factor(self) -> float:

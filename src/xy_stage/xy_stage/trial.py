@@ -429,19 +429,16 @@ class DirectStage:
 def draw_trial(sim: Any, session_trial: int) -> TrialDraws:
     """Begin the trial at position ``session_trial`` of the simulator's session: its draws.
 
-    ``WhiskerSimulator.reset`` restarts the session's trial streams (and draws one trial itself),
-    so right after a trial's reset the draws of position p are those of the (p + 1)-th
-    ``begin_trial``: the same whichever trials ran before in this process, so shards and resumed
-    runs give the same trials. This costs p draws (about 16 us each); on the ideal profile one.
-    A simulator without ``begin_trial`` (a stand-in) has no variability: the nominal draws.
+    Call it right after the trial's ``sim.reset(seed=spec.seed)``: the reset restarts the
+    session's per-trial streams keyed by that seed, so a trial's draws depend on its seed and
+    session alone, whichever trials ran before in this process (shards and resumed runs give the
+    same trials). ``session_trial`` is kept for the record. A simulator without ``begin_trial``
+    (a stand-in) has no variability: the nominal draws.
     """
+    del session_trial
     begin = getattr(sim, 'begin_trial', None)
     if begin is None:
         return TrialDraws()
-    variability = getattr(sim, 'variability', None)
-    calls = 1 if variability is None or variability.is_ideal else int(session_trial) + 1
-    for _ in range(calls - 1):
-        begin()
     d = begin()
     return TrialDraws(float(d['friction_factor']), float(d['latency_delta']), float(d['duty_cycle_phase']))
 

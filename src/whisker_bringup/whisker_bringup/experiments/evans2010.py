@@ -307,7 +307,37 @@ def evaluate_set(
     }
 
 
-def _trends(results: list[dict]) -> dict[str, bool]:
+#: Fig. 2's confound counts as shown when, at a fixed radial distance, the mean peak deflection
+#: of the slowest and fastest speeds differs by more than this share of its mean (median over radii).
+SPEED_CONFOUND_MIN = 0.10
+
+
+def speed_confound(records: list) -> dict[str, float]:
+    """How much the peak deflection at one radial distance depends on speed (Fig. 2).
+
+    Per radial distance with at least three speeds: the range of the per-speed mean peak
+    magnitude over its mean; reported as the median over radial distances, beside the same
+    measure across radial distances at one speed, for scale.
+    """
+    peaks: dict[tuple[float, float], list[float]] = {}
+    for r in records:
+        if r.onset_index >= 0 and np.isfinite(r.peak_magnitude):
+            peaks.setdefault((round(r.radial_distance, 6), round(r.speed, 6)), []).append(r.peak_magnitude)
+    means = {k: float(np.mean(v)) for k, v in peaks.items()}
+
+    def relative_range(groups: dict[float, list[float]]) -> float:
+        values = [np.ptp(v) / np.mean(v) for v in groups.values() if len(v) >= 3 and np.mean(v) > 0]
+        return float(np.median(values)) if values else math.nan
+
+    by_radius: dict[float, list[float]] = {}
+    by_speed: dict[float, list[float]] = {}
+    for (radius, speed), m in means.items():
+        by_radius.setdefault(radius, []).append(m)
+        by_speed.setdefault(speed, []).append(m)
+    return {'peak_range_over_speeds': relative_range(by_radius), 'peak_range_over_radii': relative_range(by_speed)}
+
+
+def _trends(results: list[dict], confound: dict[str, float] | None = None) -> dict[str, bool]:
     hand = [r for r in results if not r['name'].endswith('-em')]
     em = [r for r in results if r['name'].endswith('-em')]
     scores = [r['score'] for r in hand]
@@ -322,6 +352,8 @@ def _trends(results: list[dict]) -> dict[str, bool]:
         same = next((r for r in hand if r['n_templates'] == em[0]['n_templates']), None)
         if same is not None:
             out['em_close_to_hand_picked_same_size'] = abs(em[0]['score'] - same['score']) <= 0.15
+    if confound is not None and np.isfinite(confound['peak_range_over_speeds']):
+        out['speed_confounds_peak_deflection'] = confound['peak_range_over_speeds'] > SPEED_CONFOUND_MIN
     return out
 
 
@@ -407,6 +439,7 @@ def analyse(
         'per_set': files,
     }
     n_contacts = int(sum(r.onset_index >= 0 for r in records))
+    confound = speed_confound(records)
     summary = {
         'experiment': EXPERIMENT,
         'variant': config['variant'],
@@ -419,7 +452,8 @@ def analyse(
             {k: v for k, v in r.items() if k not in ('predicted_speed', 'predicted_radius', 'sse')}
             for r in results
         ],
-        'trends': _trends(results),
+        'peak_deflection': confound,
+        'trends': _trends(results, confound),
         'timing': {'classify_s': t_classify, **(execution or {})},
         'code': code if code is not None else provenance.code_version(),
     }
