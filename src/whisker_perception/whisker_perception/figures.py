@@ -104,3 +104,36 @@ def template_figures(speeds: np.ndarray, radii: np.ndarray, pred_speed: np.ndarr
     axs[1].set(xlabel='radial distance (mm)', ylabel='mean radial distance error (mm)')
     files.append(_save(fig, out / f'template_error_by_radius_{name}.png'))
     return files
+
+
+def reliability_diagram(confidence, correct, *, out: str | Path, bins: int = 10, title: str = '') -> dict:
+    """Reliability diagram of decisions: PNG at ``out`` and its numbers (returned).
+
+    ``confidence`` is the predicted probability of each chosen class, ``correct`` whether the
+    choice was right. Top: observed accuracy against mean predicted probability per decile of
+    probability (the diagonal is perfect calibration; empty bins are left out); bottom: how many
+    decisions fall in each bin. The numbers are :func:`whisker_perception.calibration.reliability_table`
+    plus ``png``, the file written.
+    """
+    from whisker_perception.calibration import reliability_table
+
+    table = reliability_table(confidence, correct, bins=bins)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    edges = np.asarray(table['edges'])
+    centres = (edges[:-1] + edges[1:]) / 2
+    filled = [i for i, c in enumerate(table['count']) if c]
+    fig, (ax, axc) = plt.subplots(2, 1, figsize=(4.5, 5.5), gridspec_kw={'height_ratios': [3, 1]}, sharex=True)
+    ax.plot([0, 1], [0, 1], '--', color='0.6', label='calibrated')
+    ax.bar(centres[filled], [table['accuracy'][i] for i in filled], width=np.diff(edges)[filled], alpha=0.35,
+           edgecolor='k', label='accuracy per bin')
+    ax.plot([table['mean_confidence'][i] for i in filled], [table['accuracy'][i] for i in filled], 'o-', color='C3',
+            label='(mean probability, accuracy)')
+    ece = table['ece']
+    ax.set(xlim=(0, 1), ylim=(0, 1), ylabel='observed accuracy',
+           title=title or (f'reliability, ECE {ece:.3f}, n = {table["n"]}' if ece is not None else 'reliability'))
+    ax.legend(loc='upper left', fontsize=8)
+    axc.bar(centres, table['count'], width=np.diff(edges), edgecolor='k', color='0.7')
+    axc.set(xlabel='predicted probability of the chosen class', ylabel='decisions')
+    table['png'] = str(_save(fig, out))
+    return table

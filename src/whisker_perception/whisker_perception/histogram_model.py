@@ -24,11 +24,20 @@ changed by 0.1 %.
 Testing (eq. 5): the log-likelihood of a whisk for class C is the mean of ``log P_k(y(i)|C)``
 over its samples ``i`` and channels ``k``. It is computed from the whisk's bin counts, so a whisk
 costs one sort of its ``T x K`` bin indices and one gather-and-dot over the distinct bins.
+
+The file also carries what the position-tracking method (:mod:`whisker_perception.likelihood`,
+:mod:`whisker_perception.tracking`) needs beside the histograms: the kernel ``bandwidth`` [V]
+and the ``temperature`` chosen across sessions (:mod:`whisker_perception.calibration`), and the
+``position_axis``, the world-frame unit vector along which the position classes increase (the
+head's direction of travel in the training sweeps). The paper's method ignores all three; a
+model trained for it has ``bandwidth = 0`` and no temperature. Format 2 adds them; format 1
+files still load (bandwidth 0, no temperature, no position axis).
 """
 
 from __future__ import annotations
 
 import json
+import math
 import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -39,7 +48,9 @@ import numpy as np
 
 from whisker_perception.classes import ClassTable
 
-FORMAT = 'whisker_perception.histogram_model/1'
+FORMAT = 'whisker_perception.histogram_model/2'
+# Formats :meth:`HistogramModel.load` reads: 1 lacks bandwidth, temperature and position axis.
+READABLE_FORMATS = ('whisker_perception.histogram_model/1', FORMAT)
 
 
 class ModelFileError(ValueError):
@@ -53,6 +64,9 @@ class HistogramModel:
     ``prob`` has shape ``(classes, channels, n_bins + 2)``; bin 0 and bin ``n_bins + 1`` of a
     channel are its below-range and above-range bins, bin ``b`` in between is the value
     ``(bin_lo[k] + b - 1) * bin_width``.
+
+    ``bandwidth`` [V] (0: none), ``temperature`` (None: not calibrated) and ``position_axis``
+    (None: unknown) are for the tracking method; see the module docstring.
     """
 
     classes: ClassTable
@@ -63,8 +77,21 @@ class HistogramModel:
     prob: np.ndarray
     smoothing: float
     metadata: dict[str, Any] = field(default_factory=dict)
+    bandwidth: float = 0.0
+    temperature: float | None = None
+    position_axis: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.bandwidth) and self.bandwidth >= 0):
+            raise ValueError(f'bandwidth must be >= 0 V, got {self.bandwidth}')
+        if self.temperature is not None and not (math.isfinite(self.temperature) and self.temperature > 0):
+            raise ValueError(f'temperature must be > 0 (or None), got {self.temperature}')
+        if self.position_axis is not None:
+            axis = np.asarray(self.position_axis, dtype=np.float64)
+            norm = float(np.linalg.norm(axis)) if axis.shape == (3,) else 0.0
+            if not (math.isfinite(norm) and norm > 0):
+                raise ValueError(f'position_axis must be a non-zero [x, y, z] vector, got {self.position_axis}')
+            self.position_axis = tuple(float(v) for v in axis / norm)
         self.bin_lo = np.asarray(self.bin_lo, dtype=np.int64)
         self.prob = np.asarray(self.prob, dtype=np.float64)
         c, k, _ = self.prob.shape
@@ -105,13 +132,21 @@ class HistogramModel:
         np.clip(b, 0, self.n_bins + 1, out=b)
         return b + np.arange(self.n_channels) * (self.n_bins + 2)
 
-    def log_likelihood(self, samples: np.ndarray) -> np.ndarray:
-        """Eq. 5: mean over samples and channels of ``log P_k(y|C)``, for every class ``(C,)``."""
+    def bin_counts(self, samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The whisk's distinct flat bin indices and how many samples fall in each (floats).
+
+        Every per-whisk score is a dot product of these counts with a log-probability table.
+        """
         idx = self.bin_indices(samples).ravel()
         if idx.size == 0:
             raise ValueError('cannot score a whisk without samples')
         uniq, counts = np.unique(idx, return_counts=True)
-        return self._log_prob_flat[:, uniq] @ counts.astype(np.float64) / idx.size
+        return uniq, counts.astype(np.float64)
+
+    def log_likelihood(self, samples: np.ndarray) -> np.ndarray:
+        """Eq. 5: mean over samples and channels of ``log P_k(y|C)``, for every class ``(C,)``."""
+        uniq, counts = self.bin_counts(samples)
+        return self._log_prob_flat[:, uniq] @ counts / counts.sum()
 
     def log_likelihood_matrix(self, whisks: Sequence[np.ndarray]) -> np.ndarray:
         """Per-whisk log-likelihoods of many whisks, ``(whisks, classes)``."""
@@ -133,8 +168,12 @@ class HistogramModel:
         bin_width: float = 0.001,
         smoothing: float = 1e-3,
         metadata: dict[str, Any] | None = None,
+        position_axis: Sequence[float] | None = None,
     ) -> HistogramModel:
-        """Train from whisks ``(T_i, whiskers, 2)`` labelled with class indices of ``classes``."""
+        """Train from whisks ``(T_i, whiskers, 2)`` labelled with class indices of ``classes``.
+
+        ``position_axis`` [world frame] is stored for the tracking method; bandwidth and
+        temperature are chosen afterwards (:func:`whisker_perception.calibration.calibrate`)."""
         if not bin_width > 0:
             raise ValueError(f'bin_width must be > 0 V, got {bin_width}')
         if not 0 < smoothing < 1:
@@ -175,6 +214,7 @@ class HistogramModel:
         return cls(
             classes=classes, whisker_names=tuple(whisker_names), axes=axes, bin_width=bin_width,
             bin_lo=lo, prob=prob, smoothing=smoothing, metadata=meta,
+            position_axis=None if position_axis is None else tuple(position_axis),
         )
 
     # ----------------------------------------------------------------------------- files
@@ -192,6 +232,9 @@ class HistogramModel:
             'axes': list(self.axes),
             'bin_width': self.bin_width,
             'smoothing': self.smoothing,
+            'bandwidth': self.bandwidth,
+            'temperature': self.temperature,
+            'position_axis': None if self.position_axis is None else list(self.position_axis),
             'metadata': self.metadata,
         }
         np.savez_compressed(
@@ -212,8 +255,8 @@ class HistogramModel:
                 prob = data['prob'].astype(np.float64)
         except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError) as exc:
             raise ModelFileError(f'{path}: not a readable histogram model file ({exc})') from exc
-        if header.get('format') != FORMAT:
-            raise ModelFileError(f'{path}: format {header.get("format")!r}, expected {FORMAT!r}')
+        if header.get('format') not in READABLE_FORMATS:
+            raise ModelFileError(f'{path}: format {header.get("format")!r}, expected one of {READABLE_FORMATS}')
         try:
             return cls(
                 classes=ClassTable.from_dict(header['classes']),
@@ -224,6 +267,9 @@ class HistogramModel:
                 prob=prob,
                 smoothing=float(header['smoothing']),
                 metadata=header.get('metadata', {}),
+                bandwidth=float(header.get('bandwidth', 0.0)),
+                temperature=None if header.get('temperature') is None else float(header['temperature']),
+                position_axis=None if header.get('position_axis') is None else tuple(header['position_axis']),
             )
         except (KeyError, ValueError, TypeError) as exc:
             raise ModelFileError(f'{path}: inconsistent histogram model ({exc})') from exc

@@ -112,3 +112,62 @@ def loglik_classes(n_classes: int, whisks_per_class: int, *, separation: float, 
     x = means[truth] + rng.normal(size=(truth.size, dims))
     d2 = ((x[:, None, :] - means[None, :, :]) ** 2).mean(axis=2)
     return -0.5 * d2 - 0.5 * np.log(2 * np.pi), truth
+
+
+def contact_features(diameter: np.ndarray | float, displacement: np.ndarray | float, *, n_whiskers: int,
+                     span: float, gain: float = 0.05) -> np.ndarray:
+    """[V] Peak deflection of every whisker, ``(..., n_whiskers)``, of :func:`contact_amplitude` (vectorised)."""
+    d = np.asarray(diameter, dtype=np.float64)[..., None]
+    x = np.asarray(displacement, dtype=np.float64)[..., None]
+    centre = span * (np.arange(n_whiskers) + 0.5) / n_whiskers
+    return gain * np.exp(-(((x - centre) / (span / n_whiskers)) ** 2)) * (d / 0.05)
+
+
+def moving_sequences(
+    *,
+    diameters: Sequence[float],
+    n_positions: int,
+    position_step: float,
+    n_sequences: int,
+    n_whisks: int,
+    speed: float,
+    noise: float,
+    rng: np.random.Generator,
+    n_whiskers: int = 8,
+    gain: float = 0.05,
+) -> dict:
+    """Whisk sequences of a head moving ``speed`` [m per whisk] over the classes' position range.
+
+    Each whisk observes the peak deflection of ``n_whiskers`` whiskers
+    (:func:`contact_features` at its true continuous position, plus Gaussian ``noise`` [V]);
+    each class scores it with the Gaussian log-density around the features at the class centre
+    (summed over whiskers): exact for a whisk at a class centre, a mismatch elsewhere, as a
+    histogram is for positions within its class. A sequence has one random shape and starts at
+    a uniform position from which its ``n_whisks`` whisks stay within the range.
+
+    Returns ``loglik (S * n, C)``, ``rows (S, n)``, ``shifts (S, n)`` [bins] (the known moves),
+    ``shape (S,)``, ``position (S, n)`` [m] and ``true_class (S, n)``.
+    """
+    diam = np.asarray(diameters, dtype=np.float64)
+    span = n_positions * position_step
+    travel = speed * (n_whisks - 1)
+    if travel >= span:
+        raise ValueError(f'{n_whisks} whisks at {speed} m each leave the {span} m range')
+    centres = (np.arange(n_positions) + 0.5) * position_step
+    means = contact_features(np.repeat(diam, n_positions), np.tile(centres, diam.size), n_whiskers=n_whiskers,
+                             span=span, gain=gain)
+    shape = rng.integers(0, diam.size, n_sequences)
+    x0 = rng.uniform(0.0, span - travel, n_sequences)
+    pos = x0[:, None] + speed * np.arange(n_whisks)
+    obs = contact_features(diam[shape][:, None], pos, n_whiskers=n_whiskers, span=span, gain=gain)
+    obs = obs + rng.normal(0.0, noise, obs.shape)
+    ll = -0.5 * (((obs[:, :, None, :] - means[None, None]) / noise) ** 2).sum(axis=-1)
+    group = np.clip(np.floor(pos / position_step).astype(np.int64), 0, n_positions - 1)
+    return {
+        'loglik': ll.reshape(-1, means.shape[0]),
+        'rows': np.arange(n_sequences * n_whisks).reshape(n_sequences, n_whisks),
+        'shifts': np.full((n_sequences, n_whisks), speed / position_step),
+        'shape': shape,
+        'position': pos,
+        'true_class': shape[:, None] * n_positions + group,
+    }

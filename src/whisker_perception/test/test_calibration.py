@@ -1,0 +1,198 @@
+"""Likelihoods across sessions: kernel smoothing, cross-session bandwidth, tempering, reliability, model files."""
+
+import json
+
+import numpy as np
+import pytest
+
+from whisker_perception import bayes, synthetic
+from whisker_perception.calibration import (
+    calibrate,
+    fit_temperature,
+    golden_minimum,
+    log_loss,
+    reliability_table,
+    within_session_folds,
+)
+from whisker_perception.classes import ClassTable
+from whisker_perception.figures import reliability_diagram
+from whisker_perception.histogram_model import HistogramModel, ModelFileError
+from whisker_perception.likelihood import DEFAULT_BANDWIDTH, TemperedLikelihood, smooth_histograms
+
+TABLE = ClassTable(shape_names=('a', 'b', 'c', 'd'), shape_diameters=(0.03, 0.04, 0.05, 0.06), positions=(0.0025,))
+MU = 0.010 + 0.006 * np.arange(4)  # [V] class means, 6 mV apart; within a session 0.7 mV spread
+
+
+def session(rng, offset, *, per_class=20, samples=30):
+    """One session's whisks (one whisker, x axis): every class's values moved by the session's offset [V]."""
+    whisks, cls = [], []
+    for c in range(4):
+        for _ in range(per_class):
+            v = np.zeros((samples, 1, 2))
+            v[:, 0, 0] = np.round((MU[c] + offset + rng.normal(0.0, 0.0007, samples)) / 1e-3) * 1e-3
+            whisks.append(v)
+            cls.append(c)
+    return whisks, cls
+
+
+def sessions(rng, offsets):
+    whisks, cls, sess, sweep = [], [], [], []
+    for s, off in enumerate(offsets):
+        w, c = session(rng, off)
+        whisks += w
+        cls += c
+        sess += [s] * len(w)
+        sweep += [s * 4 + k for k in c]
+    return whisks, cls, sess, sweep
+
+
+def held_out_log_loss(model, scores, tests):
+    out = {}
+    for sc in scores:
+        lik = TemperedLikelihood(model, bandwidth=sc['bandwidth'], temperature=sc['temperature'])
+        losses = []
+        for whisks, cls in tests:
+            ll = np.array([lik.log_likelihood(w) for w in whisks])
+            lp, _ = bayes.update(np.zeros_like(ll), ll)
+            losses.append(log_loss(lp, np.array(cls)))
+        out[sc['bandwidth']] = float(np.mean(losses))
+    return out
+
+
+def test_smoothing_keeps_each_distribution_and_spills_into_the_out_of_range_bins():
+    prob = np.zeros((1, 1, 24))
+    prob[0, 0, 1] = 0.5  # the lowest in-range bin
+    prob[0, 0, 14] = 0.5
+    out = smooth_histograms(prob, bandwidth_bins=1.5)
+    assert out.sum() == pytest.approx(1.0)
+    assert out[0, 0, 0] > 0.1  # about half of the edge bin's mass went below the range
+    assert out[0, 0, 14] == out[0, 0, 7:23].max() and out[0, 0, 13] == pytest.approx(out[0, 0, 15])
+    np.testing.assert_array_equal(smooth_histograms(prob, bandwidth_bins=0.0), prob)
+
+
+@pytest.mark.parametrize('seed', [1, 2])
+def test_cross_session_bandwidth_generalises_to_new_sessions(seed):
+    rng = np.random.default_rng(seed)
+    whisks, cls, sess, sweep = sessions(rng, [-0.002, 0.0, 0.002])
+    opts = dict(session=sess, sweep=sweep, displacement=np.zeros(len(whisks)), classes=TABLE, whisker_names=['w0'],
+                axes=(0,))
+    cal = calibrate(whisks, cls, **opts)
+    assert cal.method == 'cross-session' and cal.folds == 3
+    assert cal.bandwidth >= 0.002  # the 1 mV histograms of other sessions do not carry over
+    model = HistogramModel.fit(whisks, cls, classes=TABLE, whisker_names=['w0'], axes=(0,))
+    tests = [session(rng, off) for off in (0.001, -0.001, 0.003)]  # offsets no training session had
+    loss = held_out_log_loss(model, cal.scores, tests)
+    assert loss[cal.bandwidth] < 0.75 * loss[0.0], loss
+    assert loss[cal.bandwidth] < 1.1 * min(loss.values()) + 0.02, loss
+    # sessions without offsets: the raw histograms carry over, and cross-validation sees it
+    same = sessions(rng, [0.0, 0.0, 0.0])
+    cal0 = calibrate(same[0], same[1], **{**opts, 'session': same[2], 'sweep': same[3]})
+    assert cal0.bandwidth < cal.bandwidth
+
+
+def test_one_session_falls_back_to_the_default_bandwidth_and_a_within_session_temperature():
+    rng = np.random.default_rng(0)
+    whisks, cls = session(rng, 0.0)
+    cal = calibrate(whisks, cls, session=np.zeros(len(whisks)), sweep=cls, displacement=np.zeros(len(whisks)),
+                    classes=TABLE, whisker_names=['w0'], axes=(0,))
+    assert cal.method == 'within-session' and cal.bandwidth == DEFAULT_BANDWIDTH and cal.folds == 2
+    assert 0 < cal.temperature <= 1
+    assert within_session_folds(np.array([0, 0, 1, 0, 1, 1, 0])).tolist() == [0, 0, 0, 1, 1, 1, 1]
+
+
+@pytest.mark.parametrize('window', [1, 5])
+def test_tempering_calibrates_an_over_confident_likelihood(window):
+    rng = np.random.default_rng(4)
+    mean_ll, truth = synthetic.loglik_classes(8, 300, separation=0.6, rng=rng, dims=4)
+    exact = 4 * mean_ll  # the Gaussian log-likelihood of the 4 dimensions: calibrated posteriors
+    over = 5.0 * exact  # five times over-confident
+    order = np.argsort(truth, kind='stable')  # windows of one class: stationary draws
+    rows = order.reshape(-1, window)
+    shifts = np.zeros(rows.shape)
+    tau, loss = fit_temperature(over, truth, rows, shifts, n_shapes=8, sigma_bins=0.0, bounds=(1e-3, 10.0))
+    assert tau == pytest.approx(0.2, rel=0.25)
+
+    def reliability(scale):
+        lp = bayes.update(np.zeros((len(truth), 8)), scale * over)[0]
+        p = np.exp(lp)
+        return reliability_table(p.max(axis=1), p.argmax(axis=1) == truth)
+
+    assert reliability(1.0)['ece'] > 0.15
+    assert reliability(tau)['ece'] < 0.05
+
+
+def test_golden_minimum_finds_the_minimum():
+    x, y = golden_minimum(lambda v: (v - 0.3) ** 2 + 1, -2.0, 2.0)
+    assert x == pytest.approx(0.3, abs=1e-4) and y == pytest.approx(1.0)
+
+
+def test_reliability_table_and_diagram(tmp_path):
+    conf = np.array([0.05, 0.15, 0.15, 0.55, 0.95, 1.0, 0.99])
+    ok = np.array([0, 0, 1, 1, 1, 1, 0], dtype=bool)
+    t = reliability_table(conf, ok)
+    assert t['count'] == [1, 2, 0, 0, 0, 1, 0, 0, 0, 3] and t['n'] == 7
+    assert t['accuracy'][1] == 0.5 and t['accuracy'][2] is None
+    assert t['mean_confidence'][9] == pytest.approx((0.95 + 1.0 + 0.99) / 3)
+    gaps = [0.05, abs(0.5 - 0.15), 0.45, abs(2 / 3 - 0.98)]
+    assert t['ece'] == pytest.approx((gaps[0] + 2 * gaps[1] + gaps[2] + 3 * gaps[3]) / 7)
+    out = reliability_diagram(conf, ok, out=tmp_path / 'rel' / 'reliability.png')
+    assert (tmp_path / 'rel' / 'reliability.png').stat().st_size > 1000
+    assert out['count'] == t['count'] and out['png'].endswith('reliability.png')
+    json.dumps(out)
+    with pytest.raises(ValueError, match='probabilities'):
+        reliability_table([1.5], [True])
+
+
+def _model():
+    rng = np.random.default_rng(0)
+    whisks, cls = session(rng, 0.0, per_class=3)
+    return HistogramModel.fit(whisks, cls, classes=TABLE, whisker_names=['w0'], axes=(0,),
+                              position_axis=(-2.0, 0.0, 0.0)), whisks
+
+
+def test_format_2_stores_bandwidth_temperature_and_position_axis(tmp_path):
+    model, whisks = _model()
+    assert model.position_axis == (-1.0, 0.0, 0.0) and model.bandwidth == 0.0 and model.temperature is None
+    model.bandwidth, model.temperature = 0.002, 0.05
+    back = HistogramModel.load(model.save(tmp_path / 'm.npz'))
+    assert (back.bandwidth, back.temperature, back.position_axis) == (0.002, 0.05, (-1.0, 0.0, 0.0))
+    lik = TemperedLikelihood(back)
+    np.testing.assert_allclose(lik.log_likelihood(whisks[0]), 0.05 * lik.summed(whisks[0]))
+    # without a temperature the smoothed histograms are scored with the mean, as eq. 5 does
+    mean = TemperedLikelihood(back, bandwidth=0.0, temperature=None)
+    np.testing.assert_allclose(mean.log_likelihood(whisks[0]), back.log_likelihood(whisks[0]))
+    with pytest.raises(ValueError, match='temperature'):
+        HistogramModel(**{**_fields(back), 'temperature': -1.0})
+
+
+def _fields(m):
+    return dict(classes=m.classes, whisker_names=m.whisker_names, axes=m.axes, bin_width=m.bin_width, bin_lo=m.bin_lo,
+                prob=m.prob, smoothing=m.smoothing, metadata=m.metadata)
+
+
+def test_format_1_model_files_still_load(tmp_path):
+    model, whisks = _model()
+    header = {'format': 'whisker_perception.histogram_model/1', 'classes': model.classes.to_dict(),
+              'class_names': model.classes.names, 'whisker_names': ['w0'], 'axes': [0], 'bin_width': 0.001,
+              'smoothing': model.smoothing, 'metadata': {'position_bin': 0.005}}
+    path = tmp_path / 'old.npz'
+    np.savez_compressed(path, header=np.array(json.dumps(header)), bin_lo=model.bin_lo,
+                        prob=model.prob.astype(np.float32))
+    old = HistogramModel.load(path)
+    assert (old.bandwidth, old.temperature, old.position_axis) == (0.0, None, None)
+    np.testing.assert_allclose(old.log_likelihood(whisks[0]), model.log_likelihood(whisks[0]), rtol=1e-6)
+    header['format'] = 'whisker_perception.histogram_model/9'
+    np.savez_compressed(path, header=np.array(json.dumps(header)), bin_lo=model.bin_lo, prob=model.prob)
+    with pytest.raises(ModelFileError, match='histogram_model/9'):
+        HistogramModel.load(path)
+
+
+def test_the_committed_reference_model_still_loads():
+    from pathlib import Path
+
+    ref = Path(__file__).resolve().parents[3] / 'bags' / 'reference' / 'lepora2012_model.npz'
+    if not ref.is_file():
+        pytest.skip('no reference model in this checkout')
+    m = HistogramModel.load(ref)
+    assert m.n_classes == 120 and m.temperature is None and m.bandwidth == 0.0
+    TemperedLikelihood(m)  # the tracking method can score with it (eq. 5 mean, no smoothing)

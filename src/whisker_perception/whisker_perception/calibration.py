@@ -1,0 +1,265 @@
+"""Choosing the likelihood's bandwidth and temperature across sessions; reliability of posteriors.
+
+A model that is to work in a session it was not trained in must be chosen on one: the
+bandwidth of the kernel-smoothed histograms (:mod:`whisker_perception.likelihood`) and the
+temperature on the summed per-whisk log-likelihood are fitted by cross-validation ACROSS
+training sessions. Each fold holds one session out, trains the histograms on the others and
+scores the held-out session's whisks; nothing of the held-out session (its sensor drift, its
+object placement) is in the histograms that score it.
+
+The criterion is the held-out **log loss** (mean ``-log`` posterior of the true class) of the
+posteriors the online filter actually produces: the held-out whisks in recorded order, cut into
+windows of ``horizon`` consecutive whisks of a sweep (a decision's length), each run through the
+position-tracking filter (:mod:`whisker_perception.tracking`) from the uniform prior, scored
+after every whisk. Log loss is a proper scoring rule, so minimising it over the temperature
+calibrates the posterior probabilities as they are used (against the decision threshold), for
+the tracking filter's own correlated evidence over several whisks, not only for single whisks.
+For each candidate bandwidth the temperature is fitted (a 1-D search on a log grid, refined by
+golden section); the bandwidth with the lowest fitted log loss wins, with its temperature.
+
+With one training session there is nothing to cross-validate across: the bandwidth is
+:data:`~whisker_perception.likelihood.DEFAULT_BANDWIDTH` and the temperature is fitted within the
+session, on the second half (in time) of each class's whisks scored by histograms of the first
+half and vice versa. That temperature is optimistic for another session (the halves share the
+session's drift), so such a model is marked ``within-session`` in its file.
+
+The final histograms are trained on all sessions, slightly more data than any fold had; the
+fitted temperature is therefore, if anything, a little low (conservative) for them.
+
+:func:`reliability_table` bins predicted probabilities of the chosen class against how often
+the choice was right (the reliability diagram's numbers; the figure is
+:func:`whisker_perception.figures.reliability_diagram`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from whisker_perception.classes import ClassTable
+from whisker_perception.histogram_model import HistogramModel
+from whisker_perception.likelihood import DEFAULT_BANDWIDTH, TemperedLikelihood
+from whisker_perception.tracking import DEFAULT_MOTION_NOISE, filter_sequences, position_step, recorded_windows
+
+# [V] Bandwidths tried by cross-validation: none, then 0.5 mV to 8 mV in octaves.
+DEFAULT_BANDWIDTHS = (0.0, 0.0005, 0.001, 0.002, 0.004, 0.008)
+# Whisks per window of the log-loss criterion (about a decision of the online node) and the
+# step between window starts.
+DEFAULT_HORIZON = 10
+DEFAULT_STRIDE = 5
+
+
+def log_loss(log_posterior: np.ndarray, truth: np.ndarray) -> float:
+    """Mean ``-log P(true class)`` of log posteriors ``(..., C)`` with true classes ``(...)``."""
+    lp = np.asarray(log_posterior, dtype=np.float64)
+    t = np.asarray(truth, dtype=np.int64)
+    picked = np.take_along_axis(lp, t[..., None], axis=-1)[..., 0]
+    return float(-np.mean(picked))
+
+
+def golden_minimum(f: Callable[[float], float], lo: float, hi: float, *, iterations: int = 30) -> tuple[float, float]:
+    """Minimum of a unimodal ``f`` on ``[lo, hi]`` by golden-section search: ``(x, f(x))``."""
+    g = (math.sqrt(5.0) - 1.0) / 2.0
+    a, b = lo, hi
+    c, d = b - g * (b - a), a + g * (b - a)
+    fc, fd = f(c), f(d)
+    for _ in range(iterations):
+        if fc <= fd:
+            b, d, fd = d, c, fc
+            c = b - g * (b - a)
+            fc = f(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + g * (b - a)
+            fd = f(d)
+    return (c, fc) if fc <= fd else (d, fd)
+
+
+def fit_temperature(
+    summed: np.ndarray,
+    truth: np.ndarray,
+    rows: np.ndarray,
+    shifts: np.ndarray,
+    *,
+    n_shapes: int,
+    sigma_bins: float,
+    bounds: tuple[float, float],
+    grid: int = 25,
+    boundary: str = 'clamp',
+) -> tuple[float, float]:
+    """The temperature that minimises the filter's log loss on the given windows: ``(tau, loss)``.
+
+    ``summed (N, C)`` untempered summed log-likelihoods of the scored whisks, ``truth (N,)``
+    their true classes, ``rows``/``shifts`` the windows (:func:`tracking.recorded_windows`; all
+    shifts 0 for stationary sequences). A log grid over ``bounds`` finds the basin, golden
+    section in ``log tau`` refines it.
+    """
+    summed = np.asarray(summed, dtype=np.float64)
+    truth = np.asarray(truth, dtype=np.int64)
+    lo, hi = bounds
+    if not 0 < lo < hi:
+        raise ValueError(f'temperature bounds must satisfy 0 < lo < hi, got {bounds}')
+    target = truth[rows]
+
+    def loss(log_tau: float) -> float:
+        post = filter_sequences(math.exp(log_tau) * summed, rows, shifts, n_shapes=n_shapes,
+                                sigma_bins=sigma_bins, boundary=boundary)
+        return log_loss(post, target)
+
+    xs = np.linspace(math.log(lo), math.log(hi), grid)
+    ys = np.array([loss(x) for x in xs])
+    i = int(np.argmin(ys))
+    a, b = xs[max(i - 1, 0)], xs[min(i + 1, grid - 1)]
+    x, y = golden_minimum(loss, a, b, iterations=25)
+    if ys[i] < y:
+        x, y = xs[i], ys[i]
+    return math.exp(x), y
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """What cross-validation chose, and how: stored in the model's metadata (``calibration``)."""
+
+    bandwidth: float
+    temperature: float
+    log_loss: float
+    method: str  # 'cross-session' or 'within-session'
+    folds: int
+    horizon: int
+    stride: int
+    motion_noise: float
+    scores: list[dict] = field(default_factory=list)  # per bandwidth: bandwidth, temperature, log_loss
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _runs(labels: Sequence[np.ndarray]) -> np.ndarray:
+    """Run ids of consecutive equal label tuples."""
+    change = np.zeros(len(labels[0]), dtype=bool)
+    for lab in labels:
+        lab = np.asarray(lab)
+        change[1:] |= lab[1:] != lab[:-1]
+    return np.cumsum(change)
+
+
+def within_session_folds(class_index: np.ndarray) -> np.ndarray:
+    """Two folds: the first half (in order) of each class's whisks, and the second half."""
+    class_index = np.asarray(class_index)
+    fold = np.zeros(class_index.size, dtype=np.int64)
+    for c in np.unique(class_index):
+        idx = np.flatnonzero(class_index == c)
+        fold[idx[idx.size // 2:]] = 1
+    return fold
+
+
+def calibrate(
+    whisks: Sequence[np.ndarray],
+    class_index: Sequence[int],
+    *,
+    session: Sequence[int],
+    sweep: Sequence[int],
+    displacement: Sequence[float],
+    classes: ClassTable,
+    whisker_names: Sequence[str],
+    axes: Sequence[int] = (0, 1),
+    bin_width: float = 0.001,
+    smoothing: float = 1e-3,
+    bandwidths: Sequence[float] = DEFAULT_BANDWIDTHS,
+    default_bandwidth: float = DEFAULT_BANDWIDTH,
+    horizon: int = DEFAULT_HORIZON,
+    stride: int = DEFAULT_STRIDE,
+    motion_noise: float = DEFAULT_MOTION_NOISE,
+    boundary: str = 'clamp',
+) -> Calibration:
+    """Bandwidth and temperature for whisks of several sessions (see the module docstring).
+
+    Whisks ``(T_i, whiskers, 2)`` in recorded order, labelled with their class, their
+    ``session`` (any integer ids), their ``sweep`` (whisks of one sweep consecutive) and their
+    head ``displacement`` [m] along the sweep. The histogram options are those of
+    :meth:`HistogramModel.fit`.
+    """
+    class_index = np.asarray(class_index, dtype=np.int64)
+    session = np.asarray(session)
+    sweep = np.asarray(sweep)
+    disp = np.asarray(displacement, dtype=np.float64)
+    n = len(whisks)
+    if not (class_index.size == session.size == sweep.size == disp.size == n) or n == 0:
+        raise ValueError('whisks, class_index, session, sweep and displacement must be non-empty and alike')
+    sessions = np.unique(session)
+    if sessions.size >= 2:
+        fold, method, cands = np.searchsorted(sessions, session), 'cross-session', tuple(bandwidths)
+    else:
+        fold, method, cands = within_session_folds(class_index), 'within-session', (default_bandwidth,)
+    if not cands or any(not (math.isfinite(b) and b >= 0) for b in cands):
+        raise ValueError(f'bandwidths must be >= 0 V, got {cands}')
+    step = position_step(classes, default=1.0)
+    # Held-out scores of every whisk, per bandwidth: (bandwidth, N, C), and each whisk's value count.
+    summed = np.empty((len(cands), n, len(classes)))
+    n_values = np.empty(n)
+    fit_opts = dict(classes=classes, whisker_names=whisker_names, axes=axes, bin_width=bin_width, smoothing=smoothing)
+    for f in np.unique(fold):
+        held = np.flatnonzero(fold == f)
+        train = np.flatnonzero(fold != f)
+        model = HistogramModel.fit([whisks[i] for i in train], class_index[train], **fit_opts)
+        counts = [model.bin_counts(whisks[i]) for i in held]
+        n_values[held] = [c.sum() for _, c in counts]
+        for b, bw in enumerate(cands):
+            lik = TemperedLikelihood(model, bandwidth=bw, temperature=None)
+            summed[b, held] = [lik.summed_from_counts(u, c) for u, c in counts]
+    runs = _runs([sweep, fold])
+    rows, shifts = recorded_windows(runs, disp, length=min(horizon, int(np.bincount(runs).max())),
+                                    stride=stride, step=step)
+    n_ref = float(np.median(n_values))
+    bounds = (1e-2 / n_ref, 1.0)
+    scores = []
+    for b, bw in enumerate(cands):
+        tau, loss = fit_temperature(summed[b], class_index, rows, shifts, n_shapes=classes.n_shapes,
+                                    sigma_bins=motion_noise / step, bounds=bounds, boundary=boundary)
+        scores.append({'bandwidth': float(bw), 'temperature': tau, 'log_loss': loss})
+    best = min(scores, key=lambda s: s['log_loss'])
+    return Calibration(bandwidth=best['bandwidth'], temperature=best['temperature'], log_loss=best['log_loss'],
+                       method=method, folds=int(np.unique(fold).size), horizon=int(rows.shape[1]),
+                       stride=int(stride), motion_noise=float(motion_noise), scores=scores)
+
+
+def reliability_table(confidence: Sequence[float], correct: Sequence[bool], *, bins: int = 10) -> dict:
+    """Predicted probability of the chosen class vs how often it was right, in equal-width bins.
+
+    Returns ``edges`` (bins + 1), per bin ``count``, ``mean_confidence`` and ``accuracy``
+    (None where empty), and the totals: ``n``, ``accuracy``, ``mean_confidence``, the expected
+    calibration error ``ece`` (count-weighted mean ``|accuracy - confidence|``) and the
+    maximum gap over bins ``mce``. A probability of exactly 1 falls in the last bin.
+    """
+    conf = np.asarray(confidence, dtype=np.float64)
+    ok = np.asarray(correct, dtype=bool)
+    if conf.shape != ok.shape or conf.ndim != 1:
+        raise ValueError('confidence and correct must be 1-D and of equal length')
+    if bins < 1:
+        raise ValueError(f'bins must be >= 1, got {bins}')
+    if conf.size and (np.nanmin(conf) < 0 or np.nanmax(conf) > 1 or np.isnan(conf).any()):
+        raise ValueError('confidences must be probabilities in [0, 1]')
+    edges = np.linspace(0.0, 1.0, bins + 1)
+    which = np.clip(np.searchsorted(edges, conf, side='right') - 1, 0, bins - 1)
+    count = np.bincount(which, minlength=bins)
+    sum_conf = np.bincount(which, weights=conf, minlength=bins)
+    sum_ok = np.bincount(which, weights=ok.astype(np.float64), minlength=bins)
+    with np.errstate(invalid='ignore', divide='ignore'):
+        mean_conf = sum_conf / count
+        acc = sum_ok / count
+    gaps = np.abs(acc - mean_conf)
+    filled = count > 0
+    return {
+        'edges': edges.tolist(),
+        'count': count.tolist(),
+        'mean_confidence': [float(v) if f else None for v, f in zip(mean_conf, filled)],
+        'accuracy': [float(v) if f else None for v, f in zip(acc, filled)],
+        'n': int(conf.size),
+        'accuracy_total': float(ok.mean()) if conf.size else None,
+        'mean_confidence_total': float(conf.mean()) if conf.size else None,
+        'ece': float(np.sum(count[filled] * gaps[filled]) / conf.size) if conf.size else None,
+        'mce': float(gaps[filled].max()) if filled.any() else None,
+    }
