@@ -10,7 +10,9 @@ Whisks (Lepora 2012 classes):
   dropped), and the head position is ``head_in_object``;
 * the position along the sweep is the displacement of the head from where it was at the first
   whisk on that object in that bag, projected on the sweep direction (the unit vector from the
-  head position at that first whisk to the one at the last whisk on the object);
+  head position at that first whisk to the one at the last whisk on the object; ``head_in_object``
+  is the head's world position less the object's, so this is also the sweep's world direction,
+  kept as ``Whisk.direction``);
 * position group ``g = floor(displacement / position_bin)`` (5 mm; a relative tolerance of 1e-6
   of a bin keeps whisks that sit exactly on a boundary in the upper group despite float
   rounding). With the paper's sweep (0.25 mm per whisk) whisks 20g..20g+19 form group g.
@@ -40,6 +42,9 @@ class Whisk:
     object_name: str
     diameter: float
     displacement: float
+    # Unit vector of the sweep the displacement is measured along (world frame axes; zero when
+    # the head did not move over the object).
+    direction: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 def bag_cycles(bag: BagData, *, protraction_joint: str | None = None) -> list[Cycle]:
@@ -77,6 +82,7 @@ def whisks(bag: BagData, *, protraction_joint: str | None = None) -> list[Whisk]
     names = [bag.object_name[i] for i in gi]
     heads = bag.head_in_object[gi]
     disp = np.zeros(len(keep))
+    dirs = np.zeros((len(keep), 3))
     for name in set(names):
         if not name:
             continue
@@ -86,8 +92,10 @@ def whisks(bag: BagData, *, protraction_joint: str | None = None) -> list[Whisk]
         norm = np.linalg.norm(span)
         direction = span / norm if norm > 0 else np.zeros(3)
         disp[sel] = (h - h[0]) @ direction
+        dirs[sel] = direction
     return [
-        Whisk(c, bag.values[s], names[k], float(bag.object_diameter[gi[k]]), float(disp[k]))
+        Whisk(c, bag.values[s], names[k], float(bag.object_diameter[gi[k]]), float(disp[k]),
+              tuple(float(v) for v in dirs[k]))
         for k, (c, s) in enumerate(keep)
         if names[k]
     ]

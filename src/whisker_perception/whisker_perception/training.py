@@ -2,23 +2,31 @@
 
 * :func:`train_model` bags -> :class:`HistogramModel` (and model file);
 * :func:`evaluate_model` model + test bags -> Monte Carlo curves (dict), CSV/JSON and PNG figures;
-* :func:`stream_decisions` the decisions the ``decision`` node makes on a bag's whisks, in order;
+* :func:`stream_decisions` the decisions the ``decision`` node makes on a bag's whisks, in order
+  (either method);
+* :func:`train_tracking_model` bags of several sessions -> the tracking method's model
+  (bandwidth and temperature chosen across sessions);
+* :func:`evaluate_tracking` the online decisions on test bags in recorded order against the
+  truth, with a reliability diagram;
 * :func:`train_templates` / :func:`evaluate_templates` the Evans 2010 template classifiers.
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import datetime as dt
 import json
+import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
-from whisker_perception import labels, montecarlo, templates
+from whisker_perception import calibration, labels, montecarlo, templates
 from whisker_perception.bagio import (
     CONTACT,
     CYCLE,
@@ -31,7 +39,10 @@ from whisker_perception.bagio import (
 )
 from whisker_perception.classes import ClassTable
 from whisker_perception.histogram_model import HistogramModel
+from whisker_perception.likelihood import DEFAULT_BANDWIDTH
+from whisker_perception.online import OnlinePerception
 from whisker_perception.stopping import StoppingRule
+from whisker_perception.tracking import DEFAULT_MOTION_NOISE
 
 DEFAULT_THRESHOLDS = tuple(float(p) for p in np.round(np.arange(0.05, 0.951, 0.05), 2))
 
@@ -55,25 +66,24 @@ def _bag_whisks(bags: Sequence[str | Path], protraction_joint: str | None, progr
     return out
 
 
-def train_model(
-    bags: Sequence[str | Path],
-    *,
-    out: str | Path | None = None,
-    axes: Sequence[int] = (0, 1),
-    bin_width: float = 0.001,
-    smoothing: float = 1e-3,
-    position_bin: float = 0.005,
-    n_positions: int | None = None,
-    protraction_joint: str | None = None,
-    progress: bool = True,
-) -> HistogramModel:
-    """Train the Lepora 2012 histogram model on training bags (one or more objects each).
+@dataclass
+class TrainingSet:
+    """Labelled training whisks in recorded order, with the classes they define."""
 
-    Classes are every shape in the bags (by diameter, ascending) x ``n_positions`` position
-    groups (see :mod:`whisker_perception.labels` for the labelling rule). Written to ``out``
-    when given.
-    """
-    read = _bag_whisks(bags, protraction_joint, progress, 'training')
+    table: ClassTable
+    samples: list[np.ndarray]
+    class_index: np.ndarray
+    sweep: np.ndarray  # one id per (bag, object): whisks of a sweep are consecutive
+    displacement: np.ndarray  # [m] head position along the sweep
+    bag: np.ndarray  # index of the bag each whisk comes from
+    direction: tuple[float, float, float] | None  # mean world direction of the sweeps (unit), if any moved
+    whisker_names: tuple[str, ...]
+
+
+def training_set(
+    read: list, *, position_bin: float, n_positions: int | None,
+) -> TrainingSet:
+    """Classes and labelled whisks of bags read by ``_bag_whisks`` (the labelling rule of :func:`train_model`)."""
     shapes: dict[float, str] = {}
     for _, ws in read:
         for w in ws:
@@ -92,24 +102,122 @@ def train_model(
         shape_names=tuple(shapes[d] for d in diameters), shape_diameters=tuple(diameters),
         positions=tuple((g + 0.5) * position_bin for g in range(n_positions)),
     )
-    samples, cls_idx = [], []
-    for _, ws in read:
+    samples, cls_idx, sweep, disp, bag_i, dirs = [], [], [], [], [], []
+    sweeps: dict[tuple[int, str], int] = {}
+    for b, (_, ws) in enumerate(read):
         groups = labels.position_group([w.displacement for w in ws], position_bin)
         for w, g in zip(ws, groups):
             if 0 <= g < n_positions:
                 samples.append(w.samples)
                 cls_idx.append(table.index(diameters.index(round(w.diameter, 4)), int(g)))
+                sweep.append(sweeps.setdefault((b, w.object_name), len(sweeps)))
+                disp.append(w.displacement)
+                bag_i.append(b)
+                dirs.append(w.direction)
+    mean_dir = np.asarray(dirs, dtype=np.float64).reshape(-1, 3).sum(axis=0)
+    norm = float(np.linalg.norm(mean_dir))
+    return TrainingSet(
+        table=table, samples=samples, class_index=np.asarray(cls_idx, dtype=np.int64),
+        sweep=np.asarray(sweep, dtype=np.int64), displacement=np.asarray(disp, dtype=np.float64),
+        bag=np.asarray(bag_i, dtype=np.int64),
+        direction=tuple(float(v) for v in mean_dir / norm) if norm > 0 else None,
+        whisker_names=tuple(read[0][0].whisker_names),
+    )
+
+
+LABEL_RULE = ('shape: sim/ground_truth object at whisk mid-time; position: head displacement along '
+              'the sweep from the first whisk on the object, floor(displacement / position_bin)')
+
+
+def train_model(
+    bags: Sequence[str | Path],
+    *,
+    out: str | Path | None = None,
+    axes: Sequence[int] = (0, 1),
+    bin_width: float = 0.001,
+    smoothing: float = 1e-3,
+    position_bin: float = 0.005,
+    n_positions: int | None = None,
+    protraction_joint: str | None = None,
+    progress: bool = True,
+) -> HistogramModel:
+    """Train the Lepora 2012 histogram model on training bags (one or more objects each).
+
+    Classes are every shape in the bags (by diameter, ascending) x ``n_positions`` position
+    groups (see :mod:`whisker_perception.labels` for the labelling rule). The model also records
+    the sweeps' direction as its position axis (for the tracking method; the paper's ignores
+    it). Written to ``out`` when given.
+    """
+    read = _bag_whisks(bags, protraction_joint, progress, 'training')
+    ts = training_set(read, position_bin=position_bin, n_positions=n_positions)
     meta = {
         'source_bags': [str(Path(b).resolve()) for b in bags],
         'created': dt.datetime.now(dt.UTC).isoformat(timespec='seconds'),
         'position_bin': position_bin,
-        'n_positions': n_positions,
-        'label_rule': 'shape: sim/ground_truth object at whisk mid-time; position: head displacement along '
-                      'the sweep from the first whisk on the object, floor(displacement / position_bin)',
-        'train_whisks': len(samples),
+        'n_positions': ts.table.n_positions,
+        'label_rule': LABEL_RULE,
+        'train_whisks': len(ts.samples),
     }
-    model = HistogramModel.fit(samples, cls_idx, classes=table, whisker_names=read[0][0].whisker_names,
-                               axes=axes, bin_width=bin_width, smoothing=smoothing, metadata=meta)
+    model = HistogramModel.fit(ts.samples, ts.class_index, classes=ts.table, whisker_names=ts.whisker_names,
+                               axes=axes, bin_width=bin_width, smoothing=smoothing, metadata=meta,
+                               position_axis=ts.direction)
+    if out is not None:
+        model.save(out)
+    return model
+
+
+def train_tracking_model(
+    sessions: Sequence[Sequence[str | Path]],
+    *,
+    out: str | Path | None = None,
+    axes: Sequence[int] = (0, 1),
+    bin_width: float = 0.001,
+    smoothing: float = 1e-3,
+    position_bin: float = 0.005,
+    n_positions: int | None = None,
+    bandwidths: Sequence[float] = calibration.DEFAULT_BANDWIDTHS,
+    default_bandwidth: float = DEFAULT_BANDWIDTH,
+    horizon: int = calibration.DEFAULT_HORIZON,
+    stride: int = calibration.DEFAULT_STRIDE,
+    motion_noise: float = DEFAULT_MOTION_NOISE,
+    protraction_joint: str | None = None,
+    progress: bool = True,
+) -> HistogramModel:
+    """Train the model of the tracking method: histograms of every session, bandwidth and temperature across them.
+
+    ``sessions`` holds the training bags of each recording session (a list of bag lists). The
+    histograms and classes are those :func:`train_model` makes of all the bags; the kernel
+    bandwidth and the temperature come from :func:`whisker_perception.calibration.calibrate`,
+    held out one session at a time (with one session: the default bandwidth and a
+    within-session temperature). The choice and its scores are in ``metadata['calibration']``.
+    """
+    sessions = [list(s) for s in sessions]
+    if not sessions or any(not s for s in sessions):
+        raise ValueError('give at least one session, each with at least one bag')
+    bags = [b for s in sessions for b in s]
+    session_of_bag = np.repeat(np.arange(len(sessions)), [len(s) for s in sessions])
+    read = _bag_whisks(bags, protraction_joint, progress, 'training')
+    ts = training_set(read, position_bin=position_bin, n_positions=n_positions)
+    cal = calibration.calibrate(
+        ts.samples, ts.class_index, session=session_of_bag[ts.bag], sweep=ts.sweep, displacement=ts.displacement,
+        classes=ts.table, whisker_names=ts.whisker_names, axes=axes, bin_width=bin_width, smoothing=smoothing,
+        bandwidths=bandwidths, default_bandwidth=default_bandwidth, horizon=horizon, stride=stride,
+        motion_noise=motion_noise)
+    meta = {
+        'source_bags': [str(Path(b).resolve()) for b in bags],
+        'sessions': [[str(Path(b).resolve()) for b in s] for s in sessions],
+        'created': dt.datetime.now(dt.UTC).isoformat(timespec='seconds'),
+        'position_bin': position_bin,
+        'n_positions': ts.table.n_positions,
+        'label_rule': LABEL_RULE,
+        'train_whisks': len(ts.samples),
+        'method': 'tracking',
+        'calibration': cal.to_dict(),
+    }
+    model = HistogramModel.fit(ts.samples, ts.class_index, classes=ts.table, whisker_names=ts.whisker_names,
+                               axes=axes, bin_width=bin_width, smoothing=smoothing, metadata=meta,
+                               position_axis=ts.direction)
+    model = dataclasses.replace(model, bandwidth=cal.bandwidth, temperature=cal.temperature)
     if out is not None:
         model.save(out)
     return model
@@ -152,19 +260,130 @@ def score_test_whisks(
 
 def stream_decisions(
     model: HistogramModel | str | Path, bag: str | Path, rule: StoppingRule, *, protraction_joint: str | None = None,
+    method: str = 'lepora2012', motion_noise: float = DEFAULT_MOTION_NOISE, position_axis=None,
 ) -> list[dict]:
-    """Decisions over every whisk of ``bag`` in recorded order, exactly as the decision node makes them."""
+    """Decisions over every whisk of ``bag`` in recorded order, exactly as the decision node makes them.
+
+    ``method='lepora2012'`` (the paper's; the default here, as before the tracking method) or
+    ``'tracking'`` (:mod:`whisker_perception.online`). The tracking method takes the head
+    position of each whisk from ``sim/ground_truth`` (``head_in_object`` at the whisk's
+    mid-time: the arm's pose less the object's fixed origin, so the same displacements the node
+    gets from ``arm/pose``). Each dict: ``class_index`` (-1 null), ``whisks``, ``first``/``last``
+    (whisk rows), ``probability``, ``shape_index``, ``shape_probability``, ``position_mean``
+    and ``position_std`` [m] (:class:`~whisker_perception.online.Decision`; NaN or -1 for null
+    decisions), ``first_cycle``/``last_cycle`` (cycle indices) and ``last_cycle_start_ns``.
+    """
     model = _as_model(model)
     data = _read(bag, protraction_joint)
     model.check_whiskers(data.whisker_names, source='model')
     cycles = labels.bag_cycles(data, protraction_joint=protraction_joint)
     slices = [(c, s) for c, s in zip(cycles, labels.segment_by_cycles(data.times_ns, cycles)) if s.stop > s.start]
-    ll = np.array([model.log_likelihood(data.values[s]) for _, s in slices])
-    out = montecarlo.sequential_decisions(ll, rule)
+    heads = _head_positions(data, [c for c, _ in slices])
+    online = OnlinePerception(model, rule, method=method, motion_noise=motion_noise, axis=position_axis)
+    out, first = [], 0
+    for i, ((_, s), head) in enumerate(zip(slices, heads)):
+        d = online.whisk(data.values[s], head).decision
+        if d is not None:
+            out.append({'class_index': d.class_index, 'whisks': d.whisks, 'first': first, 'last': i,
+                        'probability': d.probability, 'shape_index': d.shape_index,
+                        'shape_probability': d.shape_probability, 'position_mean': d.position_mean,
+                        'position_std': d.position_std})
+            first = i + 1
     for d in out:
         d['first_cycle'] = slices[d['first']][0].index
         d['last_cycle'] = slices[d['last']][0].index
+        d['last_cycle_start_ns'] = slices[d['last']][0].start_ns
     return out
+
+
+def _head_positions(data: BagData, cycles: Sequence) -> list[np.ndarray | None]:
+    """Head position (``head_in_object``) at each cycle's mid-time; None where unknown."""
+    if data.truth_ns.size == 0:
+        return [None] * len(cycles)
+    mids = np.array([(c.start_ns + c.end_ns) // 2 for c in cycles], dtype=np.int64)
+    h = data.head_in_object[labels.truth_at(data, mids)]
+    return [row if np.isfinite(row).all() else None for row in h]
+
+
+def evaluate_tracking(
+    model: HistogramModel | str | Path,
+    test_bags: Sequence[str | Path],
+    *,
+    out_dir: str | Path,
+    rule: StoppingRule,
+    method: str = 'tracking',
+    motion_noise: float = DEFAULT_MOTION_NOISE,
+    position_axis=None,
+    protraction_joint: str | None = None,
+    figures: bool = True,
+) -> dict:
+    """The decisions of the online node on test bags in recorded order, against the truth.
+
+    Every test bag is streamed (:func:`stream_decisions`, the head moving as recorded); a
+    decision's truth is the shape and the displacement along the sweep of its last whisk (the
+    labelling rule of training). Returns and writes to ``out_dir`` (``tracking_results.json``,
+    ``tracking_decisions.csv``, ``reliability.png`` of the chosen class's probability): decision
+    count, null rate, mean whisks, shape accuracy, class accuracy, mean absolute error [m] of
+    ``position_mean`` (tracking) and of the class centre, and the reliability table of the
+    class decisions (:func:`whisker_perception.calibration.reliability_table`).
+    """
+    model = _as_model(model)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    bin_ = float(model.metadata.get('position_bin', 0.005))
+    diam = np.asarray(model.classes.shape_diameters)
+    rows = []
+    for bag in test_bags:
+        decisions = stream_decisions(model, bag, rule, protraction_joint=protraction_joint, method=method,
+                                     motion_noise=motion_noise, position_axis=position_axis)
+        data = _read(bag, protraction_joint)
+        ws = {w.cycle.start_ns: w for w in labels.whisks(data, protraction_joint=protraction_joint)}
+        for d in decisions:
+            w = ws.get(d['last_cycle_start_ns'])
+            if w is None:
+                continue
+            s_true = int(np.argmin(np.abs(diam - w.diameter)))
+            g = int(labels.position_group([w.displacement], bin_)[0])
+            null = d['class_index'] < 0
+            cls = model.classes
+            rows.append({
+                'bag': str(bag), 'last_cycle': d['last_cycle'], 'whisks': d['whisks'], 'is_null': null,
+                'true_shape': s_true, 'true_position_m': w.displacement,
+                'true_class': cls.index(s_true, g) if 0 <= g < cls.n_positions else -1,
+                'class_index': d['class_index'], 'probability': d['probability'],
+                'shape_index': -1 if null else int(cls.shape_index[d['class_index']]),
+                'position_m': math.nan if null else float(cls.centre_positions[d['class_index']]),
+                'position_mean_m': d.get('position_mean', math.nan),
+                'position_std_m': d.get('position_std', math.nan),
+            })
+    if not rows:
+        raise ValueError('no decision in the test bags')
+    named = [r for r in rows if not r['is_null']]
+    in_range = [r for r in named if r['true_class'] >= 0]
+    res = {
+        'method': method, 'rule': dataclasses.asdict(rule), 'motion_noise': motion_noise,
+        'decisions': len(rows), 'null_rate': 1 - len(named) / len(rows),
+        'mean_whisks': float(np.mean([r['whisks'] for r in named])) if named else math.nan,
+        'shape_accuracy': float(np.mean([r['shape_index'] == r['true_shape'] for r in named])) if named else math.nan,
+        'class_accuracy': float(np.mean([r['class_index'] == r['true_class'] for r in in_range])) if in_range
+        else math.nan,
+        'position_mean_abs_error_m': float(np.mean([abs(r['position_mean_m'] - r['true_position_m'])
+                                                    for r in named])) if named else math.nan,
+        'class_centre_abs_error_m': float(np.mean([abs(r['position_m'] - r['true_position_m']) for r in named]))
+        if named else math.nan,
+    }
+    conf = [r['probability'] for r in in_range]
+    ok = [r['class_index'] == r['true_class'] for r in in_range]
+    if figures and in_range:
+        from whisker_perception import figures as figs
+
+        res['reliability'] = figs.reliability_diagram(conf, ok, out=out / 'reliability.png',
+                                                      title=f'{method}: chosen class')
+    else:
+        res['reliability'] = calibration.reliability_table(conf, ok)
+    _write_csv(out / 'tracking_decisions.csv', rows)
+    (out / 'tracking_results.json').write_text(json.dumps(res, indent=1))
+    return res
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:

@@ -1,0 +1,150 @@
+"""Online perception, whisk by whisk: what the ``decision`` node decides, without ROS.
+
+Two methods:
+
+* ``'tracking'`` (the default online): the model's smoothed, tempered likelihoods
+  (:class:`~whisker_perception.likelihood.TemperedLikelihood`) integrated by the
+  position-tracking filter (:class:`~whisker_perception.tracking.TrackingFilter`), which moves
+  the posterior by the head's displacement between whisks. The displacement is the change of
+  the head's world position projected on the model's position axis (the direction of travel of
+  its training sweeps). The decided class is the MAP of the shape marginal with its most
+  probable position.
+* ``'lepora2012'``: the paper's method, unchanged: eq. 5 mean log-likelihoods of the raw
+  histograms, stationary sequential Bayes from uniform priors, the MAP class.
+
+Both stop by the same :class:`~whisker_perception.stopping.StoppingRule` on the class posterior
+and start the next decision from uniform priors. Both report the continuous position (posterior
+mean and standard deviation along the sweep) and the shape marginal of the decided shape.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from whisker_perception.bayes import SequentialBayes
+from whisker_perception.histogram_model import HistogramModel
+from whisker_perception.likelihood import TemperedLikelihood
+from whisker_perception.stopping import NULL_CLASS, StoppingRule
+from whisker_perception.tracking import DEFAULT_MOTION_NOISE, TrackingFilter, estimate, position_step
+
+METHODS = ('tracking', 'lepora2012')
+# World-frame position axis for model files that do not record one (format 1): the direction of
+# the lepora2012 sweep and of the sweep node's defaults (the head travels toward -x).
+DEFAULT_POSITION_AXIS = (-1.0, 0.0, 0.0)
+
+
+def position_axis(model: HistogramModel, override=None) -> tuple[np.ndarray, str]:
+    """The unit position axis to project head moves on, and where it came from.
+
+    ``override`` (a non-zero [x, y, z]) wins; else the model's; else :data:`DEFAULT_POSITION_AXIS`.
+    """
+    if override is not None:
+        v = np.asarray(override, dtype=np.float64)
+        if v.shape != (3,) or not np.isfinite(v).all():
+            raise ValueError(f'position_axis must be [x, y, z], got {list(override)}')
+        norm = float(np.linalg.norm(v))
+        if norm > 0:
+            return v / norm, 'parameter'
+    if model.position_axis is not None:
+        return np.asarray(model.position_axis, dtype=np.float64), 'model'
+    return np.asarray(DEFAULT_POSITION_AXIS), 'default (the model file has none)'
+
+
+@dataclass(frozen=True)
+class Decision:
+    """One decision; class fields are -1 and the rest NaN for a null decision."""
+
+    is_null: bool
+    class_index: int
+    probability: float
+    shape_index: int
+    shape_probability: float
+    position_index: int
+    position_mean: float
+    position_std: float
+    whisks: int
+
+
+@dataclass(frozen=True)
+class WhiskResult:
+    """After one whisk: the posterior, the log-likelihoods integrated, and the decision if one was made."""
+
+    posterior: np.ndarray
+    log_likelihood: np.ndarray
+    whisks: int
+    decision: Decision | None
+
+
+class OnlinePerception:
+    """Integrates whisks into decisions with one method; see the module docstring."""
+
+    def __init__(self, model: HistogramModel, rule: StoppingRule, *, method: str = 'tracking',
+                 motion_noise: float = DEFAULT_MOTION_NOISE, axis=None) -> None:
+        if method not in METHODS:
+            raise ValueError(f'method must be one of {METHODS}, got {method!r}')
+        if not (math.isfinite(motion_noise) and motion_noise >= 0):
+            raise ValueError(f'motion_noise must be >= 0 m, got {motion_noise}')
+        self.model = model
+        self.rule = rule
+        self.method = method
+        self.motion_noise = float(motion_noise)
+        self.axis, self.axis_source = position_axis(model, axis)
+        self.step = position_step(model.classes, default=float(model.metadata.get('position_bin', 1.0)))
+        self.likelihood = TemperedLikelihood(model) if method == 'tracking' else None
+        self.last_head: np.ndarray | None = None
+        self.reset()
+
+    def reset(self) -> None:
+        """A new decision from uniform priors (the head position is kept: it is still known)."""
+        if self.method == 'tracking':
+            self.filter = TrackingFilter(self.model.classes, motion_noise=self.motion_noise, step=self.step)
+        else:
+            self.filter = SequentialBayes(self.model.n_classes)
+
+    def displacement(self, head_position) -> float:
+        """[m] Move along the position axis since the previous whisk (0 if either is unknown)."""
+        if head_position is None:
+            return 0.0
+        here = np.asarray(head_position, dtype=np.float64)
+        d = 0.0 if self.last_head is None else float((here - self.last_head) @ self.axis)
+        self.last_head = here
+        return d
+
+    def whisk(self, samples: np.ndarray, head_position=None) -> WhiskResult:
+        """Integrate one whisk's samples ``(T, whiskers, 2)`` taken with the head at ``head_position``.
+
+        ``head_position`` [m, world frame] is the head's position at the whisk (None: unknown;
+        the tracking filter then assumes the head did not move).
+        """
+        d = self.displacement(head_position)
+        if self.method == 'tracking':
+            ll = self.likelihood.log_likelihood(samples)
+            if self.filter.whisks:
+                self.filter.predict(d)
+        else:
+            ll = self.model.log_likelihood(samples)
+        post = self.filter.update(ll)
+        whisks = self.filter.whisks
+        choice = self.rule.check(post, whisks)
+        decision = None if choice is None else self._decision(choice, post, whisks)
+        if decision is not None:
+            self.reset()
+        return WhiskResult(posterior=post, log_likelihood=ll, whisks=whisks, decision=decision)
+
+    def _decision(self, choice: int, post: np.ndarray, whisks: int) -> Decision:
+        if choice == NULL_CLASS:
+            nan = math.nan
+            return Decision(True, -1, nan, -1, nan, -1, nan, nan, whisks)
+        est = estimate(post, self.model.classes, step=self.step)
+        classes = self.model.classes
+        if self.method == 'tracking':
+            c, s, p = est.class_index, est.shape_index, est.position_index
+            shape_p = est.shape_probability
+        else:
+            c = choice
+            s, p = int(classes.shape_index[c]), int(classes.position_index[c])
+            shape_p = float(post.reshape(classes.n_shapes, classes.n_positions)[s].sum())
+        return Decision(False, int(c), float(post[c]), s, shape_p, p, est.position_mean, est.position_std, whisks)
