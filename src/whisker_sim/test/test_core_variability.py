@@ -304,7 +304,10 @@ def test_noise_stream_does_not_depend_on_the_batch_size():
     whole = make().sample(137)
     b = make()
     cut = np.concatenate([b.sample(10), b.sample(50), b.sample(77)])
-    assert np.max(np.abs(whole - cut)) < 1e-15
+    c = make()
+    single = np.concatenate([c.sample(1) for _ in range(137)])
+    # Bit for bit: a simulator stepped in batches must give the Hall samples of single steps.
+    assert np.array_equal(whole, cut) and np.array_equal(whole, single)
 
 
 # -- bad input ----------------------------------------------------------------------------

@@ -454,9 +454,6 @@ class Variability:
         })
 
 
-_CHUNK = 50
-
-
 def _plain(value: Any) -> Any:
     """Tuples and numpy scalars as lists and floats (for JSON and YAML)."""
     if isinstance(value, dict):
@@ -477,8 +474,10 @@ class SensorNoise:
     octave apart across ``band``, each of equal variance, whose sum has a 1/f spectrum within the
     band (about +/-1 dB); ``pink_std`` is the standard deviation of the sum. The walk adds
     ``walk_std * sqrt(sample_period)`` per sample. State carries across batches and every
-    sample takes the same random numbers however the stream is cut into batches, so batches of
-    10 or 50 samples give the same noise (to floating-point rounding).
+    sample takes the same random numbers and the same arithmetic however the stream is cut into
+    batches, so the noise is bit for bit independent of the batch sizes (a batch of 1 sample,
+    of one duty cycle or of a whole recording): a simulator stepped in batches reproduces one
+    stepped sample by sample.
     """
 
     def __init__(self, *, n_whiskers: int, sample_period: float, pink_std: float, walk_std: float,
@@ -498,42 +497,44 @@ class SensorNoise:
         self.state = self.rng.standard_normal((*self.shape, k)) * (self.pink_std / math.sqrt(k)) \
             if self.pink_std > 0 else np.zeros((*self.shape, k))
         self.walk = np.zeros(self.shape)
-        self._kernels: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-
-    def _kernel(self, n: int) -> tuple[np.ndarray, np.ndarray]:
-        kern = self._kernels.get(n)
-        if kern is None:
-            i = np.arange(n)
-            lag = i[:, None] - i[None, :]
-            a = self.poles[:, None, None]
-            lower = np.where(lag >= 0, a ** np.maximum(lag, 0), 0.0)           # (K, n, n)
-            kern = (lower, self.poles[None, :] ** (i[:, None] + 1))             # (n, K)
-            if len(self._kernels) > 8:
-                self._kernels.clear()
-            self._kernels[n] = kern
-        return kern
+        self._poles_flat = np.tile(self.poles, n_whiskers * 2)                   # as the state, flat
 
     def sample(self, n: int) -> np.ndarray:
         """The next ``n`` samples (n, W, 2) [V]."""
         k = self.poles.size
         z = self.rng.standard_normal((n, *self.shape, k + 1))   # per sample: K pole inputs, 1 walk step
-        return np.concatenate([self._filter(z[i:i + _CHUNK]) for i in range(0, n, _CHUNK)]) if n \
-            else np.zeros((0, *self.shape))
-
-    def _filter(self, z: np.ndarray) -> np.ndarray:
-        """Noise of one chunk from its random inputs (m, W, 2, K + 1); the closed form costs
-        m^2 per pole, so long batches go in chunks of at most ``_CHUNK`` samples."""
-        m = z.shape[0]
-        out = np.zeros((m, *self.shape))
+        out = np.zeros((n, *self.shape))
+        if n == 0:
+            return out
         if self.pink_std > 0:
-            lower, decay = self._kernel(m)
-            e = z[..., :-1] * self.innovation
-            # x_t = a^(t+1) x_-1 + sum_j a^(t-j) e_j, per pole
-            x = np.einsum('kij,jwck->iwck', lower, e) + decay[:, None, None, :] * self.state[None]
-            self.state = x[-1]
-            out += x.sum(axis=-1)
+            out += self._pink(z[..., :-1] * self.innovation)
         if self.walk_step > 0:
-            walk = self.walk[None] + np.cumsum(z[..., -1] * self.walk_step, axis=0)
-            self.walk = walk[-1]
-            out += walk
+            out += self._walk(z[..., -1] * self.walk_step)
         return out
+
+    def _pink(self, e: np.ndarray) -> np.ndarray:
+        """The 1/f part (m, W, 2) from the poles' innovations ``e`` (m, W, 2, K).
+
+        Each pole runs its recursion ``x_t = a x_(t-1) + e_t`` one sample after the other (a
+        closed form over a batch would round differently for every way of cutting the stream);
+        the loop costs under a microsecond per sample, a small part of the physics.
+        """
+        inputs = e.reshape(e.shape[0], -1)              # one row per sample: (W, 2, K) flat
+        x = np.empty_like(inputs)
+        previous = self.state.reshape(-1)
+        poles = self._poles_flat
+        multiply, add = np.multiply, np.add
+        for row, inp in zip(x, inputs):
+            multiply(previous, poles, out=row)
+            add(row, inp, out=row)
+            previous = row
+        x = x.reshape(e.shape)
+        self.state = x[-1].copy()
+        return x.sum(axis=-1)           # per sample and axis over the poles: the same for any batch
+
+    def _walk(self, steps: np.ndarray) -> np.ndarray:
+        """The offset walk (m, W, 2) after each of ``steps`` (m, W, 2): a running sum continued
+        from the last batch's end, added in sample order (``cumsum`` is sequential)."""
+        walk = np.cumsum(np.concatenate([self.walk[None], steps]), axis=0)[1:]
+        self.walk = walk[-1].copy()
+        return walk
