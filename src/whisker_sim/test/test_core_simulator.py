@@ -170,6 +170,43 @@ def test_stage_follows_setpoint_velocity_and_stops():
     assert sim.stage_position == pytest.approx([0.05, 0.3], abs=1e-5)    # within repeatability
 
 
+def test_stage_setpoints_in_one_batch_are_those_given_sample_by_sample():
+    """A batch carrying setpoints (``stage_setpoints``) steps bit for bit as single samples with
+    each setpoint given before its sample: feed-forward, a setpoint at rest, one clipped at the
+    range's edge and played past the extrapolation horizon, the trial's repeatability error
+    (realistic profile); ``batch_readings`` are the readings after each of those samples."""
+    schedule = [(0, -0.06, 0.15, 0.1, 0.0), (25, -0.0575, 0.15, 0.0, 0.0), (40, -0.0575, 0.16, 0.0, -0.2),
+                (41, -0.0575, 0.1598, 0.0, -0.2), (100, 0.17, 0.2, 0.5, 0.0)]
+    batched, single = (WhiskerSimulator(CONFIG, rig='stage', object_name='none', variability='realistic',
+                                        seed=3) for _ in range(2))
+    assert np.any(batched._stage_error != 0.0)
+    n = 800                                               # the last setpoint expires at sample 600
+    hall = batched.step_samples(n, stage_setpoints=schedule)
+    readings = batched.batch_readings()
+    given = {k: sp for k, *sp in schedule}
+    expected, bend, stage, touching = [], [], [], []
+    for k in range(n):
+        if k in given:
+            single.set_stage_setpoint(*given[k])
+        expected.append(single.step_sample())
+        bend.append(single.base_deflection())
+        stage.append(single.stage_position)
+        touching.append(single.in_contact())
+    assert np.array_equal(hall, np.array(expected))
+    assert np.array_equal(readings.base_deflection, np.array(bend))
+    assert np.array_equal(readings.stage_position, np.array(stage))
+    assert np.array_equal(readings.in_contact, np.array(touching))
+    assert readings.stage_position[:, 0].max() > 0.17      # the clipped setpoint was played
+    assert np.array_equal(batched.data.ctrl, single.data.ctrl) and not batched._stage_ff_active
+    assert np.array_equal(batched.step_samples(50), np.array([single.step_sample() for _ in range(50)]))
+    assert np.array_equal(batched.data.qpos, single.data.qpos) and batched.time == single.time
+    with pytest.raises(ValueError, match='must increase'):
+        batched.step_samples(10, stage_setpoints=[(3, 0.0, 0.2, 0.0, 0.0), (3, 0.0, 0.2, 0.0, 0.0)])
+    with pytest.raises(ValueError, match='outside the range'):
+        batched.step_samples(10, stage_setpoints=[(0, 0.0, 0.2, 0.0, 0.0), (5, 0.3, 0.2, 0.0, 0.0)])
+    assert batched.time == single.time                    # a bad schedule steps nothing
+
+
 def test_step_samples_is_bit_identical_to_a_loop_of_mj_step():
     """The rollout per batch changes nothing in the physics: same Hall output, same final state,
     also with an external force applied (the rollout starts from a reset mjData)."""

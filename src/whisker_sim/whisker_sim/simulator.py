@@ -24,7 +24,7 @@ and stage positions) are what the robot's encoders and the experimenter know: no
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -55,6 +55,20 @@ class SampleState:
     head_position: np.ndarray         # (3,) [m]
     stage_position: np.ndarray        # (2,) [m]
     in_contact: np.ndarray            # (W,) bool
+
+
+@dataclass(frozen=True)
+class BatchReadings:
+    """What the readings give after each sample of one ``step_samples`` batch, all at once.
+
+    Row ``k`` is what ``base_deflection()``, ``stage_position`` and ``in_contact()`` read after
+    the batch's sample ``k`` (the same numbers a loop of single samples reads): a caller that
+    records every sample of a batch needs no Python per sample.
+    """
+
+    base_deflection: np.ndarray       # (n, W, 2) [rad]
+    stage_position: np.ndarray        # (n, 2) [m], NaN on the G1 rig
+    in_contact: np.ndarray            # (n, W) bool
 
 
 class WhiskerSimulator:
@@ -192,6 +206,9 @@ class WhiskerSimulator:
             self._stage_ctrl = np.concatenate([self._stage_pos_act, self._stage_vel_act])
             self._stage_lo = np.array([st['range_x'][0], st['range_y'][0]], float)
             self._stage_hi = np.array([st['range_x'][1], st['range_y'][1]], float)
+            # A setpoint may lie up to 1e-12 m outside the range (rounding of a profile's end).
+            self._stage_range_checked = (tuple(float(v) for v in self._stage_lo - 1e-12),
+                                         tuple(float(v) for v in self._stage_hi + 1e-12))
             self._stage_speed = float(st['max_speed'])
             self._stage_horizon = float(st['extrapolation_horizon'])
             self._pole_body = bid(built.pole_body)
@@ -319,7 +336,12 @@ class WhiskerSimulator:
     @property
     def time(self) -> float:
         """Simulated time since the last reset [s]."""
-        return self.sample_index * self.sample_period
+        return self.time_after(0)
+
+    def time_after(self, n: int) -> float:
+        """What :attr:`time` will read ``n`` samples from now [s], to the bit (same arithmetic):
+        lets a caller find the sample at which something is due before stepping to it."""
+        return (self.sample_index + int(n)) * self.sample_period
 
     @property
     def can_whisk(self) -> bool:
@@ -337,11 +359,16 @@ class WhiskerSimulator:
         return self.step_samples(1)[0]
 
     def step_samples(self, n: int, *, whisk_angles: np.ndarray | None = None,
+                     stage_setpoints: Sequence[Sequence[float]] | None = None,
                      before_stepping: Callable[[], None] | None = None) -> np.ndarray:
         """Advance ``n`` sample periods; return Hall volts of shape (n, W, 2).
 
         ``whisk_angles`` (optional, shape (n,) or (n, W)) sets the protraction servo target
-        before each sample: the cheap way to play a whisk trajectory. ``before_stepping``
+        before each sample: the cheap way to play a whisk trajectory. ``stage_setpoints``
+        (optional, stage rig) is a list of ``(k, x, y, vx, vy)``, sample offsets ``k`` increasing
+        in 0..n-1: each is the :meth:`set_stage_setpoint` given just before sample ``k``, so a
+        controller's setpoints over several duty cycles go in one batch, bit for bit as the
+        batches between them would give (tested). ``before_stepping``
         (optional) is called once the batch's inputs are ready, just before the physics runs in
         C with the GIL released: the moment for handing work to another Python thread, which
         then runs alongside the stepping instead of contending with this thread's Python part.
@@ -369,6 +396,10 @@ class WhiskerSimulator:
             if not np.all(np.isfinite(angles)):
                 raise ValueError('whisk_angles must be finite')
             ctrl_rows, ctrl_columns = np.clip(angles, *self._whisk_range), self._whisk_act
+        elif stage_setpoints:
+            if self.rig != 'stage':
+                raise ValueError(f'the {self.rig} rig has no XY stage')
+            ctrl_rows, ctrl_columns = self._scheduled_stage_rows(n, stage_setpoints), self._stage_ctrl
         elif self._stage_ff_active:
             ctrl_rows, ctrl_columns = self._stage_setpoint_rows(n), self._stage_ctrl
         mocap_rows = head_rows = None
@@ -433,24 +464,61 @@ class WhiskerSimulator:
             self._rollout_buffers[nstep] = buffers
         return buffers
 
-    def _stage_setpoint_rows(self, n: int) -> np.ndarray:
-        """Stage servo targets and feed-forward velocities (n, 4) of the next ``n`` samples.
+    def _stage_setpoint_rows(self, n: int, start: int = 0) -> np.ndarray:
+        """Stage servo targets and feed-forward velocities (n, 4) of ``n`` samples from ``start``
+        samples ahead on, under the current setpoint (:meth:`_stage_rows`); once the horizon
+        has passed, the feed-forward stops."""
+        rows, expired = self._stage_rows(start, n, self._stage_set, self._stage_vel, self._stage_set_time)
+        if expired.any():
+            self._stage_ff_active = False
+        return rows
+
+    def _stage_rows(self, start: int, n: int, position: np.ndarray, velocity: np.ndarray,
+                    set_time: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Stage controls (n, 4) of ``n`` samples from ``start`` samples ahead on, playing the
+        setpoint(s) ``position``, ``velocity`` ((2,), or (n, 2) one per sample) given at
+        ``set_time`` (or (n,)), and whether each sample is past the extrapolation horizon.
 
         Sample ``k`` (counted from the reset) gets ``setpoint + velocity * elapsed`` with
         ``elapsed = k * sample_period - setpoint time``, for at most the extrapolation horizon
-        (after it: the horizon's point, velocity 0, and the feed-forward stops), clipped to
-        the range (velocity 0 on a clipped axis).
+        (after it: the horizon's point, velocity 0), clipped to the range (velocity 0 on a
+        clipped axis).
         """
-        elapsed = (self.sample_index + np.arange(n)) * self.sample_period - self._stage_set_time
+        elapsed = (self.sample_index + np.arange(start, start + n)) * self.sample_period - set_time
         expired = elapsed >= self._stage_horizon
         held = np.where(expired, self._stage_horizon, elapsed)
-        target = self._stage_set + self._stage_vel * held[:, None]
-        velocity = np.where(expired[:, None], 0.0, self._stage_vel)
+        target = position + velocity * held[:, None]
+        played = np.where(expired[:, None], 0.0, velocity)
         clipped = np.clip(target, self._stage_lo, self._stage_hi)
-        velocity = np.where(clipped != target, 0.0, velocity)
-        if expired.any():
+        played = np.where(clipped != target, 0.0, played)
+        return np.concatenate([clipped, played], axis=1), expired
+
+    def _scheduled_stage_rows(self, n: int, setpoints: Sequence[Sequence[float]]) -> np.ndarray:
+        """Stage controls (n, 4) of the next ``n`` samples with ``setpoints`` (k, x, y, vx, vy)
+        given before their sample ``k``: each one commanded as :meth:`set_stage_setpoint` does at
+        that sample, the rows between two of them those single samples would play (the
+        feed-forward of a moving setpoint, the controls as commanded for one at rest), computed
+        for all of them at once."""
+        starts = [int(sp[0]) for sp in setpoints]
+        if starts[0] < 0 or starts[-1] >= n or any(b <= a for a, b in zip(starts, starts[1:])):
+            raise ValueError(f'stage_setpoints: sample offsets must increase within 0..{n - 1}, got {starts}')
+        commands = [self._stage_command(*sp[1:5]) for sp in setpoints]     # all checked before any takes effect
+        rows = np.empty((n, 4))
+        first = starts[0]
+        if first:
+            rows[:first] = self._stage_setpoint_rows(first) if self._stage_ff_active \
+                else self.data.ctrl[self._stage_ctrl]
+        counts = np.diff(starts + [n])
+        position = np.repeat(np.array([c[0] for c in commands]), counts, axis=0)
+        velocity = np.repeat(np.array([c[1] for c in commands]), counts, axis=0)
+        set_time = np.repeat(np.array([self.time_after(k) for k in starts]), counts)
+        played, expired = self._stage_rows(first, n - first, position, velocity, set_time)
+        moving = np.any(velocity != 0.0, axis=1)[:, None]
+        rows[first:] = np.where(moving, played, np.concatenate([position, velocity], axis=1))
+        self._command_stage(*commands[-1], self.time_after(starts[-1]))
+        if expired[starts[-1] - first:].any():
             self._stage_ff_active = False
-        return np.concatenate([clipped, velocity], axis=1)
+        return rows
 
     # -- commands ----------------------------------------------------------------------------
     def set_whisk_angle(self, angle: float | np.ndarray) -> None:
@@ -496,25 +564,41 @@ class WhiskerSimulator:
         ``stage_rig.stage.extrapolation_horizon`` and never beyond the range. ValueError if a
         value is not finite, the position is outside the range or a speed exceeds max_speed.
         """
+        position, velocity = self._stage_command(x, y, vx, vy)
+        self._command_stage(position, velocity, self.time)
+
+    def _stage_command(self, x: float, y: float, vx: float, vy: float) -> tuple[np.ndarray, np.ndarray]:
+        """The servo target and feed-forward velocity of a setpoint, checked (ValueError as
+        :meth:`set_stage_setpoint` says), this trial's repeatability error added to the target.
+        The checks run on plain floats: a duty cycle's setpoint costs a few microseconds."""
         if self.rig != 'stage':
             raise ValueError(f'the {self.rig} rig has no XY stage')
-        values = np.array([x, y, vx, vy], dtype=float)
-        if not np.all(np.isfinite(values)):
-            raise ValueError(f'stage setpoint must be finite, got {values.tolist()}')
-        position, velocity = values[:2], values[2:]
-        if np.any(position < self._stage_lo - 1e-12) or np.any(position > self._stage_hi + 1e-12):
-            raise ValueError(f'stage setpoint {position.tolist()} outside the range '
+        try:
+            fx, fy, fvx, fvy = float(x), float(y), float(vx), float(vy)
+        except (TypeError, ValueError):
+            raise ValueError(f'stage setpoint must be finite numbers, got {[x, y, vx, vy]}') from None
+        if not (math.isfinite(fx) and math.isfinite(fy) and math.isfinite(fvx) and math.isfinite(fvy)):
+            raise ValueError(f'stage setpoint must be finite, got {[fx, fy, fvx, fvy]}')
+        (lo_x, lo_y), (hi_x, hi_y) = self._stage_range_checked
+        if fx < lo_x or fy < lo_y or fx > hi_x or fy > hi_y:
+            raise ValueError(f'stage setpoint {[fx, fy]} outside the range '
                              f'{self._stage_lo.tolist()} .. {self._stage_hi.tolist()}')
-        if np.any(np.abs(velocity) > self._stage_speed * (1.0 + 1e-6)):
-            raise ValueError(f'stage velocity {velocity.tolist()} exceeds max_speed {self._stage_speed}')
+        top = self._stage_speed * (1.0 + 1e-6)
+        if abs(fvx) > top or abs(fvy) > top:
+            raise ValueError(f'stage velocity {[fvx, fvy]} exceeds max_speed {self._stage_speed}')
+        position = np.array([fx, fy])
         if self._stage_error.any():              # this trial's repeatability error
             position = np.clip(position + self._stage_error, self._stage_lo, self._stage_hi)
+        return position, np.array([fvx, fvy])
+
+    def _command_stage(self, position: np.ndarray, velocity: np.ndarray, set_time: float) -> None:
+        """Make (position, velocity) the stage's command from ``set_time`` [s] on."""
         self._stage_set = position
         self._stage_vel = velocity
-        self._stage_set_time = self.time
+        self._stage_set_time = set_time
         self.data.ctrl[self._stage_pos_act] = position
         self.data.ctrl[self._stage_vel_act] = velocity
-        self._stage_ff_active = bool(np.any(velocity != 0.0))
+        self._stage_ff_active = bool(velocity[0] != 0.0 or velocity[1] != 0.0)
 
     # -- readings ----------------------------------------------------------------------------
     @property
@@ -592,6 +676,24 @@ class WhiskerSimulator:
         return SampleState(joint_positions=qpos[self._joint_qpos].copy(),
                            joint_velocities=qvel[self._joint_qvel].copy(), head_position=head, stage_position=stage,
                            in_contact=self._touching(sensordata[0, step]))
+
+    def batch_readings(self) -> BatchReadings:
+        """The base deflection, stage position and contacts after every sample of the last
+        ``step_samples`` batch (see :class:`BatchReadings`), from the rollout's record of it."""
+        if self._last_batch is None:
+            raise ValueError('batch_readings needs a step_samples batch of at least one sample first')
+        n, states, sensordata, _ = self._last_batch
+        last = slice(self._substeps - 1, None, self._substeps)     # each sample's last physics step
+        rows = states[0, last]
+        if self._follicle_qpos is None:
+            deflection = np.zeros((n, self._n_whiskers, 2))
+        else:
+            deflection = rows[:, self._qpos_in_state + self._follicle_qpos]
+        if self.rig == 'stage':
+            stage = rows[:, self._qpos_in_state + self._stage_qpos] - self._stage_error
+        else:
+            stage = np.full((n, 2), math.nan)
+        return BatchReadings(deflection, stage, self._touching(sensordata[0, last]))
 
     def ground_truth(self, state: SampleState | None = None) -> dict[str, Any]:
         """Scene labels: object, head pose relative to it (G1), pole pose (stage), contacts.
