@@ -130,3 +130,36 @@ def test_abort_all_ends_goals_and_holds_position():
     assert goal.reason == 'the simulation was reset'
     sp, _ = c.tick(0.0)
     assert (sp.x, sp.y, sp.vx, sp.vy) == (0.12, 0.1, 0.0, 0.0)
+
+
+
+def test_acting_and_quiet_ticks():
+    """What a caller ticking ahead of its plant relies on: a tick acts once per duty cycle, and is
+    quiet (its setpoint independent of the measured position) unless a command is due or the
+    running goal's profile has ended; a command's latency counts from its stamp."""
+    c = _controller(latency=0.3)
+    assert c.acts_at(0.0) and c.quiet_at(0.0)            # no tick yet, nothing to do
+    c.tick(0.0)
+    assert not c.acts_at(0.0099) and c.acts_at(0.01 - 1e-10)
+    goal = c.submit(0.2, 0.1, 0.2, stamp=0.0)            # 0.1 m at 0.2 m/s: ends at 0.3 + 0.55 s
+    assert c.quiet_at(0.29) and not c.quiet_at(0.3)      # the goal starts at 0.3 s
+    assert c.takes_effect_by(0.0, 0.3) and not c.takes_effect_by(0.001, 0.3)
+    _run(c, 0.01, 0.3)
+    assert goal.state is GoalState.ACTIVE
+    assert c.quiet_at(0.84) and not c.quiet_at(0.86)     # then it is checked against the measurement
+
+
+def test_quiet_ticks_do_not_depend_on_the_measured_position():
+    """Ticked through its quiet ticks without any measurement, a controller issues the setpoints
+    of one measured (here: off the profile) at every tick."""
+    measured, blind = _controller(latency=0.3), _controller(latency=0.3)
+    for c in (measured, blind):
+        c.submit(0.2, 0.1, 0.2, stamp=0.0)
+    times = [k * 0.01 for k in range(85)]                # the profile ends at 0.85 s
+    expected, quiet = [], []
+    for t in times:
+        measured.measure(0.05, 0.3)
+        expected.append(measured.tick(t)[0])
+        quiet.append(blind.quiet_at(t))
+        assert blind.tick(t)[0] == expected[-1]
+    assert quiet.count(False) == 1 and not quiet[30]     # only the goal's start at 0.3 s

@@ -188,7 +188,7 @@ class StageController:
         """
         if not self.ready:
             raise RuntimeError('StageController.tick() before any position was measured')
-        if self._last.setpoint is not None and now < self._last.time + self.duty_cycle - 1e-9:
+        if not self.acts_at(now):
             finished, self._finished = self._finished, []
             return self._last.setpoint, finished
         self._apply_due(now)
@@ -200,6 +200,36 @@ class StageController:
         self._last = _Tick(now, setpoint)
         finished, self._finished = self._finished, []
         return setpoint, finished
+
+    def acts_at(self, now: float) -> bool:
+        """Whether :meth:`tick` at ``now`` would act: no tick yet, or a duty cycle since the last.
+
+        Between two acting ticks the controller's state changes only through new commands, so a
+        caller that steps its plant in batches can step from one acting tick to the next.
+        """
+        return self._last.setpoint is None or not now < self._last.time + self.duty_cycle - 1e-9
+
+    def quiet_at(self, now: float) -> bool:
+        """Whether a tick at ``now`` would only sample the profile: no command due, and no goal
+        whose profile has ended (that one is checked against the measured position).
+
+        A quiet tick's setpoint and effects do not depend on the measured position, so a caller
+        may tick ahead of its plant through quiet ticks (given no new command in between, see
+        :meth:`takes_effect_by`) and hand the plant their setpoints at once.
+        """
+        if any(_due(goal.start_time, now) for goal in self._pending):
+            return False
+        goal = self._active
+        if goal is None:
+            return True
+        if goal.cancel_time is not None and _due(goal.cancel_time, now):
+            return False
+        return not self._plan_ended(now)
+
+    def takes_effect_by(self, stamp: float, now: float) -> bool:
+        """Whether a command issued at ``stamp`` would have taken effect at a tick at ``now``
+        (its latency passed): what a caller ticking ahead must stop before."""
+        return _due(float(stamp) + self.latency, now)
 
     # ------------------------------------------------------------------ state
     def commanded(self, now: float) -> tuple[np.ndarray, np.ndarray]:
@@ -253,7 +283,7 @@ class StageController:
         self._finished.append(goal)
 
     def _apply_due(self, now: float) -> None:
-        due = [g for g in self._pending if g.start_time <= now + 1e-9]
+        due = [g for g in self._pending if _due(g.start_time, now)]
         for goal in due:
             self._pending.remove(goal)
             p, v = self.commanded(now)
@@ -263,16 +293,19 @@ class StageController:
             goal.state = GoalState.ACTIVE
             self._active = goal
         goal = self._active
-        if goal is not None and goal.cancel_time is not None and goal.cancel_time <= now + 1e-9:
+        if goal is not None and goal.cancel_time is not None and _due(goal.cancel_time, now):
             p, v = self.commanded(now)
             self._plan = brake_plan(p, v, accel=self.limits.max_accel, start_time=now)
             self._hold = self._plan.target.copy()
             self._finish(goal, GoalState.CANCELLED, 'cancelled by the client', now)
             self._active = None
 
+    def _plan_ended(self, now: float) -> bool:
+        return self._plan is not None and self._plan.finished(now)
+
     def _check_active(self, now: float) -> None:
         goal, plan = self._active, self._plan
-        if goal is None or plan is None or not plan.finished(now):
+        if goal is None or not self._plan_ended(now):
             return
         measured = self._measured if self._measured is not None else plan.target
         error = float(np.hypot(*(measured - plan.target)))
@@ -284,3 +317,8 @@ class StageController:
                       f'error {error * 1e3:.3f} mm {self.settle_timeout:.2f} s after the profile ended')
             self._finish(goal, GoalState.ABORTED, reason, now)
             self._active = None
+
+
+def _due(start_time: float, now: float) -> bool:
+    """Whether something that takes effect at ``start_time`` has at a tick at ``now``."""
+    return start_time <= now + 1e-9
