@@ -1,7 +1,9 @@
 """Trial protocol: grid, geometry, routing, mirroring, storage, and the direct path on a stand-in sim."""
 
 import math
+from dataclasses import fields
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -119,19 +121,29 @@ def test_mirroring_reflects_hall_x_about_quantised_rest():
 class StandInSim:
     """A kinematic stand-in for WhiskerSimulator's stage rig: the stage tracks its setpoint exactly
     and the whisker is a massless spring bent by the pole's penetration past the whisker line
-    (angle = penetration / r, Hall x = 2.5 V + 40 V/rad * angle), no noise."""
+    (angle = penetration / r, Hall x = 2.5 V + 40 V/rad * angle), no noise. Batches as the
+    simulator's: ``step_samples(n, stage_setpoints=...)`` with the setpoints given before their
+    samples, ``batch_readings()`` of every sample stepped."""
 
     sample_period = 0.001
 
     def __init__(self):
         self.reset()
+        self.calls = 0
 
     def reset(self, seed=None):
-        self.time = 0.0
+        self.sample_index = 0
         self._sp = np.array([-0.06, 0.15])
         self._v = np.zeros(2)
         self._t_sp = 0.0
         self._side = -1.0
+
+    @property
+    def time(self):
+        return self.time_after(0)
+
+    def time_after(self, n):
+        return (self.sample_index + n) * self.sample_period
 
     @property
     def stage_position(self):
@@ -152,9 +164,24 @@ class StandInSim:
     def in_contact(self):
         return np.abs(self.base_deflection()[:, 0]) > 0
 
-    def step_sample(self):
-        self.time = round(self.time + self.sample_period, 9)
-        return 2.5 + 40.0 * self.base_deflection()
+    def step_samples(self, n, *, stage_setpoints=()):
+        self.calls += 1
+        setpoints = {int(k): sp for k, *sp in stage_setpoints}
+        hall, bend, pos, touching = [], [], [], []
+        for k in range(n):
+            if k in setpoints:
+                self.set_stage_setpoint(*setpoints[k])
+            self.sample_index += 1
+            hall.append(2.5 + 40.0 * self.base_deflection())
+            bend.append(self.base_deflection())
+            pos.append(self.stage_position)
+            touching.append(self.in_contact())
+        self._readings = SimpleNamespace(base_deflection=np.array(bend), stage_position=np.array(pos),
+                                         in_contact=np.array(touching))
+        return np.array(hall)
+
+    def batch_readings(self):
+        return self._readings
 
 
 SETTINGS = ControlSettings(duty_cycle=0.01, command_latency=0.3, settle_timeout=1.0, threshold=0.1,
@@ -190,6 +217,33 @@ def test_direct_trial_zero_latency_peak_near_threshold_and_mirrored():
     # = 0.25 mm: 0.75 mm = 0.3 V at r = 0.1 m.
     assert 0.1 <= rec.peak_magnitude <= 0.1 + 0.3 + 0.01
     assert rec.hall[rec.peak_index, 0] > rec.resting[0]   # mirrored: the -x push reads as +x bending
+
+
+def assert_same_records(a, b):
+    """Every field of two trial records equal (arrays bit for bit, NaN where NaN)."""
+    for f in fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(x, np.ndarray):
+            assert x.dtype == y.dtype and np.array_equal(x, y, equal_nan=True), f.name
+        else:
+            assert x == y or (x != x and y != y), f.name
+
+
+@pytest.mark.parametrize('latency', [0.3, 0.0, 0.004])
+@pytest.mark.parametrize('direction', [1, -1])
+def test_batched_direct_path_gives_the_sample_by_sample_record(latency, direction):
+    """Stepping from tick to tick and through quiet ticks changes nothing: the record is the one of
+    single samples with a controller tick at each, in far fewer simulator calls."""
+    settings = ControlSettings(**{**SETTINGS.__dict__, 'command_latency': latency})
+    spec = TrialSpec(0, 0.12, 0.08, direction, 0, 7)
+    single, batched = StandInSim(), StandInSim()
+    kw = dict(settings=settings, protocol=PROTO, geometry=GEOM, limits=LIMITS)
+    ref = run_trial(spec, sim=single, batched=False, **kw)
+    rec = run_trial(spec, sim=batched, **kw)
+    assert ref.onset_index > 0 and ref.retract_index > ref.onset_index
+    assert_same_records(ref, rec)
+    assert single.calls == single.sample_index and batched.sample_index == single.sample_index
+    assert batched.calls < single.calls / (5 if latency < 0.01 else 50)
 
 
 def test_save_and_load_roundtrip(tmp_path):

@@ -18,8 +18,10 @@ the phase of its duty cycle, and the contact friction.
 
 The same :class:`~xy_stage.controller.StageController` and :class:`~xy_stage.mi.ContactDetector`
 as the ROS nodes drive the ROS-free ``WhiskerSimulator`` here (:func:`run_trial`,
-:func:`run_trials`): this is the fast path for datasets. :mod:`xy_stage.trial_ros` runs the
-same protocol over ROS topics against the real nodes.
+:func:`run_trials`): this is the fast path for datasets. It steps the simulator in batches of
+many samples between the controller ticks that change something (:class:`DirectStage`), which
+gives bit for bit the trial of single samples. :mod:`xy_stage.trial_ros` runs the same protocol
+over ROS topics against the real nodes.
 
 Geometry (whisker_sim's stage rig): the whisker base at ``stage_rig.follicle.position``, the
 shaft along +y, the pole position is the stage position, the pole radius
@@ -32,14 +34,14 @@ from __future__ import annotations
 import json
 import math
 import random
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import MISSING, dataclass, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from xy_stage.controller import GoalState, StageController
+from xy_stage.controller import GoalState, StageController, StageGoal
 from xy_stage.limits import StageLimits, load_stage_limits
 from xy_stage.mi import ONSET, ContactDetector
 
@@ -387,41 +389,130 @@ def route(start: Sequence[float], goal: Sequence[float], geometry: StageGeometry
 
 # ---------------------------------------------------------------------------- direct path
 class DirectStage:
-    """A :class:`StageController` driving ``WhiskerSimulator``'s stage sample by sample.
+    """A :class:`StageController` driving ``WhiskerSimulator``'s stage, in batches of samples.
+
+    The controller acts only at its duty-cycle ticks: there it takes the measured position,
+    starts the commands that are due and issues a setpoint; between two ticks nothing it does
+    changes (:meth:`StageController.acts_at`). Most ticks are quiet besides
+    (:meth:`StageController.quiet_at`: nothing due, no goal to check against the measured
+    position), so their setpoints do not depend on the plant and can be computed ahead. One
+    :meth:`step` therefore ticks the controller at the current sample (with the measured
+    position), then ahead through the quiet ticks that follow, and steps the simulator up to
+    the next tick that is not quiet in one ``step_samples`` call carrying those setpoints
+    (``stage_setpoints``): the samples are bit for bit those of single steps, and every tick
+    that changes something (a goal starts, is reached or fails) comes at the start of a batch,
+    with the stage measured there, as sample by sample.
+
+    A caller that may give a command between batches (the MI retraction, issued at the end of
+    the sample that crossed the threshold) says so (``commands=True``): the batch then also ends
+    before the first tick such a command, issued after the batch's first sample, could reach
+    (the latency; with no latency the batches go from tick to tick). ``batched=False`` steps one
+    sample at a time and ticks the controller at every sample: the reference the batches are
+    tested against. (The one thing the two keep apart: sample by sample the controller is given
+    the measured position at every sample, batched at each batch's first; between ticks it
+    enters only the final position a goal preempted by a new command reports, no record.)
 
     ``first_tick_delay`` [s]: the controller's first duty-cycle tick comes that long after now
     (at the first sample from then on), so its duty cycle runs at that phase; until then the
     stage holds its last setpoint.
     """
 
+    MAX_BATCH = 2000    # samples: bounds the simulator's buffers for one batch
+
     def __init__(self, sim: Any, limits: StageLimits, settings: ControlSettings, *, latency: float,
-                 first_tick_delay: float = 0.0) -> None:
+                 first_tick_delay: float = 0.0, batched: bool = True) -> None:
         self.sim = sim
+        self.batched = bool(batched)
         self.controller = StageController(limits, duty_cycle=settings.duty_cycle, latency=latency,
                                           settle_timeout=settings.settle_timeout)
         self.controller.measure(*sim.stage_position)
         self._first_tick = float(sim.time) + float(first_tick_delay)
+        self._duty_samples = max(1, round(settings.duty_cycle / sim.sample_period))
 
-    def step(self) -> np.ndarray:
-        """Advance one sample: controller tick (a new setpoint goes to the sim), physics; Hall (W, 2)."""
+    def step(self, limit: int | None = None, *, until: StageGoal | None = None,
+             commands: bool = False) -> np.ndarray:
+        """Advance from now to the next tick that is not quiet, at most ``limit`` samples (>= 1).
+
+        The current sample's controller part comes first (at a tick a new setpoint goes to the
+        sim), then the quiet ticks ahead, then the physics. If the first tick finished the goal
+        ``until``, only this sample is stepped: a loop waiting for the goal stops where it would
+        sample by sample. ``commands``: the caller may command the controller after the batch.
+        Returns the Hall volts (m, W, 2) of the m samples stepped.
+        """
+        ticked = self._control()
+        if not self.batched or (until is not None and until.done):
+            return self.sim.step_samples(1)
+        cap = self.MAX_BATCH if limit is None else max(1, min(int(limit), self.MAX_BATCH))
+        m, setpoints = self._tick_ahead(cap, self._duty_samples if ticked else 1, commands=commands)
+        return self.sim.step_samples(m, stage_setpoints=setpoints)
+
+    def _tick_ahead(self, cap: int, guess: int, *,
+                    commands: bool) -> tuple[int, list[tuple[int, float, float, float, float]]]:
+        """Tick the controller ahead through the quiet ticks of the next ``cap`` samples (the
+        first one searched from ``guess``); returns the batch length (the offset of the first
+        tick that is not quiet, or that a command after the batch's first sample could reach;
+        at most ``cap``) and those ticks' setpoints ``(offset, x, y, vx, vy)``."""
+        earliest = self.sim.time_after(1) if commands else math.inf   # stamp of a command after the batch
+        setpoints = []
+        m = self._next_tick(0, guess)
+        while m < cap:
+            t = self.sim.time_after(m)
+            if not self.controller.quiet_at(t) or self.controller.takes_effect_by(earliest, t):
+                return m, setpoints
+            setpoint, _ = self.controller.tick(t)
+            setpoints.append((m, setpoint.x, setpoint.y, setpoint.vx, setpoint.vy))
+            m = self._next_tick(m, m + self._duty_samples)
+        return cap, setpoints
+
+    def batches(self, n: int) -> Iterator[tuple[int, np.ndarray]]:
+        """Step ``n`` samples in batches (no commands in between); yields each batch's first
+        index (0 at now) and its Hall volts (m, W, 2)."""
+        k = 0
+        while k < n:
+            hall = self.step(n - k)
+            yield k, hall
+            k += len(hall)
+
+    def _next_tick(self, after: int, guess: int) -> int:
+        """The first sample offset beyond ``after`` at which the controller ticks (searched from
+        ``guess``: whether a sample ticks is monotone in its time)."""
+        m = max(after + 1, guess)
+        if self._ticks_at(self.sim.time_after(m)):
+            while m - 1 > after and self._ticks_at(self.sim.time_after(m - 1)):
+                m -= 1
+        else:
+            m += 1
+            while not self._ticks_at(self.sim.time_after(m)):
+                m += 1
+        return m
+
+    def _ticks_at(self, t: float) -> bool:
+        """Whether the controller acts at a sample of time ``t``."""
+        return not t < self._first_tick - 1e-9 and self.controller.acts_at(t)
+
+    def _control(self) -> bool:
+        """The controller's part of the current sample: once its duty cycle has started, it takes
+        the measured position and ticks; a new setpoint goes to the simulator. True if it acted."""
         t = self.sim.time
         if t < self._first_tick - 1e-9:          # the duty cycle has not started yet
-            return self.sim.step_sample()
+            return False
         self.controller.measure(*self.sim.stage_position)
         setpoint, _ = self.controller.tick(t)
-        if setpoint.t == t:
-            self.sim.set_stage_setpoint(setpoint.x, setpoint.y, setpoint.vx, setpoint.vy)
-        return self.sim.step_sample()
+        if setpoint.t != t:
+            return False
+        self.sim.set_stage_setpoint(setpoint.x, setpoint.y, setpoint.vx, setpoint.vy)
+        return True
 
     def move(self, waypoints: Iterable[Sequence[float]], *, speed: float, timeout: float = 10.0) -> None:
-        """Go through ``waypoints`` (blocking in sim time); RuntimeError with the reason if a move fails."""
+        """Go through ``waypoints`` (blocking in sim time); RuntimeError with the reason if a move
+        fails. The timeout is checked at each batch's start."""
         for x, y in waypoints:
             goal = self.controller.submit(x, y, speed, stamp=self.sim.time)
             t_end = self.sim.time + timeout
             while not goal.done:
                 if self.sim.time > t_end:
                     raise RuntimeError(f'stage move to ({x:.4f}, {y:.4f}) m not done after {timeout} s')
-                self.step()
+                self.step(until=goal)
             if goal.state is not GoalState.REACHED:
                 raise RuntimeError(f'stage move to ({x:.4f}, {y:.4f}) m failed: {goal.reason}')
 
@@ -450,12 +541,16 @@ def trial_latency(settings: ControlSettings, draws: TrialDraws) -> float:
 
 def run_trial(spec: TrialSpec, *, sim: Any, settings: ControlSettings | None = None,
               protocol: TrialProtocol | None = None, geometry: StageGeometry | None = None,
-              limits: StageLimits | None = None, whisker: int = 0) -> TrialRecord:
+              limits: StageLimits | None = None, whisker: int = 0, batched: bool = True) -> TrialRecord:
     """Run one trial on a ROS-free ``WhiskerSimulator`` of the stage rig and return its record.
 
     The trial's draws (:func:`draw_trial`) apply: the latency change to the controller's command
     latency (the approach and the retraction), the duty-cycle phase to the controller's first
-    tick, the stage error and friction inside the simulator.
+    tick, the stage error and friction inside the simulator. The simulator is stepped in batches
+    from one controller tick that changes something to the next (:class:`DirectStage`; before
+    the MI onset, batches also end within the latency of their first sample, so the retraction
+    reaches the tick it would sample by sample); ``batched=False`` steps it sample by sample,
+    to the same record.
     """
     settings = settings or ControlSettings.from_defaults()
     protocol = protocol or TrialProtocol()
@@ -466,13 +561,13 @@ def run_trial(spec: TrialSpec, *, sim: Any, settings: ControlSettings | None = N
     latency = trial_latency(settings, draws)
     dt = sim.sample_period
     # Placement is set-up, not part of the experiment: no latency, top speed.
-    placer = DirectStage(sim, limits, settings, latency=0.0)
+    placer = DirectStage(sim, limits, settings, latency=0.0, batched=batched)
     start = start_position(spec, geometry, protocol)
     placer.move(route(sim.stage_position, start, geometry, protocol), speed=limits.max_speed)
     stage = DirectStage(sim, limits, settings, latency=latency,
-                        first_tick_delay=draws.duty_cycle_phase * settings.duty_cycle)
+                        first_tick_delay=draws.duty_cycle_phase * settings.duty_cycle, batched=batched)
     settle = max(round(protocol.settle_time / dt), settings.baseline_samples)
-    rest = np.array([stage.step()[whisker] for _ in range(settle)])[-settings.baseline_samples:]
+    rest = np.concatenate([h[:, whisker] for _, h in stage.batches(settle)])[-settings.baseline_samples:]
     resting = rest.mean(axis=0)
     detector = ContactDetector(threshold=settings.threshold, baseline_samples=settings.baseline_samples,
                                release_fraction=settings.release_fraction,
@@ -486,19 +581,28 @@ def run_trial(spec: TrialSpec, *, sim: Any, settings: ControlSettings | None = N
     stage.controller.submit(*approach_target(spec, geometry, protocol), spec.speed, stamp=sim.time)
     onset_index = retract_index = -1
     retract_goal = None
-    for k in range(n):
-        h = stage.step()[whisker]
-        hall[k] = h
-        bend[k] = sim.base_deflection()[whisker]
-        pos[k] = sim.stage_position
-        touching[k] = bool(sim.in_contact()[whisker])
-        events = detector.update(h, first_index=k, first_time=sim.time, sample_period=dt)
-        if onset_index < 0 and any(e.kind == ONSET for e in events):
-            onset_index = k
-            back = pos[k] - settings.retract_distance * direction
-            retract_goal = stage.controller.retract(*back, stamp=sim.time)
+    k = 0
+    while k < n:
+        volts = stage.step(n - k, commands=onset_index < 0)
+        m = len(volts)
+        h = volts[:, whisker]
+        readings = sim.batch_readings()
+        hall[k:k + m] = h
+        bend[k:k + m] = readings.base_deflection[:, whisker]
+        pos[k:k + m] = readings.stage_position
+        touching[k:k + m] = readings.in_contact[:, whisker]
+        # Goals change state only at ticks, and a batch starts at one: the retraction started here.
         if retract_index < 0 and retract_goal is not None and retract_goal.state is not GoalState.PENDING:
             retract_index = k
+        if onset_index < 0:
+            # MI: the first sample at the threshold; the retraction is commanded as it ends.
+            events = detector.update(h, first_index=k, first_time=sim.time_after(1 - m), sample_period=dt)
+            onset = next((e.sample_index for e in events if e.kind == ONSET), -1)
+            if onset >= 0:
+                onset_index = onset
+                back = pos[onset] - settings.retract_distance * direction
+                retract_goal = stage.controller.retract(*back, stamp=sim.time_after(onset + 1 - (k + m)))
+        k += m
     quant = _quantisation(sim)
     return finish_record(spec=spec, hall=hall, resting=resting, stage=pos, deflection=bend,
                          onset_index=onset_index, retract_index=retract_index, sample_period=dt,
