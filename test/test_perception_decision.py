@@ -1,17 +1,21 @@
-"""The decision node on a real DDS graph: same decisions as the offline tools on the same bag,
-clear errors for bad models, run-time parameters with validation, reset service."""
+"""The decision node on a real DDS graph: same decisions as the offline tools on the same bag
+(both methods; the tracking one fed the head's pose on arm/pose), clear errors for bad models,
+run-time parameters with validation, reset service; with the simulator and the sweep node, the
+tracking method's percepts carry the continuous position."""
 
 from __future__ import annotations
 
+import math
 import time
 
 import pytest
+from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.serialization import deserialize_message
 from std_srvs.srv import Trigger
 
-from whisker_interfaces.msg import Percept, Posterior, WhiskCycle, WhiskerDeflection
+from whisker_interfaces.msg import GroundTruth, Percept, Posterior, WhiskCycle, WhiskerDeflection
 from whisker_perception import bagio, synthetic, training
 from whisker_perception.stopping import StoppingRule
 from whisker_sim.qos import COMMAND, SENSOR_STREAM
@@ -26,31 +30,47 @@ def data(tmp_path_factory):
     train = synthetic.write_sweep_bag(d / 'train', shapes=SHAPES, seed=0, gain=0.04, noise=0.004)
     test = synthetic.write_sweep_bag(d / 'test', shapes=SHAPES, seed=50, gain=0.04, noise=0.004)
     model = training.train_model([train], out=d / 'model.npz', progress=False)
-    return {'dir': d, 'test': test, 'model_path': d / 'model.npz', 'model': model}
+    other = synthetic.write_sweep_bag(d / 'train2', shapes=SHAPES, seed=30, gain=0.04, noise=0.004, offset=2.502)
+    tracking = training.train_tracking_model([[train], [other]], out=d / 'tracking.npz', progress=False)
+    return {'dir': d, 'test': test, 'model_path': d / 'model.npz', 'model': model,
+            'tracking_path': d / 'tracking.npz', 'tracking_model': tracking}
 
 
-def node_params(model_path, rule=RULE):
+def node_params(model_path, rule=RULE, method='lepora2012'):
     return {'model_path': str(model_path), 'paradigm': rule.paradigm, 'threshold': rule.threshold,
             'deadline_whisks': rule.deadline_whisks, 'forced': rule.forced,
-            'interrogation_whisks': rule.interrogation_whisks, 'use_sim_time': True}
+            'interrogation_whisks': rule.interrogation_whisks, 'method': method, 'use_sim_time': True}
 
 
 def connect(probe, graph):
     defl = probe.publisher(WhiskerDeflection, 'whiskers/deflection', SENSOR_STREAM)
     cyc = probe.publisher(WhiskCycle, 'whisk/cycle', COMMAND)
+    pose = probe.publisher(PoseStamped, 'arm/pose', SENSOR_STREAM)
     deadline = time.monotonic() + 30
-    while defl.get_subscription_count() < 1 or cyc.get_subscription_count() < 1:
+    while defl.get_subscription_count() < 1 or cyc.get_subscription_count() < 1 or pose.get_subscription_count() < 1:
         assert all(n.alive() for n in graph.nodes), graph.logs()
         assert time.monotonic() < deadline, 'decision node did not subscribe'
         time.sleep(0.05)
-    return defl, cyc
+    return defl, cyc, pose
 
 
-def replay(bag, defl, cyc):
+def pose_of(truth: GroundTruth) -> PoseStamped:
+    """The head's pose as the tracking method needs it: the ground truth's head position."""
+    msg = PoseStamped()
+    msg.header.stamp = truth.header.stamp
+    msg.pose.position = truth.head_in_object
+    return msg
+
+
+def replay(bag, defl, cyc, pose=None):
     types = {bagio.DEFLECTION: (WhiskerDeflection, defl), bagio.CYCLE: (WhiskCycle, cyc)}
-    for topic, _, raw in bagio.raw_messages(bag, [bagio.DEFLECTION, bagio.CYCLE]):
-        cls, pub = types[topic]
-        pub.publish(deserialize_message(raw, cls))
+    topics = [bagio.DEFLECTION, bagio.CYCLE] + ([bagio.GROUND_TRUTH] if pose is not None else [])
+    for topic, _, raw in bagio.raw_messages(bag, topics):
+        if topic == bagio.GROUND_TRUTH:
+            pose.publish(pose_of(deserialize_message(raw, GroundTruth)))
+        else:
+            cls, pub = types[topic]
+            pub.publish(deserialize_message(raw, cls))
         time.sleep(0.001)
 
 
@@ -60,12 +80,13 @@ def test_online_decisions_equal_offline_decisions(data, graph, probe):
     probe.subscribe('perception/percept', Percept, COMMAND)
     probe.subscribe('perception/posterior', Posterior, COMMAND)
     graph.start('whisker_perception', 'decision', params=node_params(data['model_path']))
-    defl, cyc = connect(probe, graph)
+    defl, cyc, _ = connect(probe, graph)
     replay(data['test'], defl, cyc)
     percepts = probe.wait_for('perception/percept', count=len(offline), timeout=60, graph=graph)
     time.sleep(0.5)
     percepts = probe.messages('perception/percept')
     assert [(p.class_index, p.whisks_used) for p in percepts] == [(d['class_index'], d['whisks']) for d in offline]
+    assert all(p.method == 'lepora2012' for p in percepts)
     assert [p.decision_index for p in percepts] == list(range(len(offline)))
     assert all(p.is_null == (p.class_index == -1) for p in percepts)
     assert all(p.paradigm == 'free_response' and p.deadline_whisks == 6 and not p.forced for p in percepts)
@@ -76,6 +97,29 @@ def test_online_decisions_equal_offline_decisions(data, graph, probe):
     model = data['model']
     assert named.class_name == model.classes.names[named.class_index]
     assert named.shape_diameter == pytest.approx(model.classes.centre_diameters[named.class_index])
+    assert math.isfinite(named.position_mean) and named.position_std > 0 and 0 < named.shape_probability <= 1
+    null = next(p for p in percepts if p.is_null)
+    assert math.isnan(null.position_mean) and math.isnan(null.position_std) and math.isnan(null.shape_probability)
+
+
+def test_tracking_decisions_follow_the_head_pose_as_offline(data, graph, probe):
+    """method tracking (the default), fed arm/pose: the offline tracking stream's decisions."""
+    rule = StoppingRule(paradigm='free_response', threshold=0.6, deadline_whisks=6, forced=False)
+    offline = training.stream_decisions(data['tracking_model'], data['test'], rule, method='tracking')
+    probe.subscribe('perception/percept', Percept, COMMAND)
+    params = node_params(data['tracking_path'], rule)
+    del params['method']  # the default
+    graph.start('whisker_perception', 'decision', params=params)
+    defl, cyc, pose = connect(probe, graph)
+    replay(data['test'], defl, cyc, pose)
+    percepts = probe.wait_for('perception/percept', count=len(offline), timeout=60, graph=graph)
+    assert [(p.class_index, p.whisks_used) for p in percepts] == [(d['class_index'], d['whisks']) for d in offline]
+    assert all(p.method == 'tracking' for p in percepts)
+    for p, d in zip(percepts, offline):
+        if not p.is_null:
+            assert p.position_mean == pytest.approx(d['position_mean'], abs=1e-6)
+            assert p.position_std == pytest.approx(d['position_std'], abs=1e-6)
+            assert p.shape_index == d['shape_index']
 
 
 def test_parameters_validated_at_run_time_and_reset(data, graph, probe):
@@ -87,13 +131,20 @@ def test_parameters_validated_at_run_time_and_reset(data, graph, probe):
                                                                 string_value='/nonexistent/m.npz'))
     res = probe.call(SetParameters, 'decision/set_parameters', SetParameters.Request(parameters=[missing]))
     assert not res.results[0].successful and '/nonexistent/m.npz' in res.results[0].reason
+    for name, value, why in (('method', 'stationary', 'method must be one of'),
+                             ('motion_noise', -0.001, 'motion_noise must be >= 0')):
+        pv = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value) if isinstance(value, str) \
+            else ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+        res = probe.call(SetParameters, 'decision/set_parameters',
+                         SetParameters.Request(parameters=[Parameter(name=name, value=pv)]))
+        assert not res.results[0].successful and why in res.results[0].reason, res.results[0].reason
     good = Parameter(name='paradigm', value=ParameterValue(type=ParameterType.PARAMETER_STRING,
                                                            string_value='interrogation'))
     res = probe.call(SetParameters, 'decision/set_parameters', SetParameters.Request(parameters=[good]))
     assert res.results[0].successful
     # interrogation after the default 10 whisks now: 160 whisks -> 16 decisions
     probe.subscribe('perception/percept', Percept, COMMAND)
-    defl, cyc = connect(probe, graph)
+    defl, cyc, _ = connect(probe, graph)
     replay(data['test'], defl, cyc)
     percepts = probe.wait_for('perception/percept', count=16, timeout=60, graph=graph)
     assert all(p.whisks_used == 10 and p.paradigm == 'interrogation' for p in percepts)
@@ -114,7 +165,7 @@ def test_missing_or_corrupt_model_stops_with_error_naming_it(data, graph, tmp_pa
 
 def test_model_for_other_whiskers_stops_with_the_mismatch(data, graph, probe):
     node = graph.start('whisker_perception', 'decision', params=node_params(data['model_path']))
-    defl, _ = connect(probe, graph)
+    defl, _, _ = connect(probe, graph)
     msg = WhiskerDeflection(whisker_names=['a', 'b'], sample_period=0.001, num_samples=1,
                             hall_x=[0.0, 0.0], hall_y=[0.0, 0.0])
     deadline = time.monotonic() + 60
@@ -124,3 +175,30 @@ def test_model_for_other_whiskers_stops_with_the_mismatch(data, graph, probe):
     assert not node.alive() and node.process.returncode != 0
     out = node.output()
     assert str(data['model_path']) in out and "['r0w0', 'r0w1', 'r0w2', 'r0w3']" in out and "['a', 'b']" in out
+
+
+def test_tracking_with_the_simulator_while_the_sweep_node_moves_the_head(graph, probe):
+    """sim (G1) + whisk_generator + sweep + decision (method tracking, the reference model): percepts
+    made while the head moves along the sweep carry the continuous position."""
+    from pathlib import Path
+
+    model = Path(__file__).resolve().parents[1] / 'bags' / 'reference' / 'lepora2012_model.npz'
+    probe.subscribe('perception/percept', Percept, COMMAND)
+    probe.subscribe('arm/pose', PoseStamped, SENSOR_STREAM)
+    graph.start('whisker_sim', 'sim', params={'rig': 'g1', 'object': 'hemicylinder_50', 'real_time_factor': 1.0,
+                                             'marker_rate': 0.0})
+    graph.start('whisker_sim', 'whisk_generator', params={'use_sim_time': True, 'frequency': 2.0})
+    graph.start('whisker_perception', 'decision', params={
+        'model_path': str(model), 'method': 'tracking', 'paradigm': 'interrogation', 'interrogation_whisks': 2,
+        'use_sim_time': True})
+    # 15 mm at 3 mm/s: 5 s of simulated time, 10 whisks, toward -x as the reference model's sweeps
+    graph.start('whisker_bringup', 'sweep', params={'start': [-0.120, 0.0, 0.130], 'end': [-0.135, 0.0, 0.130],
+                                                    'sweep_speed': 0.003, 'linger': 1.0, 'use_sim_time': True})
+    percepts = probe.wait_for('perception/percept', count=3, timeout=150, graph=graph)
+    poses = probe.messages('arm/pose')
+    xs = [p.pose.position.x for p in poses]
+    assert max(xs) - min(xs) > 0.005  # the head moved while the percepts were made
+    assert all(p.method == 'tracking' and not p.is_null and p.whisks_used == 2 for p in percepts)
+    for p in percepts:
+        assert math.isfinite(p.position_mean) and 0.0 <= p.position_mean <= 0.1, p
+        assert p.position_std > 0 and 0 < p.shape_probability <= 1

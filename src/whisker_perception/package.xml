@@ -12,6 +12,7 @@
   <exec_depend>whisker_sim</exec_depend>
   <!-- xy_stage.trial.load_records: the template tools read stage-rig trial-record files -->
   <exec_depend>xy_stage</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>

@@ -1,4 +1,5 @@
-# A decision of the sequential Bayesian perception node (Lepora et al. 2012).
+# A decision of the sequential Bayesian perception node (Lepora et al. 2012, and the
+# position-tracking method beyond it).
 #
 # A percept class is a (shape, position) pair: a hemi-cylinder diameter and a head
 # position along the sweep. Null decisions (unforced paradigm, deadline reached before
@@ -24,6 +25,21 @@ float64 shape_diameter
 # Position part of the percept [m]: head position along the sweep at the class centre.
 int32 position_index
 float64 position
+
+# [m] Continuous position along the sweep at the last whisk used: mean and standard deviation
+# of the posterior over positions (summed over shapes; each class spread uniformly over its
+# position bin). With the tracking method this is where the head is now; with lepora2012 the
+# posterior's mean over the (stationary) evidence. NaN for null decisions.
+float64 position_mean
+float64 position_std
+
+# [1] Posterior probability of the decided shape summed over all positions (the shape
+# marginal). NaN for null decisions.
+float64 shape_probability
+
+# Perception method: "tracking" (position-tracking filter, smoothed and tempered likelihoods)
+# or "lepora2012" (the paper's stationary update of eq. 5 likelihoods).
+string method
 
 # Number of whisks whose evidence was used for this decision.
 uint32 whisks_used

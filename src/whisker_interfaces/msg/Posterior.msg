@@ -1,4 +1,5 @@
-# The posterior over percept classes, published after every whisk.
+# The posterior over percept classes, published after every whisk. With the tracking method
+# it is the posterior at the head's current position (moved with the head between whisks).
 
 std_msgs/Header header
 
@@ -17,5 +18,7 @@ string[] class_names
 # [1] Posterior probability of each class; sums to 1.
 float64[] probabilities
 
-# [1] Mean log-likelihood of the latest whisk for each class (Lepora 2012, eq. 5).
+# [1] Log-likelihood of the latest whisk for each class, as the method integrates it:
+# lepora2012, the mean over samples and channels (eq. 5); tracking, the temperature times the
+# sum over samples and channels of the smoothed histograms' log-probabilities.
 float64[] log_likelihoods

@@ -2,8 +2,19 @@
 # their parameters from this file).
 decision:
   ros__parameters:
-    # Histogram model file written by `train` (.npz). Required.
+    # Histogram model file written by `train` or `train_tracking_model` (.npz). Required.
     model_path: ''
+    # Perception method: 'tracking' (position-tracking Bayes filter moved by the head's
+    # displacement from arm/pose, smoothed and tempered likelihoods of the model file) or
+    # 'lepora2012' (the paper's: eq. 5 mean log-likelihoods, stationary update).
+    method: 'tracking'
+    # [m] Tracking: standard deviation of the head's position change per whisk as the filter
+    # models it (>= 0; arm repeatability and slack for an imperfect position axis).
+    motion_noise: 0.0005
+    # [1] Tracking: world-frame direction [x, y, z] along which the model's positions increase
+    # (normalised). [0, 0, 0]: the model's own (its training sweeps' direction), or [-1, 0, 0]
+    # (the lepora2012 and sweep-node direction) for model files that have none.
+    position_axis: [0.0, 0.0, 0.0]
     # 'free_response' (stop when any posterior > threshold) or 'interrogation' (stop after
     # interrogation_whisks whisks).
     paradigm: 'free_response'

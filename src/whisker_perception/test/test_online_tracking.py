@@ -90,3 +90,22 @@ def test_online_perception_moves_by_the_head_displacement_on_the_position_axis(b
     assert tuple(vec) == DEFAULT_POSITION_AXIS and src.startswith('default')
     with pytest.raises(ValueError, match='method'):
         OnlinePerception(model, RULE, method='stationary')
+
+
+def test_pose_track_interpolates_the_head_position_at_a_whisk():
+    from whisker_perception.online import PoseTrack
+
+    track = PoseTrack()
+    assert track.at(5) is None
+    track.append(0, (0.0, 0.0, 0.1))
+    track.append(10, (0.01, 0.0, 0.1))
+    track.append(20, (0.03, 0.0, 0.1))
+    assert track.at(5).tolist() == pytest.approx([0.005, 0.0, 0.1])
+    assert track.at(15)[0] == pytest.approx(0.02)
+    assert track.at(-3)[0] == 0.0 and track.at(99)[0] == 0.03  # nearest outside
+    track.drop_before(15)
+    assert track.times == [10, 20]  # the pose before 15 stays for interpolation
+    track.append(3, (1.0, 0.0, 0.0))  # time went back: a new track
+    assert track.times == [3]
+    with pytest.raises(ValueError, match='finite'):
+        track.append(4, (math.nan, 0.0, 0.0))

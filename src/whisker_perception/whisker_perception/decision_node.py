@@ -1,11 +1,15 @@
-"""The ``decision`` node: sequential Bayesian perception of shape and position (Lepora 2012).
+"""The ``decision`` node: sequential Bayesian perception of shape and position.
 
-Buffers ``whiskers/deflection``; on each EVENT_CYCLE_END of ``whisk/cycle`` it scores the samples
-stamped in ``[cycle_start, cycle_end)`` with the histogram model, updates the posterior and
-publishes it on ``perception/posterior``; when the stopping rule fires it publishes a
-``perception/percept`` (null decisions too) and starts a new decision from uniform priors.
-A cycle is scored once the sample just before its end has arrived, so the two topics may
-arrive in any order. Outputs are stamped with the whisk's ``cycle_end`` (simulation time).
+Buffers ``whiskers/deflection`` and the head's ``arm/pose``; on each EVENT_CYCLE_END of
+``whisk/cycle`` it scores the samples stamped in ``[cycle_start, cycle_end)``, integrates them
+with :class:`~whisker_perception.online.OnlinePerception` (``method``: ``tracking``, the
+position-tracking filter moved by the head's displacement at the whisk's mid-time, or
+``lepora2012``, the paper's stationary update) and publishes the posterior on
+``perception/posterior``; when the stopping rule fires it publishes a ``perception/percept``
+(null decisions too) and starts a new decision from uniform priors. A cycle is scored once the
+sample just before its end has arrived, so the topics may arrive in any order. Outputs are
+stamped with the whisk's ``cycle_end`` (simulation time). Without any ``arm/pose`` the tracking
+filter takes the head as still.
 """
 
 from __future__ import annotations
@@ -13,20 +17,22 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from whisker_interfaces.msg import Percept, Posterior, WhiskCycle, WhiskerDeflection
-from whisker_perception.bayes import SequentialBayes
 from whisker_perception.histogram_model import HistogramModel, ModelFileError
 from whisker_perception.node_common import DeflectionBuffer, FatalError, ns_to_time, run, stamp_ns
+from whisker_perception.online import Decision, OnlinePerception, PoseTrack
 from whisker_perception.segmentation import Cycle
-from whisker_perception.stopping import NULL_CLASS, StoppingRule
+from whisker_perception.stopping import StoppingRule
 from whisker_sim.qos import COMMAND, SENSOR_STREAM
 from whisker_sim.ros_params import declare_defaults
 
 RULE_PARAMS = ('paradigm', 'threshold', 'interrogation_whisks', 'deadline_whisks', 'forced')
+METHOD_PARAMS = ('method', 'motion_noise', 'position_axis')
 
 
 def load_model(path: str) -> HistogramModel:
@@ -38,6 +44,15 @@ def load_model(path: str) -> HistogramModel:
         raise FatalError(f'cannot use model_path {path!r}: {exc}') from exc
 
 
+def make_perception(model: HistogramModel, rule: StoppingRule, params: dict) -> OnlinePerception:
+    """The online core for the ``method``, ``motion_noise`` and ``position_axis`` parameters (ValueError if bad)."""
+    axis = list(params['position_axis'])
+    if len(axis) != 3:
+        raise ValueError(f'position_axis must be [x, y, z] (all 0: the model\'s), got {axis}')
+    return OnlinePerception(model, rule, method=params['method'], motion_noise=float(params['motion_noise']),
+                            axis=axis)
+
+
 class DecisionNode(Node):
     def __init__(self) -> None:
         super().__init__('decision')
@@ -45,8 +60,14 @@ class DecisionNode(Node):
         self.model_path = params['model_path']
         self.model = load_model(self.model_path)
         self.rule = StoppingRule(**{k: params[k] for k in RULE_PARAMS})
+        self.method_params = {k: params[k] for k in METHOD_PARAMS}
+        try:
+            self.perception = make_perception(self.model, self.rule, self.method_params)
+        except ValueError as exc:
+            raise FatalError(f'bad parameter: {exc}') from exc
         self.buffer_s = float(params['buffer_s'])
         self.buffer = DeflectionBuffer()
+        self.poses = PoseTrack()
         self.pending: list[Cycle] = []
         self.fatal: FatalError | None = None
         self._reset_decision()
@@ -55,20 +76,33 @@ class DecisionNode(Node):
         self.percept_pub = self.create_publisher(Percept, 'perception/percept', COMMAND)
         self.create_subscription(WhiskerDeflection, 'whiskers/deflection', self._on_deflection, SENSOR_STREAM)
         self.create_subscription(WhiskCycle, 'whisk/cycle', self._on_cycle, COMMAND)
+        self.create_subscription(PoseStamped, 'arm/pose', self._on_pose, SENSOR_STREAM)
         self.create_service(Trigger, 'perception/reset', self._on_reset)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.get_logger().info(
             f'model {self.model_path}: {self.model.n_classes} classes, whiskers {list(self.model.whisker_names)}; '
-            f'{self.rule}'
+            f'{self.rule}; {self._describe_method()}'
         )
+
+    def _describe_method(self) -> str:
+        p = self.perception
+        if p.method != 'tracking':
+            return f'method {p.method}'
+        temp = 'eq. 5 mean (no temperature in the model)' if p.likelihood.temperature is None \
+            else f'temperature {p.likelihood.temperature:.3g}'
+        return (f'method tracking: bandwidth {p.likelihood.bandwidth * 1e3:.2f} mV, {temp}, motion noise '
+                f'{p.motion_noise * 1e3:.2f} mm, position axis {np.round(p.axis, 3).tolist()} ({p.axis_source})')
 
     # ------------------------------------------------------------------ parameters
     def _on_set_parameters(self, params) -> SetParametersResult:
         values = {k: getattr(self.rule, k) for k in RULE_PARAMS}
+        method_values = dict(self.method_params)
         model = None
         for p in params:
             if p.name in RULE_PARAMS:
                 values[p.name] = p.value
+            elif p.name in METHOD_PARAMS:
+                method_values[p.name] = p.value
             elif p.name == 'model_path':
                 try:
                     model = load_model(p.value)
@@ -80,16 +114,23 @@ class DecisionNode(Node):
                 return SetParametersResult(successful=False, reason=f'buffer_s must be > 0, got {p.value}')
         try:
             rule = StoppingRule(**values)
+            perception = make_perception(model or self.model, rule, method_values)
         except (ValueError, TypeError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))
-        self.rule = rule
+        restart = model is not None or method_values != self.method_params
+        perception.last_head = self.perception.last_head
+        self.rule, self.method_params = rule, method_values
+        if restart:
+            self.perception = perception
+            self._reset_decision()
+        else:
+            self.perception.rule = rule
         for p in params:
             if p.name == 'buffer_s':
                 self.buffer_s = float(p.value)
             elif p.name == 'model_path':
                 self.model, self.model_path = model, p.value
-                self._reset_decision()
-        self.get_logger().info(f'parameters set; {self.rule}')
+        self.get_logger().info(f'parameters set; {self.rule}; {self._describe_method()}')
         return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------ inputs
@@ -118,6 +159,13 @@ class DecisionNode(Node):
             return
         self._process()
 
+    def _on_pose(self, msg: PoseStamped) -> None:
+        p = msg.pose.position
+        try:
+            self.poses.append(stamp_ns(msg.header.stamp), (p.x, p.y, p.z))
+        except ValueError as exc:
+            self.get_logger().error(f'ignoring arm/pose: {exc}')
+
     def _on_reset(self, request, response):
         self._reset_decision()
         self.decision_index = 0
@@ -127,7 +175,7 @@ class DecisionNode(Node):
 
     # ------------------------------------------------------------------ processing
     def _reset_decision(self) -> None:
-        self.bayes = SequentialBayes(self.model.n_classes)
+        self.perception.reset()
         self.evidence_start: int | None = None
 
     def _fail(self, message: str) -> None:
@@ -146,46 +194,45 @@ class DecisionNode(Node):
             self.buffer.drop_before(cycle.end_ns)
         if latest is not None and not self.pending:
             self.buffer.drop_before(latest - int(self.buffer_s * 1e9))
+            self.poses.drop_before(latest - int(self.buffer_s * 1e9))
 
     def _integrate(self, cycle: Cycle, values: np.ndarray) -> None:
-        ll = self.model.log_likelihood(values)
-        post = self.bayes.update(ll)
+        head = self.poses.at((cycle.start_ns + cycle.end_ns) // 2)
+        res = self.perception.whisk(values, head)
         if self.evidence_start is None:
             self.evidence_start = cycle.start_ns
         msg = Posterior()
         msg.header.stamp = ns_to_time(cycle.end_ns)
         msg.decision_index = self.decision_index
-        msg.whisks = self.bayes.whisks
+        msg.whisks = res.whisks
         msg.whisk_index = cycle.index
         msg.class_names = self.model.classes.names
-        msg.probabilities = post.tolist()
-        msg.log_likelihoods = ll.tolist()
+        msg.probabilities = res.posterior.tolist()
+        msg.log_likelihoods = res.log_likelihood.tolist()
         self.posterior_pub.publish(msg)
-        choice = self.rule.check(post, self.bayes.whisks)
-        if choice is not None:
-            self._publish_percept(choice, post, cycle)
+        if res.decision is not None:
+            self._publish_percept(res.decision, cycle)
             self.decision_index += 1
-            self._reset_decision()
+            self.evidence_start = None
 
-    def _publish_percept(self, choice: int, post: np.ndarray, cycle: Cycle) -> None:
+    def _publish_percept(self, d: Decision, cycle: Cycle) -> None:
         classes = self.model.classes
         msg = Percept()
         msg.header.stamp = ns_to_time(cycle.end_ns)
         msg.decision_index = self.decision_index
-        msg.is_null = choice == NULL_CLASS
-        if msg.is_null:
-            msg.class_index, msg.class_name, msg.probability = -1, '', math.nan
-            msg.shape_index, msg.shape_diameter = -1, math.nan
-            msg.position_index, msg.position = -1, math.nan
+        msg.is_null = d.is_null
+        msg.class_index, msg.probability = d.class_index, d.probability
+        msg.shape_index, msg.position_index = d.shape_index, d.position_index
+        msg.position_mean, msg.position_std = d.position_mean, d.position_std
+        msg.shape_probability = d.shape_probability
+        if d.is_null:
+            msg.class_name, msg.shape_diameter, msg.position = '', math.nan, math.nan
         else:
-            msg.class_index = choice
-            msg.class_name = classes.names[choice]
-            msg.probability = float(post[choice])
-            msg.shape_index = int(classes.shape_index[choice])
-            msg.shape_diameter = float(classes.centre_diameters[choice])
-            msg.position_index = int(classes.position_index[choice])
-            msg.position = float(classes.centre_positions[choice])
-        msg.whisks_used = self.bayes.whisks
+            msg.class_name = classes.names[d.class_index]
+            msg.shape_diameter = float(classes.centre_diameters[d.class_index])
+            msg.position = float(classes.centre_positions[d.class_index])
+        msg.whisks_used = d.whisks
+        msg.method = self.perception.method
         msg.paradigm = self.rule.paradigm
         msg.threshold = float(self.rule.threshold)
         msg.interrogation_whisks = self.rule.interrogation_whisks

@@ -148,3 +148,45 @@ class OnlinePerception:
             s, p = int(classes.shape_index[c]), int(classes.position_index[c])
             shape_p = float(post.reshape(classes.n_shapes, classes.n_positions)[s].sum())
         return Decision(False, int(c), float(post[c]), s, shape_p, p, est.position_mean, est.position_std, whisks)
+
+
+class PoseTrack:
+    """Recent head positions by time, for the position at a whisk's mid-time.
+
+    Linear interpolation between the poses around a time; before the first pose or after the
+    latest one, the nearest pose (the stream at 100 Hz lags a whisk's mid-time by far less than
+    a pose period moves the head noticeably).
+    """
+
+    def __init__(self) -> None:
+        self.times: list[int] = []
+        self.positions: list[np.ndarray] = []
+
+    def append(self, t_ns: int, position) -> None:
+        p = np.asarray(position, dtype=np.float64)
+        if p.shape != (3,) or not np.isfinite(p).all():
+            raise ValueError(f'a head position is [x, y, z] and finite, got {position}')
+        if self.times and t_ns < self.times[-1]:
+            self.times.clear()  # time went back (a replay restarted): forget the old track
+            self.positions.clear()
+        self.times.append(int(t_ns))
+        self.positions.append(p)
+
+    def at(self, t_ns: int) -> np.ndarray | None:
+        """Head position at ``t_ns`` (None before any pose)."""
+        if not self.times:
+            return None
+        i = int(np.searchsorted(self.times, t_ns))
+        if i == 0:
+            return self.positions[0]
+        if i == len(self.times):
+            return self.positions[-1]
+        t0, t1 = self.times[i - 1], self.times[i]
+        w = (t_ns - t0) / (t1 - t0) if t1 > t0 else 1.0
+        return (1.0 - w) * self.positions[i - 1] + w * self.positions[i]
+
+    def drop_before(self, t_ns: int) -> None:
+        """Forget poses older than ``t_ns`` but the last one before it (kept for interpolation)."""
+        i = max(int(np.searchsorted(self.times, t_ns)) - 1, 0)
+        del self.times[:i]
+        del self.positions[:i]

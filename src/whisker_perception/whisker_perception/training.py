@@ -267,8 +267,8 @@ def stream_decisions(
     ``method='lepora2012'`` (the paper's; the default here, as before the tracking method) or
     ``'tracking'`` (:mod:`whisker_perception.online`). The tracking method takes the head
     position of each whisk from ``sim/ground_truth`` (``head_in_object`` at the whisk's
-    mid-time: the arm's pose less the object's fixed origin, so the same displacements the node
-    gets from ``arm/pose``). Each dict: ``class_index`` (-1 null), ``whisks``, ``first``/``last``
+    mid-time, interpolated: the arm's pose less the object's fixed origin, so the same
+    displacements the node gets from ``arm/pose``). Each dict: ``class_index`` (-1 null), ``whisks``, ``first``/``last``
     (whisk rows), ``probability``, ``shape_index``, ``shape_probability``, ``position_mean``
     and ``position_std`` [m] (:class:`~whisker_perception.online.Decision`; NaN or -1 for null
     decisions), ``first_cycle``/``last_cycle`` (cycle indices) and ``last_cycle_start_ns``.
@@ -297,11 +297,14 @@ def stream_decisions(
 
 
 def _head_positions(data: BagData, cycles: Sequence) -> list[np.ndarray | None]:
-    """Head position (``head_in_object``) at each cycle's mid-time; None where unknown."""
+    """Head position (``head_in_object``) at each cycle's mid-time, interpolated linearly between
+    ground-truth messages as the node interpolates ``arm/pose`` (the nearest one before the
+    first or after the last); None where unknown (no ground truth, or no object)."""
     if data.truth_ns.size == 0:
         return [None] * len(cycles)
-    mids = np.array([(c.start_ns + c.end_ns) // 2 for c in cycles], dtype=np.int64)
-    h = data.head_in_object[labels.truth_at(data, mids)]
+    mids = np.array([(c.start_ns + c.end_ns) // 2 for c in cycles], dtype=np.float64)
+    t = data.truth_ns.astype(np.float64)
+    h = np.stack([np.interp(mids, t, data.head_in_object[:, k]) for k in range(3)], axis=1)
     return [row if np.isfinite(row).all() else None for row in h]
 
 
