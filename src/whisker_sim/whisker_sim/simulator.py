@@ -206,6 +206,7 @@ class WhiskerSimulator:
             self._stage_ctrl = np.concatenate([self._stage_pos_act, self._stage_vel_act])
             self._stage_lo = np.array([st['range_x'][0], st['range_y'][0]], float)
             self._stage_hi = np.array([st['range_x'][1], st['range_y'][1]], float)
+            self._stage_range = (tuple(self._stage_lo.tolist()), tuple(self._stage_hi.tolist()))
             # A setpoint may lie up to 1e-12 m outside the range (rounding of a profile's end).
             self._stage_range_checked = (tuple(float(v) for v in self._stage_lo - 1e-12),
                                          tuple(float(v) for v in self._stage_hi + 1e-12))
@@ -502,20 +503,20 @@ class WhiskerSimulator:
         starts = [int(sp[0]) for sp in setpoints]
         if starts[0] < 0 or starts[-1] >= n or any(b <= a for a, b in zip(starts, starts[1:])):
             raise ValueError(f'stage_setpoints: sample offsets must increase within 0..{n - 1}, got {starts}')
-        commands = [self._stage_command(*sp[1:5]) for sp in setpoints]     # all checked before any takes effect
+        commands = np.array([self._stage_command(*sp[1:5]) for sp in setpoints])   # all checked first
         rows = np.empty((n, 4))
         first = starts[0]
         if first:
             rows[:first] = self._stage_setpoint_rows(first) if self._stage_ff_active \
                 else self.data.ctrl[self._stage_ctrl]
         counts = np.diff(starts + [n])
-        position = np.repeat(np.array([c[0] for c in commands]), counts, axis=0)
-        velocity = np.repeat(np.array([c[1] for c in commands]), counts, axis=0)
+        commanded = np.repeat(commands, counts, axis=0)                 # (x, y, vx, vy) of each sample's setpoint
+        position, velocity = commanded[:, :2], commanded[:, 2:]
         set_time = np.repeat(np.array([self.time_after(k) for k in starts]), counts)
         played, expired = self._stage_rows(first, n - first, position, velocity, set_time)
         moving = np.any(velocity != 0.0, axis=1)[:, None]
-        rows[first:] = np.where(moving, played, np.concatenate([position, velocity], axis=1))
-        self._command_stage(*commands[-1], self.time_after(starts[-1]))
+        rows[first:] = np.where(moving, played, commanded)
+        self._command_stage(commands[-1, :2].copy(), commands[-1, 2:].copy(), self.time_after(starts[-1]))
         if expired[starts[-1] - first:].any():
             self._stage_ff_active = False
         return rows
@@ -564,13 +565,14 @@ class WhiskerSimulator:
         ``stage_rig.stage.extrapolation_horizon`` and never beyond the range. ValueError if a
         value is not finite, the position is outside the range or a speed exceeds max_speed.
         """
-        position, velocity = self._stage_command(x, y, vx, vy)
-        self._command_stage(position, velocity, self.time)
+        px, py, fvx, fvy = self._stage_command(x, y, vx, vy)
+        self._command_stage(np.array([px, py]), np.array([fvx, fvy]), self.time)
 
-    def _stage_command(self, x: float, y: float, vx: float, vy: float) -> tuple[np.ndarray, np.ndarray]:
-        """The servo target and feed-forward velocity of a setpoint, checked (ValueError as
-        :meth:`set_stage_setpoint` says), this trial's repeatability error added to the target.
-        The checks run on plain floats: a duty cycle's setpoint costs a few microseconds."""
+    def _stage_command(self, x: float, y: float, vx: float, vy: float) -> tuple[float, float, float, float]:
+        """The servo target and feed-forward velocity ``(x, y, vx, vy)`` of a setpoint, checked
+        (ValueError as :meth:`set_stage_setpoint` says), this trial's repeatability error added
+        to the target and the sum clipped to the range. On plain floats (the same IEEE sums and
+        comparisons as on arrays): a duty cycle's setpoint costs a couple of microseconds."""
         if self.rig != 'stage':
             raise ValueError(f'the {self.rig} rig has no XY stage')
         try:
@@ -586,10 +588,11 @@ class WhiskerSimulator:
         top = self._stage_speed * (1.0 + 1e-6)
         if abs(fvx) > top or abs(fvy) > top:
             raise ValueError(f'stage velocity {[fvx, fvy]} exceeds max_speed {self._stage_speed}')
-        position = np.array([fx, fy])
-        if self._stage_error.any():              # this trial's repeatability error
-            position = np.clip(position + self._stage_error, self._stage_lo, self._stage_hi)
-        return position, np.array([fvx, fvy])
+        ex, ey = self._stage_error.tolist()
+        if ex or ey:                             # this trial's repeatability error
+            (lo_x, lo_y), (hi_x, hi_y) = self._stage_range
+            fx, fy = min(max(fx + ex, lo_x), hi_x), min(max(fy + ey, lo_y), hi_y)
+        return fx, fy, fvx, fvy
 
     def _command_stage(self, position: np.ndarray, velocity: np.ndarray, set_time: float) -> None:
         """Make (position, velocity) the stage's command from ``set_time`` [s] on."""
