@@ -20,8 +20,10 @@ golden section); the bandwidth with the lowest fitted log loss wins, with its te
 With one training session there is nothing to cross-validate across: the bandwidth is
 :data:`~whisker_perception.likelihood.DEFAULT_BANDWIDTH` and the temperature is fitted within the
 session, on the second half (in time) of each class's whisks scored by histograms of the first
-half and vice versa. That temperature is optimistic for another session (the halves share the
-session's drift), so such a model is marked ``within-session`` in its file.
+half and vice versa. That temperature may be off either way for another session: the halves
+share the session's drift (optimistic), but each half's histograms miss the positions of the
+other half of the class (pessimistic; on the simulated G1 robot this wins: about a fifth of
+the cross-session temperature). Such a model is marked ``within-session`` in its file.
 
 The final histograms are trained on all sessions, slightly more data than any fold had; the
 fitted temperature is therefore, if anything, a little low (conservative) for them.
