@@ -27,6 +27,8 @@ setup(
             'template_classifier = whisker_perception.template_classifier_node:main',
             'train = whisker_perception.cli:train_main',
             'evaluate = whisker_perception.cli:evaluate_main',
+            'train_tracking = whisker_perception.cli:train_tracking_main',
+            'evaluate_tracking = whisker_perception.cli:evaluate_tracking_main',
             'train_templates = whisker_perception.cli:train_templates_main',
             'evaluate_templates = whisker_perception.cli:evaluate_templates_main',
         ],

@@ -109,3 +109,17 @@ def test_pose_track_interpolates_the_head_position_at_a_whisk():
     assert track.times == [3]
     with pytest.raises(ValueError, match='finite'):
         track.append(4, (math.nan, 0.0, 0.0))
+
+
+def test_command_line_tools_train_and_evaluate_tracking(bags, capsys):
+    from whisker_perception import cli
+
+    out = bags['dir'] / 'cli.npz'
+    s1, s2 = bags['sessions']
+    assert cli.train_tracking_main(['--session', str(s1), '--session', str(s2), '-o', str(out)]) == 0
+    assert 'cross-session: bandwidth' in capsys.readouterr().out
+    assert HistogramModel.load(out).temperature == pytest.approx(bags['model'].temperature)
+    assert cli.evaluate_tracking_main([str(out), str(bags['test']), '-o', str(bags['dir'] / 'cli_eval')]) == 0
+    assert json.loads(capsys.readouterr().out)['method'] == 'tracking'
+    assert cli.train_tracking_main(['--session', str(bags['dir'] / 'absent'), '-o', str(out)]) == 1
+    assert 'absent' in capsys.readouterr().err

@@ -1,4 +1,5 @@
-"""Command-line tools: ``train``, ``evaluate``, ``train_templates``, ``evaluate_templates``.
+"""Command-line tools: ``train``, ``evaluate``, ``train_tracking``, ``evaluate_tracking``,
+``train_templates``, ``evaluate_templates``.
 
 Thin argparse wrappers around :mod:`whisker_perception.training`; see ``--help`` of each.
 """
@@ -63,6 +64,58 @@ def evaluate_main(argv: list[str] | None = None) -> int:
         best = r['interrogation']['without_replacement'][-1]
         print(json.dumps({'test_whisks': r['test_whisks'], f'interrogation_{best["whisks"]}_whisks': best,
                           'files': r['files']}, indent=1))
+
+    return _run(go)
+
+
+def train_tracking_main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog='train_tracking', description='Train the tracking method\'s model: '
+                                 'histograms of every session, bandwidth and temperature chosen across sessions.')
+    ap.add_argument('--session', action='append', nargs='+', required=True, metavar='BAG',
+                    help='the training bags of one recording session (repeat for each session)')
+    ap.add_argument('-o', '--out', required=True, help='model file to write (.npz)')
+    ap.add_argument('--axes', default='xy', choices=['x', 'y', 'xy'], help='Hall axes used as channels')
+    ap.add_argument('--bin-width', type=float, default=0.001, help='[V] histogram bin width (1 mV)')
+    ap.add_argument('--smoothing', type=float, default=1e-3, help='uniform mixture weight for empty bins')
+    ap.add_argument('--position-bin', type=float, default=0.005, help='[m] width of a position group')
+    ap.add_argument('--positions', type=int, default=None, help='number of position groups (default: auto)')
+    ap.add_argument('--motion-noise', type=float, default=0.0005, help='[m] per whisk, as the node uses it')
+    ap.add_argument('--protraction-joint', default=None)
+    a = ap.parse_args(argv)
+
+    def go() -> None:
+        m = training.train_tracking_model(a.session, out=a.out, axes=[{'x': 0, 'y': 1}[c] for c in a.axes],
+                                          bin_width=a.bin_width, smoothing=a.smoothing, position_bin=a.position_bin,
+                                          n_positions=a.positions, motion_noise=a.motion_noise,
+                                          protraction_joint=a.protraction_joint)
+        cal = m.metadata['calibration']
+        print(f'{a.out}: {m.n_classes} classes, {len(a.session)} session(s), {cal["method"]}: bandwidth '
+              f'{m.bandwidth * 1e3:g} mV, temperature {m.temperature:.4g}, held-out log loss {cal["log_loss"]:.3f}')
+
+    return _run(go)
+
+
+def evaluate_tracking_main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog='evaluate_tracking', description='The online decisions on test bags in '
+                                 'recorded order against the truth, with a reliability diagram.')
+    ap.add_argument('model', help='model file written by train or train_tracking')
+    ap.add_argument('bags', nargs='+', help='rosbag2 bag directories (test runs)')
+    ap.add_argument('-o', '--out-dir', required=True)
+    ap.add_argument('--method', default='tracking', choices=['tracking', 'lepora2012'])
+    ap.add_argument('--threshold', type=float, default=0.5)
+    ap.add_argument('--deadline', type=int, default=10, help='deadline in whisks (0: none)')
+    ap.add_argument('--forced', action='store_true', help='the MAP class at the deadline (default: null)')
+    ap.add_argument('--motion-noise', type=float, default=0.0005, help='[m] per whisk')
+    a = ap.parse_args(argv)
+
+    def go() -> None:
+        from whisker_perception.stopping import StoppingRule
+
+        rule = StoppingRule(paradigm='free_response', threshold=a.threshold, deadline_whisks=a.deadline,
+                            forced=a.forced)
+        r = training.evaluate_tracking(a.model, a.bags, out_dir=a.out_dir, rule=rule, method=a.method,
+                                       motion_noise=a.motion_noise)
+        print(json.dumps({k: v for k, v in r.items() if k != 'reliability'}, indent=1))
 
     return _run(go)
 
