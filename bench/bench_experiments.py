@@ -5,8 +5,9 @@
 1. lepora2012: one training sweep of the full configuration, shortened to ``--whisks`` whisks
    (simulation, messages and bag writing, exactly as in the experiment): worker seconds per
    simulated second, then the full experiment (12 sweeps of 404 whisks) on this machine's cores.
-2. evans2010: the first ``--trials`` trials of the full grid (one shard): seconds per trial, then
-   the full grid (10504 trials) on this machine's cores.
+2. evans2010: the first ``--trials`` trials of the full grid (the first shard's robot and session):
+   seconds per trial (wall and CPU), then the full grid (10504 trials) on this machine's cores.
+   ``bench_trials.py`` compares the direct trial path's batched stepping with single samples.
 
 One process at a time (no pool), so the numbers are per core; the machine's load average is
 recorded with them, since a shared machine slows every run down.
@@ -55,11 +56,12 @@ def bench_lepora(whisks: int, tmp: Path) -> dict:
 
 def bench_evans(trials: int, tmp: Path) -> dict:
     config = load_experiment_config('evans2010', 'full')
-    spec = RunSpec('bench_shard', {'first': 0, 'count': trials, 'seed': int(config['seed'])})
-    t0 = time.perf_counter()
+    first = evans2010.plan_runs(config)[0]            # its robot and session as the experiment has them
+    spec = RunSpec('bench_shard', {**first.params, 'count': trials})
+    t0, c0 = time.perf_counter(), time.process_time()
     context = provenance.RunContext(config=config, code=provenance.code_version())
     stats = evans2010.run_shard(spec, str(tmp / spec.name), context)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     per_trial = wall / trials
     cores = default_jobs()
     n = len(evans2010.trial_grid(config))
@@ -67,6 +69,7 @@ def bench_evans(trials: int, tmp: Path) -> dict:
         'trials': trials,
         'wall_s': wall,
         's_per_trial': per_trial,
+        'cpu_s_per_trial': cpu / trials,
         'sim_s': stats['sim_seconds_total'],
         'shard_bytes_per_trial': stats['shard_bytes'] / trials,
         'full_estimate_min': per_trial * n / cores / 60.0,
