@@ -64,7 +64,7 @@ profiles:
     # One fitted number per rig: every magnitude whose source is `calibrated` is multiplied by it.
     # Written by `calibrate` (whisker_bringup); target and fit in docs/results/calibration/.
     calibration:
-      g1: {scale: 1.0, target: 'lepora2012 interrogation minimum shape error, 4 mm'}
+      g1: {scale: 0.1867, target: 'lepora2012 interrogation minimum shape error, 4 mm', fitted: 'calibrate lepora2012 (full), scales [0.1, 0.2, 0.25, 0.5], 1 session seed(s), code df2b71d'}
       stage: {scale: 1.0, target: 'evans2010 13 x 50 template score, 65 %'}
 
 # The band of the 1/f part of the sensor noise [Hz] (all profiles).
