@@ -108,10 +108,24 @@ def session_count(config: Mapping[str, Any], role: str) -> int:
     return value
 
 
+def profile_digest(robot: RobotVariability) -> str:
+    """A short hash of the profile's magnitudes and calibration: runs recorded before a change of
+    the profile (a new calibration) are not taken for runs of the changed one on resume."""
+    import hashlib
+    import json
+
+    from whisker_sim.variability import load_profile
+
+    body = load_profile(robot.profile, robot.file or None).to_dict()
+    body.pop('source', None)
+    return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()[:12]
+
+
 def run_params(robot: RobotVariability, session: Session) -> dict[str, Any]:
     """What a run records of its robot and session (part of its parameters, compared on resume)."""
     params: dict[str, Any] = {
         'variability': robot.profile,
+        'variability_digest': profile_digest(robot),
         'robot_seed': robot.robot_seed,
         'session': f'{session.role}_{session.index}',
         'session_seed': session.seed,
