@@ -314,7 +314,10 @@ def test_graph_stepper_plays_each_whisk_with_the_robots_jitter() -> None:
 def test_run_spec_params_record_robot_and_session() -> None:
     robot = sessions.robot_variability({'variability': {'profile': 'ideal', 'robot_seed': 2}})
     params = sessions.run_params(robot, sessions.Session('train', 1, 7))
+    digest = params.pop('variability_digest')
     assert params == {'variability': 'ideal', 'robot_seed': 2, 'session': 'train_1', 'session_seed': 7}
+    assert len(digest) == 12 and digest != sessions.profile_digest(sessions.RobotVariability('realistic', 2))
+    params['variability_digest'] = digest
     assert sessions.simulator_kwargs(params) == {'variability': 'ideal', 'robot_seed': 2, 'session_seed': 7,
                                                  'variability_file': None}
     RunSpec('x', params)  # JSON-serialisable parameters
