@@ -47,5 +47,5 @@ def test_demo_perceives_records_and_reports(tmp_path):
     assert sum(p.is_null for p in percepts) == summary['null_decisions']
     # The simulated robot is the realistic one; its session's draws are in the bag and its metadata.
     draws = json.loads(open_bag(bag_dir).metadata.custom_data['variability'])
-    assert (draws['profile'], draws['robot_seed'], draws['session_seed']) == ('realistic', 0, 0)
+    assert (draws['profile'], draws['robot_seed'], draws['session_seed']) == ('realistic', 0, 900)
     assert counts['/sim/variability'] == 1

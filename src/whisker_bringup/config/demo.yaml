@@ -8,6 +8,9 @@ sim:
     # Twice real time: the 100 s sweep takes about 50 s of wall time.
     real_time_factor: 2.0
     seed: 7
+    # The realistic robot (robot seed 0, the reference model's) in a session the model was not
+    # trained on (its training sessions are 0, 1000 and 2000): the demo shows perception on new data.
+    session_seed: 900
 
 whisk_generator:
   ros__parameters:
@@ -18,10 +21,12 @@ decision:
   ros__parameters:
     use_sim_time: true
     paradigm: free_response
-    # With 120 classes whose neighbouring positions differ little, posteriors spread over
-    # adjacent position classes: a low threshold still gives near-perfect unforced decisions
-    # (see the lepora2012 report), and the 10-whisk deadline spans 10 mm of the sweep.
-    threshold: 0.2
+    # The tracking method's posteriors are tempered to be calibrated, and the threshold is on the
+    # joint (shape, position) class: 0.5 decides about half of the time within the 10-whisk
+    # deadline (10 mm of the sweep), with the shape right in most decisions (measured on session
+    # 900: 12 of 25 decided, 10 of them the right shape, position error 1.1 mm; at 0.2 every
+    # decision is made after about 3 whisks but the shape is right in under half).
+    threshold: 0.5
     deadline_whisks: 10
     forced: false
 
