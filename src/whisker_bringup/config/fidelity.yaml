@@ -9,6 +9,8 @@
 #   min_fraction  for a finding (paper: true): share of the session seeds in which it must hold (0.6: two of three)
 #   fitted     true for the ONE quantity per paper that `calibrate` fits (calibration.<rig>.scale
 #              in whisker_sim config/variability.yaml); every other quantity is a prediction
+#   explanation  written AFTER the full runs, for a quantity outside its tolerance: why it misses
+#              (the tolerance itself is never changed after the runs)
 # The simulation value is the mean over the replicates (independent session seeds of one robot).
 
 lepora2012:
@@ -24,7 +26,14 @@ lepora2012:
     - {quantity: 'forced free response, threshold >= 0.5: shape error', unit: mm,
        value: paper_comparison.forced_shape_error_above_0.5_mm, paper: 4.0, tolerance: 2.0, note: 'Fig. 5A, black'}
     - {quantity: 'forced free response, threshold >= 0.5: position error', unit: mm,
-       value: paper_comparison.forced_position_error_above_0.5_mm, paper: 2.0, tolerance: 1.5, note: 'Fig. 5B, black'}
+       value: paper_comparison.forced_position_error_above_0.5_mm, paper: 2.0, tolerance: 1.5, note: 'Fig. 5B, black',
+       explanation: 'the simulated robot tells neighbouring 5 mm position groups apart almost perfectly at every
+         threshold (0.1 mm, as in interrogation), where the real robot''s forced decisions erred by 2 mm. Within a
+         sweep the simulated head moves on a smooth, repeatable path (arm error 0.1 mm per move; after calibration
+         object placement and head mounting errors of 0.06-0.09 mm), so the order in which the four whiskers meet
+         the object pins the position down; the real robot probably had variability along the sweep (arm path,
+         whisker slip) that blurs neighbouring groups. Only the shape error was fitted; the profile has no
+         within-sweep source that could be fitted to the position error as well.'}
     - {quantity: 'unforced, threshold >= 0.6: class accuracy', unit: '1',
        value: paper_comparison.unforced_class_accuracy_above_0.6, paper: 'near-perfect', range: [0.9, 1.0],
        note: 'Fig. 5, red: near-perfect'}

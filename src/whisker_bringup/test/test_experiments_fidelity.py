@@ -95,3 +95,17 @@ def test_write_scale_changes_only_that_rig_of_that_profile(tmp_path):
     assert "fitted: 'again'" in after and "fitted: 'test fit'" not in after
     changed = [a for a, b in zip(before.splitlines(), after.splitlines()) if a != b]
     assert len(changed) == 1 and len(before.splitlines()) == len(after.splitlines())
+
+
+def test_the_report_section_is_replaced_not_repeated_and_misses_are_explained(tmp_path):
+    spec = {'quantities': [fidelity.Quantity('shape', 'paper_comparison.interrogation_min_shape_error_mm', 4.0,
+                                             tolerance=0.6, explanation='because of X')]}
+    rows = fidelity.evaluate(spec, [_summary(9.0, 1.0)])
+    files = fidelity.write(rows, tmp_path, experiment='e', variant='full', seeds=[0], code={}, calibration_scale=None)
+    assert '* **shape** (paper: ): because of X' in files['md'].read_text()
+    report = tmp_path / 'report.md'
+    report.write_text('# Title\n\nintro\n\n## Section\n\ntext\n')
+    for _ in range(2):
+        fidelity.append_to_report(report, files['md'].read_text(), files['png'])
+    text = report.read_text()
+    assert text.count('## Fidelity') == 1 and text.count('## Section') == 1 and text.endswith('text\n')

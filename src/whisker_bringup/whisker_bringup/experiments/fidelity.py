@@ -43,6 +43,7 @@ class Quantity:
     min_fraction: float | None = None
     fitted: bool = False
     note: str = ''
+    explanation: str = ''
 
 
 @dataclass(frozen=True)
@@ -59,6 +60,7 @@ class Row:
     fitted: bool
     values: list[Any]
     note: str
+    explanation: str = ''
 
 
 def fidelity_path() -> Path:
@@ -134,7 +136,8 @@ def evaluate(spec: Mapping[str, Any], summaries: Sequence[Mapping[str, Any]]) ->
             held = [bool(v) for v in raw if v is not None]
             share = float(np.mean(held)) if held else None
             rows.append(Row(q.quantity, q.unit, q.paper, share, None, f'holds in >= {q.min_fraction:.0%}',
-                            share is not None and share >= q.min_fraction - 1e-9, q.fitted, raw, q.note))
+                            share is not None and share >= q.min_fraction - 1e-9, q.fitted, raw, q.note,
+                            q.explanation))
             continue
         values = np.array([float(v) for v in raw if v is not None and _is_number(v)], dtype=float)
         values = values[np.isfinite(values)]
@@ -147,7 +150,8 @@ def evaluate(spec: Mapping[str, Any], summaries: Sequence[Mapping[str, Any]]) ->
             lo, hi = q.range
             within = mean is not None and lo - 1e-12 <= mean <= hi + 1e-12
             tolerance = f'{lo:g} .. {hi:g}'
-        rows.append(Row(q.quantity, q.unit, q.paper, mean, spread, tolerance, bool(within), q.fitted, raw, q.note))
+        rows.append(Row(q.quantity, q.unit, q.paper, mean, spread, tolerance, bool(within), q.fitted, raw, q.note,
+                        q.explanation))
     return rows
 
 
@@ -218,7 +222,10 @@ def markdown(rows: Sequence[Row], *, seeds: Sequence[int], calibration_scale: fl
                      f'{r.tolerance} | {_fmt(r.within)} | {_fmt(r.fitted)} |')
     misses = [r for r in rows if not r.within]
     if misses:
-        lines.append('\nOutside tolerance: ' + '; '.join(f'{r.quantity} ({r.note})' for r in misses) + '.')
+        lines.append('\n### Outside tolerance, and why\n')
+        for r in misses:
+            why = r.explanation or 'not explained yet.'
+            lines.append(f'* **{r.quantity}** (paper: {r.note}): {why}')
     return '\n'.join(lines) + '\n'
 
 
@@ -268,10 +275,17 @@ def _normalised(r: Row) -> tuple[float | None, float | None]:
 
 
 def append_to_report(report: Path, table: str, figure: Path) -> None:
-    """Add the fidelity table and figure to an experiment's report.md (after its title block)."""
+    """Put the fidelity table and figure into an experiment's report.md after its title block,
+    replacing the fidelity section a previous call wrote (idempotent)."""
     text = report.read_text()
+    start = text.find(_SECTION)
+    if start >= 0:                          # drop the old section up to the next one
+        end = text.find('\n## ', start + len(_SECTION))
+        text = text[:start] + (text[end + 1:] if end >= 0 else '')
     rel = Path(figure).name if Path(figure).parent == report.parent else str(figure)
-    section = table + f'\n![fidelity]({rel})\n'
-    marker = '\n## '
-    at = text.find(marker)
+    section = table + f'\n![fidelity]({rel})\n\n'
+    at = text.find('\n## ')
     report.write_text(text[:at + 1] + section + text[at + 1:] if at >= 0 else text + '\n' + section)
+
+
+_SECTION = '## Fidelity: the simulation beside the paper'
