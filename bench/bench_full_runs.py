@@ -4,7 +4,8 @@
     python bench/bench_full_runs.py --run lepora2012  # run that full experiment (one session seed) and time it
 
 Collect (the default): reads the timing every replicate of a committed full run wrote into its
-``summary.json`` (docs/results/<experiment>/ and its replicate_<r>/ folders: wall time of the
+``summary.json`` (docs/results/<experiment>/ and its replicate_<r>/ folders, or for evans2010 the
+calibration run in docs/results/calibration/evans2010_scale_2/: wall time of the
 simulation runs on this machine's cores, worker seconds) and writes bench/results/full_runs.json
 and full_runs.md beside the targets (2 cores: lepora2012 under 20 min, evans2010 under 60 min).
 ``--run`` times a fresh full run into a temporary folder instead (minutes to an hour).
@@ -23,9 +24,15 @@ ROOT = Path(__file__).resolve().parents[1]
 TARGET_MIN = {'lepora2012': 20.0, 'evans2010': 60.0}
 
 
+#: Committed full runs other than the fidelity runs, timed the same way (the stage rig's calibration run).
+OTHER_RUNS = {'evans2010': ROOT / 'docs' / 'results' / 'calibration' / 'evans2010_scale_2'}
+
+
 def collect(experiment: str) -> dict | None:
     """The timings of the committed full run of ``experiment`` (None if there is none)."""
     base = ROOT / 'docs' / 'results' / experiment
+    if not (base / 'summary.json').is_file() and experiment in OTHER_RUNS:
+        base = OTHER_RUNS[experiment]
     summaries = [base / 'summary.json'] + sorted(base.glob('replicate_*/summary.json'))
     reps = []
     for path in summaries:
