@@ -38,13 +38,18 @@ def test_demo_perceives_records_and_reports(tmp_path):
             counts[connection.topic] = counts.get(connection.topic, 0) + 1
         percepts = [reader.deserialize(raw, c.msgtype) for c, _, raw in
                     reader.messages([c for c in reader.connections if c.topic == '/perception/percept'])]
-    assert counts['/perception/percept'] == summary['decisions']
+    # The graph keeps whisking while the sweep node writes its summary and the launcher stops the
+    # nodes, so the bag may hold a decision or two more than the summary: never fewer, and the
+    # summary's decisions are the bag's first ones.
+    assert counts['/perception/percept'] >= summary['decisions']
+    assert [p.decision_index for p in percepts][:summary['decisions']] == [
+        p['decision_index'] for p in summary['percepts']]
     # The 100 s sweep at 1 kHz in batches of 10 samples (the recorder joins a few simulated
     # seconds after the simulator starts at twice real time), and a posterior every whisk.
     assert counts['/whiskers/deflection'] >= 9_000
     assert counts['/perception/posterior'] >= 180
     assert counts['/clock'] >= counts['/whiskers/deflection'] - 10
-    assert sum(p.is_null for p in percepts) == summary['null_decisions']
+    assert sum(p.is_null for p in percepts[:summary['decisions']]) == summary['null_decisions']
     # The simulated robot is the realistic one; its session's draws are in the bag and its metadata.
     draws = json.loads(open_bag(bag_dir).metadata.custom_data['variability'])
     assert (draws['profile'], draws['robot_seed'], draws['session_seed']) == ('realistic', 0, 900)

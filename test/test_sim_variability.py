@@ -74,7 +74,7 @@ def test_sim_publishes_its_session_draws_latched_and_a_reset_starts_a_new_sessio
     assert draws(probe.messages('sim/variability')[-1]) == {**new, 'noise_seed': 3}
     assert probe.call(SetScene, 'sim/set_scene', SetScene.Request(rows=2)).success
     probe.wait_for('sim/variability', count=4, graph=graph)
-    assert draws(probe.messages('sim/variability')[-1]) == expected_draws(NEXT_SESSION, rows=2)
+    assert draws(probe.messages('sim/variability')[-1]) == {**expected_draws(NEXT_SESSION, rows=2), 'noise_seed': 3}
     refused = probe.call(Reset, 'sim/reset', Reset.Request(seed=-1, session_seed=2**32))
     assert not refused.success and 'session_seed must be <= 4294967295' in refused.message
 

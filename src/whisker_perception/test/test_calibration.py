@@ -187,12 +187,21 @@ def test_format_1_model_files_still_load(tmp_path):
         HistogramModel.load(path)
 
 
-def test_the_committed_reference_model_still_loads():
+def test_a_format_1_model_file_still_loads():
+    from pathlib import Path
+
+    # The reference model as committed before the tracking method existed (format 1).
+    old = Path(__file__).resolve().parent / 'data' / 'format1_model.npz'
+    m = HistogramModel.load(old)
+    assert m.n_classes == 120 and m.temperature is None and m.bandwidth == 0.0
+    TemperedLikelihood(m)  # the tracking method can score with it (eq. 5 mean, no smoothing)
+
+
+def test_the_committed_reference_model_is_calibrated_across_sessions():
     from pathlib import Path
 
     ref = Path(__file__).resolve().parents[3] / 'bags' / 'reference' / 'lepora2012_model.npz'
-    if not ref.is_file():
-        pytest.skip('no reference model in this checkout')
     m = HistogramModel.load(ref)
-    assert m.n_classes == 120 and m.temperature is None and m.bandwidth == 0.0
-    TemperedLikelihood(m)  # the tracking method can score with it (eq. 5 mean, no smoothing)
+    assert m.n_classes == 120 and m.temperature is not None and 0 < m.temperature < 1
+    assert m.bandwidth > 0.0
+    TemperedLikelihood(m)
