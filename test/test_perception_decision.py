@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 import time
 
+import numpy as np
 import pytest
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
@@ -191,13 +192,32 @@ def test_tracking_with_the_simulator_while_the_sweep_node_moves_the_head(graph, 
     graph.start('whisker_perception', 'decision', params={
         'model_path': str(model), 'method': 'tracking', 'paradigm': 'interrogation', 'interrogation_whisks': 2,
         'use_sim_time': True})
-    # 15 mm at 3 mm/s: 5 s of simulated time, 10 whisks, toward -x as the reference model's sweeps
-    graph.start('whisker_bringup', 'sweep', params={'start': [-0.120, 0.0, 0.130], 'end': [-0.135, 0.0, 0.130],
+    # 30 mm at 3 mm/s: 10 s of simulated time, 20 whisks, toward -x as the reference model's sweeps
+    graph.start('whisker_bringup', 'sweep', params={'start': [-0.120, 0.0, 0.130], 'end': [-0.150, 0.0, 0.130],
                                                     'sweep_speed': 0.003, 'linger': 1.0, 'use_sim_time': True})
-    percepts = probe.wait_for('perception/percept', count=3, timeout=150, graph=graph)
-    poses = probe.messages('arm/pose')
-    xs = [p.pose.position.x for p in poses]
-    assert max(xs) - min(xs) > 0.005  # the head moved while the percepts were made
+
+    def stamp(msg) -> float:
+        return msg.sec + msg.nanosec * 1e-9
+
+    def during_sweep() -> list:
+        """The percepts whose evidence the probe saw the head move through (more than 1 mm between
+        the poses at the start and the end of their evidence); the probe's volatile subscription
+        may miss the first poses, so only percepts inside the poses it has count."""
+        poses = probe.messages('arm/pose')
+        if len(poses) < 2:
+            return []
+        times = np.array([stamp(p.header.stamp) for p in poses])
+        xs = np.array([p.pose.position.x for p in poses])
+
+        def x_at(t: float) -> float:
+            return float(xs[np.argmin(np.abs(times - t))])
+
+        return [p for p in probe.messages('perception/percept')
+                if times[0] <= stamp(p.evidence_start) and stamp(p.evidence_end) <= times[-1]
+                and abs(x_at(stamp(p.evidence_end)) - x_at(stamp(p.evidence_start))) > 0.001]
+
+    probe.wait_for('perception/percept', timeout=150, graph=graph, predicate=lambda _: len(during_sweep()) >= 3)
+    percepts = during_sweep()
     assert all(p.method == 'tracking' and not p.is_null and p.whisks_used == 2 for p in percepts)
     for p in percepts:
         assert math.isfinite(p.position_mean) and 0.0 <= p.position_mean <= 0.1, p
