@@ -321,7 +321,6 @@ class Variability:
     _trial_rng: np.random.Generator = field(repr=False, default=None)   # type: ignore[assignment]
     _whisk_rng: np.random.Generator = field(repr=False, default=None)   # type: ignore[assignment]
     _arm_rng: np.random.Generator = field(repr=False, default=None)     # type: ignore[assignment]
-    trials_drawn: int = 0
     stream_key: int = 0
 
     @classmethod
@@ -343,7 +342,6 @@ class Variability:
         self._trial_rng = _rng(s, 'trial', self.rig, r, self.stream_key)
         self._whisk_rng = _rng(s, 'whisk', self.rig, r, self.stream_key)
         self._arm_rng = _rng(s, 'arm', self.rig, r, self.stream_key)
-        self.trials_drawn = 0
 
     def new_session(self, session_seed: int) -> None:
         """Another session of the same robot: fresh session draws and trial streams."""
@@ -417,7 +415,6 @@ class Variability:
         phase = self.value('trial', 'stage_duty_cycle_phase')
         z = g.standard_normal(3)
         u = g.uniform()
-        self.trials_drawn += 1
         return StageTrialDraw(position_error=(rep * z[0], rep * z[1]), latency_delta=lat * z[2],
                               duty_cycle_phase=phase * u)
 

@@ -517,16 +517,15 @@ class DirectStage:
                 raise RuntimeError(f'stage move to ({x:.4f}, {y:.4f}) m failed: {goal.reason}')
 
 
-def draw_trial(sim: Any, session_trial: int) -> TrialDraws:
-    """Begin the trial at position ``session_trial`` of the simulator's session: its draws.
+def draw_trial(sim: Any) -> TrialDraws:
+    """Begin a trial of the simulator's session: its draws.
 
     Call it right after the trial's ``sim.reset(seed=spec.seed)``: the reset restarts the
     session's per-trial streams keyed by that seed, so a trial's draws depend on its seed and
     session alone, whichever trials ran before in this process (shards and resumed runs give the
-    same trials). ``session_trial`` is kept for the record. A simulator without ``begin_trial``
-    (a stand-in) has no variability: the nominal draws.
+    same trials). A simulator without ``begin_trial`` (a stand-in) has no variability: the
+    nominal draws.
     """
-    del session_trial
     begin = getattr(sim, 'begin_trial', None)
     if begin is None:
         return TrialDraws()
@@ -557,7 +556,7 @@ def run_trial(spec: TrialSpec, *, sim: Any, settings: ControlSettings | None = N
     geometry = geometry or StageGeometry.from_robot_config()
     limits = limits or load_stage_limits()
     sim.reset(seed=spec.seed)
-    draws = draw_trial(sim, spec.session_trial)
+    draws = draw_trial(sim)
     latency = trial_latency(settings, draws)
     dt = sim.sample_period
     # Placement is set-up, not part of the experiment: no latency, top speed.
