@@ -28,7 +28,7 @@ profiles:
     session: {hall_gain_drift: 0.0, hall_offset_drift: 0.0, hall_offset_walk: 0.0, object_position: 0.0,
               object_height: 0.0, object_yaw: 0.0, head_mounting: 0.0}
     trial: {whisk_amplitude: 0.0, whisk_phase: 0.0, arm_repeatability: 0.0, stage_repeatability: 0.0,
-            stage_latency: 0.0, stage_duty_cycle_phase: 0.0, friction: 0.0}
+            stage_latency: 0.0, stage_duty_cycle_phase: 0.0, stage_follicle_creep: 0.0, friction: 0.0}
     noise: {pink: 0.0}
     calibration: {g1: {scale: 1.0}, stage: {scale: 1.0}}
 
@@ -58,6 +58,10 @@ profiles:
       stage_repeatability: {value: 1.0e-5, unit: m, source: 'paper: Evans 2010, repeatability of the XY robot +/-0.01 mm'}
       stage_latency: {value: 0.02, unit: s, source: 'paper: Evans 2010, latency "about 300 ms" due to the controller duty cycle; spread estimated'}
       stage_duty_cycle_phase: {value: 1.0, unit: duty cycles, source: 'paper: Evans 2010, latency from the controller duty cycle; contact uniform within a cycle'}
+      # The stage whisker's rubber-filled follicle case (Evans 2010 Fig. 3) softens under load and
+      # recovers between trials; the paper interleaved trials "to limit any effects of changing
+      # whisker properties". Log-normal factor on the follicle stiffness, drawn per trial.
+      stage_follicle_creep: {value: 0.1, unit: relative, source: calibrated}
       friction: {value: 0.10, unit: relative, source: 'estimate: plastic on plastic, surface state per trial'}
     noise:
       pink: {value: 0.0003, unit: V, source: 'datasheet: 1/f noise of Hall ICs and the ADC input, 0.05-500 Hz'}

@@ -218,6 +218,10 @@ class WhiskerSimulator:
         self._n_whiskers = n_w
         self.hall = self._hall_model()
         self._nominal_friction = model.geom_friction.copy()
+        # The follicles' stiffness as built (this robot's modules); a stage trial's creep scales it.
+        self._follicle_joints = np.array([jid(j) for w in built.whiskers for j in (w.follicle_joints or ())],
+                                         dtype=np.intp)
+        self._nominal_follicle_stiffness = model.jnt_stiffness[self._follicle_joints].copy()
         self._arm_error = (np.zeros(3), np.zeros(3), self._tracker.position.copy() if self._tracker else None)
         self._scene_shapes = self._scene_shapes_in_bodies()
 
@@ -276,22 +280,26 @@ class WhiskerSimulator:
         self.begin_trial()
 
     def begin_trial(self) -> dict[str, float]:
-        """Draw a new trial: contact friction and, on the stage rig, the stage's repeatability
-        error (added to every setpoint of the trial), controller latency change [s] and
-        duty-cycle phase (fraction of a duty cycle) for the trial protocol to apply.
+        """Draw a new trial: contact friction and, on the stage rig, the follicle's creep (a
+        factor on its stiffness for this trial), the stage's repeatability error (added to every
+        setpoint of the trial), controller latency change [s] and duty-cycle phase (fraction of
+        a duty cycle) for the trial protocol to apply.
 
         ``reset`` calls it; a stage trial protocol calls it per trial. Returns the draws;
         nothing changes on the ideal profile."""
         self._stage_error = np.zeros(2)
         if self.variability.is_ideal:
-            return {'friction_factor': 1.0, 'latency_delta': 0.0, 'duty_cycle_phase': 0.0}
+            return {'friction_factor': 1.0, 'latency_delta': 0.0, 'duty_cycle_phase': 0.0,
+                    'follicle_factor': 1.0}
         factor = self.variability.friction_factor()
         self.model.geom_friction[:, 0] = self._nominal_friction[:, 0] * factor
-        draws = {'friction_factor': factor, 'latency_delta': 0.0, 'duty_cycle_phase': 0.0}
+        draws = {'friction_factor': factor, 'latency_delta': 0.0, 'duty_cycle_phase': 0.0, 'follicle_factor': 1.0}
         if self.rig == 'stage':
             stage = self.variability.stage_trial()
             self._stage_error = np.asarray(stage.position_error)
-            draws.update(latency_delta=stage.latency_delta, duty_cycle_phase=stage.duty_cycle_phase)
+            self.model.jnt_stiffness[self._follicle_joints] = self._nominal_follicle_stiffness * stage.follicle_factor
+            draws.update(latency_delta=stage.latency_delta, duty_cycle_phase=stage.duty_cycle_phase,
+                         follicle_factor=stage.follicle_factor)
         return draws
 
     def new_session(self, session_seed: int) -> None:

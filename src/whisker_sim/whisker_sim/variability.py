@@ -55,7 +55,7 @@ MAGNITUDES: dict[str, dict[str, str]] = {
     'trial': {
         'whisk_amplitude': 'relative', 'whisk_phase': 's', 'arm_repeatability': 'm',
         'stage_repeatability': 'm', 'stage_latency': 's', 'stage_duty_cycle_phase': 'duty cycles',
-        'friction': 'relative',
+        'stage_follicle_creep': 'relative', 'friction': 'relative',
     },
     'noise': {'pink': 'V'},
 }
@@ -303,6 +303,7 @@ class StageTrialDraw:
     position_error: tuple[float, float]   # [m] (x, y) added to every setpoint of the trial
     latency_delta: float                  # [s] added to the controller's command latency
     duty_cycle_phase: float               # fraction of a duty cycle (0..1) the trial's first tick is late
+    follicle_factor: float = 1.0          # the follicle's stiffness in this trial relative to the robot's
 
 
 # -------------------------------------------------------------------------------- runtime
@@ -409,14 +410,19 @@ class Variability:
         return float(max(0.05, 1.0 + sd * self._trial_rng.standard_normal())) if sd else 1.0
 
     def stage_trial(self) -> StageTrialDraw:
-        """The stage's draws for one trial."""
+        """The stage's draws for one trial.
+
+        The follicle's creep is log-normal (``exp(sd * z)``): a stiffness factor stays positive
+        however large the calibrated spread, and equals ``1 + sd * z`` to first order."""
         g = self._trial_rng
         rep, lat = self.value('trial', 'stage_repeatability'), self.value('trial', 'stage_latency')
         phase = self.value('trial', 'stage_duty_cycle_phase')
+        creep = self.value('trial', 'stage_follicle_creep')
         z = g.standard_normal(3)
         u = g.uniform()
+        follicle = math.exp(creep * g.standard_normal()) if creep else 1.0
         return StageTrialDraw(position_error=(rep * z[0], rep * z[1]), latency_delta=lat * z[2],
-                              duty_cycle_phase=phase * u)
+                              duty_cycle_phase=phase * u, follicle_factor=follicle)
 
     def whisk_jitter(self) -> tuple[float, float]:
         """(amplitude factor, time shift [s]) of the next whisk cycle."""

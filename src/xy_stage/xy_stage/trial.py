@@ -220,6 +220,7 @@ class TrialDraws:
     friction_factor: float = 1.0     # contact friction relative to nominal
     latency_delta: float = 0.0       # [s] added to the controller's command latency
     duty_cycle_phase: float = 0.0    # fraction of a duty cycle (0..1) the controller's first tick is late
+    follicle_factor: float = 1.0     # the follicle's stiffness relative to the robot's (its creep)
 
 
 @dataclass
@@ -232,7 +233,7 @@ class TrialRecord:
     record. Indices count samples from the record start; -1 where the event did not happen.
     ``command_latency`` is the latency the controller ran the trial with (the configured one plus
     the trial's ``latency_delta``, never below 0); ``latency_delta``, ``duty_cycle_phase`` and
-    ``friction_factor`` are the trial's draws (:class:`TrialDraws`).
+    ``friction_factor`` and ``follicle_factor`` are the trial's draws (:class:`TrialDraws`).
     """
 
     radial_distance: float
@@ -259,6 +260,7 @@ class TrialRecord:
     latency_delta: float = 0.0
     duty_cycle_phase: float = 0.0
     friction_factor: float = 1.0
+    follicle_factor: float = 1.0
 
     def magnitude(self) -> np.ndarray:
         """Deflection magnitude [V] of every sample relative to the resting output."""
@@ -305,7 +307,8 @@ def finish_record(*, spec: TrialSpec, hall: np.ndarray, resting: np.ndarray, sta
                        deflection.astype(np.float32), int(onset_index), int(retract_index), peak,
                        float(mag[peak]), peak_bend, float(threshold), float(command_latency), mirrored,
                        slipped_before_reversal(in_contact, stage, spec.direction, onset_index),
-                       float(draws.latency_delta), float(draws.duty_cycle_phase), float(draws.friction_factor))
+                       float(draws.latency_delta), float(draws.duty_cycle_phase), float(draws.friction_factor),
+                       float(draws.follicle_factor))
 
 
 def reflect_streams(hall: np.ndarray, deflection: np.ndarray, resting: np.ndarray, *, quantisation: float,
@@ -530,7 +533,8 @@ def draw_trial(sim: Any) -> TrialDraws:
     if begin is None:
         return TrialDraws()
     d = begin()
-    return TrialDraws(float(d['friction_factor']), float(d['latency_delta']), float(d['duty_cycle_phase']))
+    return TrialDraws(float(d['friction_factor']), float(d['latency_delta']), float(d['duty_cycle_phase']),
+                      float(d.get('follicle_factor', 1.0)))
 
 
 def trial_latency(settings: ControlSettings, draws: TrialDraws) -> float:

@@ -10,6 +10,10 @@ bracketing points), writes it into the realistic profile and draws the fit as a 
 
     calibrate lepora2012 [--quick] [--scales 0.5 1 2] [--replicates 1] [--jobs N] [--no-write]
 
+One scale alone (``--scales 2.5``, chosen beforehand, e.g. from an emulation on recorded
+trials) is a confirmation: it is written only if the quantity lands within its tolerance of the
+paper's value, and the record says it was confirmed, not interpolated.
+
 Everything else in the fidelity table stays a prediction: it is never looked at here.
 """
 
@@ -151,7 +155,13 @@ def calibrate(experiment: str, *, quick: bool, scales: Sequence[float], replicat
         spreads.append(row['spread'])
         print(f'calibrate {experiment}: scale {s:g} -> {quantity.quantity} = {values[-1]:.3g} {quantity.unit}',
               flush=True)
-    scale, bracketed = solve_scale(scales, values, target)
+    if len(scales) == 1:
+        scale, bracketed = float(scales[0]), False
+        if not quantity.tolerance or abs(values[0] - target) > quantity.tolerance:
+            raise ValueError(f'scale {scale:g} gives {quantity.quantity} = {values[0]:.3g} {quantity.unit}, '
+                             f'outside the tolerance of the paper\'s {target:g}: run two or more scales')
+    else:
+        scale, bracketed = solve_scale(scales, values, target)
     out.mkdir(parents=True, exist_ok=True)
     from whisker_bringup.experiments import provenance
 
@@ -163,7 +173,9 @@ def calibrate(experiment: str, *, quick: bool, scales: Sequence[float], replicat
         assert abs(load_profile(PROFILE, source).calibration[rig] - float(f'{scale:.4g}')) < 1e-12
     record = {'experiment': experiment, 'variant': variant, 'rig': rig, 'quantity': quantity.quantity,
               'unit': quantity.unit, 'paper': target, 'scales': list(scales), 'values': values, 'spreads': spreads,
-              'fitted_scale': scale, 'bracketed': bracketed, 'written': write, 'replicates': replicates,
+              'fitted_scale': scale, 'bracketed': bracketed,
+              'method': 'confirmed' if len(scales) == 1 else 'interpolated' if bracketed else 'extrapolated',
+              'written': write, 'replicates': replicates,
               'code_version': code.get('code_version')}
     (out / f'{experiment}.json').write_text(json.dumps(record, indent=1))
     plot_fit(scales, values, spreads, target=target, scale=scale, quantity=quantity, path=out / f'{experiment}.png',
@@ -175,15 +187,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog='calibrate', description=__doc__.split('\n\n')[0])
     p.add_argument('name', choices=sorted(EXPERIMENTS))
     p.add_argument('--quick', action='store_true', help='calibrate on the quick variant (minutes; for trying)')
-    p.add_argument('--scales', type=float, nargs='+', default=[0.5, 1.0, 2.0], help='scales to run (>= 2, > 0)')
+    p.add_argument('--scales', type=float, nargs='+', default=[0.5, 1.0, 2.0],
+                   help='scales to run (> 0; one scale: confirm it against the tolerance)')
     p.add_argument('--replicates', type=int, default=1, help='session seeds per scale')
     p.add_argument('--jobs', type=int)
     p.add_argument('--no-write', action='store_true', help='do not write the fitted scale into variability.yaml')
     p.add_argument('--out', help='where the fit (JSON, PNG) goes (default: docs/results/calibration, quick: '
                                  'results/calibration)')
     args = p.parse_args(argv)
-    if len(args.scales) < 2 or any(not (s > 0 and math.isfinite(s)) for s in args.scales):
-        print(f'calibrate: --scales must be two or more positive numbers, got {args.scales}', file=sys.stderr)
+    if any(not (s > 0 and math.isfinite(s)) for s in args.scales):
+        print(f'calibrate: --scales must be positive numbers, got {args.scales}', file=sys.stderr)
         return 2
     if args.replicates < 1:
         print(f'calibrate: --replicates must be >= 1, got {args.replicates}', file=sys.stderr)
@@ -196,7 +209,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     state = 'written to the realistic profile' if record['written'] else 'not written (--no-write)'
     print(f"calibrate {args.name}: fitted scale {record['fitted_scale']:.4g} "
-          f"({'interpolated' if record['bracketed'] else 'extrapolated'}), {state}")
+          f"({record['method']}), {state}")
     return 0
 
 

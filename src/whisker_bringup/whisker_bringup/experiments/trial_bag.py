@@ -79,7 +79,8 @@ def write_trial_bag(
                        # the trial's draws of the simulated robot (nominal on the ideal profile)
                        'command_latency': float(rec.command_latency), 'latency_delta': float(rec.latency_delta),
                        'duty_cycle_phase': float(rec.duty_cycle_phase),
-                       'friction_factor': float(rec.friction_factor)})
+                       'friction_factor': float(rec.friction_factor),
+                       'follicle_factor': float(rec.follicle_factor)})
         start += n + gap_samples
     meta['trials'] = json.dumps(labels)
     with GraphBag(path, TOPICS, custom_data=meta) as bag:
