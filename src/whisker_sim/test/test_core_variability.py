@@ -278,6 +278,30 @@ def test_stage_trial_draws_repeatability_latency_and_duty_phase():
     assert 0.0 <= min(phases) and max(phases) < 1.0 and np.mean(phases) == pytest.approx(0.5, abs=0.06)
 
 
+def test_follicle_creep_is_a_per_trial_log_normal_stiffness_factor():
+    sim = _sim(only('trial', 'stage_follicle_creep', 0.1), rig='stage', session_seed=1)
+    nominal = _sim('ideal', rig='stage').model.jnt_stiffness[sim._follicle_joints]
+    factors = [sim.begin_trial()['follicle_factor'] for _ in range(400)]
+    assert sim.model.jnt_stiffness[sim._follicle_joints] == pytest.approx(nominal * factors[-1])
+    assert min(factors) > 0 and np.std(np.log(factors)) == pytest.approx(0.1, rel=0.15)
+    assert _sim('ideal', rig='stage').begin_trial()['follicle_factor'] == 1.0
+    assert _sim(only('trial', 'friction', 0.1), rig='g1').begin_trial()['follicle_factor'] == 1.0
+
+
+def test_follicle_creep_changes_the_base_bending_by_its_factor():
+    """The pole pushes the whisker a given distance: a follicle 10 % softer bends 10 % further at
+    the base (the beam is the stiffer part of the whisker's compliance here)."""
+    bends = []
+    for factor in (1.0, 1.1):
+        sim = WhiskerSimulator(rig='stage', seed=5, variability='ideal')
+        sim.model.jnt_stiffness[sim._follicle_joints] *= factor
+        sim.set_stage_setpoint(-0.0045, 0.15)
+        sim.step_samples(600)
+        bends.append(np.abs(sim.base_deflection()[0]).max())
+    assert bends[0] > 5e-4
+    assert bends[0] / bends[1] == pytest.approx(1.1, rel=0.03)
+
+
 def test_pink_noise_has_its_stated_std_and_a_one_over_f_spectrum():
     noise = SensorNoise(n_whiskers=1, sample_period=1e-3, pink_std=3e-4, walk_std=0.0, band=(0.05, 500.0),
                         rng=np.random.default_rng(1))

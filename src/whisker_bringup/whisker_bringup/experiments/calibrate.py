@@ -113,7 +113,7 @@ def plot_fit(scales: Sequence[float], values: Sequence[float], spreads: Sequence
                    label='tolerance')
     ax.axvline(scale, color='k', lw=0.8, label=f'fitted scale {scale:.3g}')
     ax.set_xscale('log')
-    ax.set_xlabel('calibration scale of the session variability')
+    ax.set_xlabel('calibration scale of the rig\'s calibrated magnitudes')
     ax.set_ylabel(f'{quantity.quantity} ({quantity.unit})')
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=7)
