@@ -92,7 +92,7 @@ def test_contact_percept_per_trial_with_radial_distance_and_speed(template_file,
         # The node classifies the trial exactly as the offline tools do on the recorded trial.
         trial, _, _ = training.record_trials([rec])
         win, err = ts.classify(trial)
-        assert int(win[0]) == p.template_index and p.template_set == '3x3'
+        assert int(win[0]) == p.template_index and p.template_set == '3x3' and p.estimator == 'nearest'
         assert p.sse == pytest.approx(float(err[0]), rel=0.05, abs=1e-3)
     print('trial (r, v, direction) -> percept (r, v, SSE):', summary)
 

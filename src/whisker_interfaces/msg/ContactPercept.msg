@@ -3,11 +3,16 @@
 
 std_msgs/Header header
 
-# [m] Radial distance of the contact from the whisker base (the class template's value).
+# [m] Radial distance of the contact from the whisker base: the winning template's value
+# (estimator "nearest", the paper's), or refined between the neighbouring templates
+# (estimator "interpolated", continuous).
 float64 radial_distance
 
-# [m/s] Speed of the object at contact (the class template's value).
+# [m/s] Speed of the object at contact (as radial_distance, by the estimator).
 float64 speed
+
+# How radial_distance and speed were estimated: "nearest" or "interpolated".
+string estimator
 
 # Index of the winning template and the template set it belongs to ("26x101", ...).
 uint32 template_index

@@ -45,3 +45,6 @@ template_classifier:
     whisker: ''
     # [s] Samples older than this behind the newest one are dropped.
     buffer_s: 10.0
+    # "nearest": the winning template's speed and radial distance (the paper's); "interpolated":
+    # refined between the winner's neighbouring templates (continuous; templates.TemplateSet.interpolate).
+    estimator: nearest

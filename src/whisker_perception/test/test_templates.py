@@ -116,3 +116,53 @@ def test_record_trials_cut_records_as_the_node_cuts_the_stream():
     late = SimpleNamespace(hall=hall, onset_index=1990, sample_period=0.001, speed=0.1, radial_distance=0.12)
     with pytest.raises(ValueError, match=r'1 with an incomplete window: 120 mm at 100 mm/s: '):
         training.record_trials([late])
+
+
+def _smooth_set(speed_levels, radius_levels, shape):
+    """Templates sampled from a known smooth map (speed, radius) -> trial."""
+    t = [shape(s, r) for s in speed_levels for r in radius_levels]
+    return tp.TemplateSet(np.array(t), speed_levels=speed_levels, radius_levels=radius_levels, name='smooth')
+
+
+def _affine(s, r):
+    k = np.linspace(-1.0, 1.0, 41)[:, None]
+    return np.hstack([s * k + r * k ** 2, r * np.ones_like(k) + s * np.sin(3 * k)])
+
+
+def test_interpolation_recovers_contacts_between_templates_of_a_linear_map():
+    ts = _smooth_set(np.array([0.05, 0.10, 0.15]), np.array([0.08, 0.10, 0.12, 0.14]), _affine)
+    truth = [(0.07, 0.09), (0.12, 0.131), (0.149, 0.081)]
+    trials = np.array([_affine(s, r) for s, r in truth])
+    speed, radius, win, _ = ts.estimate(trials, estimator='interpolated')
+    np.testing.assert_allclose(np.c_[speed, radius], truth, atol=1e-9)
+    near_s, near_r, near_win, _ = ts.estimate(trials, estimator='nearest')
+    assert np.array_equal(win, near_win)
+    assert set(near_r) <= set(ts.radius_levels) and not np.allclose(near_r, radius)
+
+
+def test_interpolation_beats_the_nearest_template_on_a_curved_map():
+    def curved(s, r):
+        k = np.linspace(0.0, 1.0, 61)[:, None]
+        return np.hstack([np.exp(-((k - 4 * r) / (0.2 + s)) ** 2), 0.5 * np.tanh(5 * s * k) / (r * 10)])
+    ts = _smooth_set(np.linspace(0.05, 0.2, 6), np.linspace(0.08, 0.18, 11), curved)
+    rng = np.random.default_rng(0)
+    truth = np.c_[rng.uniform(0.05, 0.2, 200), rng.uniform(0.08, 0.18, 200)]
+    trials = np.array([curved(s, r) for s, r in truth])
+    errors = {}
+    for est in tp.ESTIMATORS:
+        s, r, _, _ = ts.estimate(trials, estimator=est)
+        errors[est] = (np.mean(np.abs(s - truth[:, 0])), np.mean(np.abs(r - truth[:, 1])))
+    assert errors['interpolated'][0] < 0.6 * errors['nearest'][0]
+    assert errors['interpolated'][1] < 0.6 * errors['nearest'][1]
+
+
+def test_interpolation_stays_within_the_winners_neighbours_and_the_grid():
+    ts = _smooth_set(np.array([0.05, 0.10]), np.array([0.08, 0.10, 0.12]), _affine)
+    far = np.array([_affine(0.5, 0.3), _affine(-0.4, -0.2)])      # far outside the grid
+    speed, radius = ts.interpolate(far)
+    assert np.all((speed >= 0.05) & (speed <= 0.10)) and np.all((radius >= 0.08) & (radius <= 0.12))
+    one = tp.TemplateSet(ts.templates[:3], speed_levels=[0.05], radius_levels=[0.08, 0.10, 0.12], name='1x3')
+    s, r = one.interpolate(np.array([_affine(0.05, 0.09)]))
+    assert s.tolist() == [0.05] and r[0] == pytest.approx(0.09, abs=1e-9)
+    with pytest.raises(ValueError, match="estimator must be one of"):
+        ts.estimate(far, estimator='median')

@@ -6,7 +6,9 @@ the latest possible peak, cuts the trial aligned at its deflection peak
 (:func:`templates.extract_trial`, the same function the offline tools use: baseline window
 ending ``baseline_gap_s`` before the onset, x mirrored so the peak's x deflection is positive),
 classifies it by least sum of squared errors against the template file and publishes
-``perception/contact_percept``, stamped with the peak time.
+``perception/contact_percept``, stamped with the peak time. ``estimator`` picks what it reports:
+the winning template's speed and radial distance (``nearest``, the paper's) or the continuous
+refinement between the winner's neighbours (``interpolated``).
 """
 
 from __future__ import annotations
@@ -36,6 +38,10 @@ class TemplateClassifierNode(Node):
                 raise FatalError(f'parameter {name} must be > 0, got {p[name]}')
         if not float(p['baseline_gap_s']) >= 0:
             raise FatalError(f'parameter baseline_gap_s must be >= 0, got {p["baseline_gap_s"]}')
+        if p['estimator'] not in templates.ESTIMATORS:
+            raise FatalError(f'parameter estimator must be one of {list(templates.ESTIMATORS)}, '
+                             f'got {p["estimator"]!r}')
+        self.estimator = str(p['estimator'])
         self.peak_search_s = float(p['peak_search_s'])
         self.baseline_s = float(p['baseline_s'])
         self.baseline_gap_s = float(p['baseline_gap_s'])
@@ -48,7 +54,7 @@ class TemplateClassifierNode(Node):
         self.create_subscription(WhiskerDeflection, 'whiskers/deflection', self._on_deflection, SENSOR_STREAM)
         self.create_subscription(ContactEvent, 'mi/contact', self._on_contact, COMMAND)
         self.get_logger().info(f'templates {path}: set {self.templates.name}, '
-                               f'{len(self.templates.templates)} templates')
+                               f'{len(self.templates.templates)} templates, estimator {self.estimator}')
 
     def _on_deflection(self, msg: WhiskerDeflection) -> None:
         names = tuple(msg.whisker_names)
@@ -104,12 +110,13 @@ class TemplateClassifierNode(Node):
         except ValueError as exc:
             self.get_logger().warning(f'contact at {onset * 1e-9:.3f} s not classified: {exc}')
             return
-        win, err = self.templates.classify(trial[None])
+        speed, radius, win, err = self.templates.estimate(trial[None], estimator=self.estimator)
         k = int(win[0])
         out = ContactPercept()
         out.header.stamp = ns_to_time(peak_ns)
-        out.radial_distance = float(self.templates.radial_distances[k])
-        out.speed = float(self.templates.speeds[k])
+        out.radial_distance = float(radius[0])
+        out.speed = float(speed[0])
+        out.estimator = self.estimator
         out.template_index = k
         out.template_set = self.templates.name
         out.sse = float(err[0])

@@ -20,6 +20,10 @@
   keeps more of the old template, i.e. learns more slowly.
 * Score: fraction of test trials classified within ``speed_tol`` (50 mm/s) of speed and
   ``radius_tol`` (10 mm) of radial distance.
+* Estimators: ``nearest`` is the paper's (the winning template's speed and radial distance, so
+  an estimate is always a grid point); ``interpolated`` (not in the paper) refines the winner
+  between its grid neighbours (:meth:`TemplateSet.interpolate`), giving continuous estimates for
+  contacts between the template levels.
 
 Units: speed [m/s], radial distance [m], deflection [V].
 """
@@ -35,6 +39,7 @@ from typing import Any
 import numpy as np
 
 FORMAT = 'whisker_perception.templates/1'
+ESTIMATORS = ('nearest', 'interpolated')
 HALF_WIDTH = 325
 SEARCH_S = 0.5          # [s] peak search window after the onset
 BASELINE_S = 0.1        # [s] baseline (resting output) window ...
@@ -160,6 +165,61 @@ class TemplateSet:
         e = sse(self.templates, trials)
         win = e.argmin(axis=1)
         return win, e[np.arange(len(win)), win]
+
+    def interpolate(self, trials: np.ndarray, win: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Continuous ``(speeds, radial distances)`` of ``trials`` ``(N, samples, 2)``.
+
+        The templates sample a smooth map ``T(speed, radius)``. Around each trial's winning
+        template ``T0`` (``win``; default: :meth:`classify`'s) the map is linearised with the
+        central differences to the neighbouring levels (one-sided at the grid's edge),
+        ``T0 + ds Ts + dr Tr``, and ``(ds, dr)`` minimise the trial's sum of squared errors to it
+        (one Gauss-Newton step of eq. 1 off the grid). Each step is clipped to the span of the
+        neighbours used, so an estimate never leaves the winner's neighbourhood or the grid.
+        A grid with a single level along an axis keeps that level.
+        """
+        x = np.asarray(trials, dtype=np.float64).reshape(len(trials), -1)
+        if win is None:
+            win, _ = self.classify(trials)
+        win = np.asarray(win, dtype=np.intp)
+        t = self.templates.reshape(len(self.templates), -1)
+        n_r = self.radius_levels.size
+        si, ri = win // n_r, win % n_r
+        residual = x - t[win]
+        steps, derivatives, spans = [], [], []
+        for levels, index, stride in ((self.speed_levels, si, n_r), (self.radius_levels, ri, 1)):
+            if levels.size < 2:
+                steps.append(None)
+                continue
+            lo = np.maximum(index - 1, 0)
+            hi = np.minimum(index + 1, levels.size - 1)
+            width = levels[hi] - levels[lo]
+            derivatives.append((t[win + (hi - index) * stride] - t[win - (index - lo) * stride]) / width[:, None])
+            spans.append((levels[lo] - levels[index], levels[hi] - levels[index]))
+            steps.append(len(derivatives) - 1)
+        delta = np.zeros((len(win), len(derivatives)))
+        if derivatives:
+            j = np.stack(derivatives, axis=-1)                       # (N, D, k)
+            jtj = np.einsum('ndi,ndj->nij', j, j)
+            jtr = np.einsum('ndi,nd->ni', j, residual)
+            jtj += np.eye(len(derivatives))[None] * 1e-12 * np.trace(jtj, axis1=1, axis2=2)[:, None, None]
+            delta = np.linalg.solve(jtj, jtr[..., None])[..., 0]
+            for k, (low, high) in enumerate(spans):
+                delta[:, k] = np.clip(delta[:, k], low, high)
+        speed = self.speed_levels[si] + (delta[:, steps[0]] if steps[0] is not None else 0.0)
+        radius = self.radius_levels[ri] + (delta[:, steps[1]] if steps[1] is not None else 0.0)
+        return speed, radius
+
+    def estimate(self, trials: np.ndarray, *, estimator: str = 'nearest'
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(speeds, radial distances, winning template, its SSE)`` of each trial by ``estimator``
+        (:data:`ESTIMATORS`): the winner's grid point, or :meth:`interpolate`'s refinement of it."""
+        if estimator not in ESTIMATORS:
+            raise ValueError(f'estimator must be one of {ESTIMATORS}, got {estimator!r}')
+        win, err = self.classify(trials)
+        if estimator == 'nearest':
+            return self.speeds[win], self.radial_distances[win], win, err
+        speed, radius = self.interpolate(trials, win)
+        return speed, radius, win, err
 
     def true_template(self, speeds: np.ndarray, radii: np.ndarray) -> np.ndarray:
         """The grid template of each label: nearest speed level and nearest radius level."""

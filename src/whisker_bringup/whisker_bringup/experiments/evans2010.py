@@ -273,9 +273,32 @@ def chance_score(
     return float(ok.mean())
 
 
+def off_grid(ts: Any, speeds: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """Trials whose speed AND radial distance both lie strictly between ``ts``'s levels (inside
+    its grid): the contacts midway between templates, where the paper's estimator must round."""
+    def between(levels: np.ndarray, values: np.ndarray) -> np.ndarray:
+        on = np.isclose(values[:, None], levels[None, :], atol=1e-9).any(axis=1)
+        return ~on & (values > levels.min()) & (values < levels.max())
+
+    return between(ts.speed_levels, speeds) & between(ts.radius_levels, radii)
+
+
+def _errors(ps: np.ndarray, pr: np.ndarray, speeds: np.ndarray, radii: np.ndarray, tol: dict) -> dict:
+    from whisker_perception import templates
+
+    if not len(speeds):
+        return {'n': 0, 'score': None, 'mean_speed_error': None, 'mean_radius_error': None}
+    return {'n': int(len(speeds)), 'score': templates.score(ps, pr, speeds, radii, **tol),
+            'mean_speed_error': float(np.mean(np.abs(ps - speeds))),
+            'mean_radius_error': float(np.mean(np.abs(pr - radii)))}
+
+
 def evaluate_set(
     ts: Any, trials: np.ndarray, speeds: np.ndarray, radii: np.ndarray, *, score_cfg: dict
 ) -> dict:
+    """Score one template set on the test trials with the paper's nearest-template estimator;
+    beside it, the continuous (interpolated) estimator on every trial and both on the off-grid
+    trials (:func:`off_grid`)."""
     from whisker_perception import templates
 
     win, err = ts.classify(trials)
@@ -293,6 +316,8 @@ def evaluate_set(
                 'n': int(sel.sum()),
             }
         )
+    cs, cr = ts.interpolate(trials, win)
+    mid = off_grid(ts, speeds, radii)
     return {
         'name': ts.name,
         'n_templates': int(len(ts.templates)),
@@ -301,8 +326,13 @@ def evaluate_set(
         'mean_speed_error': float(np.mean(np.abs(ps - speeds))),
         'mean_radius_error': float(np.mean(np.abs(pr - radii))),
         'by_radial_distance': by_r,
+        'interpolated': _errors(cs, cr, speeds, radii, tol),
+        'off_grid': {'nearest': _errors(ps[mid], pr[mid], speeds[mid], radii[mid], tol),
+                     'interpolated': _errors(cs[mid], cr[mid], speeds[mid], radii[mid], tol)},
         'predicted_speed': ps.tolist(),
         'predicted_radius': pr.tolist(),
+        'interpolated_speed': cs.tolist(),
+        'interpolated_radius': cr.tolist(),
         'sse': err.tolist(),
     }
 
@@ -449,7 +479,8 @@ def analyse(
         'train_trials': int(train.sum()),
         'test_trials': int(test.sum()),
         'results': [
-            {k: v for k, v in r.items() if k not in ('predicted_speed', 'predicted_radius', 'sse')}
+            {k: v for k, v in r.items()
+             if k not in ('predicted_speed', 'predicted_radius', 'interpolated_speed', 'interpolated_radius', 'sse')}
             for r in results
         ],
         'peak_deflection': confound,

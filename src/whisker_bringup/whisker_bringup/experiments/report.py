@@ -169,6 +169,7 @@ def write_lepora_report(
     comp = summary['paper_comparison']
     rows = [[label, PAPER_LEPORA.get(key, '—'), comp.get(key)] for key, label in LEPORA_ROWS]
     parts.append(table(['quantity', 'paper', 'simulation'], rows))
+    parts.append(estimator_section(summary['results'], tol))
     parts.append('\n## Trends of the paper, checked\n')
     parts.append(table(['trend', 'holds'], [[k.replace('_', ' '), v] for k, v in summary['trends'].items()]))
     parts.append('\n' + cost_section(summary['timing'], unit='run'))
@@ -187,6 +188,36 @@ def write_lepora_report(
 #: set, with the scores it reports (65 % for 13 x 50 hand-picked, 66 % for 13 x 50 EM).
 PAPER_EVANS_SETS = [('26x101', None), ('13x50', 0.65), ('7x26', None)]
 PAPER_EVANS_EM = ('13x50 EM', 0.66)
+
+
+def estimator_section(results: list[dict[str, Any]], tol: dict[str, Any]) -> str:
+    """The continuous (interpolated) estimator beside the paper's nearest template, on every test
+    trial and on the off-grid ones (speed and radial distance both between a set's levels)."""
+    rows = []
+    for r in results:
+        if 'interpolated' not in r:
+            continue
+        for subset, name in ((r, 'all test trials'), (r['off_grid'], 'off-grid')):
+            nearest = subset if subset is r else subset['nearest']
+            inter = r['interpolated'] if subset is r else subset['interpolated']
+            n = len(r['predicted_speed']) if subset is r else nearest['n']
+            if not n:
+                continue
+            rows.append([r['name'], name, n, nearest['score'], inter['score'],
+                         nearest['mean_speed_error'] * 1000, inter['mean_speed_error'] * 1000,
+                         nearest['mean_radius_error'] * 1000, inter['mean_radius_error'] * 1000])
+    if not rows:
+        return ''
+    return ('\n## Continuous estimates and off-grid contacts\n\n'
+            "The paper's estimator answers a template's grid point; the interpolated one (not in the "
+            'paper) refines the winner between its neighbouring levels (one Gauss-Newton step of the '
+            'SSE, whisker_perception `TemplateSet.interpolate`; the template_classifier node\'s '
+            '`estimator` parameter). Off-grid: test trials whose speed and radial distance both lie '
+            f'between the set\'s levels. Within tolerance: {tol["speed_tol"] * 1000:g} mm/s and '
+            f'{tol["radius_tol"] * 1000:g} mm.\n\n'
+            + table(['template set', 'trials', 'n', 'score, nearest', 'score, interpolated',
+                     'speed error nearest (mm/s)', 'interpolated', 'radial error nearest (mm)', 'interpolated'],
+                    rows))
 
 
 def write_evans_report(
@@ -273,6 +304,7 @@ def write_evans_report(
         '\nThe paper reports 65 % for the 13 x 50 hand-picked templates and 66 % for the adaptive EM '
         'templates (13 x 50), and that performance decreases as templates are removed.\n'
     )
+    parts.append(estimator_section(summary['results'], tol))
     parts.append('\n## Trends of the paper, checked\n')
     parts.append(table(['trend', 'holds'], [[k.replace('_', ' '), v] for k, v in summary['trends'].items()]))
     parts.append('\n' + cost_section(summary['timing'], unit='shard'))
