@@ -8,6 +8,12 @@
 2. A Monte Carlo evaluation of 80,000 sequences of up to 20 whisks (40 data points x 2000:
    interrogation after 1..20 whisks and unforced free response at 20 thresholds; target < 10 s).
    Baseline: the per-sequence Python loop (montecarlo.decide_naive) on a subset, scaled.
+3. The tracking method's online update (the decision node's default) with the reference model
+   (bags/reference/lepora2012_model.npz): tempered smoothed likelihoods + the filter's shift by
+   the head's move + Bayes update + stopping on the shape marginal + continuous estimate
+   (target < 1 ms). Ratio: against the lepora2012 method's update on the same model and whisk.
+4. 80,000 tracking-filter sequences of 20 whisks with the head moving (tracking.filter_sequences,
+   120 classes; target < 10 s). Ratio: against the stationary Monte Carlo of 2. in this run.
 """
 
 from __future__ import annotations
@@ -23,8 +29,11 @@ from whisker_perception import montecarlo as mc
 from whisker_perception.bayes import SequentialBayes
 from whisker_perception.classes import ClassTable
 from whisker_perception.histogram_model import HistogramModel
+from whisker_perception import tracking
+from whisker_perception.online import OnlinePerception
 from whisker_perception.stopping import StoppingRule
 
+REFERENCE_MODEL = Path(__file__).resolve().parents[1] / 'bags' / 'reference' / 'lepora2012_model.npz'
 OUT = Path(__file__).resolve().parent / 'results' / 'perception.json'
 
 
@@ -108,10 +117,54 @@ def bench_montecarlo(rng: np.random.Generator) -> dict:
             'meets_target': t_fast < 10.0}
 
 
+def bench_tracking_update(rng: np.random.Generator) -> dict:
+    model = HistogramModel.load(REFERENCE_MODEL)
+    rule = StoppingRule(threshold=0.999, deadline_whisks=0)       # never stops: every call a full update
+    n_w = len(model.whisker_names)
+    whisk = np.round(rng.uniform(2.45, 2.55, (500, n_w, 2)) / 0.001) * 0.001
+    methods = {}
+    for method in ('tracking', 'lepora2012'):
+        online = OnlinePerception(model, rule, method=method)
+        head = [np.array([-0.145 - 0.0005 * k, 0.0, 0.13]) for k in range(400)]
+        calls = iter(range(10**9))
+
+        def step(online: OnlinePerception = online) -> None:
+            result = online.whisk(whisk, head[next(calls) % 400])
+            tracking.estimate(result.posterior, model.classes)      # what the node publishes per whisk
+
+        step()
+        methods[method] = best_of(step, 200)
+    t = methods['tracking']
+    return {'model': str(REFERENCE_MODEL.relative_to(REFERENCE_MODEL.parents[2])), 'classes': model.n_classes,
+            'whiskers': n_w, 'samples_per_whisk': 500, 'update_ms': t * 1e3,
+            'lepora2012_update_ms': methods['lepora2012'] * 1e3, 'ratio_to_lepora2012': t / methods['lepora2012'],
+            'target_ms': 1.0, 'meets_target': t * 1e3 < 1.0}
+
+
+def bench_tracking_montecarlo(rng: np.random.Generator, stationary_seconds: float) -> dict:
+    n_shapes, n_pos, n_seq, n_whisks = 6, 20, 80_000, 20
+    classes = n_shapes * n_pos
+    truth = np.repeat(np.arange(classes), 20)
+    ll = -0.5 * (rng.normal(size=(truth.size, classes)) + 3.0 * (truth[:, None] != np.arange(classes)))
+    rows = rng.integers(0, truth.size, (n_seq, n_whisks))
+    shifts = np.round(rng.normal(0.1, 0.05, (n_seq, n_whisks)), 2)      # 0.5 mm per whisk on 5 mm bins
+    t = time.perf_counter()
+    for start in range(0, n_seq, 10_000):                               # bounded memory: (10k, 20, 120)
+        tracking.filter_sequences(ll, rows[start:start + 10_000], shifts[start:start + 10_000],
+                                  n_shapes=n_shapes, sigma_bins=0.1)
+    seconds = time.perf_counter() - t
+    return {'sequences': n_seq, 'max_whisks': n_whisks, 'classes': classes, 'seconds': seconds,
+            'ratio_to_stationary_monte_carlo': seconds / stationary_seconds, 'target_s': 10.0,
+            'meets_target': seconds < 10.0}
+
+
 def main() -> None:
     rng = np.random.default_rng(0)
+    mc_res = bench_montecarlo(rng)
     res = {'benchmark': 'perception', 'machine': platform.platform(), 'python': platform.python_version(),
-           'numpy': np.__version__, 'online_update': bench_update(rng), 'monte_carlo': bench_montecarlo(rng)}
+           'numpy': np.__version__, 'online_update': bench_update(rng), 'monte_carlo': mc_res,
+           'tracking_update': bench_tracking_update(rng),
+           'tracking_monte_carlo': bench_tracking_montecarlo(rng, mc_res['seconds'])}
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(res, indent=1))
     print(json.dumps(res, indent=1))

@@ -29,6 +29,7 @@ setup(
             'evaluate = whisker_perception.cli:evaluate_main',
             'train_tracking = whisker_perception.cli:train_tracking_main',
             'evaluate_tracking = whisker_perception.cli:evaluate_tracking_main',
+            'evaluate_protocols = whisker_perception.cli:evaluate_protocols_main',
             'train_templates = whisker_perception.cli:train_templates_main',
             'evaluate_templates = whisker_perception.cli:evaluate_templates_main',
         ],

@@ -46,7 +46,12 @@ def summarise(summary: dict) -> list[str]:
         lines.append(f'shape right in {shape_ok} of {len(scored)} decisions')
         placed = [abs(p['position_mm'] - p['true_position_mm']) for p in scored if 'true_position_mm' in p]
         if placed:
-            lines.append(f'mean position error {sum(placed) / len(placed):.1f} mm (classes are 5 mm wide)')
+            lines.append(f'mean position error {sum(placed) / len(placed):.1f} mm of the class centre')
+        continuous = [abs(p['position_mean_mm'] - p['true_position_mm']) for p in scored
+                      if 'true_position_mm' in p and p.get('position_mean_mm') is not None]
+        if continuous:
+            lines.append(f'mean position error {sum(continuous) / len(continuous):.1f} mm of the continuous '
+                         'estimate (posterior mean)')
         whisks = sum(p['whisks_used'] for p in decided) / len(decided)
         lines.append(f'mean reaction time {whisks:.1f} whisks')
     return lines

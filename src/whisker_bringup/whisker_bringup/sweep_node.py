@@ -35,13 +35,19 @@ def describe_percept(msg: Percept, truth: GroundTruth | None, displacement: floa
     if msg.is_null:
         text = f'percept #{msg.decision_index}: null decision after {msg.whisks_used} whisks'
     else:
-        text = (f'percept #{msg.decision_index}: shape {msg.shape_diameter * 1e3:.0f} mm, '
-                f'position {msg.position * 1e3:.1f} mm, p={msg.probability:.2f}, '
-                f'{msg.whisks_used} whisks')
+        where = (f'position {msg.position_mean * 1e3:.1f} +/- {msg.position_std * 1e3:.1f} mm'
+                 if math.isfinite(msg.position_mean) else f'position {msg.position * 1e3:.1f} mm')
+        shape_p = f', p(shape)={msg.shape_probability:.2f}' if math.isfinite(msg.shape_probability) else ''
+        text = (f'percept #{msg.decision_index}: shape {msg.shape_diameter * 1e3:.0f} mm{shape_p}, '
+                f'{where}, p={msg.probability:.2f}, {msg.whisks_used} whisks')
     if truth is not None:
         text += f'  (truth: {truth.object_diameter * 1e3:.0f} mm'
         text += f', position {displacement * 1e3:.1f} mm)' if displacement is not None else ')'
     return text
+
+
+def _mm(value: float) -> float | None:
+    return round(value * 1e3, 3) if math.isfinite(value) else None
 
 
 class SweepNode(Node):
@@ -124,6 +130,10 @@ class SweepNode(Node):
             'position_mm': None if msg.is_null else round(msg.position * 1e3, 3),
             'probability': None if msg.is_null or math.isnan(msg.probability) else msg.probability,
             'whisks_used': msg.whisks_used,
+            # the continuous estimate (posterior mean and spread of the position) and the shape marginal
+            'position_mean_mm': _mm(msg.position_mean), 'position_std_mm': _mm(msg.position_std),
+            'shape_probability': None if not math.isfinite(msg.shape_probability) else msg.shape_probability,
+            'method': msg.method,
         }
         if self.truth is not None:
             entry['true_object'] = self.truth.object_name

@@ -228,13 +228,15 @@ def calibrate(
                        stride=int(stride), motion_noise=float(motion_noise), scores=scores)
 
 
-def reliability_table(confidence: Sequence[float], correct: Sequence[bool], *, bins: int = 10) -> dict:
+def reliability_table(confidence: Sequence[float], correct: Sequence[bool], *, bins: int = 10,
+                      min_count: int = 50) -> dict:
     """Predicted probability of the chosen class vs how often it was right, in equal-width bins.
 
     Returns ``edges`` (bins + 1), per bin ``count``, ``mean_confidence`` and ``accuracy``
     (None where empty), and the totals: ``n``, ``accuracy``, ``mean_confidence``, the expected
-    calibration error ``ece`` (count-weighted mean ``|accuracy - confidence|``) and the
-    maximum gap over bins ``mce``. A probability of exactly 1 falls in the last bin.
+    calibration error ``ece`` (count-weighted mean ``|accuracy - confidence|``), the
+    maximum gap over bins ``mce`` and over the bins holding at least ``min_count`` decisions
+    ``mce_populated`` (None if none does). A probability of exactly 1 falls in the last bin.
     """
     conf = np.asarray(confidence, dtype=np.float64)
     ok = np.asarray(correct, dtype=bool)
@@ -264,4 +266,6 @@ def reliability_table(confidence: Sequence[float], correct: Sequence[bool], *, b
         'mean_confidence_total': float(conf.mean()) if conf.size else None,
         'ece': float(np.sum(count[filled] * gaps[filled]) / conf.size) if conf.size else None,
         'mce': float(gaps[filled].max()) if filled.any() else None,
+        'min_count': int(min_count),
+        'mce_populated': float(gaps[count >= min_count].max()) if (count >= min_count).any() else None,
     }

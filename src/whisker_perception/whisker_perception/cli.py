@@ -1,4 +1,5 @@
 """Command-line tools: ``train``, ``evaluate``, ``train_tracking``, ``evaluate_tracking``,
+``evaluate_protocols``,
 ``train_templates``, ``evaluate_templates``.
 
 Thin argparse wrappers around :mod:`whisker_perception.training`; see ``--help`` of each.
@@ -120,6 +121,34 @@ def evaluate_tracking_main(argv: list[str] | None = None) -> int:
     return _run(go)
 
 
+def evaluate_protocols_main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog='evaluate_protocols', description='The online method on test bags under '
+                                 "the evaluation protocols: the paper's stationary draws, recorded-order sweeps and "
+                                 'half-class off-centre groups, with a reliability diagram each.')
+    ap.add_argument('model', help='model file written by train or train_tracking')
+    ap.add_argument('bags', nargs='+', help='rosbag2 bag directories (test runs, sessions not trained on)')
+    ap.add_argument('-o', '--out-dir', required=True)
+    ap.add_argument('--method', default='tracking', choices=['tracking', 'lepora2012'])
+    ap.add_argument('--threshold', type=float, default=0.5)
+    ap.add_argument('--deadline', type=int, default=10, help='deadline in whisks (>= 1): the sequence length')
+    ap.add_argument('--forced', action='store_true', help='the MAP at the deadline (default: null)')
+    ap.add_argument('--motion-noise', type=float, default=0.0005, help='[m] per whisk')
+    ap.add_argument('--sequences', type=int, default=5000, help='stationary sequences per protocol')
+    ap.add_argument('--seed', type=int, default=0)
+    a = ap.parse_args(argv)
+
+    def go() -> None:
+        from whisker_perception.stopping import StoppingRule
+
+        rule = StoppingRule(paradigm='free_response', threshold=a.threshold, deadline_whisks=a.deadline,
+                            forced=a.forced)
+        r = training.evaluate_protocols(a.model, a.bags, out_dir=a.out_dir, rule=rule, method=a.method,
+                                        motion_noise=a.motion_noise, sequences=a.sequences, seed=a.seed)
+        print(training.protocols_table(r))
+
+    return _run(go)
+
+
 def train_templates_main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog='train_templates', description='Build Evans 2010 template sets from bags '
                                  'or stage-rig trial records.')
@@ -149,11 +178,14 @@ def evaluate_templates_main(argv: list[str] | None = None) -> int:
     ap.add_argument('-o', '--out-dir', required=True)
     ap.add_argument('--speed-tol', type=float, default=0.05, help='[m/s] (50 mm/s)')
     ap.add_argument('--radius-tol', type=float, default=0.010, help='[m] (10 mm)')
+    ap.add_argument('--estimator', default='nearest', choices=['nearest', 'interpolated'],
+                    help="the winning template's values (the paper's) or refined between templates")
     a = ap.parse_args(argv)
 
     def go() -> None:
         r = training.evaluate_templates(a.templates, a.bags, out_dir=a.out_dir, speed_tol=a.speed_tol,
-                                        radius_tol=a.radius_tol)
-        print(json.dumps({k: r[k] for k in ('template_set', 'n_trials', 'score', 'files')}, indent=1))
+                                        radius_tol=a.radius_tol, estimator=a.estimator)
+        print(json.dumps({k: r[k] for k in ('template_set', 'estimator', 'n_trials', 'score', 'mean_speed_error',
+                                            'mean_radius_error', 'files')}, indent=1))
 
     return _run(go)

@@ -117,7 +117,13 @@ def reliability_diagram(confidence, correct, *, out: str | Path, bins: int = 10,
     """
     from whisker_perception.calibration import reliability_table
 
-    table = reliability_table(confidence, correct, bins=bins)
+    return reliability_diagram_from_table(reliability_table(confidence, correct, bins=bins), out=out, title=title)
+
+
+def reliability_diagram_from_table(table: dict, *, out: str | Path, title: str = '') -> dict:
+    """:func:`reliability_diagram` of a :func:`~whisker_perception.calibration.reliability_table`
+    already computed; returns the table with ``png`` added."""
+    table = dict(table)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     edges = np.asarray(table['edges'])
@@ -130,10 +136,11 @@ def reliability_diagram(confidence, correct, *, out: str | Path, bins: int = 10,
     ax.plot([table['mean_confidence'][i] for i in filled], [table['accuracy'][i] for i in filled], 'o-', color='C3',
             label='(mean probability, accuracy)')
     ece = table['ece']
+    numbers = f'ECE {ece:.3f}, n = {table["n"]}' if ece is not None else ''
     ax.set(xlim=(0, 1), ylim=(0, 1), ylabel='observed accuracy',
-           title=title or (f'reliability, ECE {ece:.3f}, n = {table["n"]}' if ece is not None else 'reliability'))
+           title=(f'{title}\n{numbers}' if title else f'reliability, {numbers}').strip())
     ax.legend(loc='upper left', fontsize=8)
     axc.bar(centres, table['count'], width=np.diff(edges), edgecolor='k', color='0.7')
-    axc.set(xlabel='predicted probability of the chosen class', ylabel='decisions')
+    axc.set(xlabel='predicted probability of the decision', ylabel='decisions')
     table['png'] = str(_save(fig, out))
     return table

@@ -7,13 +7,16 @@ Two methods:
   position-tracking filter (:class:`~whisker_perception.tracking.TrackingFilter`), which moves
   the posterior by the head's displacement between whisks. The displacement is the change of
   the head's world position projected on the model's position axis (the direction of travel of
-  its training sweeps). The decided class is the MAP of the shape marginal with its most
-  probable position.
+  its training sweeps). The stopping rule looks at the shape marginal (the percept is the
+  object's shape; the position is reported continuously, so evidence need not pile up on one
+  position bin while the head moves): the decided shape is its MAP, with that shape's most
+  probable position bin as the class.
 * ``'lepora2012'``: the paper's method, unchanged: eq. 5 mean log-likelihoods of the raw
   histograms, stationary sequential Bayes from uniform priors, the MAP class.
 
-Both stop by the same :class:`~whisker_perception.stopping.StoppingRule` on the class posterior
-and start the next decision from uniform priors. Both report the continuous position (posterior
+Both stop by the same :class:`~whisker_perception.stopping.StoppingRule` (tracking: on the shape
+marginal; lepora2012: on the class posterior, as the paper) and start the next decision from
+uniform priors. Both report the continuous position (posterior
 mean and standard deviation along the sweep) and the shape marginal of the decided shape.
 """
 
@@ -128,11 +131,17 @@ class OnlinePerception:
             ll = self.model.log_likelihood(samples)
         post = self.filter.update(ll)
         whisks = self.filter.whisks
-        choice = self.rule.check(post, whisks)
+        choice = self.rule.check(self.stopping_distribution(post), whisks)
         decision = None if choice is None else self._decision(choice, post, whisks)
         if decision is not None:
             self.reset()
         return WhiskResult(posterior=post, log_likelihood=ll, whisks=whisks, decision=decision)
+
+    def stopping_distribution(self, post: np.ndarray) -> np.ndarray:
+        """What the stopping rule looks at: the shape marginal (tracking) or the class posterior."""
+        if self.method == 'tracking':
+            return post.reshape(self.model.classes.n_shapes, self.model.classes.n_positions).sum(axis=1)
+        return post
 
     def _decision(self, choice: int, post: np.ndarray, whisks: int) -> Decision:
         if choice == NULL_CLASS:

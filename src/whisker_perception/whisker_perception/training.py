@@ -325,10 +325,11 @@ def evaluate_tracking(
     Every test bag is streamed (:func:`stream_decisions`, the head moving as recorded); a
     decision's truth is the shape and the displacement along the sweep of its last whisk (the
     labelling rule of training). Returns and writes to ``out_dir`` (``tracking_results.json``,
-    ``tracking_decisions.csv``, ``reliability.png`` of the chosen class's probability): decision
+    ``tracking_decisions.csv``, ``reliability.png`` of the probability the rule decided on: the
+    shape marginal for tracking, the class for lepora2012): decision
     count, null rate, mean whisks, shape accuracy, class accuracy, mean absolute error [m] of
     ``position_mean`` (tracking) and of the class centre, and the reliability table of the
-    class decisions (:func:`whisker_perception.calibration.reliability_table`).
+    decisions (:func:`whisker_perception.calibration.reliability_table`).
     """
     model = _as_model(model)
     out = Path(out_dir)
@@ -356,6 +357,7 @@ def evaluate_tracking(
                 'class_index': d['class_index'], 'probability': d['probability'],
                 'shape_index': -1 if null else int(cls.shape_index[d['class_index']]),
                 'position_m': math.nan if null else float(cls.centre_positions[d['class_index']]),
+                'shape_probability': d.get('shape_probability', math.nan),
                 'position_mean_m': d.get('position_mean', math.nan),
                 'position_std_m': d.get('position_std', math.nan),
             })
@@ -375,18 +377,113 @@ def evaluate_tracking(
         'class_centre_abs_error_m': float(np.mean([abs(r['position_m'] - r['true_position_m']) for r in named]))
         if named else math.nan,
     }
-    conf = [r['probability'] for r in in_range]
-    ok = [r['class_index'] == r['true_class'] for r in in_range]
-    if figures and in_range:
+    # Reliability of what the rule decided on: the shape marginal (tracking) or the class (lepora2012).
+    if method == 'tracking':
+        conf = [r['shape_probability'] for r in named]
+        ok = [r['shape_index'] == r['true_shape'] for r in named]
+        what = 'decided shape'
+    else:
+        conf = [r['probability'] for r in in_range]
+        ok = [r['class_index'] == r['true_class'] for r in in_range]
+        what = 'chosen class'
+    if figures and conf:
         from whisker_perception import figures as figs
 
         res['reliability'] = figs.reliability_diagram(conf, ok, out=out / 'reliability.png',
-                                                      title=f'{method}: chosen class')
+                                                      title=f'{method}: {what}')
     else:
         res['reliability'] = calibration.reliability_table(conf, ok)
+    res['reliability_of'] = what
     _write_csv(out / 'tracking_decisions.csv', rows)
     (out / 'tracking_results.json').write_text(json.dumps(res, indent=1))
     return res
+
+
+def test_whisks(model: HistogramModel | str | Path, bags: Sequence[str | Path], *, method: str = 'tracking',
+                protraction_joint: str | None = None, progress: bool = True):
+    """The whisks of test bags scored once for ``method`` (:class:`whisker_perception.protocols.TestWhisks`):
+    tempered smoothed log-likelihoods (tracking) or eq. 5 (lepora2012), true shape (the model's
+    diameter within 0.5 mm; other whisks are skipped), displacement along the sweep, and the bag
+    each whisk came from. A bag's whisks stay in recorded order."""
+    from whisker_perception.likelihood import TemperedLikelihood
+    from whisker_perception.protocols import TestWhisks
+
+    model = _as_model(model)
+    score = TemperedLikelihood(model).log_likelihood if method == 'tracking' else model.log_likelihood
+    diam = np.asarray(model.classes.shape_diameters)
+    ll, shape, disp, sweep = [], [], [], []
+    for b, (data, ws) in enumerate(_bag_whisks(bags, protraction_joint, progress, 'test')):
+        model.check_whiskers(data.whisker_names, source=f'model for {data.path}')
+        for w in ws:
+            s = int(np.argmin(np.abs(diam - w.diameter)))
+            if abs(diam[s] - w.diameter) > 5e-4:
+                continue
+            ll.append(score(w.samples))
+            shape.append(s)
+            disp.append(w.displacement)
+            sweep.append(b)
+    if not ll:
+        raise ValueError('no test whisk is of a shape of the model')
+    return TestWhisks(log_lik=np.array(ll), shape=np.array(shape, dtype=np.int64), displacement=np.array(disp),
+                      sweep=np.array(sweep, dtype=np.int64), classes=model.classes,
+                      position_bin=float(model.metadata.get('position_bin', 0.005)))
+
+
+def evaluate_protocols(
+    model: HistogramModel | str | Path,
+    test_bags: Sequence[str | Path],
+    *,
+    out_dir: str | Path,
+    rule: StoppingRule,
+    method: str = 'tracking',
+    motion_noise: float = DEFAULT_MOTION_NOISE,
+    sequences: int = 5000,
+    seed: int = 0,
+    protraction_joint: str | None = None,
+    figures: bool = True,
+    progress: bool = True,
+) -> dict:
+    """The online method on test bags under every protocol of :mod:`whisker_perception.protocols`
+    (stationary draws, recorded-order sweeps, half-class off-centre groups); writes
+    ``protocols.json``, ``protocols.md`` and one reliability diagram per protocol to ``out_dir``."""
+    from whisker_perception import protocols
+
+    model = _as_model(model)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    data = test_whisks(model, test_bags, method=method, protraction_joint=protraction_joint, progress=progress)
+    res = protocols.run_protocols(data, rule, method=method, motion_noise=motion_noise, n_sequences=sequences,
+                                  seed=seed)
+    if figures:
+        from whisker_perception import figures as figs
+
+        for name, r in res.items():
+            ok_rate = r['reliability']
+            if ok_rate['n']:
+                png = out / f'reliability_{name}.png'
+                figs.reliability_diagram_from_table(ok_rate, out=png, title=f'{method}, {name.replace("_", " ")}')
+                r['reliability']['png'] = str(png)
+    summary = {'method': method, 'rule': dataclasses.asdict(rule), 'motion_noise': motion_noise,
+               'test_bags': [str(b) for b in test_bags], 'whisks': int(len(data.shape)), 'protocols': res}
+    (out / 'protocols.json').write_text(json.dumps(summary, indent=1))
+    (out / 'protocols.md').write_text(protocols_table(summary))
+    return summary
+
+
+def protocols_table(summary: dict) -> str:
+    """A Markdown table of :func:`evaluate_protocols`' numbers."""
+    rule = summary['rule']
+    lines = [f"{summary['method']}, free response at threshold {rule['threshold']:g}, deadline "
+             f"{rule['deadline_whisks']} whisks{' (forced)' if rule['forced'] else ''}, {summary['whisks']} test whisks\n",
+             '| protocol | sequences | decided | shape accuracy | shape error (mm) | position error (mm) | '
+             'mean whisks | max calibration gap (deciles with >= 50) |',
+             '|---|---|---|---|---|---|---|---|']
+    for name, r in summary['protocols'].items():
+        gap = r['reliability'].get('mce_populated')
+        lines.append(f"| {name.replace('_', ' ')} | {r['sequences']} | {r['decided']:.2f} | {r['shape_accuracy']:.2f} | "
+                     f"{r['shape_error_mm']:.2f} | {r['position_error_mm']:.2f} | {r['mean_whisks']:.1f} | "
+                     f"{'n/a' if gap is None else f'{gap:.2f}'} |")
+    return '\n'.join(lines) + '\n'
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:
@@ -603,16 +700,18 @@ def train_templates(
 def evaluate_templates(
     template_set: templates.TemplateSet | str | Path, test_bags: Sequence[str | Path], *, out_dir: str | Path,
     speed_tol: float = 0.05, radius_tol: float = 0.010, figures: bool = True, progress: bool = True,
+    estimator: str = 'nearest',
 ) -> dict:
-    """Classify every test contact (bags or trial-record files); score, per-trial CSV, error by radius, figures."""
+    """Classify every test contact (bags or trial-record files); score, per-trial CSV, error by radius, figures.
+
+    ``estimator``: ``nearest`` (the paper's) or ``interpolated`` (:meth:`templates.TemplateSet.estimate`)."""
     ts = template_set if isinstance(template_set, templates.TemplateSet) else templates.TemplateSet.load(template_set)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     trials, speeds, radii = labelled_trials(test_bags, half_width=ts.half_width, progress=progress)
-    win, err = ts.classify(trials)
-    ps, pr = ts.speeds[win], ts.radial_distances[win]
+    ps, pr, win, err = ts.estimate(trials, estimator=estimator)
     res: dict[str, Any] = {
-        'template_set': ts.name, 'n_trials': len(trials),
+        'template_set': ts.name, 'estimator': estimator, 'n_trials': len(trials),
         'score': templates.score(ps, pr, speeds, radii, speed_tol=speed_tol, radius_tol=radius_tol),
         'speed_tol': speed_tol, 'radius_tol': radius_tol,
         'mean_speed_error': float(np.mean(np.abs(ps - speeds))),

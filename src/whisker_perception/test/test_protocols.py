@@ -1,0 +1,95 @@
+"""Evaluation protocols on synthetic sweeps with known structure: stationary draws, recorded order,
+half-class offsets; decisions, nulls and reliability as the decision node would make them."""
+
+import numpy as np
+import pytest
+
+from whisker_perception import protocols
+from whisker_perception.classes import ClassTable
+from whisker_perception.stopping import StoppingRule
+from whisker_perception.synthetic import contact_features
+
+STEP = 0.005
+DIAMETERS = (0.03, 0.04, 0.05, 0.06)
+N_POS = 12
+TEMPER = 1.0
+
+
+def sweeps(*, speed: float = 0.0005, noise: float = 0.012, seed: int = 0, repeats: int = 2) -> protocols.TestWhisks:
+    """One sweep per shape and repeat over the whole position range, ``speed`` [m] per whisk;
+    each class scores a whisk by the Gaussian log-density around its centre's features."""
+    rng = np.random.default_rng(seed)
+    span = N_POS * STEP
+    classes = ClassTable(tuple(f'd{round(d * 1000)}' for d in DIAMETERS), DIAMETERS,
+                         tuple((np.arange(N_POS) + 0.5) * STEP))
+    means = contact_features(np.repeat(DIAMETERS, N_POS), np.tile(classes.positions, len(DIAMETERS)),
+                             n_whiskers=8, span=span)
+    ll, shape, disp, sweep = [], [], [], []
+    pos = np.arange(0.0, span - 1e-9, speed)
+    for k, (s, d) in enumerate((s, d) for _ in range(repeats) for s, d in enumerate(DIAMETERS)):
+        obs = contact_features(d, pos, n_whiskers=8, span=span) + rng.normal(0.0, noise, (pos.size, 8))
+        ll.append(-0.5 * (((obs[:, None, :] - means[None]) / noise) ** 2).sum(axis=-1) * TEMPER)
+        shape += [s] * pos.size
+        disp.append(pos)
+        sweep += [k] * pos.size
+    return protocols.TestWhisks(log_lik=np.concatenate(ll), shape=np.array(shape), displacement=np.concatenate(disp),
+                                sweep=np.array(sweep), classes=classes, position_bin=STEP)
+
+
+RULE = StoppingRule(threshold=0.9, deadline_whisks=10)
+
+
+def test_tracking_holds_its_shape_accuracy_in_recorded_order_and_off_centre():
+    data = sweeps()
+    res = protocols.run_protocols(data, RULE, method='tracking', motion_noise=0.0005, n_sequences=3000, seed=1)
+    st, rec, al, off = res['stationary'], res['recorded_order'], res['aligned'], res['off_centre']
+    assert st['decided'] > 0.5 and st['shape_accuracy'] > 0.8, st
+    assert rec['shape_accuracy'] >= st['shape_accuracy'] - 0.10, (rec, st)
+    assert off['shape_error_mm'] <= 1.5 * al['shape_error_mm'] + 0.5, (off, al)
+    assert rec['position_error_mm'] < STEP * 1e3, rec          # continuous, within a class width
+    for r in res.values():
+        assert r['reliability']['n'] == round(r['decided'] * r['sequences'])
+
+
+def test_the_stationary_method_loses_the_shape_when_the_head_moves_and_tracking_does_not():
+    data = sweeps(speed=0.002)          # 2 mm per whisk: a 10-whisk window crosses 4 classes
+    rule = StoppingRule(threshold=0.9, deadline_whisks=10, forced=True)
+    track = protocols.run_protocols(data, rule, method='tracking', protocols=['recorded_order'])['recorded_order']
+    paper = protocols.run_protocols(data, rule, method='lepora2012', protocols=['recorded_order'])['recorded_order']
+    assert track['decided'] == paper['decided'] == 1.0
+    assert track['shape_accuracy'] > paper['shape_accuracy'] + 0.1, (track, paper)
+
+
+def test_nulls_at_the_deadline_unless_forced_and_reproducible_draws():
+    data = sweeps()
+    strict = StoppingRule(threshold=0.999999, deadline_whisks=2)
+    r = protocols.run_protocols(data, strict, n_sequences=500, protocols=['stationary'])['stationary']
+    forced = protocols.run_protocols(data, StoppingRule(threshold=0.999999, deadline_whisks=2, forced=True),
+                                     n_sequences=500, protocols=['stationary'])['stationary']
+    assert r['decided'] < forced['decided'] == 1.0
+    again = protocols.run_protocols(data, strict, n_sequences=500, protocols=['stationary'])['stationary']
+    assert again == r
+
+
+def test_aligned_places_sit_on_class_centres_and_off_centre_ones_on_boundaries():
+    data = sweeps()
+    for offset, where in ((0.0, 0.5), (0.5, 0.0)):
+        seqs = protocols.stationary_sequences(data, n_whisks=5, n_sequences=400, rng=np.random.default_rng(0),
+                                              offset=offset, window=0.001)
+        frac = (data.displacement[seqs.rows] / STEP) % 1.0
+        dist = np.minimum(np.abs(frac - where), 1.0 - np.abs(frac - where))
+        assert dist.max() <= 0.1 + 1e-9                       # within 0.5 mm of the place (0.1 class)
+        assert np.all(np.ptp(data.displacement[seqs.rows], axis=1) <= 0.001 + 1e-12)
+        assert not seqs.moving and np.all(seqs.shifts == 0)
+    paper = protocols.stationary_sequences(data, n_whisks=5, n_sequences=400, rng=np.random.default_rng(0))
+    assert np.all(np.ptp(np.floor(data.displacement[paper.rows] / STEP), axis=1) == 0)   # one class each
+
+
+def test_bad_rules_and_protocols_are_refused():
+    data = sweeps(repeats=1)
+    with pytest.raises(ValueError, match='deadline'):
+        protocols.run_protocols(data, StoppingRule(threshold=0.9, deadline_whisks=0))
+    with pytest.raises(ValueError, match='unknown protocol'):
+        protocols.run_protocols(data, RULE, protocols=['sideways'])
+    with pytest.raises(ValueError, match='method must be'):
+        protocols.run_protocols(data, RULE, method='oracle')

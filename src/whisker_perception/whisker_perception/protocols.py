@@ -1,0 +1,213 @@
+"""Evaluation protocols of the online perception: where a robot works, not only the paper's draws.
+
+Every protocol turns the test whisks of held-out sessions into decision sequences and runs
+them through the method the decision node runs (the tracking filter with its tempered
+likelihoods, or the paper's stationary sequential Bayes), all sequences at once:
+
+* ``stationary``: the paper's protocol. A sequence draws its whisks at random from one class
+  (one shape, one position group); the head does not move between them.
+* ``recorded_order``: windows of consecutive whisks of a sweep as recorded, the head moving by
+  its recorded displacement between whisks (what the demo and the decision node see).
+* ``aligned`` and ``off_centre``: a head held still at one place, aligned with a class centre or
+  half a class off it (on a class boundary of the model): the stationary draws from the whisks
+  within ``window`` (1 mm) of that place. The pair shows what a half-class offset costs.
+
+A sequence that does not reach the threshold within its whisks (the deadline) is null unless
+the rule is forced. Per protocol: decided fraction, shape accuracy, mean shape error [mm],
+mean absolute error of the continuous position [mm] and the reliability table of the decided
+probability (the shape marginal for tracking, the class posterior for the paper's method).
+
+The sequence drawing is seeded, so a protocol's numbers are reproducible.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from whisker_perception import bayes
+from whisker_perception.calibration import reliability_table
+from whisker_perception.classes import ClassTable
+from whisker_perception.stopping import StoppingRule
+from whisker_perception.tracking import filter_sequences, recorded_windows
+
+PROTOCOLS = ('stationary', 'recorded_order', 'aligned', 'off_centre')
+WINDOW = 0.001      # [m] width of the places of the aligned and off-centre protocols
+
+
+@dataclass(frozen=True)
+class TestWhisks:
+    """The test whisks of one or more sweeps, scored once.
+
+    ``log_lik (N, C)`` per-whisk log-likelihoods of the method (tempered for tracking);
+    ``shape (N,)`` true shape index; ``displacement (N,)`` [m] head position along the sweep;
+    ``sweep (N,)`` which recording each whisk belongs to (consecutive within a sweep).
+    """
+
+    log_lik: np.ndarray
+    shape: np.ndarray
+    displacement: np.ndarray
+    sweep: np.ndarray
+    classes: ClassTable
+    position_bin: float
+
+
+@dataclass(frozen=True)
+class SequenceSet:
+    """Sequences of whisk rows, the head's move before each whisk [bins], and the truth."""
+
+    rows: np.ndarray          # (S, n) int
+    shifts: np.ndarray        # (S, n) [position bins]
+    shape: np.ndarray         # (S,) true shape index
+    moving: bool              # the head moves along the sequence (truth: the deciding whisk's position)
+
+
+def _groups(data: TestWhisks, offset: float, window: float | None) -> np.ndarray:
+    """Position group of each whisk (-1: in none). ``window`` None: bins of ``position_bin``
+    (the model's classes for ``offset`` 0); else the whisks within ``window / 2`` of each class
+    centre moved by ``offset`` bins (0.5: the class boundaries)."""
+    x = data.displacement / data.position_bin - offset
+    if window is None:
+        return np.floor(x).astype(np.int64)
+    place = np.floor(x)
+    near = np.abs(x - place - 0.5) <= 0.5 * window / data.position_bin
+    return np.where(near, place, -1).astype(np.int64)
+
+
+def stationary_sequences(data: TestWhisks, *, n_whisks: int, n_sequences: int, rng: np.random.Generator,
+                         offset: float = 0.0, window: float | None = None) -> SequenceSet:
+    """Draws within one (shape, position group) each, with replacement, the head still.
+
+    Groups as :func:`_groups`: the model's classes (``offset`` 0, ``window`` None), or narrow
+    places at the class centres (0) or boundaries (0.5). Groups with fewer than 2 whisks are
+    not drawn from.
+    """
+    groups = _groups(data, offset, window)
+    keys = np.stack([data.shape, groups], axis=1)
+    uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
+    members = [np.flatnonzero(inverse == k) for k in range(len(uniq))]
+    usable = [k for k, m in enumerate(members) if m.size >= 2 and uniq[k, 1] >= 0]
+    if not usable:
+        raise ValueError('no position group holds two test whisks')
+    pick = rng.choice(np.array(usable), size=n_sequences)
+    rows = np.stack([rng.choice(members[k], size=n_whisks) for k in pick])
+    return SequenceSet(rows=rows, shifts=np.zeros(rows.shape), shape=data.shape[rows[:, 0]], moving=False)
+
+
+def recorded_sequences(data: TestWhisks, *, n_whisks: int, stride: int = 1) -> SequenceSet:
+    """Windows of ``n_whisks`` consecutive whisks of each sweep, with their recorded moves."""
+    rows, shifts = recorded_windows(data.sweep, data.displacement, length=n_whisks, stride=stride,
+                                    step=data.position_bin)
+    return SequenceSet(rows=rows, shifts=shifts, shape=data.shape[rows[:, 0]], moving=True)
+
+
+@dataclass(frozen=True)
+class SequenceDecisions:
+    """One decision per sequence: at which whisk (-1: null), the shape, its probability, the position."""
+
+    whisk: np.ndarray             # (S,) index of the deciding whisk, -1 for null
+    shape: np.ndarray             # (S,) decided shape index, -1 for null
+    probability: np.ndarray       # (S,) the probability the rule decided on
+    position_mean: np.ndarray     # (S,) [m] continuous position at the decision (NaN for null)
+    true_shape: np.ndarray
+    true_position: np.ndarray     # (S,) [m] the head's position at the decision (see decide_sequences)
+
+
+def decide_sequences(data: TestWhisks, seqs: SequenceSet, rule: StoppingRule, *, method: str,
+                     motion_noise: float) -> SequenceDecisions:
+    """Run every sequence through ``method``'s filter and stop it by ``rule`` (free response).
+
+    ``tracking``: the filter moves the posterior by each recorded shift with ``motion_noise``
+    [m] per whisk and the rule watches the shape marginal; ``lepora2012``: stationary Bayes (no
+    shift) and the rule watches the class posterior (the paper). The sequence's length is the
+    deadline. The true position is the deciding (or last) whisk's displacement when the head
+    moves, else the mean displacement of the sequence's whisks (one group, drawn at random).
+    """
+    cls = data.classes
+    n_seq, n = seqs.rows.shape
+    if method == 'tracking':
+        log_post = filter_sequences(data.log_lik, seqs.rows, seqs.shifts, n_shapes=cls.n_shapes,
+                                    sigma_bins=motion_noise / data.position_bin)
+    elif method == 'lepora2012':
+        log_post = np.empty((n_seq, n, len(cls)))
+        lp = np.tile(bayes.uniform_log_prior(len(cls)), (n_seq, 1))
+        for k in range(n):
+            lp, _ = bayes.update(lp, data.log_lik[seqs.rows[:, k]])
+            log_post[:, k] = lp
+    else:
+        raise ValueError(f'method must be tracking or lepora2012, got {method!r}')
+    post = np.exp(log_post).reshape(n_seq, n, cls.n_shapes, cls.n_positions)
+    watched = post.sum(axis=3) if method == 'tracking' else post.reshape(n_seq, n, -1)
+    best = watched.max(axis=2)
+    crossed = best > rule.threshold
+    first = np.where(crossed.any(axis=1), crossed.argmax(axis=1), -1)
+    if rule.forced:
+        first = np.where(first < 0, n - 1, first)
+    at = np.where(first < 0, n - 1, first)
+    idx = np.arange(n_seq)
+    p_at = post[idx, at]                                        # (S, shapes, positions)
+    shape_marginal = p_at.sum(axis=2)
+    if method == 'tracking':
+        shape = shape_marginal.argmax(axis=1)
+        prob = shape_marginal[idx, shape]
+        pos_p = p_at.sum(axis=1)
+        position = pos_p @ np.asarray(cls.positions, dtype=np.float64)
+    else:
+        flat = p_at.reshape(n_seq, -1)
+        c = flat.argmax(axis=1)
+        shape = cls.shape_index[c]
+        prob = flat[idx, c]
+        position = cls.centre_positions[c]
+    null = first < 0
+    return SequenceDecisions(
+        whisk=first, shape=np.where(null, -1, shape), probability=np.where(null, np.nan, prob),
+        position_mean=np.where(null, np.nan, position), true_shape=seqs.shape,
+        true_position=(data.displacement[seqs.rows[idx, at]] if seqs.moving
+                       else data.displacement[seqs.rows].mean(axis=1)))
+
+
+def summarise(d: SequenceDecisions, classes: ClassTable, *, min_count: int = 50) -> dict:
+    """Decided fraction, shape accuracy and error [mm], position error [mm], whisks, reliability."""
+    named = d.whisk >= 0
+    diam = np.asarray(classes.shape_diameters, dtype=np.float64)
+    out: dict = {'sequences': int(d.whisk.size), 'decided': float(named.mean())}
+    if not named.any():
+        return {**out, 'shape_accuracy': math.nan, 'shape_error_mm': math.nan, 'position_error_mm': math.nan,
+                'mean_whisks': math.nan, 'reliability': reliability_table([], [], min_count=min_count)}
+    ok = d.shape[named] == d.true_shape[named]
+    return {
+        **out,
+        'shape_accuracy': float(ok.mean()),
+        'shape_error_mm': float(np.mean(np.abs(diam[d.shape[named]] - diam[d.true_shape[named]])) * 1e3),
+        'position_error_mm': float(np.mean(np.abs(d.position_mean[named] - d.true_position[named])) * 1e3),
+        'mean_whisks': float(np.mean(d.whisk[named] + 1)),
+        'reliability': reliability_table(d.probability[named], ok, min_count=min_count),
+    }
+
+
+def run_protocols(data: TestWhisks, rule: StoppingRule, *, method: str = 'tracking', motion_noise: float = 0.0005,
+                  n_sequences: int = 5000, seed: int = 0, protocols: Sequence[str] = PROTOCOLS
+                  ) -> dict[str, dict]:
+    """Every protocol's :func:`summarise`, sequences as long as the rule's deadline (>= 1 whisk)."""
+    unknown = [p for p in protocols if p not in PROTOCOLS]
+    if unknown:
+        raise ValueError(f'unknown protocol(s) {unknown}: expected some of {PROTOCOLS}')
+    if rule.paradigm != 'free_response' or rule.deadline_whisks < 1:
+        raise ValueError('the protocols need a free-response rule with a deadline (deadline_whisks >= 1)')
+    n = int(rule.deadline_whisks)
+    rng = np.random.default_rng(seed)
+    out = {}
+    for name in protocols:
+        if name == 'recorded_order':
+            seqs = recorded_sequences(data, n_whisks=n)
+        elif name == 'stationary':
+            seqs = stationary_sequences(data, n_whisks=n, n_sequences=n_sequences, rng=rng)
+        else:
+            seqs = stationary_sequences(data, n_whisks=n, n_sequences=n_sequences, rng=rng, window=WINDOW,
+                                        offset=0.5 if name == 'off_centre' else 0.0)
+        decisions = decide_sequences(data, seqs, rule, method=method, motion_noise=motion_noise)
+        out[name] = summarise(decisions, data.classes)
+    return out
