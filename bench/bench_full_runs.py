@@ -4,9 +4,8 @@
     python bench/bench_full_runs.py --run lepora2012  # run that full experiment (one session seed) and time it
 
 Collect (the default): reads the timing every replicate of a committed full run wrote into its
-``summary.json`` (docs/results/<experiment>/ and its replicate_<r>/ folders, or for evans2010 the
-calibration run in docs/results/calibration/evans2010_scale_2/: wall time of the
-simulation runs on this machine's cores, worker seconds) and writes bench/results/full_runs.json
+``summary.json`` (docs/results/<experiment>/ and its replicate_<r>/ folders: wall time of the
+simulation runs on this machine's cores, as measured when they ran, worker seconds) and writes bench/results/full_runs.json
 and full_runs.md beside the targets (2 cores: lepora2012 under 20 min, evans2010 under 60 min).
 ``--run`` times a fresh full run into a temporary folder instead (minutes to an hour).
 """
@@ -24,15 +23,9 @@ ROOT = Path(__file__).resolve().parents[1]
 TARGET_MIN = {'lepora2012': 20.0, 'evans2010': 60.0}
 
 
-#: Committed full runs other than the fidelity runs, timed the same way (the stage rig's calibration run).
-OTHER_RUNS = {'evans2010': ROOT / 'docs' / 'results' / 'calibration' / 'evans2010_scale_2'}
-
-
 def collect(experiment: str) -> dict | None:
     """The timings of the committed full run of ``experiment`` (None if there is none)."""
     base = ROOT / 'docs' / 'results' / experiment
-    if not (base / 'summary.json').is_file() and experiment in OTHER_RUNS:
-        base = OTHER_RUNS[experiment]
     summaries = [base / 'summary.json'] + sorted(base.glob('replicate_*/summary.json'))
     reps = []
     for path in summaries:
@@ -43,12 +36,14 @@ def collect(experiment: str) -> dict | None:
         if s.get('variant') != 'full':
             continue
         analysis = sum(float(t.get(k, 0.0)) for k in ('train_s', 'evaluate_s', 'classify_s'))
-        reps.append({'summary': str(path.relative_to(ROOT)), 'wall_s': t.get('wall_s'), 'worker_s': t.get('worker_s'),
+        # A report analysed again from finished runs: the runs' wall time as their done markers recorded it.
+        wall = t.get('wall_s') if t.get('runs_executed') else t.get('recorded_wall_s')
+        reps.append({'summary': str(path.relative_to(ROOT)), 'wall_s': wall, 'worker_s': t.get('worker_s'),
                      'jobs': t.get('jobs'), 'analysis_s': analysis, 'runs_executed': t.get('runs_executed'),
                      'runs_skipped': t.get('runs_skipped'), 'code': s.get('code', {}).get('code_version')})
     if not reps:
         return None
-    measured = [r for r in reps if r['wall_s'] and r['runs_executed']]
+    measured = [r for r in reps if r['wall_s']]
     minutes = [(r['wall_s'] + r['analysis_s']) / 60.0 for r in measured]
     return {'experiment': experiment, 'replicates': reps,
             'full_run_min': (sum(minutes) / len(minutes)) if minutes else None,

@@ -69,6 +69,21 @@ def default_dirs(name: str, variant: str) -> tuple[Path, Path]:
     return root / 'bags' / name / variant, root / 'results' / name / variant
 
 
+def _recorded_span(records: list[dict]) -> float | None:
+    """Seconds from the first run's start to the last run's end, by the done markers' times."""
+    import datetime as dt
+
+    ends, starts = [], []
+    for r in records:
+        try:
+            end = dt.datetime.strptime(r['finished'], '%Y-%m-%dT%H:%M:%S%z').timestamp()
+        except (KeyError, TypeError, ValueError):
+            return None
+        ends.append(end)
+        starts.append(end - float(r['wall_s']))
+    return max(ends) - min(starts) if ends else None
+
+
 def execution_timing(
     module: ModuleType,
     summary: ExecutionSummary,
@@ -78,7 +93,11 @@ def execution_timing(
     config_path: str | None,
     overrides: dict,
 ) -> dict[str, Any]:
-    """Measured cost of the runs and the estimate for the full variant on this machine's cores."""
+    """Measured cost of the runs and the estimate for the full variant on this machine's cores.
+
+    ``wall_s`` is this call's; ``recorded_wall_s`` the span the runs' done markers record, from
+    the first run's start to the last one's end (what the runs cost when they were executed,
+    also when this call only resumed finished runs to analyse them again)."""
     records = list(summary.records.values())
     worker = sum(r['wall_s'] for r in records)
     simulated = sum(float(r['stats'].get('sim_seconds_total', 0.0)) for r in records)
@@ -89,6 +108,9 @@ def execution_timing(
         'wall_s': wall_s,
         'worker_s': worker,
     }
+    span = _recorded_span(records)
+    if span is not None:
+        timing['recorded_wall_s'] = span
     if simulated > 0:
         rate = worker / simulated
         full = load_experiment_config(module.EXPERIMENT, 'full', path=config_path, overrides=overrides)
