@@ -200,7 +200,7 @@ def estimator_section(results: list[dict[str, Any]], tol: dict[str, Any]) -> str
         for subset, name in ((r, 'all test trials'), (r['off_grid'], 'off-grid')):
             nearest = subset if subset is r else subset['nearest']
             inter = r['interpolated'] if subset is r else subset['interpolated']
-            n = len(r['predicted_speed']) if subset is r else nearest['n']
+            n = inter['n']
             if not n:
                 continue
             rows.append([r['name'], name, n, nearest['score'], inter['score'],
