@@ -137,6 +137,9 @@ def calibrate(experiment: str, *, quick: bool, scales: Sequence[float], replicat
     out = out or (root / ('docs/results/calibration' if not quick else 'results/calibration'))
     work = root / 'results' / 'calibration' / experiment / variant
     source = default_variability_path()
+    from whisker_bringup.experiments import provenance
+
+    code = provenance.code_version()        # before the runs: what they ran (the scale is written after)
     values, spreads = [], []
     for s in scales:
         variability = work / f'scale_{s:g}' / 'variability.yaml'
@@ -163,9 +166,6 @@ def calibrate(experiment: str, *, quick: bool, scales: Sequence[float], replicat
     else:
         scale, bracketed = solve_scale(scales, values, target)
     out.mkdir(parents=True, exist_ok=True)
-    from whisker_bringup.experiments import provenance
-
-    code = provenance.code_version()
     note = (f'calibrate {experiment} ({variant}), scales {list(scales)}, {replicates} session seed(s), '
             f'code {code.get("code_version")}')
     if write:
@@ -179,7 +179,7 @@ def calibrate(experiment: str, *, quick: bool, scales: Sequence[float], replicat
               'code_version': code.get('code_version')}
     (out / f'{experiment}.json').write_text(json.dumps(record, indent=1))
     plot_fit(scales, values, spreads, target=target, scale=scale, quantity=quantity, path=out / f'{experiment}.png',
-             title=f'{experiment} ({variant}): calibration of the session variability')
+             title=f'{experiment} ({variant}): calibration of the {rig} rig')
     return record
 
 
