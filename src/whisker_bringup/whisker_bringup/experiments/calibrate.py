@@ -124,8 +124,13 @@ def plot_fit(scales: Sequence[float], values: Sequence[float], spreads: Sequence
 
 
 def calibrate(experiment: str, *, quick: bool, scales: Sequence[float], replicates: int, jobs: int | None,
-              write: bool, out: Path | None = None, progress: bool | None = None) -> dict[str, Any]:
-    """Run ``experiment`` at each scale, fit the scale, write it (``write``) and the fit's PNG/JSON."""
+              write: bool, out: Path | None = None, progress: bool | None = None,
+              report: Path | None = None) -> dict[str, Any]:
+    """Run ``experiment`` at each scale, fit the scale, write it (``write``) and the fit's PNG/JSON.
+
+    Each scale's report goes to ``results/calibration/<experiment>/<variant>/scale_<s>/report``;
+    ``report`` puts the LAST scale's there instead (a confirmed scale's runs are the experiment's
+    full runs at that scale: their report can go where the experiment's reports are kept)."""
     from whisker_sim.variability import default_variability_path, load_profile
 
     variant = 'quick' if quick else 'full'
@@ -149,7 +154,7 @@ def calibrate(experiment: str, *, quick: bool, scales: Sequence[float], replicat
         result = run_experiment(
             experiment, quick=quick, jobs=jobs, replicates=replicates, progress=progress,
             bags=root / 'bags' / 'calibration' / experiment / variant / f'scale_{s:g}',
-            out=work / f'scale_{s:g}' / 'report',
+            out=report if report is not None and s == scales[-1] else work / f'scale_{s:g}' / 'report',
             overrides={'variability': {'profile': PROFILE, 'file': str(variability)}})
         if result.fidelity is None:
             raise RuntimeError(f'calibration run at scale {s:g} did not finish; run the command again to resume')
@@ -194,6 +199,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument('--no-write', action='store_true', help='do not write the fitted scale into variability.yaml')
     p.add_argument('--out', help='where the fit (JSON, PNG) goes (default: docs/results/calibration, quick: '
                                  'results/calibration)')
+    p.add_argument('--report', help="where the last scale's experiment report goes (default: "
+                                    'results/calibration/<name>/<variant>/scale_<s>/report)')
     args = p.parse_args(argv)
     if any(not (s > 0 and math.isfinite(s)) for s in args.scales):
         print(f'calibrate: --scales must be positive numbers, got {args.scales}', file=sys.stderr)
@@ -203,7 +210,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         record = calibrate(args.name, quick=args.quick, scales=args.scales, replicates=args.replicates,
-                           jobs=args.jobs, write=not args.no_write, out=Path(args.out) if args.out else None)
+                           jobs=args.jobs, write=not args.no_write, out=Path(args.out) if args.out else None,
+                           report=Path(args.report) if args.report else None)
     except (ConfigError, ValueError, RuntimeError) as exc:
         print(f'calibrate {args.name}: {exc}', file=sys.stderr)
         return 1

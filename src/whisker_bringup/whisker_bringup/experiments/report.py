@@ -63,12 +63,18 @@ def cost_section(timing: dict[str, Any], *, unit: str) -> str:
 
 
 def provenance_section(config: dict[str, Any], bags_root: Path, out_dir: Path, code: dict[str, str]) -> str:
-    rel = os.path.relpath(bags_root, out_dir)
+    from whisker_bringup.experiments.pipeline import workspace_root
+
+    rel = os.path.relpath(Path(bags_root).resolve(), Path(out_dir).resolve())
+    try:       # named from the workspace root (the same on every machine), else as given
+        shown = Path(bags_root).resolve().relative_to(workspace_root().resolve())
+    except ValueError:
+        shown = Path(bags_root)
     robot = config['variability']
     return (
         f'Code `{code["code_version"]}` (commit `{code["code_commit"]}`), variant `{config["variant"]}`, '
         f'seed {config["seed"]}; simulated robot: variability profile `{robot["profile"]}`, robot seed '
-        f'{robot["robot_seed"]}. Data: the bags under [`{bags_root}`]({rel}); each carries its seed, '
+        f'{robot["robot_seed"]}. Data: the bags under [`{shown}`]({rel}); each carries its seed, '
         'configuration, code version and its session\'s variability draws in its custom metadata '
         '(`metadata.yaml`, `custom_data`).\n'
     )
