@@ -21,11 +21,11 @@ decision:
   ros__parameters:
     use_sim_time: true
     paradigm: free_response
-    # The tracking method's posteriors are tempered to be calibrated, and the threshold is on the
-    # joint (shape, position) class: 0.5 decides about half of the time within the 10-whisk
-    # deadline (10 mm of the sweep), with the shape right in most decisions (measured on session
-    # 900: 12 of 25 decided, 10 of them the right shape, position error 1.1 mm; at 0.2 every
-    # decision is made after about 3 whisks but the shape is right in under half).
+    # The tracking method's posteriors are tempered to be calibrated, and its threshold is on the
+    # shape marginal (the position is reported continuously). With the reference model (2.5 mm
+    # classes) 0.5 decides 36 of 42 times within the 10-whisk deadline (5 mm of the sweep), the
+    # shape right in 31 of them, the continuous position 0.6 mm from the truth (session 900).
+    # The joint (shape, position) posterior with 5 mm classes decided 12 of 25 times.
     threshold: 0.5
     deadline_whisks: 10
     forced: false

@@ -202,6 +202,7 @@ def test_the_committed_reference_model_is_calibrated_across_sessions():
 
     ref = Path(__file__).resolve().parents[3] / 'bags' / 'reference' / 'lepora2012_model.npz'
     m = HistogramModel.load(ref)
-    assert m.n_classes == 120 and m.temperature is not None and 0 < m.temperature < 1
+    assert m.n_classes == 6 * m.classes.n_positions and m.temperature is not None and 0 < m.temperature < 1
     assert m.bandwidth > 0.0
+    assert m.metadata['position_bin'] == 0.0025 and m.classes.n_positions == 40
     TemperedLikelihood(m)
