@@ -175,7 +175,6 @@ def write_lepora_report(
     comp = summary['paper_comparison']
     rows = [[label, PAPER_LEPORA.get(key, '—'), comp.get(key)] for key, label in LEPORA_ROWS]
     parts.append(table(['quantity', 'paper', 'simulation'], rows))
-    parts.append(estimator_section(summary['results'], tol))
     parts.append('\n## Trends of the paper, checked\n')
     parts.append(table(['trend', 'holds'], [[k.replace('_', ' '), v] for k, v in summary['trends'].items()]))
     parts.append('\n' + cost_section(summary['timing'], unit='run'))
