@@ -56,7 +56,10 @@ def test_contact_percept_per_trial_with_radial_distance_and_speed(template_file,
     probe.subscribe('xy_stage/state', StageState)
     probe.subscribe('mi/contact', ContactEvent, qos=COMMAND)
     probe.subscribe('perception/contact_percept', ContactPercept, qos=COMMAND)
-    graph.start('whisker_sim', 'sim', params={'rig': 'stage', 'real_time_factor': RTF, 'marker_rate': 0.0})
+    # The ideal robot, as the templates' direct-path trials: this test is about the node (it must
+    # classify as the offline tools do), not about the calibrated robot's trial-to-trial creep.
+    graph.start('whisker_sim', 'sim', params={'rig': 'stage', 'real_time_factor': RTF, 'marker_rate': 0.0,
+                                             'variability_profile': 'ideal'})
     graph.start('xy_stage', 'xy_stage', params={'use_sim_time': True})
     graph.start('xy_stage', 'mi_controller', params={'use_sim_time': True})
     graph.start('whisker_perception', 'template_classifier',

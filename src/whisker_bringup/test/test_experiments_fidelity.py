@@ -87,8 +87,9 @@ def test_write_scale_changes_only_that_rig_of_that_profile(tmp_path):
     path = tmp_path / 'variability.yaml'
     shutil.copyfile(default_variability_path(), path)
     before = path.read_text()
+    stage = load_profile('realistic', path).calibration['stage']
     calibrate.write_scale(path, profile='realistic', rig='g1', scale=1.2345678, fitted_note='test fit')
-    assert load_profile('realistic', path).calibration == {'g1': 1.235, 'stage': 1.0}
+    assert load_profile('realistic', path).calibration == {'g1': 1.235, 'stage': stage}
     assert load_profile('ideal', path).calibration == {'g1': 1.0, 'stage': 1.0}
     calibrate.write_scale(path, profile='realistic', rig='g1', scale=0.5, fitted_note='again')
     after = path.read_text()

@@ -39,8 +39,8 @@ def test_tracking_model_is_calibrated_across_the_sessions_and_saved_as_format_2(
                                                                        model.position_axis)
     assert len(back.metadata['sessions']) == 2 and back.metadata['method'] == 'tracking'
     json.dumps(back.metadata)
-    # the paper's model of the same bags: no bandwidth, no temperature, the same classes and histograms
-    paper = training.train_model(bags['sessions'], progress=False)
+    # the paper's model of the same bags and classes: no bandwidth, no temperature, the same histograms
+    paper = training.train_model(bags['sessions'], progress=False, position_bin=training.TRACKING_POSITION_BIN)
     assert (paper.bandwidth, paper.temperature) == (0.0, None) and paper.classes == model.classes
     np.testing.assert_allclose(paper.prob, model.prob)
 

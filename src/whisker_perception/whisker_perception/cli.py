@@ -78,7 +78,7 @@ def train_tracking_main(argv: list[str] | None = None) -> int:
     ap.add_argument('--axes', default='xy', choices=['x', 'y', 'xy'], help='Hall axes used as channels')
     ap.add_argument('--bin-width', type=float, default=0.001, help='[V] histogram bin width (1 mV)')
     ap.add_argument('--smoothing', type=float, default=1e-3, help='uniform mixture weight for empty bins')
-    ap.add_argument('--position-bin', type=float, default=0.0025,
+    ap.add_argument('--position-bin', type=float, default=training.TRACKING_POSITION_BIN,
                     help="[m] width of a position class (2.5 mm: half the paper's groups, so a head between "
                          'two of them is still near a trained one)')
     ap.add_argument('--positions', type=int, default=None, help='number of position groups (default: auto)')

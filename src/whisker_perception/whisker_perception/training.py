@@ -166,6 +166,11 @@ def train_model(
     return model
 
 
+#: [m] Position classes of the tracking method's models: half the paper's 5 mm groups, so a head
+#: between two of the paper's groups is still near a trained class (bags/README.md, reference model).
+TRACKING_POSITION_BIN = 0.0025
+
+
 def train_tracking_model(
     sessions: Sequence[Sequence[str | Path]],
     *,
@@ -173,7 +178,7 @@ def train_tracking_model(
     axes: Sequence[int] = (0, 1),
     bin_width: float = 0.001,
     smoothing: float = 1e-3,
-    position_bin: float = 0.005,
+    position_bin: float = TRACKING_POSITION_BIN,
     n_positions: int | None = None,
     bandwidths: Sequence[float] = calibration.DEFAULT_BANDWIDTHS,
     default_bandwidth: float = DEFAULT_BANDWIDTH,
@@ -403,30 +408,35 @@ def test_whisks(model: HistogramModel | str | Path, bags: Sequence[str | Path], 
                 protraction_joint: str | None = None, progress: bool = True):
     """The whisks of test bags scored once for ``method`` (:class:`whisker_perception.protocols.TestWhisks`):
     tempered smoothed log-likelihoods (tracking) or eq. 5 (lepora2012), true shape (the model's
-    diameter within 0.5 mm; other whisks are skipped), displacement along the sweep, and the bag
-    each whisk came from. A bag's whisks stay in recorded order."""
+    diameter within 0.5 mm; -1 for an object between the trained diameters, whose whisks serve
+    the ``between_shapes`` protocol; objects outside the trained range are skipped), true
+    diameter, displacement along the sweep, and the bag each whisk came from. A bag's whisks stay
+    in recorded order."""
     from whisker_perception.likelihood import TemperedLikelihood
     from whisker_perception.protocols import TestWhisks
 
     model = _as_model(model)
     score = TemperedLikelihood(model).log_likelihood if method == 'tracking' else model.log_likelihood
     diam = np.asarray(model.classes.shape_diameters)
-    ll, shape, disp, sweep = [], [], [], []
+    ll, shape, disp, sweep, true_d = [], [], [], [], []
     for b, (data, ws) in enumerate(_bag_whisks(bags, protraction_joint, progress, 'test')):
         model.check_whiskers(data.whisker_names, source=f'model for {data.path}')
         for w in ws:
             s = int(np.argmin(np.abs(diam - w.diameter)))
             if abs(diam[s] - w.diameter) > 5e-4:
-                continue
+                if not diam.min() < w.diameter < diam.max():
+                    continue
+                s = -1
             ll.append(score(w.samples))
             shape.append(s)
             disp.append(w.displacement)
             sweep.append(b)
-    if not ll:
+            true_d.append(w.diameter)
+    if not any(s >= 0 for s in shape):
         raise ValueError('no test whisk is of a shape of the model')
     return TestWhisks(log_lik=np.array(ll), shape=np.array(shape, dtype=np.int64), displacement=np.array(disp),
                       sweep=np.array(sweep, dtype=np.int64), classes=model.classes,
-                      position_bin=float(model.metadata.get('position_bin', 0.005)))
+                      position_bin=float(model.metadata.get('position_bin', 0.005)), diameter=np.array(true_d))
 
 
 def evaluate_protocols(
@@ -480,7 +490,9 @@ def protocols_table(summary: dict) -> str:
              '|---|---|---|---|---|---|---|---|']
     for name, r in summary['protocols'].items():
         gap = r['reliability'].get('mce_populated')
-        lines.append(f"| {name.replace('_', ' ')} | {r['sequences']} | {r['decided']:.2f} | {r['shape_accuracy']:.2f} | "
+        acc = (f"{r['shape_accuracy']:.2f}" if 'neighbour_rate' not in r
+               else f"{r['neighbour_rate']:.2f} name a trained neighbour")
+        lines.append(f"| {name.replace('_', ' ')} | {r['sequences']} | {r['decided']:.2f} | {acc} | "
                      f"{r['shape_error_mm']:.2f} | {r['position_error_mm']:.2f} | {r['mean_whisks']:.1f} | "
                      f"{'n/a' if gap is None else f'{gap:.2f}'} |")
     return '\n'.join(lines) + '\n'
