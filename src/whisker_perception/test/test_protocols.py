@@ -15,25 +15,29 @@ N_POS = 12
 TEMPER = 1.0
 
 
-def sweeps(*, speed: float = 0.0005, noise: float = 0.012, seed: int = 0, repeats: int = 2) -> protocols.TestWhisks:
+def sweeps(*, speed: float = 0.0005, noise: float = 0.012, seed: int = 0, repeats: int = 2,
+           untrained: tuple[float, ...] = ()) -> protocols.TestWhisks:
     """One sweep per shape and repeat over the whole position range, ``speed`` [m] per whisk;
-    each class scores a whisk by the Gaussian log-density around its centre's features."""
+    each class scores a whisk by the Gaussian log-density around its centre's features. Sweeps of
+    the ``untrained`` diameters follow (shape -1)."""
     rng = np.random.default_rng(seed)
     span = N_POS * STEP
     classes = ClassTable(tuple(f'd{round(d * 1000)}' for d in DIAMETERS), DIAMETERS,
                          tuple((np.arange(N_POS) + 0.5) * STEP))
     means = contact_features(np.repeat(DIAMETERS, N_POS), np.tile(classes.positions, len(DIAMETERS)),
                              n_whiskers=8, span=span)
-    ll, shape, disp, sweep = [], [], [], []
+    ll, shape, disp, sweep, diam = [], [], [], [], []
     pos = np.arange(0.0, span - 1e-9, speed)
-    for k, (s, d) in enumerate((s, d) for _ in range(repeats) for s, d in enumerate(DIAMETERS)):
+    runs = [(s, d) for _ in range(repeats) for s, d in enumerate(DIAMETERS)] + [(-1, d) for d in untrained]
+    for k, (s, d) in enumerate(runs):
         obs = contact_features(d, pos, n_whiskers=8, span=span) + rng.normal(0.0, noise, (pos.size, 8))
         ll.append(-0.5 * (((obs[:, None, :] - means[None]) / noise) ** 2).sum(axis=-1) * TEMPER)
         shape += [s] * pos.size
         disp.append(pos)
         sweep += [k] * pos.size
+        diam += [d] * pos.size
     return protocols.TestWhisks(log_lik=np.concatenate(ll), shape=np.array(shape), displacement=np.concatenate(disp),
-                                sweep=np.array(sweep), classes=classes, position_bin=STEP)
+                                sweep=np.array(sweep), classes=classes, position_bin=STEP, diameter=np.array(diam))
 
 
 RULE = StoppingRule(threshold=0.9, deadline_whisks=10)
@@ -93,3 +97,15 @@ def test_bad_rules_and_protocols_are_refused():
         protocols.run_protocols(data, RULE, protocols=['sideways'])
     with pytest.raises(ValueError, match='method must be'):
         protocols.run_protocols(data, RULE, method='oracle')
+
+
+def test_between_shapes_name_a_trained_neighbour_and_keep_the_other_protocols_to_trained_shapes():
+    data = sweeps(untrained=(0.045, 0.055))
+    res = protocols.run_protocols(data, RULE, n_sequences=1000, seed=1)
+    between = res['between_shapes']
+    assert between['decided'] > 0.3 and between['neighbour_rate'] > 0.8, between
+    assert 4.0 <= between['shape_error_mm'] <= 7.0, between      # 5 mm from either neighbour
+    assert np.isnan(between['shape_accuracy'])
+    plain = protocols.run_protocols(sweeps(), RULE, n_sequences=1000, seed=1)
+    assert 'between_shapes' not in plain
+    assert res['stationary'] == plain['stationary'] and res['recorded_order'] == plain['recorded_order']

@@ -11,6 +11,10 @@ likelihoods, or the paper's stationary sequential Bayes), all sequences at once:
 * ``aligned`` and ``off_centre``: a head held still at one place, aligned with a class centre or
   half a class off it (on a class boundary of the model): the stationary draws from the whisks
   within ``window`` (1 mm) of that place. The pair shows what a half-class offset costs.
+* ``between_shapes``: recorded-order windows over objects whose diameter lies between the
+  trained ones. No answer is right; a good one names a neighbouring trained diameter, so the
+  shape error is measured against the true diameter and ``neighbour_rate`` counts decisions
+  naming one of the two trained diameters around it.
 
 A sequence that does not reach the threshold within its whisks (the deadline) is null unless
 the rule is forced. Per protocol: decided fraction, shape accuracy, mean shape error [mm],
@@ -24,7 +28,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -34,7 +38,7 @@ from whisker_perception.classes import ClassTable
 from whisker_perception.stopping import StoppingRule
 from whisker_perception.tracking import filter_sequences, recorded_windows
 
-PROTOCOLS = ('stationary', 'recorded_order', 'aligned', 'off_centre')
+PROTOCOLS = ('stationary', 'recorded_order', 'aligned', 'off_centre', 'between_shapes')
 WINDOW = 0.001      # [m] width of the places of the aligned and off-centre protocols
 
 
@@ -43,8 +47,10 @@ class TestWhisks:
     """The test whisks of one or more sweeps, scored once.
 
     ``log_lik (N, C)`` per-whisk log-likelihoods of the method (tempered for tracking);
-    ``shape (N,)`` true shape index; ``displacement (N,)`` [m] head position along the sweep;
-    ``sweep (N,)`` which recording each whisk belongs to (consecutive within a sweep).
+    ``shape (N,)`` true shape index (-1: a diameter the model was not trained on);
+    ``displacement (N,)`` [m] head position along the sweep; ``sweep (N,)`` which recording each
+    whisk belongs to (consecutive within a sweep); ``diameter (N,)`` [m] the true diameter
+    (default: the shape's).
     """
 
     log_lik: np.ndarray
@@ -53,6 +59,18 @@ class TestWhisks:
     sweep: np.ndarray
     classes: ClassTable
     position_bin: float
+    diameter: np.ndarray | None = None
+
+    def true_diameter(self) -> np.ndarray:
+        if self.diameter is not None:
+            return np.asarray(self.diameter, dtype=np.float64)
+        return np.asarray(self.classes.shape_diameters, dtype=np.float64)[self.shape]
+
+    def subset(self, mask: np.ndarray) -> TestWhisks:
+        """The whisks where ``mask`` holds, in their order."""
+        return replace(self, log_lik=self.log_lik[mask], shape=self.shape[mask],
+                       displacement=self.displacement[mask], sweep=self.sweep[mask],
+                       diameter=self.true_diameter()[mask])
 
 
 @dataclass(frozen=True)
@@ -112,8 +130,9 @@ class SequenceDecisions:
     shape: np.ndarray             # (S,) decided shape index, -1 for null
     probability: np.ndarray       # (S,) the probability the rule decided on
     position_mean: np.ndarray     # (S,) [m] continuous position at the decision (NaN for null)
-    true_shape: np.ndarray
+    true_shape: np.ndarray        # (S,) -1 for a diameter the model was not trained on
     true_position: np.ndarray     # (S,) [m] the head's position at the decision (see decide_sequences)
+    true_diameter: np.ndarray     # (S,) [m]
 
 
 def decide_sequences(data: TestWhisks, seqs: SequenceSet, rule: StoppingRule, *, method: str,
@@ -166,7 +185,8 @@ def decide_sequences(data: TestWhisks, seqs: SequenceSet, rule: StoppingRule, *,
         whisk=first, shape=np.where(null, -1, shape), probability=np.where(null, np.nan, prob),
         position_mean=np.where(null, np.nan, position), true_shape=seqs.shape,
         true_position=(data.displacement[seqs.rows[idx, at]] if seqs.moving
-                       else data.displacement[seqs.rows].mean(axis=1)))
+                       else data.displacement[seqs.rows].mean(axis=1)),
+        true_diameter=data.true_diameter()[seqs.rows[:, 0]])
 
 
 def summarise(d: SequenceDecisions, classes: ClassTable, *, min_count: int = 50) -> dict:
@@ -177,11 +197,19 @@ def summarise(d: SequenceDecisions, classes: ClassTable, *, min_count: int = 50)
     if not named.any():
         return {**out, 'shape_accuracy': math.nan, 'shape_error_mm': math.nan, 'position_error_mm': math.nan,
                 'mean_whisks': math.nan, 'reliability': reliability_table([], [], min_count=min_count)}
-    ok = d.shape[named] == d.true_shape[named]
+    decided = diam[d.shape[named]]
+    truth = d.true_diameter[named]
+    if np.all(d.true_shape[named] >= 0):
+        ok = d.shape[named] == d.true_shape[named]
+    else:           # untrained diameters: right is a trained neighbour (the nearest below or above)
+        below = np.array([diam[diam <= t].max(initial=-np.inf) for t in truth])
+        above = np.array([diam[diam >= t].min(initial=np.inf) for t in truth])
+        ok = np.isclose(decided, below) | np.isclose(decided, above)
+        out['neighbour_rate'] = float(ok.mean())
     return {
         **out,
-        'shape_accuracy': float(ok.mean()),
-        'shape_error_mm': float(np.mean(np.abs(diam[d.shape[named]] - diam[d.true_shape[named]])) * 1e3),
+        'shape_accuracy': float(ok.mean()) if np.all(d.true_shape[named] >= 0) else math.nan,
+        'shape_error_mm': float(np.mean(np.abs(decided - truth)) * 1e3),
         'position_error_mm': float(np.mean(np.abs(d.position_mean[named] - d.true_position[named])) * 1e3),
         'mean_whisks': float(np.mean(d.whisk[named] + 1)),
         'reliability': reliability_table(d.probability[named], ok, min_count=min_count),
@@ -191,7 +219,10 @@ def summarise(d: SequenceDecisions, classes: ClassTable, *, min_count: int = 50)
 def run_protocols(data: TestWhisks, rule: StoppingRule, *, method: str = 'tracking', motion_noise: float = 0.0005,
                   n_sequences: int = 5000, seed: int = 0, protocols: Sequence[str] = PROTOCOLS
                   ) -> dict[str, dict]:
-    """Every protocol's :func:`summarise`, sequences as long as the rule's deadline (>= 1 whisk)."""
+    """Every protocol's :func:`summarise`, sequences as long as the rule's deadline (>= 1 whisk).
+
+    ``between_shapes`` runs on the whisks of untrained diameters (``shape`` -1), when there are
+    any; the other protocols on the rest."""
     unknown = [p for p in protocols if p not in PROTOCOLS]
     if unknown:
         raise ValueError(f'unknown protocol(s) {unknown}: expected some of {PROTOCOLS}')
@@ -199,15 +230,25 @@ def run_protocols(data: TestWhisks, rule: StoppingRule, *, method: str = 'tracki
         raise ValueError('the protocols need a free-response rule with a deadline (deadline_whisks >= 1)')
     n = int(rule.deadline_whisks)
     rng = np.random.default_rng(seed)
+    untrained = data.shape < 0
+    trained, between = data.subset(~untrained), data.subset(untrained)
     out = {}
     for name in protocols:
+        if name == 'between_shapes':
+            if not untrained.any():
+                continue            # no recording of an untrained diameter among the test whisks
+            seqs = recorded_sequences(between, n_whisks=n)
+            out[name] = summarise(decide_sequences(between, seqs, rule, method=method, motion_noise=motion_noise),
+                                  data.classes)
+            continue
+        data_p = trained
         if name == 'recorded_order':
-            seqs = recorded_sequences(data, n_whisks=n)
+            seqs = recorded_sequences(data_p, n_whisks=n)
         elif name == 'stationary':
-            seqs = stationary_sequences(data, n_whisks=n, n_sequences=n_sequences, rng=rng)
+            seqs = stationary_sequences(data_p, n_whisks=n, n_sequences=n_sequences, rng=rng)
         else:
-            seqs = stationary_sequences(data, n_whisks=n, n_sequences=n_sequences, rng=rng, window=WINDOW,
+            seqs = stationary_sequences(data_p, n_whisks=n, n_sequences=n_sequences, rng=rng, window=WINDOW,
                                         offset=0.5 if name == 'off_centre' else 0.0)
-        decisions = decide_sequences(data, seqs, rule, method=method, motion_noise=motion_noise)
+        decisions = decide_sequences(data_p, seqs, rule, method=method, motion_noise=motion_noise)
         out[name] = summarise(decisions, data.classes)
     return out

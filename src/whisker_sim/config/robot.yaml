@@ -71,8 +71,10 @@ g1_rig:
     max_acceleration: 1.0     # [m/s^2]
   objects:
     # Hemi-cylinders, curved side up, axis along world y (perpendicular to the whisker row),
-    # on bases sized so every object's top is at top_height above the table.
-    diameters: [0.030, 0.040, 0.050, 0.060, 0.070, 0.080]
+    # on bases sized so every object's top is at top_height above the table. The paper's six
+    # (30-80 mm), then three between them that no model is trained on (tests of perception
+    # between the trained shapes).
+    diameters: [0.030, 0.040, 0.050, 0.060, 0.070, 0.080, 0.045, 0.055, 0.065]
     top_height: 0.100
     length: 0.150             # along the cylinder axis
     position: [0.0, 0.0]      # (x, y) of the object's axis centre on the table

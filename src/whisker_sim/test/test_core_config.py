@@ -20,7 +20,8 @@ CONFIG = load_robot_config()
 
 def test_default_config_lists_the_papers_objects():
     assert object_names(CONFIG, 'g1') == ['hemicylinder_30', 'hemicylinder_40', 'hemicylinder_50',
-                                          'hemicylinder_60', 'hemicylinder_70', 'hemicylinder_80', 'none']
+                                          'hemicylinder_60', 'hemicylinder_70', 'hemicylinder_80',
+                                          'hemicylinder_45', 'hemicylinder_55', 'hemicylinder_65', 'none']
     assert object_names(CONFIG, 'stage') == ['pole', 'none']
     assert CONFIG['g1_rig']['whisker']['lengths'] == [0.05, 0.08, 0.115, 0.16]
 
