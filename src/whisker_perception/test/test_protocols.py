@@ -105,7 +105,7 @@ def test_between_shapes_name_a_trained_neighbour_and_keep_the_other_protocols_to
     between = res['between_shapes']
     assert between['decided'] > 0.3 and between['neighbour_rate'] > 0.8, between
     assert 4.0 <= between['shape_error_mm'] <= 7.0, between      # 5 mm from either neighbour
-    assert np.isnan(between['shape_accuracy'])
+    assert between['shape_accuracy'] is None
     plain = protocols.run_protocols(sweeps(), RULE, n_sequences=1000, seed=1)
     assert 'between_shapes' not in plain
     assert res['stationary'] == plain['stationary'] and res['recorded_order'] == plain['recorded_order']

@@ -208,7 +208,7 @@ def summarise(d: SequenceDecisions, classes: ClassTable, *, min_count: int = 50)
         out['neighbour_rate'] = float(ok.mean())
     return {
         **out,
-        'shape_accuracy': float(ok.mean()) if np.all(d.true_shape[named] >= 0) else math.nan,
+        'shape_accuracy': float(ok.mean()) if np.all(d.true_shape[named] >= 0) else None,   # None: no right shape
         'shape_error_mm': float(np.mean(np.abs(decided - truth)) * 1e3),
         'position_error_mm': float(np.mean(np.abs(d.position_mean[named] - d.true_position[named])) * 1e3),
         'mean_whisks': float(np.mean(d.whisk[named] + 1)),
