@@ -43,8 +43,8 @@ def test_missing_file_names_the_path(tmp_path):
 
 
 def test_unknown_object_names_it():
-    with pytest.raises(ValueError, match='hemicylinder_55'):
-        WhiskerSimulator(CONFIG, object_name='hemicylinder_55')
+    with pytest.raises(ValueError, match='hemicylinder_35'):
+        WhiskerSimulator(CONFIG, object_name='hemicylinder_35')
     with pytest.raises(ValueError, match="'pole'"):
         build_model(CONFIG, rig='g1', object_name='pole')
     with pytest.raises(ValueError, match='unknown rig'):
