@@ -26,10 +26,10 @@ from pathlib import Path
 import numpy as np
 
 from whisker_perception import montecarlo as mc
+from whisker_perception import tracking
 from whisker_perception.bayes import SequentialBayes
 from whisker_perception.classes import ClassTable
 from whisker_perception.histogram_model import HistogramModel
-from whisker_perception import tracking
 from whisker_perception.online import OnlinePerception
 from whisker_perception.stopping import StoppingRule
 

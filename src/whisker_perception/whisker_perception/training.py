@@ -483,8 +483,9 @@ def evaluate_protocols(
 def protocols_table(summary: dict) -> str:
     """A Markdown table of :func:`evaluate_protocols`' numbers."""
     rule = summary['rule']
+    forced = ' (forced)' if rule['forced'] else ''
     lines = [f"{summary['method']}, free response at threshold {rule['threshold']:g}, deadline "
-             f"{rule['deadline_whisks']} whisks{' (forced)' if rule['forced'] else ''}, {summary['whisks']} test whisks\n",
+             f"{rule['deadline_whisks']} whisks{forced}, {summary['whisks']} test whisks\n",
              '| protocol | sequences | decided | shape accuracy | shape error (mm) | position error (mm) | '
              'mean whisks | max calibration gap (deciles with >= 50) |',
              '|---|---|---|---|---|---|---|---|']
