@@ -6,7 +6,8 @@
 Collect (the default): reads the timing every replicate of a committed full run wrote into its
 ``summary.json`` (docs/results/<experiment>/ and its replicate_<r>/ folders: wall time of
 the simulation runs on this machine's cores, as measured when they ran, worker seconds) and
-writes bench/results/full_runs.json and full_runs.md beside the targets (2 cores: lepora2012 under 20 min, evans2010 under 60 min).
+writes bench/results/full_runs.json and full_runs.md beside the targets (2 cores: lepora2012
+under 20 min, evans2010 under 60 min).
 ``--run`` times a fresh full run into a temporary folder instead (minutes to an hour).
 """
 
