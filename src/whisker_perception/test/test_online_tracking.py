@@ -123,3 +123,21 @@ def test_command_line_tools_train_and_evaluate_tracking(bags, capsys):
     assert json.loads(capsys.readouterr().out)['method'] == 'tracking'
     assert cli.train_tracking_main(['--session', str(bags['dir'] / 'absent'), '-o', str(out)]) == 1
     assert 'absent' in capsys.readouterr().err
+
+
+def test_evaluate_protocols_tool_writes_every_protocol_with_its_reliability(bags, capsys):
+    from whisker_perception import cli
+
+    out = bags['dir'] / 'protocols'
+    model = bags['dir'] / 'tracking.npz'
+    assert cli.evaluate_protocols_main([str(model), str(bags['test']), '-o', str(out), '--sequences', '300',
+                                        '--deadline', '6']) == 0
+    printed = capsys.readouterr().out
+    summary = json.loads((out / 'protocols.json').read_text())
+    assert set(summary['protocols']) == {'stationary', 'recorded_order', 'aligned', 'off_centre'}
+    assert summary['rule']['deadline_whisks'] == 6 and '| recorded order |' in printed
+    assert (out / 'protocols.md').read_text() in printed
+    for r in summary['protocols'].values():
+        assert 0.0 <= r['decided'] <= 1.0 and r['reliability']['n'] == round(r['decided'] * r['sequences'])
+    assert cli.evaluate_protocols_main([str(model), str(bags['test']), '-o', str(out), '--deadline', '0']) == 1
+    assert 'deadline' in capsys.readouterr().err
