@@ -69,7 +69,7 @@ profiles:
     # Written by `calibrate` (whisker_bringup); target and fit in docs/results/calibration/.
     calibration:
       g1: {scale: 0.1867, target: 'lepora2012 interrogation minimum shape error, 4 mm', fitted: 'calibrate lepora2012 (full), scales [0.1, 0.2, 0.25, 0.5], 1 session seed(s), code df2b71d'}
-      stage: {scale: 2.5, target: 'evans2010 13 x 50 template score, 65 %', fitted: 'calibrate evans2010 (full), scales [2.5], 3 session seed(s), code 0b502da'}
+      stage: {scale: 2.5, target: 'evans2010 13 x 50 template score, 65 %', fitted: 'calibrate evans2010 (full), scales [2.5], 3 session seed(s), code 81e0ce3'}
 
 # The band of the 1/f part of the sensor noise [Hz] (all profiles).
 pink_band: [0.05, 500.0]
