@@ -32,7 +32,6 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from whisker_perception import bayes
 from whisker_perception.calibration import reliability_table
 from whisker_perception.classes import ClassTable
 from whisker_perception.stopping import StoppingRule
@@ -147,17 +146,12 @@ def decide_sequences(data: TestWhisks, seqs: SequenceSet, rule: StoppingRule, *,
     """
     cls = data.classes
     n_seq, n = seqs.rows.shape
-    if method == 'tracking':
-        log_post = filter_sequences(data.log_lik, seqs.rows, seqs.shifts, n_shapes=cls.n_shapes,
-                                    sigma_bins=motion_noise / data.position_bin)
-    elif method == 'lepora2012':
-        log_post = np.empty((n_seq, n, len(cls)))
-        lp = np.tile(bayes.uniform_log_prior(len(cls)), (n_seq, 1))
-        for k in range(n):
-            lp, _ = bayes.update(lp, data.log_lik[seqs.rows[:, k]])
-            log_post[:, k] = lp
-    else:
+    if method not in ('tracking', 'lepora2012'):
         raise ValueError(f'method must be tracking or lepora2012, got {method!r}')
+    # Without motion the filter is the paper's stationary update (tracking tests it).
+    moving = method == 'tracking'
+    log_post = filter_sequences(data.log_lik, seqs.rows, seqs.shifts if moving else np.zeros(seqs.shifts.shape),
+                                n_shapes=cls.n_shapes, sigma_bins=motion_noise / data.position_bin if moving else 0.0)
     post = np.exp(log_post).reshape(n_seq, n, cls.n_shapes, cls.n_positions)
     watched = post.sum(axis=3) if method == 'tracking' else post.reshape(n_seq, n, -1)
     best = watched.max(axis=2)

@@ -239,28 +239,20 @@ def score_test_whisks(
     protraction_joint: str | None = None,
     progress: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Per-whisk log-likelihoods of the test whisks ``(N, C)`` and their true classes ``(N,)``.
+    """Per-whisk log-likelihoods of the test whisks ``(N, C)`` (eq. 5) and their true classes ``(N,)``.
 
     Test whisks are labelled by the same rule as training, with the model's classes: the shape
-    whose diameter is within 0.5 mm, the model's position bin; whisks outside are skipped.
+    whose diameter is within 0.5 mm, the model's position bin; whisks outside are skipped
+    (:func:`scored_test_whisks`, which scores them).
     """
     model = _as_model(model)
-    bin_ = float(model.metadata.get('position_bin', 0.005))
-    diam = np.asarray(model.classes.shape_diameters)
-    rows, truth = [], []
-    for data, ws in _bag_whisks(bags, protraction_joint, progress, 'test'):
-        model.check_whiskers(data.whisker_names, source=f'model for {data.path}')
-        groups = labels.position_group([w.displacement for w in ws], bin_)
-        for w, g in tqdm(list(zip(ws, groups)), desc=f'scoring {Path(data.path).name}', unit='whisk',
-                         disable=not progress, leave=False):
-            s = int(np.argmin(np.abs(diam - w.diameter)))
-            if abs(diam[s] - w.diameter) > 5e-4 or not 0 <= g < model.classes.n_positions:
-                continue
-            rows.append(model.log_likelihood(w.samples))
-            truth.append(model.classes.index(s, int(g)))
-    if not rows:
+    data = scored_test_whisks(model, bags, method='lepora2012', protraction_joint=protraction_joint,
+                              progress=progress)
+    groups = labels.position_group(data.displacement, data.position_bin)
+    keep = (data.shape >= 0) & (groups >= 0) & (groups < model.classes.n_positions)
+    if not keep.any():
         raise ValueError('no test whisk matches a class of the model')
-    return np.array(rows), np.array(truth, dtype=np.int64)
+    return data.log_lik[keep], np.asarray(model.classes.index(data.shape[keep], groups[keep]), dtype=np.int64)
 
 
 def stream_decisions(
@@ -404,8 +396,8 @@ def evaluate_tracking(
     return res
 
 
-def test_whisks(model: HistogramModel | str | Path, bags: Sequence[str | Path], *, method: str = 'tracking',
-                protraction_joint: str | None = None, progress: bool = True):
+def scored_test_whisks(model: HistogramModel | str | Path, bags: Sequence[str | Path], *,
+                       method: str = 'tracking', protraction_joint: str | None = None, progress: bool = True):
     """The whisks of test bags scored once for ``method`` (:class:`whisker_perception.protocols.TestWhisks`):
     tempered smoothed log-likelihoods (tracking) or eq. 5 (lepora2012), true shape (the model's
     diameter within 0.5 mm; -1 for an object between the trained diameters, whose whisks serve
@@ -461,7 +453,8 @@ def evaluate_protocols(
     model = _as_model(model)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    data = test_whisks(model, test_bags, method=method, protraction_joint=protraction_joint, progress=progress)
+    data = scored_test_whisks(model, test_bags, method=method, protraction_joint=protraction_joint,
+                              progress=progress)
     res = protocols.run_protocols(data, rule, method=method, motion_noise=motion_noise, n_sequences=sequences,
                                   seed=seed)
     if figures:
