@@ -36,8 +36,8 @@ def discard_consumer() -> None:
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
+    from whisker_common.qos import SENSOR_STREAM
     from whisker_interfaces.msg import WhiskerDeflection
-    from whisker_sim.qos import SENSOR_STREAM
 
     rclpy.init()
     node = rclpy.create_node('discard_consumer')
@@ -65,7 +65,7 @@ def sample_message():
 
 def run_level(node, pub, kind: str, rate: float, seconds: float, workdir: Path) -> dict:
     """Publish at ``rate`` for ``seconds`` to a fresh consumer of ``kind``; return sent/received."""
-    from whisker_sim.launcher_link import child_environment
+    from whisker_common.launcher_link import child_environment
 
     env = child_environment()          # the recorder ends with this process, also if it is killed
     log = (workdir / f'{kind}_{int(rate)}.log').open('w+b')
@@ -111,8 +111,8 @@ def ladders(kinds: list[str], rates: list[float], seconds: float, workdir: Path)
     dropping a kind after its first lossy level."""
     import rclpy
 
+    from whisker_common.qos import SENSOR_STREAM
     from whisker_interfaces.msg import WhiskerDeflection
-    from whisker_sim.qos import SENSOR_STREAM
 
     rclpy.init()
     node = rclpy.create_node('bench_publisher')

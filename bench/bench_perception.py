@@ -9,7 +9,7 @@
    interrogation after 1..20 whisks and unforced free response at 20 thresholds; target < 10 s).
    Baseline: the per-sequence Python loop (montecarlo.decide_naive) on a subset, scaled.
 3. The tracking method's online update (the decision node's default) with the reference model
-   (bags/reference/lepora2012_model.npz): tempered smoothed likelihoods + the filter's shift by
+   (src/whisker_perception/models/lepora2012_model.npz): tempered smoothed likelihoods + the filter's shift by
    the head's move + Bayes update + stopping on the shape marginal + continuous estimate
    (target < 1 ms). Ratio: against the lepora2012 method's update on the same model and whisk.
 4. 80,000 tracking-filter sequences of 20 whisks with the head moving (tracking.filter_sequences,
@@ -33,7 +33,7 @@ from whisker_perception.histogram_model import HistogramModel
 from whisker_perception.online import OnlinePerception
 from whisker_perception.stopping import StoppingRule
 
-REFERENCE_MODEL = Path(__file__).resolve().parents[1] / 'bags' / 'reference' / 'lepora2012_model.npz'
+REFERENCE_MODEL = Path(__file__).resolve().parents[1] / 'src' / 'whisker_perception' / 'models' / 'lepora2012_model.npz'
 OUT = Path(__file__).resolve().parent / 'results' / 'perception.json'
 
 

@@ -75,9 +75,9 @@ class NodeUnderTest:
         from rosgraph_msgs.msg import Clock
         from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+        from whisker_common.qos import CLOCK, COMMAND, SENSOR_STREAM
         from whisker_interfaces.msg import WhiskerDeflection
         from whisker_interfaces.srv import SetPause
-        from whisker_sim.qos import CLOCK, COMMAND, SENSOR_STREAM
 
         self._rclpy = rclpy
         self._lock = threading.Lock()
@@ -150,8 +150,8 @@ class NodeUnderTest:
         from sensor_msgs.msg import JointState
         from visualization_msgs.msg import MarkerArray
 
+        from whisker_common.qos import LATCHED, SENSOR_STREAM
         from whisker_interfaces.msg import GroundTruth
-        from whisker_sim.qos import LATCHED, SENSOR_STREAM
         if on and not self._extra:
             self._extra = [self.sink.create_subscription(t, topic, lambda _: None, qos, raw=True)
                            for t, topic, qos in ((JointState, 'whiskers/joint_states', SENSOR_STREAM),
@@ -274,7 +274,7 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ['ROS_DOMAIN_ID'] = str(150 + os.getpid() % 80)   # away from the test sessions' 1..100
 
-    from whisker_sim.ros_params import load_defaults
+    from whisker_common.package_files import load_defaults
     from whisker_sim.simulator import WhiskerSimulator
 
     sim_defaults = load_defaults('whisker_sim', 'sim')

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from whisker_bringup.launcher import executable_path, param_argument
-from whisker_sim.launcher_link import child_environment
+from whisker_common.launcher_link import child_environment
 
 STOP_GRACE_S = 8.0
 
@@ -221,10 +221,11 @@ class Probe:
                     return
                 raise
 
-    def subscribe(self, topic: str, msg_type: type, qos: Any = None) -> None:
-        """Collect every message on ``topic`` from now on."""
+    def subscribe(self, topic: str, msg_type: type, qos: Any = None) -> Any:
+        """Collect every message on ``topic`` from now on; the rclpy subscription (for its
+        ``get_publisher_count()``)."""
         if qos is None:
-            from whisker_sim.qos import SENSOR_STREAM as qos
+            from whisker_common.qos import SENSOR_STREAM as qos
         with self._lock:
             self._messages.setdefault(topic, [])
             self._stamps.setdefault(topic, [])
@@ -234,7 +235,7 @@ class Probe:
                 self._messages[topic].append(msg)
                 self._stamps[topic].append(time.monotonic())
 
-        self.node.create_subscription(msg_type, topic, callback, qos)
+        return self.node.create_subscription(msg_type, topic, callback, qos)
 
     def messages(self, topic: str) -> list[Any]:
         with self._lock:
@@ -293,9 +294,34 @@ class Probe:
         finally:
             self.node.destroy_client(client)
 
+    def wait_until_taken(self, node: str, queued: int = 1, *, timeout: float = 20.0) -> None:
+        """Return once ``node`` has taken ``queued`` messages already acknowledged on each of its topics.
+
+        For a node spun by rclpy's single-threaded executor (every node of the stack): in each
+        wait it serves every ready subscription (one message each) before its services, so each
+        answered request to its parameter service (every rclpy node has one), sent after the
+        previous answer, is one more round in which each non-empty subscription queue gave up a
+        message. Use it after ``publisher.wait_for_all_acked()`` where a node's callbacks have
+        no visible effect to wait for (messages it ignores, a clock tick it only stores).
+        """
+        from rcl_interfaces.srv import GetParameters
+
+        client = self.node.create_client(GetParameters, f'{node}/get_parameters')
+        try:
+            deadline = time.monotonic() + timeout
+            if not client.wait_for_service(timeout_sec=timeout):
+                raise TimeoutError(f'{node}/get_parameters not available after {timeout} s')
+            for _ in range(queued):
+                answered = threading.Event()
+                client.call_async(GetParameters.Request()).add_done_callback(lambda _, done=answered: done.set())
+                if not answered.wait(max(0.0, deadline - time.monotonic())):
+                    raise TimeoutError(f'{node}/get_parameters did not answer within {timeout} s')
+        finally:
+            self.node.destroy_client(client)
+
     def publisher(self, msg_type: type, topic: str, qos: Any = None) -> Any:
         if qos is None:
-            from whisker_sim.qos import COMMAND as qos
+            from whisker_common.qos import COMMAND as qos
         return self.node.create_publisher(msg_type, topic, qos)
 
     def close(self) -> None:

@@ -30,8 +30,8 @@ def publish_stream(count: int, rate: float, sim_clock: bool, first: int = 0) -> 
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import String
 
+    from whisker_common.qos import CLOCK, LATCHED, SENSOR_STREAM
     from whisker_interfaces.msg import WhiskerDeflection
-    from whisker_sim.qos import CLOCK, LATCHED, SENSOR_STREAM
 
     rclpy.init()
     node = Node('stream_publisher')
@@ -178,15 +178,15 @@ def test_sigterm_closes_cleanly_and_sigkill_leaves_a_recoverable_bag(graph, tmp_
     assert meta.message_count == len(got)
 
     again = graph.start('whisker_bringup', 'recorder', name='again', args=[str(tmp_path / 'kill')])
-    assert again.process.wait(timeout=20) == 1
+    assert again.process.wait(timeout=20) == 2
     assert f'{tmp_path / "kill"} already exists' in again.output()
 
 
 def test_recorder_pause_resume_and_discovery(graph, probe, tmp_path):
     from std_srvs.srv import Trigger
 
+    from whisker_common.qos import SENSOR_STREAM
     from whisker_interfaces.msg import WhiskerDeflection
-    from whisker_sim.qos import SENSOR_STREAM
 
     rec = graph.start('whisker_bringup', 'recorder',
                       params={'output': str(tmp_path / 'p'), 'regex': '^/whiskers/'})
@@ -238,8 +238,8 @@ def test_player_services_offset_and_refusals(graph, probe, tmp_path):
 
     from whisker_bringup.bag import BagWriter
     from whisker_bringup.bag.qos import make_qos
+    from whisker_common.qos import CLOCK
     from whisker_interfaces.msg import WhiskerDeflection
-    from whisker_sim.qos import CLOCK
 
     bag = tmp_path / 'small'
     t0 = 5_000_000_000
@@ -272,17 +272,17 @@ def test_player_services_offset_and_refusals(graph, probe, tmp_path):
     probe.publisher(Clock, '/clock', CLOCK)
     refused = graph.start('whisker_bringup', 'player', name='refused', args=[str(bag)],
                           params={'clock_check_s': 10.0})
-    assert refused.process.wait(timeout=30) == 1
+    assert refused.process.wait(timeout=30) == 2
     assert 'another node publishes /clock (' in refused.output() and 'allow_other_clock' in refused.output()
     # Missing and truncated bags give an error naming the file.
     missing = graph.start('whisker_bringup', 'player', name='missing', args=[str(tmp_path / 'none')],
                           params={'allow_other_clock': True})
-    assert missing.process.wait(timeout=30) == 1 and f'{tmp_path / "none"}: no such bag' in missing.output()
+    assert missing.process.wait(timeout=30) == 2 and f'{tmp_path / "none"}: no such bag' in missing.output()
     data = (bag / 'small_0.mcap').read_bytes()
     (bag / 'small_0.mcap').write_bytes(data[: len(data) // 2])
     torn = graph.start('whisker_bringup', 'player', name='torn', args=[str(bag)],
                        params={'allow_other_clock': True})
-    assert torn.process.wait(timeout=30) == 1 and 'small_0.mcap: truncated MCAP file' in torn.output()
+    assert torn.process.wait(timeout=30) == 2 and 'small_0.mcap: truncated MCAP file' in torn.output()
 
 
 @pytest.mark.slow

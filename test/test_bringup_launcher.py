@@ -78,7 +78,7 @@ def test_launcher_names_an_unknown_graph_and_override(graph):
 
 def test_graphs_and_launch_files_agree():
     from whisker_bringup.graph import available_graphs, load_graph
-    from whisker_sim.package_files import share_dir
+    from whisker_common.package_files import share_dir
 
     share = share_dir('whisker_bringup')
     launch_files = {p.name.removesuffix('.launch.py') for p in (share / 'launch').glob('*.launch.py')}

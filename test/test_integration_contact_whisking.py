@@ -21,10 +21,10 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from sensor_msgs.msg import JointState
 
+from whisker_common.qos import COMMAND
 from whisker_interfaces.msg import ContactEvent, WhiskCycle, WhiskerDeflection
 from whisker_interfaces.srv import SetPause
 from whisker_sim.messages import deflection_arrays, time_ns
-from whisker_sim.qos import COMMAND
 
 pytestmark = pytest.mark.timeout(180)
 

@@ -14,10 +14,10 @@ import time
 
 import pytest
 
+from whisker_common.qos import COMMAND
 from whisker_interfaces.msg import ContactEvent, ContactPercept, StageState
 from whisker_perception import templates, training
 from whisker_sim.config import load_robot_config
-from whisker_sim.qos import COMMAND
 from xy_stage.limits import load_stage_limits
 from xy_stage.trial import ControlSettings, StageGeometry, TrialGrid, TrialSpec, run_trials
 from xy_stage.trial_ros import RosTrialRunner

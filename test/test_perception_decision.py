@@ -16,10 +16,10 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.serialization import deserialize_message
 from std_srvs.srv import Trigger
 
+from whisker_common.qos import COMMAND, SENSOR_STREAM
 from whisker_interfaces.msg import GroundTruth, Percept, Posterior, WhiskCycle, WhiskerDeflection
 from whisker_perception import bagio, synthetic, training
 from whisker_perception.stopping import StoppingRule
-from whisker_sim.qos import COMMAND, SENSOR_STREAM
 
 SHAPES = [('hemicylinder_30', 0.03), ('hemicylinder_50', 0.05)]
 RULE = StoppingRule(paradigm='free_response', threshold=0.45, deadline_whisks=6, forced=False)

@@ -157,6 +157,5 @@ def test_bad_commands_are_rejected_with_a_reason_and_samples_keep_flowing(graph,
 @pytest.mark.parametrize(('name', 'value'), [('unthrottled_messages_per_batch', 0), ('samples_per_message', 0)])
 def test_bad_batch_parameter_stops_the_node_with_a_reason(graph, name, value):
     sim = graph.start('whisker_sim', 'sim', params={name: value})
-    sim.process.wait(timeout=60)
-    assert sim.process.returncode != 0
-    assert f'sim parameter {name} must be >= 1, got {value}' in sim.output()
+    assert sim.process.wait(timeout=60) == 2
+    assert f"parameter '{name}' = {value} is not allowed: must be an integer in [1, 1000]" in sim.output()

@@ -7,10 +7,10 @@ import time
 import pytest
 from rosgraph_msgs.msg import Clock
 
+from whisker_common.qos import CLOCK
 from whisker_interfaces.msg import GroundTruth, WhiskerDeflection
 from whisker_interfaces.srv import Reset, SetPause, SetScene, Step
 from whisker_sim.messages import time_ns
-from whisker_sim.qos import CLOCK
 
 MS = 1_000_000
 

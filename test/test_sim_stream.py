@@ -9,9 +9,9 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
 
+from whisker_common.qos import CLOCK, LATCHED
 from whisker_interfaces.msg import GroundTruth, WhiskerDeflection
 from whisker_sim.messages import deflection_arrays, time_ns
-from whisker_sim.qos import CLOCK, LATCHED
 
 MS = 1_000_000
 SIM_SECONDS = 3

@@ -15,9 +15,9 @@ import pytest
 import yaml
 from ros_harness import wait_until
 
+from whisker_common.qos import LATCHED
 from whisker_interfaces.msg import SessionVariability
 from whisker_interfaces.srv import Reset, SetScene, Step
-from whisker_sim.qos import LATCHED
 from whisker_sim.simulator import WhiskerSimulator
 from whisker_sim.variability import default_variability_path
 
@@ -181,8 +181,9 @@ def _drop_trial_section(data):
     ({'variability_profile': 'bogus'},
      "sim parameter variability_profile must be one of ['ideal', 'realistic'] (profiles of the package's "
      "variability.yaml), got 'bogus'"),
-    ({'robot_seed': -1}, 'sim parameter robot_seed must be an integer in 0..4294967295, got -1'),
-    ({'session_seed': 2**32}, 'sim parameter session_seed must be an integer in 0..4294967295, got 4294967296'),
+    ({'robot_seed': -1}, "parameter 'robot_seed' = -1 is not allowed: must be an integer in [0, 4294967295]"),
+    ({'session_seed': 2**32},
+     "parameter 'session_seed' = 4294967296 is not allowed: must be an integer in [0, 4294967295]"),
     ({'variability_file': 'NEGATIVE'}, f'{HALL_GAIN}: must be a finite number 0 .. 0.2 (relative), got -0.05'),
     ({'variability_file': 'NAN'}, f'{HALL_GAIN}: must be a finite number 0 .. 0.2 (relative), got nan'),
     ({'variability_file': 'NO_TRIAL'}, 'profiles.realistic.trial: missing section'),
@@ -199,7 +200,7 @@ def test_bad_variability_parameters_stop_the_node_with_one_line(graph, tmp_path,
     sim = graph.start('whisker_sim', 'sim', params=params)
     sim.process.wait(timeout=60)
     out = sim.output()
-    assert sim.process.returncode != 0, out
+    assert sim.process.returncode == 2, out
     assert 'Traceback' not in out, out
     lines = [line for line in out.splitlines() if line.strip()]
     assert len(lines) == 1 and lines[0].startswith('[sim] error: ') and expected in lines[0], out

@@ -12,9 +12,9 @@ from rcl_interfaces.srv import SetParameters
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory
 
+from whisker_common.qos import CLOCK
 from whisker_interfaces.msg import ContactEvent, WhiskCycle
 from whisker_sim.messages import time_msg, time_ns
-from whisker_sim.qos import CLOCK
 
 MS = 1_000_000
 TICK = 10 * MS

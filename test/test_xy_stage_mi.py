@@ -12,12 +12,12 @@ import time
 
 import numpy as np
 import pytest
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PointStamped, PoseStamped
 
+from whisker_common.qos import COMMAND
 from whisker_interfaces.action import MoveTo
 from whisker_interfaces.msg import ContactEvent, StageSetpoint, StageState, WhiskerDeflection
 from whisker_sim.config import load_robot_config
-from whisker_sim.qos import COMMAND
 from xy_stage.action_client import ThreadSafeActionClient
 from xy_stage.limits import load_stage_limits
 from xy_stage.trial import ControlSettings, StageGeometry, TrialSpec
@@ -42,6 +42,7 @@ def stage_graph(graph, probe):
         probe.subscribe(topic, kind)
     probe.subscribe('mi/contact', ContactEvent, qos=COMMAND)
     probe.subscribe('xy_stage/command', StageSetpoint, qos=COMMAND)
+    probe.subscribe('xy_stage/retract', PointStamped, qos=COMMAND)
     graph.start('whisker_sim', 'sim', params={'rig': 'stage', 'real_time_factor': RTF, 'marker_rate': 0.0})
     graph.start('xy_stage', 'xy_stage', params={'use_sim_time': True, 'command_latency': LATENCY,
                                                 'duty_cycle': DUTY})
@@ -68,6 +69,11 @@ def test_trial_over_ros_latency_limits_and_contact_events(stage_graph, probe, gr
     onsets = [c for c in contacts if c.kind == ContactEvent.KIND_ONSET]
     releases = [c for c in contacts if c.kind == ContactEvent.KIND_RELEASE]
     assert len(onsets) == 1 and onsets[0].threshold == pytest.approx(THRESHOLD)
+    # Every stamped message says its frame: the pose's (the sim's world frame).
+    frames = {m.header.frame_id for topic in ('xy_stage/pose', 'xy_stage/state', 'xy_stage/command')
+              for m in probe.messages(topic)}
+    retracts = probe.wait_for('xy_stage/retract', count=1, timeout=30, graph=graph)
+    assert frames == {'world'} and {m.header.frame_id for m in retracts} == {'world'}, frames
     t_onset = _t(onsets[0].header.stamp)
     assert onsets[0].magnitude >= THRESHOLD
 

@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>whisker_common</exec_depend>
   <exec_depend>whisker_interfaces</exec_depend>
   <exec_depend>whisker_sim</exec_depend>
   <exec_depend>xy_stage</exec_depend>

@@ -6,8 +6,8 @@ import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException
 
+from whisker_common.qos import SENSOR_STREAM
 from whisker_interfaces.msg import WhiskerDeflection
-from whisker_sim.qos import SENSOR_STREAM
 
 
 def expected_message(index: int) -> WhiskerDeflection:

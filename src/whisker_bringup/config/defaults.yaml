@@ -1,5 +1,6 @@
 # Parameter defaults of the whisker_bringup nodes (the one source of truth: nodes declare their
-# parameters from this file through whisker_sim.ros_params.declare_defaults).
+# parameters from this file through whisker_common.node_parameters; what each one allows is in
+# parameters.yaml beside it).
 
 recorder:
   ros__parameters:
@@ -35,6 +36,8 @@ recorder:
     variability_topic: sim/variability
     # Start with recording paused (call ~/resume to start writing).
     start_paused: false
+    # [s] /diagnostics period (wall-clock): messages written, lag, free disk; 0 disables.
+    diagnostics_period: 1.0
 
 player:
   ros__parameters:
@@ -68,6 +71,8 @@ player:
     qos_depth: 5000
     # Exit when the bag has been played (false: stay up, e.g. for services, until shut down).
     exit_when_done: true
+    # [s] At the end, how long to wait for subscribers to acknowledge every reliable message.
+    ack_timeout_s: 10.0
 
 sweep:
   ros__parameters:

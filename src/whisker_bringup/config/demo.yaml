@@ -1,6 +1,7 @@
 # Parameters of the demo graph (config/graphs.yaml: demo). Only what differs from each
-# package's config/defaults.yaml is here. The demo command fills in decision.model_path,
-# recorder.output and sweep.summary_path.
+# package's config/defaults.yaml is here. decision.model_path '' (the default) is the reference
+# model installed with whisker_perception; the demo command fills in recorder.output and
+# sweep.summary_path.
 sim:
   ros__parameters:
     rig: g1

@@ -20,7 +20,7 @@ g1:
     - {package: whisker_sim, executable: whisk_generator, name: whisk_generator}
 
 stage:
-  description: The stage rig of Evans et al. 2010 (sim + XY stage controller + minimal impingement + template classifier).
+  description: The stage rig of Evans et al. 2010 (sim + XY stage controller + minimal impingement; the template classifier needs a template file, see whisker_perception).
   params: stage.yaml
   nodes:
     - {package: whisker_sim, executable: sim, name: sim}

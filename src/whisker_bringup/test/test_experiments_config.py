@@ -80,3 +80,13 @@ def test_run_metadata_carries_seed_config_and_code_version() -> None:
     assert meta['code_version'] == git('describe', '--always', '--dirty', '--tags')
     assert meta['code_dirty'] in ('true', 'false')
     assert all(isinstance(v, str) for v in meta.values())
+
+
+def test_graph_descriptions_name_only_nodes_the_graph_starts():
+    from whisker_bringup.graph import available_graphs, load_graph
+
+    for name in available_graphs():
+        graph = load_graph(name)
+        executables = {node.executable for node in graph.nodes}
+        if 'template classifier' in graph.description.split(';')[0]:
+            assert 'template_classifier' in executables, (name, graph.description)

@@ -22,8 +22,7 @@ from pathlib import Path
 
 from whisker_bringup.bag import BagError, open_bag
 from whisker_bringup.launcher import Launcher
-
-REFERENCE_MODEL = Path('bags') / 'reference' / 'lepora2012_model.npz'
+from whisker_perception.node_common import reference_model_path
 
 
 def repository_root() -> Path:
@@ -69,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     root = repository_root()
-    model = (args.model or root / REFERENCE_MODEL).resolve()
+    model = (args.model or reference_model_path()).resolve()
     if not model.is_file():
         print(f'demo: model file not found: {model} (train one with `experiment lepora2012`)',
               file=sys.stderr)

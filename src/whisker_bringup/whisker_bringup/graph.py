@@ -14,7 +14,7 @@ from typing import Any
 
 import yaml
 
-from whisker_sim.package_files import config_file
+from whisker_common.package_files import config_file
 
 PACKAGE = 'whisker_bringup'
 

@@ -26,7 +26,7 @@ from typing import Any, TextIO
 import yaml
 
 from whisker_bringup.graph import GraphSpec, NodeSpec, available_graphs, load_graph
-from whisker_sim.launcher_link import child_environment, end_with_launcher
+from whisker_common.launcher_link import child_environment, end_with_launcher
 
 STOP_SEQUENCE = ((signal.SIGINT, 10.0), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0))
 

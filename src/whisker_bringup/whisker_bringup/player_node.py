@@ -7,7 +7,13 @@ bag's log time at ``clock_rate_hz`` and before every message, so nodes run with
 ``use_sim_time:=true`` during replay. If the bag itself contains ``/clock`` and it is played,
 those recorded messages are the clock and none is generated. Because a second clock would
 make time jump, the player refuses to start while another node publishes ``/clock`` unless
-``allow_other_clock:=true``.
+``allow_other_clock:=true``: it looks for ``clock_check_s`` before the first message and keeps
+looking during playback (discovery can take longer than any fixed wait), and stops with exit
+code 2 when another ``/clock`` publisher turns up.
+
+When the bag has been played (``exit_when_done``), the player waits until every subscriber has
+acknowledged every reliable message (``ack_timeout_s`` at most) before it exits, so nothing
+queued at the end is lost however fast it played.
 
 Parameters: rate (0: as fast as possible), loop, topic filter (topics / regex / exclude_regex),
 start_offset_s, start_paused, delay_s. Services (std_srvs/Trigger): ``~/pause``, ``~/resume``,
@@ -23,10 +29,10 @@ import threading
 import time
 from typing import Any
 
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.clock import Clock as RclClock
+from rclpy.clock import ClockType
+from rclpy.duration import Duration
 from rclpy.expand_topic_name import expand_topic_name
-from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
@@ -35,15 +41,15 @@ from whisker_bringup.bag.metadata import BagError
 from whisker_bringup.bag.reader import open_bag
 from whisker_bringup.bag.rosqos import message_class, replay_qos
 from whisker_bringup.bag.selection import TopicSelection
-from whisker_sim.launcher_link import end_with_launcher
-from whisker_sim.qos import CLOCK
-from whisker_sim.ros_params import declare_defaults
+from whisker_common.node_parameters import declare_parameters
+from whisker_common.qos import CLOCK
+from whisker_common.runtime import EXIT_CONFIGURATION, EXIT_FAILURE, ConfigurationError, ManagedNode, run_node
 
 PACKAGE = 'whisker_bringup'
 CLOCK_TOPIC = '/clock'
 
 
-class PlayerConfigError(ValueError):
+class PlayerConfigError(ConfigurationError):
     """The player cannot start (the message says why and what to change)."""
 
 
@@ -98,17 +104,20 @@ class PlaybackClock:
             return True
 
 
-class Player(Node):
+class Player(ManagedNode):
     """Plays one bag (see the module docstring); :meth:`run` is the playback loop."""
 
     def __init__(self, *, bag_path: str | None = None) -> None:
         super().__init__('player')
-        p = declare_defaults(self, PACKAGE, 'player')
+        p = declare_parameters(self, PACKAGE, 'player')
         path = bag_path or p['bag']
         if not path:
             raise PlayerConfigError(
                 'no bag given: pass the bag directory as the first argument or -p bag:=<dir>')
-        self.bag = open_bag(path)
+        try:
+            self.bag = open_bag(path)
+        except (BagError, FileNotFoundError, ValueError) as exc:
+            raise PlayerConfigError(f'player: cannot play {path!r}: {exc}') from None
         names = [expand_topic_name(n, self.get_name(), self.get_namespace()) for n in p['topics'] if n]
         selects = TopicSelection.from_parameters(names, p['regex'], p['exclude_regex'], include_hidden=True)
         self.topics = [t for t in self.bag.metadata.topics if selects(t.name)]
@@ -116,25 +125,28 @@ class Player(Node):
             raise PlayerConfigError(f'{self.bag.path}: no recorded topic matches {selects.describe()} '
                                     f'(recorded: {[t.name for t in self.bag.metadata.topics]})')
         self._rate = float(p['rate'])
-        if self._rate < 0:
-            raise PlayerConfigError(f'parameter rate must be >= 0 (0: as fast as possible), got {self._rate}')
         self._loop = bool(p['loop'])
         self._offset_ns = int(float(p['start_offset_s']) * 1e9)
-        if self._offset_ns < 0:
-            raise PlayerConfigError(f'parameter start_offset_s must be >= 0, got {p["start_offset_s"]}')
-        self._delay = max(0.0, float(p['delay_s']))
+        self._delay = float(p['delay_s'])
+        self._ack_timeout = float(p['ack_timeout_s'])
         self.exit_when_done = bool(p['exit_when_done'])
         bag_has_clock = any(t.name == CLOCK_TOPIC for t in self.topics)
         self._make_clock = bool(p['publish_clock']) and not bag_has_clock
         clock_rate = float(p['clock_rate_hz'])
         self._clock_period = 1.0 / clock_rate if clock_rate > 0 else float('inf')
-        if (self._make_clock or bag_has_clock) and not p['allow_other_clock']:
+        self._guard_clock = (self._make_clock or bag_has_clock) and not p['allow_other_clock']
+        if self._guard_clock:
             self._refuse_other_clock(float(p['clock_check_s']))
 
         self._replay_pubs: dict[str, Any] = {}
         for topic in self.topics:
             qos = replay_qos(topic.offered_qos_profiles, depth=int(p['qos_depth']))
-            self._replay_pubs[topic.name] = self.create_publisher(message_class(topic.type), topic.name, qos)
+            try:
+                msg_type = message_class(topic.type)
+            except (ImportError, ValueError) as exc:
+                raise PlayerConfigError(f'player: cannot load the type {topic.type} of {topic.name}: {exc} '
+                                        '(exclude the topic with exclude_regex)') from None
+            self._replay_pubs[topic.name] = self.create_publisher(msg_type, topic.name, qos)
         self._clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, CLOCK) if self._make_clock else None
         self._last_clock = -1
         self.start_ns = self.bag.metadata.starting_time_ns + self._offset_ns
@@ -147,22 +159,41 @@ class Player(Node):
         self.create_service(Trigger, '~/pause', self._on_pause)
         self.create_service(Trigger, '~/resume', self._on_resume)
         self.create_service(Trigger, '~/play_next', self._on_play_next)
+        if self._guard_clock:
+            self.create_timer(0.5, self._watch_other_clock, clock=RclClock(clock_type=ClockType.STEADY_TIME))
+        self._thread = threading.Thread(target=self.run, name='playback', daemon=True)
         self.get_logger().info(
             f'playing {self.bag.path} ({self.bag.metadata.message_count} messages, '
             f'{self.bag.metadata.duration_ns / 1e9:.3f} s): {[t.name for t in self.topics]} '
             f'at rate {self._rate}'
             f'{", looping" if self._loop else ""}{", paused" if self.clock.paused else ""}')
 
+    def _other_clock_publishers(self) -> list:
+        """The /clock publishers of other nodes (this node's own publisher excluded)."""
+        own = (self.get_name(), self.get_namespace())
+        return [e for e in self.get_publishers_info_by_topic(CLOCK_TOPIC)
+                if (e.node_name, e.node_namespace) != own]
+
+    def _watch_other_clock(self) -> None:
+        """During playback: stop (exit code 2) as soon as another node publishes /clock."""
+        others = self._other_clock_publishers()
+        if others and not self.exit_request.is_set:
+            nodes = sorted({f'{e.node_namespace.rstrip("/")}/{e.node_name}' for e in others})
+            self.stop()
+            self.request_exit(EXIT_CONFIGURATION,
+                              f'another node publishes {CLOCK_TOPIC} ({", ".join(nodes)}) during replay: stopped '
+                              '(the simulator must not run during replay; allow_other_clock:=true to play anyway)')
+
     def _refuse_other_clock(self, check_s: float) -> None:
         deadline = time.monotonic() + check_s
         while True:
-            others = self.get_publishers_info_by_topic(CLOCK_TOPIC)
+            others = self._other_clock_publishers()
             if others:
                 names_deadline = time.monotonic() + 1.0  # node names arrive after the endpoint
                 unnamed = any(e.node_name.startswith('_NODE_') for e in others)
                 while unnamed and time.monotonic() < names_deadline:
                     time.sleep(0.1)
-                    others = self.get_publishers_info_by_topic(CLOCK_TOPIC) or others
+                    others = self._other_clock_publishers() or others
                     unnamed = any(e.node_name.startswith('_NODE_') for e in others)
                 nodes = sorted({'a node not yet named' if e.node_name.startswith('_NODE_')
                                 else f'{e.node_namespace.rstrip("/")}/{e.node_name}' for e in others})
@@ -240,16 +271,46 @@ class Player(Node):
         return not self._stop.is_set()
 
     def run(self) -> None:
-        """The playback thread: delay, then play (and loop) until done or stopped."""
+        """The playback thread: delay, play (and loop) until done or stopped, then end the run."""
         try:
             if self._stop.wait(self._delay):
                 return
             started = time.monotonic()
             while self.play_once() and self._loop:
                 self.get_logger().info('looping')
-            self.get_logger().info(f'played {self.published} messages in {time.monotonic() - started:.3f} s')
+            if self._stop.is_set():
+                return
+            unacked = self._wait_for_acknowledgements()
+            self.get_logger().info(f'played {self.published} messages in {time.monotonic() - started:.3f} s'
+                                   + (f'; not acknowledged by every subscriber within {self._ack_timeout:g} s: '
+                                      f'{unacked}' if unacked else ''))
+            if self.exit_when_done:
+                self.request_exit(reason='the bag has been played')
+        except Exception as exc:  # noqa: BLE001 - ends the run with exit code 1
+            self.request_exit(EXIT_FAILURE, f'playback failed: {type(exc).__name__}: {exc}')
         finally:
             self.done.set()
+
+    def _wait_for_acknowledgements(self) -> list[str]:
+        """Wait until subscribers acknowledged every reliable message; the topics that did not in time."""
+        deadline = time.monotonic() + self._ack_timeout
+        publishers = dict(self._replay_pubs)
+        if self._clock_pub is not None:
+            publishers[CLOCK_TOPIC] = self._clock_pub
+        late = []
+        for topic, publisher in publishers.items():
+            remaining = max(0.0, deadline - time.monotonic())
+            if not publisher.wait_for_all_acked(Duration(nanoseconds=int(remaining * 1e9))):
+                late.append(topic)
+        return late
+
+    def on_start(self) -> None:
+        self._thread.start()
+
+    def on_shutdown(self) -> None:
+        self.stop()
+        if self._thread.is_alive():
+            self._thread.join(timeout=5.0)
 
     def stop(self) -> None:
         self._stop.set()
@@ -257,34 +318,9 @@ class Player(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    end_with_launcher()
-    rclpy.init(args=args)
     argv = remove_ros_args(sys.argv if args is None else args)[1:]
-    player = None
-    thread = None
-    status = 0
-    try:
-        player = Player(bag_path=argv[0] if argv else None)
-        executor = SingleThreadedExecutor()
-        executor.add_node(player)
-        thread = threading.Thread(target=player.run, name='playback', daemon=True)
-        thread.start()
-        while rclpy.ok() and not (player.done.is_set() and player.exit_when_done):
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (BagError, PlayerConfigError, ImportError, ValueError) as exc:
-        print(f'[player] error: {exc}', file=sys.stderr, flush=True)
-        status = 1
-    finally:
-        if player is not None:
-            player.stop()
-            if thread is not None:
-                thread.join(timeout=5.0)
-            player.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    return run_node(lambda: Player(bag_path=argv[0] if argv else None), name='player', args=args)
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    raise SystemExit(main())

@@ -2,12 +2,15 @@
 
 Subscriptions are raw (serialized CDR bytes are written as received, nothing is deserialized),
 reliable/transient-local only where every publisher offers it (as rosbag2 adapts its requests)
-and as deep as ``whisker_sim.qos.SENSOR_STREAM`` so a 1 kHz stream is recorded without loss.
+and as deep as ``whisker_common.qos.SENSOR_STREAM`` so a 1 kHz stream is recorded without loss.
 Topics are selected by name list and/or regex (neither: all topics) and discovered while
 recording. With ``use_sim_time:=true`` log times are simulation times; messages that arrive
 before the first ``/clock`` are held and stamped with it. Services ``~/pause`` and
 ``~/resume`` (std_srvs/Trigger) stop and restart writing. SIGINT or SIGTERM close the bag with
-a complete ``metadata.yaml``; after SIGKILL ``bag_reindex`` recovers everything flushed.
+a complete ``metadata.yaml``; after SIGKILL ``bag_reindex`` recovers everything flushed. On a
+full disk the recorder stops (exit code 1) with one error saying how many messages were written
+and to run ``bag_reindex`` once space is freed; what was flushed stays readable.
+``/diagnostics`` reports messages written and dropped, the delivery lag and the free disk space.
 
 The latest session variability the simulator published (``sim/variability``, latched: it
 arrives also when the recorder starts after the simulator) is stored as the bag's custom
@@ -25,22 +28,20 @@ import time
 from datetime import datetime
 from typing import Any
 
-import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.expand_topic_name import expand_topic_name
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 from std_srvs.srv import Trigger
 
 from whisker_bringup.bag.rosqos import message_class, qos_to_rosbag2
 from whisker_bringup.bag.selection import TopicSelection
-from whisker_bringup.bag.writer import BagWriter
+from whisker_bringup.bag.writer import BagWriter, DiskFullError
+from whisker_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, Report
+from whisker_common.node_parameters import declare_parameters
+from whisker_common.qos import LATCHED, SENSOR_STREAM_DEPTH
+from whisker_common.runtime import EXIT_FAILURE, ConfigurationError, ManagedNode, run_node
 from whisker_interfaces.msg import SessionVariability
-from whisker_sim.launcher_link import end_with_launcher
-from whisker_sim.qos import LATCHED, SENSOR_STREAM_DEPTH
-from whisker_sim.ros_params import declare_defaults
 
 PACKAGE = 'whisker_bringup'
 #: Messages held while waiting for the first /clock in sim time (beyond this, the oldest are dropped).
@@ -51,7 +52,7 @@ DRAIN_BATCH = 200
 VARIABILITY_KEY = 'variability'
 
 
-class RecorderConfigError(ValueError):
+class RecorderConfigError(ConfigurationError):
     """A recorder parameter is invalid (the message names it)."""
 
 
@@ -73,12 +74,12 @@ def default_bag_name(now: datetime | None = None) -> str:
     return (now or datetime.now()).strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
 
 
-class Recorder(Node):
+class Recorder(ManagedNode):
     """Records selected topics into one bag until shut down."""
 
     def __init__(self, *, output: str | None = None) -> None:
         super().__init__('recorder')
-        p = declare_defaults(self, PACKAGE, 'recorder')
+        p = declare_parameters(self, PACKAGE, 'recorder')
         self._sim_time = bool(self.get_parameter('use_sim_time').value)
         names = [expand_topic_name(n, self.get_name(), self.get_namespace()) for n in p['topics'] if n]
         try:
@@ -88,15 +89,20 @@ class Recorder(Node):
             raise RecorderConfigError(str(exc)) from exc
         custom = parse_custom_data(p['custom_data'])
         path = output or p['output'] or default_bag_name()
-        self._writer = BagWriter(
-            path,
-            max_file_size_bytes=int(p['max_bag_size_bytes']),
-            max_file_duration_ns=int(float(p['max_bag_duration_s']) * 1e9),
-            chunk_size=int(p['chunk_size_bytes']),
-            flush_period_s=float(p['flush_period_s']),
-            compression=str(p['compression']),
-            custom_data=custom,
-        )
+        try:
+            self._writer = BagWriter(
+                path,
+                max_file_size_bytes=int(p['max_bag_size_bytes']),
+                max_file_duration_ns=int(float(p['max_bag_duration_s']) * 1e9),
+                chunk_size=int(p['chunk_size_bytes']),
+                flush_period_s=float(p['flush_period_s']),
+                compression=str(p['compression']),
+                custom_data=custom,
+            )
+        except (FileExistsError, ValueError) as exc:
+            raise RecorderConfigError(f'recorder: {exc}') from None
+        except OSError as exc:
+            raise RecorderConfigError(f'recorder: cannot create the bag {path!r}: {exc}') from None
         self.bag_path = self._writer.path
         self._paused = bool(p['start_paused'])
         self._recorded: dict[str, Any] = {}
@@ -104,12 +110,14 @@ class Recorder(Node):
         self._warned: set[str] = set()
         self._pending: list[tuple[int, bytes, int, int]] = []
         self._closed = False
+        self._lag_s = 0.0
         try:
             steady = Clock(clock_type=ClockType.STEADY_TIME)
             self.create_service(Trigger, '~/pause', self._on_pause)
             self.create_service(Trigger, '~/resume', self._on_resume)
             self.create_timer(float(p['discovery_period_s']), self._discover, clock=steady)
             self.create_timer(min(0.1, float(p['flush_period_s'])), self._on_flush_timer, clock=steady)
+            DiagnosticsPublisher(self, self._diagnostic_reports, period=float(p['diagnostics_period']))
             if p['variability_topic']:
                 self.create_subscription(SessionVariability, p['variability_topic'], self._on_variability, LATCHED)
             self.get_logger().info(
@@ -178,6 +186,8 @@ class Recorder(Node):
             return now().nanoseconds
 
         def record_one(data: bytes, info: dict[str, Any]) -> None:
+            if info['received_timestamp'] and info['source_timestamp']:
+                self._lag_s = (info['received_timestamp'] - info['source_timestamp']) * 1e-9
             stamp = stamp_of(info)
             seq = info['publication_sequence_number'] or 0
             if stamp == 0:  # sim time before the first /clock: hold it
@@ -192,6 +202,12 @@ class Recorder(Node):
         def on_message(data: bytes, info: dict[str, Any]) -> None:
             if self._paused:
                 return
+            try:
+                take_backlog(data, info)
+            except DiskFullError as exc:
+                self._disk_full(exc)
+
+        def take_backlog(data: bytes, info: dict[str, Any]) -> None:
             record_one(data, info)
             subscription, msg_type = takers[topic_id]
             handle = subscription.handle
@@ -211,11 +227,38 @@ class Recorder(Node):
         self.get_logger().info(f'/clock started: wrote {len(self._pending)} messages held until then')
         self._pending.clear()
 
+    def _disk_full(self, exc: DiskFullError) -> None:
+        """Stop recording: one error (the message says what was written and how to reindex)."""
+        self._paused = True
+        self.request_exit(EXIT_FAILURE, str(exc))
+
+    def _diagnostic_reports(self) -> list[Report]:
+        """/diagnostics: messages written and dropped, delivery lag, free disk space."""
+        w = self._writer
+        try:
+            free: int | None = w.free_bytes()
+        except OSError:
+            free = None
+        if w.failed:
+            level, message = ERROR, f'stopped: {w.error}'
+        elif free is not None and free < 64 * 2**20:
+            level, message = WARN, f'{free / 2**20:.1f} MiB free on the bag\'s disk'
+        else:
+            level, message = OK, 'paused' if self._paused else 'recording'
+        return [Report('recorder: bag', level, message, {
+            'bag': str(self.bag_path), 'topics': len(self._recorded), 'messages_written': w.messages_written,
+            'messages_dropped': w.messages_dropped, 'lag_s': self._lag_s,
+            'free_bytes': -1 if free is None else free, 'held_before_clock': len(self._pending)})]
+
     def _on_variability(self, msg: SessionVariability) -> None:
         """Store the session's draws as custom data (the latest wins; written to the bag at once)."""
         if self._closed:
             return
-        self._writer.set_custom_data(VARIABILITY_KEY, msg.draws_json)
+        try:
+            self._writer.set_custom_data(VARIABILITY_KEY, msg.draws_json)
+        except DiskFullError as exc:
+            self._disk_full(exc)
+            return
         self.get_logger().info(
             f'custom_data {VARIABILITY_KEY}: profile {msg.profile!r}, rig {msg.rig!r}, robot seed {msg.robot_seed}, '
             f'session seed {msg.session_seed} ({len(msg.draws_json)} characters of draws)')
@@ -223,11 +266,14 @@ class Recorder(Node):
     def _on_flush_timer(self) -> None:
         if self._closed:
             return
-        if self._pending:
-            stamp = self.get_clock().now().nanoseconds
-            if stamp:
-                self._drain_pending(stamp)
-        self._writer.maybe_flush()
+        try:
+            if self._pending:
+                stamp = self.get_clock().now().nanoseconds
+                if stamp:
+                    self._drain_pending(stamp)
+            self._writer.maybe_flush()
+        except DiskFullError as exc:
+            self._disk_full(exc)
 
     def _warn_once(self, topic: str, text: str) -> None:
         if topic not in self._warned:
@@ -248,6 +294,9 @@ class Recorder(Node):
         self._paused = False
         return response
 
+    def on_shutdown(self) -> None:
+        self.close()
+
     def close(self) -> None:
         """Close the bag (idempotent): final chunk, summaries, metadata.yaml."""
         if self._closed:
@@ -255,34 +304,19 @@ class Recorder(Node):
         self._closed = True
         if self._pending:
             self.get_logger().warning(f'{len(self._pending)} messages never saw a /clock; not written')
-        meta = self._writer.close()
+        try:
+            meta = self._writer.close()
+        except DiskFullError as exc:
+            self.get_logger().error(str(exc))
+            return
         print(f'[recorder] closed {self.bag_path}: {meta.message_count} messages on '
               f'{len(meta.topics)} topics in {len(meta.files)} file(s)', flush=True)
 
 
 def main(args: list[str] | None = None) -> int:
-    end_with_launcher()
-    rclpy.init(args=args)
     argv = remove_ros_args(sys.argv if args is None else args)[1:]
-    recorder = None
-    status = 0
-    try:
-        recorder = Recorder(output=argv[0] if argv else None)
-        executor = SingleThreadedExecutor()
-        executor.add_node(recorder)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (FileExistsError, RecorderConfigError, ValueError) as exc:
-        print(f'[recorder] error: {exc}', file=sys.stderr, flush=True)
-        status = 1
-    finally:
-        if recorder is not None:
-            recorder.close()
-            recorder.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    return run_node(lambda: Recorder(output=argv[0] if argv else None), name='recorder', args=args)
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    raise SystemExit(main())

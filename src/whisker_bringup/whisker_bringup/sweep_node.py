@@ -16,12 +16,11 @@ from pathlib import Path
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
-from rclpy.node import Node
 
+from whisker_common.node_parameters import declare_parameters
+from whisker_common.qos import COMMAND, SENSOR_STREAM
+from whisker_common.runtime import ManagedNode, run_node
 from whisker_interfaces.msg import ArmCommand, GroundTruth, Percept
-from whisker_sim.node_main import run_node
-from whisker_sim.qos import COMMAND, SENSOR_STREAM
-from whisker_sim.ros_params import declare_defaults
 
 PACKAGE = 'whisker_bringup'
 
@@ -50,12 +49,12 @@ def _mm(value: float) -> float | None:
     return round(value * 1e3, 3) if math.isfinite(value) else None
 
 
-class SweepNode(Node):
+class SweepNode(ManagedNode):
     """Commands the arm sweep, prints percepts, exits with a summary when the sweep is over."""
 
     def __init__(self) -> None:
         super().__init__('sweep')
-        p = declare_defaults(self, PACKAGE)
+        p = declare_parameters(self, PACKAGE, 'sweep')
         self.start_point = np.asarray(p['start'], dtype=float)
         self.end_point = np.asarray(p['end'], dtype=float)
         self.sweep_speed = float(p['sweep_speed'])
@@ -63,8 +62,6 @@ class SweepNode(Node):
         self.linger = float(p['linger'])
         self.tolerance = float(p['position_tolerance'])
         self.summary_path = str(p['summary_path'])
-        if self.start_point.shape != (3,) or self.end_point.shape != (3,):
-            raise ValueError('parameters start and end must be [x, y, z] in metres')
         self.arm_pub = self.create_publisher(ArmCommand, 'arm/command', COMMAND)
         self.create_subscription(PoseStamped, 'arm/pose', self.on_pose, SENSOR_STREAM)
         self.create_subscription(Percept, 'perception/percept', self.on_percept, COMMAND)
@@ -152,13 +149,12 @@ class SweepNode(Node):
         if self.summary_path:
             Path(self.summary_path).parent.mkdir(parents=True, exist_ok=True)
             Path(self.summary_path).write_text(json.dumps(summary, indent=2))
-        self.get_logger().info(f'{summary["decisions"]} decisions ({summary["null_decisions"]} null); done')
-        raise SystemExit(0)
+        self.request_exit(reason=f'{summary["decisions"]} decisions ({summary["null_decisions"]} null); done')
 
 
-def main(args: list[str] | None = None) -> None:
-    run_node(SweepNode, args=args)
+def main(args: list[str] | None = None) -> int:
+    return run_node(SweepNode, name='sweep', args=args)
 
 
 if __name__ == '__main__':
-    main()
+    raise SystemExit(main())

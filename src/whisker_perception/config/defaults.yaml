@@ -1,5 +1,5 @@
 # Default parameters of the whisker_perception nodes (the one source of truth; nodes declare
-# their parameters from this file).
+# their parameters from this file; what each one allows is in parameters.yaml beside it).
 decision:
   ros__parameters:
     # Histogram model file written by `train` or `train_tracking_model` (.npz). Required.

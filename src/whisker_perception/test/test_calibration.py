@@ -200,7 +200,7 @@ def test_a_format_1_model_file_still_loads():
 def test_the_committed_reference_model_is_calibrated_across_sessions():
     from pathlib import Path
 
-    ref = Path(__file__).resolve().parents[3] / 'bags' / 'reference' / 'lepora2012_model.npz'
+    ref = Path(__file__).resolve().parents[1] / 'models' / 'lepora2012_model.npz'
     m = HistogramModel.load(ref)
     assert m.n_classes == 6 * m.classes.n_positions and m.temperature is not None and 0 < m.temperature < 1
     assert m.bandwidth > 0.0

@@ -18,30 +18,29 @@ import math
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
-from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
 from std_srvs.srv import Trigger
 
+from whisker_common.node_parameters import declare_parameters
+from whisker_common.qos import COMMAND, SENSOR_STREAM
+from whisker_common.runtime import EXIT_FAILURE, ConfigurationError, ManagedNode, run_node
 from whisker_interfaces.msg import Percept, Posterior, WhiskCycle, WhiskerDeflection
 from whisker_perception.histogram_model import HistogramModel, ModelFileError
-from whisker_perception.node_common import DeflectionBuffer, FatalError, ns_to_time, run, stamp_ns
+from whisker_perception.node_common import DeflectionBuffer, ns_to_time, reference_model_path, stamp_ns
 from whisker_perception.online import Decision, OnlinePerception, PoseTrack
 from whisker_perception.segmentation import Cycle
 from whisker_perception.stopping import StoppingRule
-from whisker_sim.qos import COMMAND, SENSOR_STREAM
-from whisker_sim.ros_params import declare_defaults
 
 RULE_PARAMS = ('paradigm', 'threshold', 'interrogation_whisks', 'deadline_whisks', 'forced')
 METHOD_PARAMS = ('method', 'motion_noise', 'position_axis')
 
 
 def load_model(path: str) -> HistogramModel:
-    if not path:
-        raise FatalError('parameter model_path is empty: give the model file written by `train`')
+    """The model file ``path`` ('' = the installed reference model); ValueError naming it if unusable."""
+    source = path or str(reference_model_path())
     try:
-        return HistogramModel.load(path)
+        return HistogramModel.load(source)
     except (FileNotFoundError, ModelFileError) as exc:
-        raise FatalError(f'cannot use model_path {path!r}: {exc}') from exc
+        raise ValueError(f'cannot use model_path {source!r}: {exc}') from None
 
 
 def make_perception(model: HistogramModel, rule: StoppingRule, params: dict) -> OnlinePerception:
@@ -53,23 +52,22 @@ def make_perception(model: HistogramModel, rule: StoppingRule, params: dict) -> 
                             axis=axis)
 
 
-class DecisionNode(Node):
+class DecisionNode(ManagedNode):
     def __init__(self) -> None:
         super().__init__('decision')
-        params = declare_defaults(self, 'whisker_perception', 'decision')
-        self.model_path = params['model_path']
-        self.model = load_model(self.model_path)
-        self.rule = StoppingRule(**{k: params[k] for k in RULE_PARAMS})
-        self.method_params = {k: params[k] for k in METHOD_PARAMS}
+        params = declare_parameters(self, 'whisker_perception', 'decision', on_set=self._on_set_parameters)
+        self.model_path = params['model_path'] or str(reference_model_path())
         try:
+            self.model = load_model(self.model_path)
+            self.rule = StoppingRule(**{k: params[k] for k in RULE_PARAMS})
+            self.method_params = {k: params[k] for k in METHOD_PARAMS}
             self.perception = make_perception(self.model, self.rule, self.method_params)
         except ValueError as exc:
-            raise FatalError(f'bad parameter: {exc}') from exc
+            raise ConfigurationError(f'decision: {exc}') from None
         self.buffer_s = float(params['buffer_s'])
         self.buffer = DeflectionBuffer()
         self.poses = PoseTrack()
         self.pending: list[Cycle] = []
-        self.fatal: FatalError | None = None
         self._reset_decision()
         self.decision_index = 0
         self.posterior_pub = self.create_publisher(Posterior, 'perception/posterior', COMMAND)
@@ -78,7 +76,6 @@ class DecisionNode(Node):
         self.create_subscription(WhiskCycle, 'whisk/cycle', self._on_cycle, COMMAND)
         self.create_subscription(PoseStamped, 'arm/pose', self._on_pose, SENSOR_STREAM)
         self.create_service(Trigger, 'perception/reset', self._on_reset)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
         self.get_logger().info(
             f'model {self.model_path}: {self.model.n_classes} classes, whiskers {list(self.model.whisker_names)}; '
             f'{self.rule}; {self._describe_method()}'
@@ -94,29 +91,17 @@ class DecisionNode(Node):
                 f'{p.motion_noise * 1e3:.2f} mm, position axis {np.round(p.axis, 3).tolist()} ({p.axis_source})')
 
     # ------------------------------------------------------------------ parameters
-    def _on_set_parameters(self, params) -> SetParametersResult:
-        values = {k: getattr(self.rule, k) for k in RULE_PARAMS}
-        method_values = dict(self.method_params)
+    def _on_set_parameters(self, proposed: dict) -> str | None:
+        """Apply parameters set at run time (the rules have checked each value); the reason if not."""
+        values = {k: proposed.get(k, getattr(self.rule, k)) for k in RULE_PARAMS}
+        method_values = {k: proposed.get(k, self.method_params[k]) for k in METHOD_PARAMS}
         model = None
-        for p in params:
-            if p.name in RULE_PARAMS:
-                values[p.name] = p.value
-            elif p.name in METHOD_PARAMS:
-                method_values[p.name] = p.value
-            elif p.name == 'model_path':
-                try:
-                    model = load_model(p.value)
-                    if self.buffer.whisker_names is not None:
-                        model.check_whiskers(self.buffer.whisker_names, source=f'model {p.value}')
-                except (FatalError, ValueError) as exc:
-                    return SetParametersResult(successful=False, reason=str(exc))
-            elif p.name == 'buffer_s' and not p.value > 0:
-                return SetParametersResult(successful=False, reason=f'buffer_s must be > 0, got {p.value}')
-        try:
-            rule = StoppingRule(**values)
-            perception = make_perception(model or self.model, rule, method_values)
-        except (ValueError, TypeError) as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
+        if 'model_path' in proposed:
+            model = load_model(proposed['model_path'])          # ValueError: rejected with its reason
+            if self.buffer.whisker_names is not None:
+                model.check_whiskers(self.buffer.whisker_names, source=f'model {proposed["model_path"]}')
+        rule = StoppingRule(**values)
+        perception = make_perception(model or self.model, rule, method_values)
         restart = model is not None or method_values != self.method_params
         perception.last_head = self.perception.last_head
         self.rule, self.method_params = rule, method_values
@@ -125,15 +110,13 @@ class DecisionNode(Node):
             self._reset_decision()
         else:
             self.perception.rule = rule
-        for p in params:
-            if p.name == 'buffer_s':
-                self.buffer_s = float(p.value)
-            elif p.name == 'model_path':
-                self.model, self.model_path = model, p.value
+        if 'buffer_s' in proposed:
+            self.buffer_s = float(proposed['buffer_s'])
+        if model is not None:
+            self.model, self.model_path = model, proposed['model_path'] or str(reference_model_path())
         self.get_logger().info(f'parameters set; {self.rule}; {self._describe_method()}')
-        return SetParametersResult(successful=True)
+        return None
 
-    # ------------------------------------------------------------------ inputs
     def _on_deflection(self, msg: WhiskerDeflection) -> None:
         names = tuple(msg.whisker_names)
         if self.buffer.whisker_names is None:
@@ -179,8 +162,7 @@ class DecisionNode(Node):
         self.evidence_start: int | None = None
 
     def _fail(self, message: str) -> None:
-        self.get_logger().fatal(message)
-        self.fatal = FatalError(message)
+        self.request_exit(EXIT_FAILURE, message)
 
     def _process(self) -> None:
         latest = self.buffer.latest_ns()
@@ -243,9 +225,9 @@ class DecisionNode(Node):
         self.percept_pub.publish(msg)
 
 
-def main(args=None) -> None:
-    run(DecisionNode, 'decision', args)
+def main(args: list[str] | None = None) -> int:
+    return run_node(DecisionNode, name='decision', args=args)
 
 
 if __name__ == '__main__':
-    main()
+    raise SystemExit(main())

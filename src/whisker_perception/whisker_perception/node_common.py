@@ -1,26 +1,27 @@
-"""What the perception nodes share: deflection-stream buffering, time stamps, fatal errors, ``main``.
+"""What the perception nodes share: deflection-stream buffering, time stamps, the reference model.
 
 Both nodes (``decision`` and ``template_classifier``) buffer ``whiskers/deflection`` by sample
-time (:class:`DeflectionBuffer`), stop with exit code 1 on a :class:`FatalError` (a bad model or
-template file, a stream with other whiskers) and otherwise spin until shutdown (:func:`run`).
+time (:class:`DeflectionBuffer`). They run through :func:`whisker_common.runtime.run_node`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
-import rclpy
 from builtin_interfaces.msg import Time
-from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
 
+from whisker_common.package_files import share_dir
 from whisker_perception.segmentation import SampleBuffer, sample_times_ns, unpack_samples
-from whisker_sim.launcher_link import end_with_launcher
+
+#: The reference histogram model installed with the package (``share/whisker_perception/models``):
+#: trained on the lepora2012 sweeps of the realistic robot (`train_tracking_model`).
+REFERENCE_MODEL_NAME = 'lepora2012_model.npz'
 
 
-class FatalError(RuntimeError):
-    """A condition under which the node must stop (bad model or template file, wrong whiskers)."""
+def reference_model_path() -> Path:
+    """The installed reference model: the decision node's model when ``model_path`` is ''."""
+    return share_dir('whisker_perception') / 'models' / REFERENCE_MODEL_NAME
 
 
 def stamp_ns(stamp: Any) -> int:
@@ -46,32 +47,3 @@ class DeflectionBuffer(SampleBuffer):
         times = sample_times_ns(stamp_ns(msg.header.stamp), float(msg.sample_period), n)
         self.append(names, times, unpack_samples(msg.hall_x, msg.hall_y, len(names), n))
         self.period_ns = round(float(msg.sample_period) * 1e9)
-
-
-def spin_until_fatal(node: Node) -> int:
-    """Spin ``node`` until shutdown (0) or until it reports a fatal error in ``node.fatal`` (1)."""
-    while rclpy.ok() and node.fatal is None:
-        rclpy.spin_once(node, timeout_sec=0.1)
-    return 0 if node.fatal is None else 1
-
-
-def run(make_node: Callable[[], Node], name: str, args: list[str] | None = None) -> None:
-    """The nodes' ``main``: create, spin until shutdown or a fatal error; exit code 1 on the latter."""
-    end_with_launcher()
-    rclpy.init(args=args)
-    code = 0
-    node = None
-    try:
-        node = make_node()
-        code = spin_until_fatal(node)
-    except FatalError as exc:
-        rclpy.logging.get_logger(name).fatal(str(exc))
-        code = 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    if code:
-        raise SystemExit(code)

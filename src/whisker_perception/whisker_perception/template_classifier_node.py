@@ -13,34 +13,26 @@ refinement between the winner's neighbours (``interpolated``).
 
 from __future__ import annotations
 
-from rclpy.node import Node
-
+from whisker_common.node_parameters import declare_parameters
+from whisker_common.qos import COMMAND, SENSOR_STREAM
+from whisker_common.runtime import EXIT_FAILURE, ConfigurationError, ManagedNode, run_node
 from whisker_interfaces.msg import ContactEvent, ContactPercept, WhiskerDeflection
 from whisker_perception import templates
-from whisker_perception.node_common import DeflectionBuffer, FatalError, ns_to_time, run, stamp_ns
-from whisker_sim.qos import COMMAND, SENSOR_STREAM
-from whisker_sim.ros_params import declare_defaults
+from whisker_perception.node_common import DeflectionBuffer, ns_to_time, stamp_ns
 
 
-class TemplateClassifierNode(Node):
+class TemplateClassifierNode(ManagedNode):
     def __init__(self) -> None:
         super().__init__('template_classifier')
-        p = declare_defaults(self, 'whisker_perception', 'template_classifier')
+        p = declare_parameters(self, 'whisker_perception', 'template_classifier')
         path = p['template_path']
         if not path:
-            raise FatalError('parameter template_path is empty: give the file written by `train_templates`')
+            raise ConfigurationError("template_classifier: parameter 'template_path' is empty: give the file "
+                                     'written by `train_templates`')
         try:
             self.templates = templates.TemplateSet.load(path)
         except (FileNotFoundError, ValueError) as exc:
-            raise FatalError(f'cannot use template_path {path!r}: {exc}') from exc
-        for name in ('peak_search_s', 'baseline_s', 'buffer_s'):
-            if not float(p[name]) > 0:
-                raise FatalError(f'parameter {name} must be > 0, got {p[name]}')
-        if not float(p['baseline_gap_s']) >= 0:
-            raise FatalError(f'parameter baseline_gap_s must be >= 0, got {p["baseline_gap_s"]}')
-        if p['estimator'] not in templates.ESTIMATORS:
-            raise FatalError(f'parameter estimator must be one of {list(templates.ESTIMATORS)}, '
-                             f'got {p["estimator"]!r}')
+            raise ConfigurationError(f'template_classifier: cannot use template_path {path!r}: {exc}') from None
         self.estimator = str(p['estimator'])
         self.peak_search_s = float(p['peak_search_s'])
         self.baseline_s = float(p['baseline_s'])
@@ -49,7 +41,6 @@ class TemplateClassifierNode(Node):
         self.buffer_s = float(p['buffer_s'])
         self.buffer = DeflectionBuffer()
         self.pending: list[ContactEvent] = []
-        self.fatal: FatalError | None = None
         self.pub = self.create_publisher(ContactPercept, 'perception/contact_percept', COMMAND)
         self.create_subscription(WhiskerDeflection, 'whiskers/deflection', self._on_deflection, SENSOR_STREAM)
         self.create_subscription(ContactEvent, 'mi/contact', self._on_contact, COMMAND)
@@ -59,9 +50,7 @@ class TemplateClassifierNode(Node):
     def _on_deflection(self, msg: WhiskerDeflection) -> None:
         names = tuple(msg.whisker_names)
         if self.whisker and self.whisker not in names:
-            message = f'parameter whisker {self.whisker!r} is not in the stream {list(names)}'
-            self.get_logger().fatal(message)
-            self.fatal = FatalError(message)
+            self.request_exit(EXIT_FAILURE, f'parameter whisker {self.whisker!r} is not in the stream {list(names)}')
             return
         try:
             self.buffer.append_message(msg)
@@ -126,9 +115,9 @@ class TemplateClassifierNode(Node):
                                f'speed {out.speed * 1e3:.1f} mm/s (template {k}, SSE {out.sse:.4g} V^2)')
 
 
-def main(args=None) -> None:
-    run(TemplateClassifierNode, 'template_classifier', args)
+def main(args: list[str] | None = None) -> int:
+    return run_node(TemplateClassifierNode, name='template_classifier', args=args)
 
 
 if __name__ == '__main__':
-    main()
+    raise SystemExit(main())

@@ -1,6 +1,7 @@
 # Parameter defaults of the whisker_sim nodes: the one place they are defined. Nodes declare
-# their parameters from here (whisker_sim.ros_params.declare_defaults); a parameters file of
-# yours only needs the values that differ. Physical parameters live in robot.yaml.
+# their parameters from here (whisker_common.node_parameters; what each one allows is in
+# parameters.yaml beside it); a parameters file of yours only needs the values that differ.
+# Physical parameters live in robot.yaml.
 
 sim:
   ros__parameters:
@@ -38,6 +39,8 @@ sim:
     # whiskers/markers for RViz / Foxglove [Hz of wall-clock time]; 0 disables.
     marker_rate: 30.0
     world_frame: world
+    # [s] /diagnostics period (wall-clock); 0 disables.
+    diagnostics_period: 1.0
 
 whisk_generator:
   ros__parameters:

@@ -64,6 +64,20 @@ g1_rig:
     kp: 2.0                   # position servo of each module's protraction hinge [N m/rad]
     damping_ratio: 1.0        # of the servo (with module and whisker inertia)
     angle_range: [-0.8, 0.8]  # protraction angle limits [rad]; positive = tips toward the head's front (down)
+    # Speed and acceleration limits of the whisking motors: the servo targets follow any command
+    # (a whisk trajectory's samples, a held angle) no faster (whisker_sim.whisk_command.WhiskRateLimiter).
+    # ASSUMED: the G1 papers give no motor figures. Chosen (a) well above every default whisk, so
+    # that the default patterns pass unchanged (tested): 2 Hz, 0.5 rad peak to peak peaks at
+    # 3.1 rad/s; per 1 kHz sample its largest acceleration is 3e3 rad/s^2 where a contact ends
+    # a protraction at once (4e3 with the realistic robot's per-whisk jitter); that jitter also
+    # joins two cycles with a step of up to about 0.015 rad in one sample (15 rad/s,
+    # 1.5e4 rad/s^2 in 4800 simulated whisks). About a rat's fastest whisks too (25 Hz at
+    # 0.3 rad peak to peak).
+    # (b) Well below what destabilises the physics (a +0.8 -> -0.8 rad command due 1-5 ms later
+    # swung the modules at 300-1600 rad/s and MuJoCo's solve diverged; limited here it takes
+    # 65 ms, and its Hall jumps are those of normal whisking over the same angles: tested).
+    max_speed: 25.0           # [rad/s]
+    max_acceleration: 2.5e+4  # [rad/s^2]
   arm:
     workspace_min: [-0.40, -0.30, 0.05]
     workspace_max: [0.40, 0.30, 0.50]

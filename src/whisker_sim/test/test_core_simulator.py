@@ -113,8 +113,10 @@ def test_arm_and_whisk_command_errors(g1):
     with pytest.raises(ValueError, match='XY stage'):
         g1.set_stage_setpoint(0.0, 0.1)
     g1.set_whisk_angle(5.0)                                  # clipped to the servo range
-    assert g1.data.ctrl[0] == CONFIG['g1_rig']['whisking']['angle_range'][1]
+    assert g1.whisk_target[0] == CONFIG['g1_rig']['whisking']['angle_range'][1]
     g1.set_whisk_angle([0.1, 0.2, 0.3, 0.4])
+    assert g1.whisk_target == pytest.approx([0.1, 0.2, 0.3, 0.4])
+    g1.step_samples(100)                                     # the servo targets get there at the motors' pace
     assert g1.data.ctrl[:4] == pytest.approx([0.1, 0.2, 0.3, 0.4])
 
 

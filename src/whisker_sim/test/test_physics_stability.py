@@ -16,7 +16,7 @@ def _healthy(sim):
     whisker_dofs = np.abs(sim.joint_positions()[[not n.startswith('stage') for n in sim.joint_names]])
     assert whisker_dofs.max() < 1.5                       # no joint folded over
     assert np.abs(sim.data.qvel).max() < 1e3
-    assert sum(w.number for w in sim.data.warning) == 0   # MuJoCo raised no instability warning
+    assert sim.take_physics_warnings() == []              # MuJoCo raised no warning in any physics call
 
 
 @pytest.mark.slow

@@ -14,7 +14,7 @@ from typing import Any
 
 import yaml
 
-from whisker_sim.package_files import config_file
+from whisker_common.package_files import config_file
 
 PACKAGE = 'whisker_sim'
 DEFAULT_FILE = 'robot.yaml'
@@ -104,6 +104,8 @@ def validate_robot_config(data: Any, *, source: str = '<config>') -> None:
     v.positive(f'{g}.whisking.kp')
     v.nonnegative(f'{g}.whisking.drive_inertia')
     v.positive(f'{g}.whisking.damping_ratio')
+    v.positive(f'{g}.whisking.max_speed')
+    v.positive(f'{g}.whisking.max_acceleration')
     angle_range = v.vector(f'{g}.whisking.angle_range', 2)
     if angle_range[0] >= angle_range[1]:
         v.fail(f'{g}.whisking.angle_range', 'must be [low, high] with low < high')

@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import math
 import queue
-import sys
 import threading
 import time
 from collections.abc import Callable
@@ -44,25 +43,22 @@ from functools import partial
 from typing import Any
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import PoseStamped
-from rcl_interfaces.msg import SetParametersResult
-from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
+from whisker_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, Report
+from whisker_common.node_parameters import declare_parameters
+from whisker_common.qos import CLOCK, COMMAND, LATCHED, SENSOR_STREAM
+from whisker_common.runtime import EXIT_FAILURE, ConfigurationError, ManagedNode, run_node
 from whisker_interfaces.msg import ArmCommand, GroundTruth, SessionVariability, StageSetpoint, WhiskerDeflection
 from whisker_interfaces.srv import Reset, SetPause, SetScene, Step
 from whisker_sim import messages
 from whisker_sim.config import load_robot_config
-from whisker_sim.launcher_link import end_with_launcher
 from whisker_sim.pacing import RealTimePacer
-from whisker_sim.qos import CLOCK, COMMAND, LATCHED, SENSOR_STREAM
-from whisker_sim.ros_params import declare_defaults
+from whisker_sim.physics_log import set_physics_log_sink
 from whisker_sim.simulator import SampleState, WhiskerSimulator
 from whisker_sim.variability import VariabilityError, VariabilityProfile, load_profile, profile_names
 from whisker_sim.whisk_command import WhiskCommand, parse_trajectory
@@ -79,20 +75,8 @@ SEED_MAX = messages.UINT32_MAX  # robot and session seeds travel as uint32 (Sess
 StateBuilder = Callable[[SampleState, int], Callable[[], Any]]
 
 
-class SimParameterError(ValueError):
+class SimParameterError(ConfigurationError):
     """A start parameter of the sim node is invalid; the message names it and what is allowed."""
-
-
-def one_line(text: str) -> str:
-    """``text`` on one line (a YAML parser's error spans several): its stripped lines joined by ' | '."""
-    return ' | '.join(line.strip() for line in text.splitlines() if line.strip())
-
-
-def check_seed(name: str, value: Any) -> int:
-    """``value`` as a robot or session seed: an integer in 0..SEED_MAX, else SimParameterError naming ``name``."""
-    if not isinstance(value, int) or isinstance(value, bool) or not 0 <= value <= SEED_MAX:
-        raise SimParameterError(f'sim parameter {name} must be an integer in 0..{SEED_MAX}, got {value!r}')
-    return value
 
 
 def load_variability(profile: str, variability_file: str) -> VariabilityProfile:
@@ -128,15 +112,14 @@ class _RateGate:
         return self.period > 0 and end // self.period > first // self.period
 
 
-class SimNode(Node):
+class SimNode(ManagedNode):
     """ROS 2 wrapper of the whisker simulator; see the module docstring."""
 
     def __init__(self) -> None:
         super().__init__('sim')
-        p = declare_defaults(self, PACKAGE)
+        p = declare_parameters(self, PACKAGE, 'sim', on_set=self._on_set_parameters)
         if self.get_parameter('use_sim_time').value:
             raise SimParameterError('sim parameter use_sim_time must be false: the simulator is the source of /clock')
-        self._check_parameters(p)
         self._sim = self._make_simulator(p)
         self._params = p
         self._spm = p['samples_per_message']
@@ -153,6 +136,10 @@ class SimNode(Node):
         self._batches_published = 0
         self._running = True
         self._warned: dict[str, float] = {}
+        self._rejected = 0
+        self._physics_warnings = 0
+        self._last_physics_warning = ''
+        self._rtf_window = (time.monotonic(), 0)        # (wall time, sample index) at the last report
 
         self._deflection_pub = self.create_publisher(WhiskerDeflection, 'whiskers/deflection', SENSOR_STREAM)
         self._clock_pub = self.create_publisher(Clock, '/clock', CLOCK)
@@ -171,7 +158,9 @@ class SimNode(Node):
         self.create_service(Reset, 'sim/reset', self._srv_reset)
         self.create_service(SetPause, 'sim/set_pause', self._srv_set_pause)
         self.create_service(Step, 'sim/step', self._srv_step)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        logger = self.get_logger()
+        set_physics_log_sink(lambda text: logger.error(f'MuJoCo: {text}'))   # not MUJOCO_LOG.TXT
+        self._diagnostics = DiagnosticsPublisher(self, self._diagnostic_reports, period=p['diagnostics_period'])
 
         self._thread = threading.Thread(target=self._run, name='physics', daemon=True)
         self._publisher_thread = threading.Thread(target=self._run_publisher, name='publisher', daemon=True)
@@ -179,19 +168,6 @@ class SimNode(Node):
             f'{self._scene_summary()}; real_time_factor {self._pacer.real_time_factor:g}, '
             f'{self._spm} samples per message ({self._unthrottled_batch} per physics call when unthrottled)'
             f'{", paused" if self._paused else ""}')
-
-    @staticmethod
-    def _check_parameters(p: dict[str, Any]) -> None:
-        """SimParameterError for a start parameter out of its range (before anything is built)."""
-        for name in ('samples_per_message', 'unthrottled_messages_per_batch'):
-            if p[name] < 1:
-                raise SimParameterError(f'sim parameter {name} must be >= 1, got {p[name]}')
-        for name in ('joint_state_rate', 'arm_pose_rate', 'stage_pose_rate', 'ground_truth_rate',
-                     'marker_rate'):
-            if not math.isfinite(p[name]) or p[name] < 0.0:
-                raise SimParameterError(f'sim parameter {name} must be a finite rate >= 0 Hz, got {p[name]}')
-        for name in ('robot_seed', 'session_seed'):
-            check_seed(name, p[name])
 
     @staticmethod
     def _make_simulator(p: dict[str, Any]) -> WhiskerSimulator:
@@ -220,11 +196,12 @@ class SimNode(Node):
 
     # ----------------------------------------------------------------- lifecycle
 
-    def start(self) -> None:
+    def on_start(self) -> None:
         self._publisher_thread.start()
         self._thread.start()
 
-    def stop(self) -> None:
+    def on_shutdown(self) -> None:
+        set_physics_log_sink(None)
         self._running = False
         self._tasks.put(lambda: None)  # wake the physics thread
         for thread in (self._thread, self._publisher_thread):
@@ -250,11 +227,11 @@ class SimNode(Node):
                 raise
 
     def _fail(self, thread: str, exc: Exception) -> bool:
+        """End the run with exit code 1 after a thread's unexpected error; True to re-raise it."""
         self._running = False
-        if not self.context.ok():
+        if self.exit_request.is_set:
             return False
-        self.get_logger().fatal(f'{thread} thread failed: {type(exc).__name__}: {exc}')
-        rclpy.try_shutdown(context=self.context)
+        self.request_exit(EXIT_FAILURE, f'{thread} thread failed: {type(exc).__name__}: {exc}')
         return True
 
     def _run_publisher(self) -> None:
@@ -330,6 +307,7 @@ class SimNode(Node):
         # The whisk command of each sample is the trajectory's value at the sample's start.
         angles = self._whisk.angles((first + np.arange(n)) * period_ns) if sim.can_whisk else None
         hall = sim.step_samples(n, whisk_angles=angles, before_stepping=self._hand_over)
+        self._check_physics()
         end = first + n
         # (publisher, message builder with its arguments bound): built on the publisher thread.
         batch: list[tuple[Any, Callable[[], Any]]] = []
@@ -349,6 +327,13 @@ class SimNode(Node):
         self._stepped = batch       # handed over before the next batch steps, or before a wait
         if end // PRUNE_SAMPLES > first // PRUNE_SAMPLES:
             self._whisk.prune(end * period_ns)
+
+    def _check_physics(self) -> None:
+        """Every MuJoCo warning of the last physics call: an ERROR in the log and on /diagnostics."""
+        for warning in self._sim.take_physics_warnings():
+            self._physics_warnings += warning.count
+            self._last_physics_warning = str(warning)
+            self.get_logger().error(f'physics: {warning}', throttle_duration_sec=1.0)
 
     def _due_state_topics(self, first: int, end: int) -> list[tuple[Any, StateBuilder]]:
         """(publisher, builder factory) of the subscribed state topics due in the samples (first, end]."""
@@ -452,8 +437,27 @@ class SimNode(Node):
         self._tasks.put(run)
         return future
 
+    def _diagnostic_reports(self) -> list[Report]:
+        """/diagnostics: requested vs achieved real-time factor, physics warnings, rejected commands."""
+        now, sample = time.monotonic(), self._sim.sample_index
+        wall0, sample0 = self._rtf_window
+        self._rtf_window = (now, sample)
+        achieved = (sample - sample0) * self._sample_period / (now - wall0) if now > wall0 else 0.0
+        requested = self._pacer.real_time_factor
+        if self._physics_warnings:
+            level, message = ERROR, f'physics warnings: {self._last_physics_warning}'
+        elif not self._paused and requested > 0 and achieved < 0.9 * requested:
+            level, message = WARN, f'slower than requested (real-time factor {achieved:.2f} of {requested:g})'
+        else:
+            level, message = OK, 'paused' if self._paused else 'running'
+        return [Report('sim: physics', level, message, {
+            'real_time_factor_requested': requested, 'real_time_factor_achieved': achieved,
+            'sim_time_s': sample * self._sample_period, 'paused': self._paused,
+            'physics_warnings': self._physics_warnings, 'rejected_commands': self._rejected})]
+
     def _reject(self, topic: str, reason: str) -> None:
         """WARN that a command was rejected; the same reason repeats at most every 2 s."""
+        self._rejected += 1
         key = f'{topic}: {reason}'
         now = time.monotonic()
         if now - self._warned.get(key, -math.inf) >= 2.0:
@@ -595,44 +599,18 @@ class SimNode(Node):
         response.sim_time = messages.time_msg(self._call(self._now_ns))
         return response
 
-    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        """``real_time_factor`` changes at run time; the others need sim/set_scene or a restart."""
-        for param in params:
-            if param.name == 'real_time_factor':
-                value = float(param.value)
-                if not math.isfinite(value):
-                    return SetParametersResult(successful=False, reason='real_time_factor must be finite')
-                self._submit(lambda value=value: setattr(self._pacer, 'real_time_factor', value))
-            elif param.name in self._params and param.value != self._params[param.name]:
-                return SetParametersResult(
-                    successful=False,
-                    reason=f'{param.name} is read at start only (use sim/set_scene for rig/object/rows, '
-                           'sim/reset for the noise and session seeds)')
-        return SetParametersResult(successful=True)
+    def _on_set_parameters(self, values: dict[str, Any]) -> str | None:
+        """``real_time_factor`` changes at run time (the rules keep the others read-only)."""
+        if 'real_time_factor' in values:
+            value = float(values['real_time_factor'])
+            self._submit(lambda: setattr(self._pacer, 'real_time_factor', value))
+        return None
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run the sim node; 1 (after one line on stderr naming the parameter) on bad start parameters."""
-    end_with_launcher()
-    rclpy.init(args=args)
-    node = None
-    status = 0
-    try:
-        node = SimNode()
-        node.start()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except SimParameterError as exc:
-        print(f'[sim] error: {one_line(str(exc))}', file=sys.stderr, flush=True)
-        status = 1
-    finally:
-        if node is not None:
-            node.stop()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    """Run the sim node; exit code 2 (after one line naming the parameter) on bad start parameters."""
+    return run_node(SimNode, name='sim', args=args)
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    raise SystemExit(main())

@@ -12,6 +12,19 @@ after any sample of the last batch (what a state topic published at that sample 
 Time: ``time`` is ``sample_index * sample_period`` since the last reset (exact, no drift);
 the whiskers are settled under gravity for ``simulation.settle_time`` before time zero.
 
+Whisking motors: the protraction servos get the commanded angle (a trajectory's samples or
+:meth:`WhiskerSimulator.set_whisk_angle`) through a second-order rate limiter at
+``g1_rig.whisking.max_speed`` and ``max_acceleration`` (``whisk_command.WhiskRateLimiter``),
+per sample: whatever in-range command arrives, the modules swing no faster than the motors do,
+and the physics stays stable. The default whisk patterns are well inside the limits and pass
+unchanged, to the bit.
+
+Physics health: after every physics call (a batch's rollout, the settling of a reset) MuJoCo's
+warning counters are read; :meth:`WhiskerSimulator.take_physics_warnings` returns what they
+raised (an unstable solve, a full contact buffer, ...) as ``PhysicsWarning`` records for the
+caller to report. MuJoCo's warning messages go to the ``whisker_sim.physics`` logger, never to a
+``MUJOCO_LOG.TXT`` file (``whisker_sim.physics_log``).
+
 Variability (``whisker_sim.variability``): the simulator is one robot (``robot_seed``) in one
 session (``session_seed``) of a profile (``ideal``: the nominal robot, the default here;
 ``realistic``: the default of the sim node and the experiments). The robot and session shape
@@ -37,8 +50,11 @@ from whisker_sim.config import load_robot_config, object_names, validate_robot_c
 from whisker_sim.hall import HallSensorModel
 from whisker_sim.kinematics import LimitedAccelerationTracker
 from whisker_sim.model_builder import BuiltModel, build_model
+from whisker_sim.physics_log import PhysicsWarning, WarningMonitor, install_physics_log
 from whisker_sim.variability import Variability, VariabilityProfile
-from whisker_sim.whisk_command import WhiskTrajectory
+from whisker_sim.whisk_command import WhiskRateLimiter, WhiskTrajectory
+
+__all__ = ['BatchReadings', 'PhysicsWarning', 'SampleState', 'WhiskerSimulator']
 
 _NAN3 = np.full(3, math.nan)
 
@@ -106,6 +122,8 @@ class WhiskerSimulator:
         self._variability_file = variability_file
         self.variability = Variability.create(variability, rig=rig, robot_seed=robot_seed,
                                               session_seed=session_seed, path=variability_file)
+        install_physics_log()
+        self._warnings = WarningMonitor()
         self._build(rig, object_name, rows)
         self.reset(seed)
 
@@ -122,6 +140,7 @@ class WhiskerSimulator:
         data = mujoco.MjData(model)
         self.built: BuiltModel = built
         self.model, self.data = model, data
+        self._warnings.bind(data)
         self.rig = built.rig
         self.object_name = built.object.name
         self.rows = built.rows
@@ -187,6 +206,12 @@ class WhiskerSimulator:
         if rig == 'g1':
             self._whisk_act = np.array([aid(a) for a in built.protraction_actuators], dtype=np.intp)
             self._whisk_range = tuple(rig_cfg['whisking']['angle_range'])
+            # The whisking motors: the servo targets follow the commanded angle (_whisk_hold,
+            # held between trajectories) at no more than their speed and acceleration.
+            self._whisk_limiter: WhiskRateLimiter | None = WhiskRateLimiter(
+                len(built.whiskers), max_speed=float(rig_cfg['whisking']['max_speed']),
+                max_acceleration=float(rig_cfg['whisking']['max_acceleration']), period=self.sample_period)
+            self._whisk_hold = np.zeros(len(built.whiskers))
             self._head_mocap = int(model.body_mocapid[bid(built.head_body)])
             arm = rig_cfg['arm']
             self._arm_min = np.array(arm['workspace_min'], float)
@@ -196,6 +221,8 @@ class WhiskerSimulator:
                                                        max_acceleration=float(arm['max_acceleration']))
         else:
             self._whisk_act = np.zeros(0, dtype=np.intp)
+            self._whisk_limiter = None
+            self._whisk_hold = np.zeros(0)
             self._tracker = None
             st = rig_cfg['stage']
             stage_joints = [jid(j) for j in built.stage_joints]
@@ -258,6 +285,8 @@ class WhiskerSimulator:
             self._tracker.set_target(home, self._arm_speed)
             data.mocap_pos[self._head_mocap] = home
             data.ctrl[self._whisk_act] = 0.0
+            self._whisk_hold = np.zeros(self._n_whiskers)
+            self._whisk_limiter.reset(0.0)
         else:
             home = np.array(self.config['stage_rig']['stage']['home'], float)
             data.qpos[self._stage_qpos] = home
@@ -272,6 +301,7 @@ class WhiskerSimulator:
         steps = int(round(settle / self.timestep))
         if steps:
             mujoco.mj_step(model, data, nstep=steps)
+        self._warnings.check(0.0)              # the settling (and mj_forward) counted at time zero
         data.time = 0.0
         self.sample_index = 0
         self.hall.reseed(self.seed)
@@ -358,6 +388,26 @@ class WhiskerSimulator:
         return self._whisk_act.size > 0
 
     @property
+    def whisk_target(self) -> np.ndarray:
+        """The commanded protraction angle (W,) [rad] held now (the last sample's of a
+        ``whisk_angles`` batch, or :meth:`set_whisk_angle`'s), before the motors' rate limits;
+        ``data.ctrl`` holds the servo targets the last physics step got. Empty on the stage rig."""
+        return self._whisk_hold.copy()
+
+    @property
+    def whisk_limited_samples(self) -> int:
+        """Samples since the reset in which the motors' speed or acceleration limit changed the
+        servo targets from the command (0 while every command is within the limits)."""
+        return 0 if self._whisk_limiter is None else self._whisk_limiter.limited_samples
+
+    def take_physics_warnings(self) -> list[PhysicsWarning]:
+        """MuJoCo's warnings since the last call, oldest first: one record per kind and physics
+        call (a batch of :meth:`step_samples`, the settling of a reset), with the simulation time
+        at the end of that call. Any record means the physics misbehaved (an unstable solve is
+        followed by MuJoCo resetting the state): a caller reports each one as an error."""
+        return self._warnings.take()
+
+    @property
     def object_names(self) -> list[str]:
         """The objects this rig accepts."""
         return object_names(self.config, self.rig)
@@ -372,8 +422,11 @@ class WhiskerSimulator:
                      before_stepping: Callable[[], None] | None = None) -> np.ndarray:
         """Advance ``n`` sample periods; return Hall volts of shape (n, W, 2).
 
-        ``whisk_angles`` (optional, shape (n,) or (n, W)) sets the protraction servo target
-        before each sample: the cheap way to play a whisk trajectory. ``stage_setpoints``
+        ``whisk_angles`` (optional, shape (n,) or (n, W)) commands the protraction angle of
+        each sample: the cheap way to play a whisk trajectory; the last one is held afterwards.
+        The servo targets follow the commanded angles (these, or :meth:`set_whisk_angle`'s held
+        one) at the whisking motors' speed and acceleration limits, sample by sample; within
+        the limits they are the commanded angles. ``stage_setpoints``
         (optional, stage rig) is a list of ``(k, x, y, vx, vy)``, sample offsets ``k`` increasing
         in 0..n-1: each is the :meth:`set_stage_setpoint` given just before sample ``k``, so a
         controller's setpoints over several duty cycles go in one batch, bit for bit as the
@@ -390,7 +443,8 @@ class WhiskerSimulator:
         (tested) while Python runs once per batch instead of once per sample, and the GIL is
         released for the whole batch (another thread, e.g. the sim node's publisher, runs
         meanwhile instead of stalling each step). ``data`` holds the state after the batch.
-        The Hall model converts the batch at once.
+        The Hall model converts the batch at once. MuJoCo's warnings of the batch are recorded
+        for :meth:`take_physics_warnings`.
         """
         n = int(n)
         if n < 0:
@@ -404,13 +458,21 @@ class WhiskerSimulator:
                                      (n, self._n_whiskers))
             if not np.all(np.isfinite(angles)):
                 raise ValueError('whisk_angles must be finite')
-            ctrl_rows, ctrl_columns = np.clip(angles, *self._whisk_range), self._whisk_act
+            commanded = np.clip(angles, *self._whisk_range)
+            if n:
+                self._whisk_hold = commanded[-1].copy()
+            ctrl_rows, ctrl_columns = self._whisk_limiter.limit(commanded), self._whisk_act
         elif stage_setpoints:
             if self.rig != 'stage':
                 raise ValueError(f'the {self.rig} rig has no XY stage')
             ctrl_rows, ctrl_columns = self._scheduled_stage_rows(n, stage_setpoints), self._stage_ctrl
         elif self._stage_ff_active:
             ctrl_rows, ctrl_columns = self._stage_setpoint_rows(n), self._stage_ctrl
+        elif self._whisk_limiter is not None and n and not self._whisk_limiter.at_rest_on(self._whisk_hold):
+            # A held command the servo targets have not reached yet (set_whisk_angle, or the
+            # last angle of a batch the limits held back).
+            held = np.broadcast_to(self._whisk_hold, (n, self._n_whiskers))
+            ctrl_rows, ctrl_columns = self._whisk_limiter.limit(held), self._whisk_act
         mocap_rows = head_rows = None
         tracker = self._tracker
         if tracker is not None and tracker.moving:
@@ -443,6 +505,7 @@ class WhiskerSimulator:
                               nstep=nstep, initial_warmstart=self._warmstart_now, state=states,
                               sensordata=sensordata, skip_checks=True)
         self.sample_index += n
+        self._warnings.check(self.time)
         self._last_batch = (n, states, sensordata, head_rows)
         if self._follicle_qpos is None:
             return self.hall(np.zeros((n, self._n_whiskers, 2)))
@@ -531,17 +594,19 @@ class WhiskerSimulator:
 
     # -- commands ----------------------------------------------------------------------------
     def set_whisk_angle(self, angle: float | np.ndarray) -> None:
-        """Set the protraction angle [rad] of the whisking servos (scalar or one per whisker).
+        """Command the protraction angle [rad] of the whisking servos (scalar or one per whisker).
 
         Positive protraction turns the tips toward the head's front (down); the value is
-        clipped to ``g1_rig.whisking.angle_range``.
+        clipped to ``g1_rig.whisking.angle_range`` and held until the next command (read it
+        back as :attr:`whisk_target`). The servo targets move there from the next sample on at
+        the motors' speed and acceleration (``g1_rig.whisking.max_speed``, ``max_acceleration``).
         """
         if not self.can_whisk:
             raise ValueError(f'the {self.rig} rig has no whisking actuators')
         values = np.broadcast_to(np.asarray(angle, dtype=float), (self._n_whiskers,))
         if not np.all(np.isfinite(values)):
             raise ValueError(f'whisk angle must be finite, got {angle!r}')
-        self.data.ctrl[self._whisk_act] = np.clip(values, *self._whisk_range)
+        self._whisk_hold = np.clip(values, *self._whisk_range)
 
     def set_arm_target(self, target_xyz: Any, max_speed: float) -> None:
         """Send the G1 head toward ``target_xyz`` [m] at up to ``max_speed`` [m/s].

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from whisker_sim.package_files import config_file
+from whisker_common.package_files import config_file
 
 PACKAGE = 'whisker_sim'
 DEFAULT_FILE = 'variability.yaml'

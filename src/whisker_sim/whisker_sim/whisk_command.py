@@ -14,6 +14,12 @@ Semantics, following ``joint_trajectory_controller`` where it applies:
   linearly to the first way-point still in the future, so a late or early trajectory never
   makes the actuator jump. Way-points already in the past are skipped; if all are, the
   last one is held from now on (the one case with a step, logged by the node).
+
+What the servos get: :class:`WhiskRateLimiter` follows the commanded angles (any track, or a
+step) with the whisking motors' speed and acceleration (``g1_rig.whisking.max_speed``,
+``max_acceleration``), so that no accepted command can swing the modules faster than the
+motors do (a +0.8 -> -0.8 rad step would otherwise destabilise the physics). A command within
+the limits passes unchanged, to the bit.
 """
 
 from __future__ import annotations
@@ -157,3 +163,132 @@ class WhiskCommand:
             first = int(np.searchsorted(t, now_ns, side='right')) - 1
             if first > 0:
                 self._times[w], self._values[w] = t[first:], self._values[w][first:]
+
+
+class WhiskRateLimiter:
+    """Second-order rate limiter of the whisking servos' targets, one per actuator, per sample.
+
+    The limited target ``y`` follows the commanded angle ``r`` with ``|dy/dt| <= max_speed``
+    and ``|d2y/dt2| <= max_acceleration`` (discrete: the change of ``y`` per sample period is at
+    most ``max_speed * period``, the change of that change at most ``max_acceleration *
+    period**2``). The commanded target is what a trajectory or :meth:`WhiskerSimulator.set_whisk_angle`
+    asks for; the limited one is what the physics gets: the whisking motors cannot move faster,
+    and a faster swing (1.6 rad in 1 ms) makes MuJoCo's solver diverge.
+
+    While the output sits on the command and the command itself moves within the limits, the
+    output is the command, bit for bit (the common case costs a few vectorised checks per
+    batch). Otherwise, per sample and vectorised over the actuators: the output moves at the
+    command's own rate plus the closing rate from which it can still brake to the command
+    without overshoot (discrete-time braking at the acceleration limit), that rate clipped to
+    the speed limit and reached at no more than the acceleration limit; once the command is
+    reachable within the limits (position, speed and relative speed), the output lands on it.
+
+    ``position`` (the last limited target), ``velocity`` [rad/s] and ``command`` (the last
+    commanded target) are (W,) arrays; ``limited_samples`` counts the samples of which the
+    output differed from the command since the last :meth:`reset`.
+    """
+
+    def __init__(self, num_actuators: int, *, max_speed: float, max_acceleration: float, period: float,
+                 initial_angle: float = 0.0) -> None:
+        for name, value in (('max_speed', max_speed), ('max_acceleration', max_acceleration), ('period', period)):
+            if isinstance(value, bool) or not (isinstance(value, (int, float, np.floating))
+                                               and np.isfinite(value) and value > 0):
+                raise ValueError(f'{name} must be a positive finite number, got {value!r}')
+        if num_actuators < 1:
+            raise ValueError(f'num_actuators must be >= 1, got {num_actuators}')
+        self.max_speed = float(max_speed)
+        self.max_acceleration = float(max_acceleration)
+        self.period = float(period)
+        # Per-sample units: the largest change of the target per sample, and of that change.
+        self._max_step = self.max_speed * self.period
+        self._max_step_change = self.max_acceleration * self.period ** 2
+        self._num = int(num_actuators)
+        self.reset(initial_angle)
+
+    def reset(self, angle: float | np.ndarray = 0.0) -> None:
+        """At rest on ``angle`` (scalar or (W,)): output and command there, speed zero."""
+        self._position = np.array(np.broadcast_to(np.asarray(angle, dtype=float), (self._num,)))
+        self._command = self._position.copy()
+        self._step = np.zeros(self._num)       # the output's change over the last sample
+        self._locked = True                    # the output is the last command, to the bit
+        self.limited_samples = 0
+
+    @property
+    def position(self) -> np.ndarray:
+        return self._position.copy()
+
+    @property
+    def velocity(self) -> np.ndarray:
+        return self._step / self.period
+
+    @property
+    def command(self) -> np.ndarray:
+        return self._command.copy()
+
+    def at_rest_on(self, target: np.ndarray) -> bool:
+        """Whether the output rests on ``target`` (W,): holding it needs no limiting."""
+        return self._locked and not self._step.any() and bool(np.all(self._command == target))
+
+    def limit(self, commands: np.ndarray) -> np.ndarray:
+        """The limited targets (n, W) of ``n`` samples commanded ``commands`` (n, W); advances the state.
+
+        Returns ``commands`` itself when nothing is limited.
+        """
+        n = len(commands)
+        if n == 0:
+            return commands
+        # Row 0: the output's change over the last sample; row k + 1: the command's change into sample k.
+        steps = np.empty((n + 1, self._num))
+        steps[0] = self._step
+        np.subtract(commands[0], self._command, out=steps[1])
+        np.subtract(commands[1:], commands[:-1], out=steps[2:])
+        if self._locked:
+            changes = steps[1:] - steps[:-1]
+            np.abs(changes, out=changes)
+            if changes.max() <= self._max_step_change and np.abs(steps).max() <= self._max_step:
+                self._command = commands[-1].copy()
+                self._position = self._command
+                self._step = steps[-1].copy()
+                return commands
+        return self._limit_rows(commands, steps[1:])
+
+    def _limit_rows(self, commands: np.ndarray, step: np.ndarray) -> np.ndarray:
+        """The sample-by-sample recursion of :meth:`limit` (``step``: the command's change into
+        each sample), back to passing the command through as soon as the output sits on it and
+        the rest of the batch is within the limits."""
+        n = len(commands)
+        top, accel = self._max_step, self._max_step_change
+        # rest_ok[k]: rows k.. move within the limits, each row's change judged from the row before.
+        row_ok = np.all(np.abs(step) <= top, axis=1)
+        row_ok[1:] &= np.all(np.abs(np.diff(step, axis=0)) <= accel, axis=1)
+        rest_ok = np.append(np.logical_and.accumulate(row_ok[::-1])[::-1], True)
+        out = np.empty_like(commands)
+        y, d, previous = self._position, self._step, self._command
+        k = 0
+        while k < n:
+            target = commands[k]
+            lag = previous - y                  # behind the command before its move of this sample
+            land_step = target - y
+            land = ((np.abs(land_step) <= top) & (np.abs(land_step - d) <= accel)
+                    & (np.abs(lag) <= accel))
+            brake = accel * (np.sqrt(0.25 + 2.0 * np.abs(lag) / accel) - 0.5)
+            wanted = np.clip(step[k] + np.copysign(brake, lag), -top, top)
+            limited_step = d + np.clip(wanted - d, -accel, accel)
+            y = np.where(land, target, y + limited_step)
+            d = np.where(land, land_step, limited_step)
+            out[k] = y
+            previous = target
+            k += 1
+            if land.all():
+                if k < n and rest_ok[k + 1] and np.all(np.abs(step[k]) <= top) \
+                        and np.all(np.abs(step[k] - d) <= accel):
+                    out[k:] = commands[k:]
+                    y, d, previous = commands[-1], step[-1], commands[-1]
+                    break
+            else:
+                self.limited_samples += 1
+        self._position = np.array(y, dtype=float)
+        self._step = np.array(d, dtype=float)
+        self._command = np.array(previous, dtype=float)
+        self._locked = bool(np.array_equal(self._position, self._command))
+        return out

@@ -15,19 +15,20 @@ true unless set otherwise.
 
 from __future__ import annotations
 
+from typing import Any
+
 from builtin_interfaces.msg import Duration
-from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from whisker_common.node_parameters import declare_parameters
+from whisker_common.qos import CLOCK, COMMAND
+from whisker_common.runtime import ConfigurationError, ManagedNode, run_node
 from whisker_interfaces.msg import ContactEvent, WhiskCycle
 from whisker_sim import messages
-from whisker_sim.node_main import run_node
-from whisker_sim.qos import CLOCK, COMMAND
-from whisker_sim.ros_params import declare_defaults
+from whisker_sim.config import load_robot_config
 from whisker_sim.whisk_command import WHOLE_ROW_JOINT
 from whisker_sim.whisk_pattern import NS_PER_S, Trajectory, WhiskEvent, WhiskParameters, WhiskPattern
 
@@ -65,7 +66,7 @@ def cycle_message(event: WhiskEvent) -> WhiskCycle:
     )
 
 
-class WhiskGeneratorNode(Node):
+class WhiskGeneratorNode(ManagedNode):
     """ROS 2 wrapper of :class:`WhiskPattern`; see the module docstring."""
 
     def __init__(self) -> None:
@@ -73,33 +74,37 @@ class WhiskGeneratorNode(Node):
         # Simulation time unless the user says otherwise (the node's logic follows /clock either way).
         if 'use_sim_time' not in self._parameter_overrides:
             self.set_parameters([Parameter('use_sim_time', value=True)])
-        p = declare_defaults(self, PACKAGE)
+        p = declare_parameters(self, PACKAGE, 'whisk_generator', on_set=self._on_set_parameters)
+        lo, hi = load_robot_config()['g1_rig']['whisking']['angle_range']
+        self._angle_range = (float(lo), float(hi))
+        try:
+            shape = self._shape(p)
+        except ValueError as exc:
+            raise ConfigurationError(f'whisk_generator: {exc}') from None
         self._pattern = WhiskPattern(
-            self._shape(p),
+            shape,
             mode=p['mode'],
-            point_period_ns=self._ns('trajectory_point_period', p['trajectory_point_period'], positive=True),
-            start_delay_ns=self._ns('start_delay', p['start_delay'], positive=False),
+            point_period_ns=round(p['trajectory_point_period'] * NS_PER_S),
+            start_delay_ns=round(p['start_delay'] * NS_PER_S),
         )
         self._traj_pub = self.create_publisher(JointTrajectory, 'whisk/trajectory', COMMAND)
         self._cycle_pub = self.create_publisher(WhiskCycle, 'whisk/cycle', COMMAND)
         self.create_subscription(Clock, '/clock', self._on_clock, CLOCK)
         self.create_subscription(ContactEvent, 'mi/contact', self._on_contact, COMMAND)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
         params = self._pattern.params
         self.get_logger().info(
             f"mode '{self._pattern.mode}', {params.frequency:g} Hz, amplitude {params.amplitude:g} rad, "
             f'setpoint {params.setpoint:g} rad; waiting for /clock')
 
-    @staticmethod
-    def _shape(values: dict) -> WhiskParameters:
-        return WhiskParameters(**{name: float(values[name]) for name in SHAPE_PARAMETERS})
-
-    @staticmethod
-    def _ns(name: str, seconds: float, *, positive: bool) -> int:
-        if not (seconds > 0.0 if positive else seconds >= 0.0):
-            raise ValueError(f"whisk_generator parameter '{name}' must be {'>' if positive else '>='} 0 s, "
-                             f'got {seconds}')
-        return round(seconds * NS_PER_S)
+    def _shape(self, values: dict) -> WhiskParameters:
+        """The whisk shape of ``values``; ValueError unless its angles lie in the actuators' range."""
+        shape = WhiskParameters(**{name: float(values[name]) for name in SHAPE_PARAMETERS})
+        lo, hi = self._angle_range
+        if shape.retracted_angle < lo - 1e-12 or shape.protracted_angle > hi + 1e-12:
+            raise ValueError(
+                f'setpoint {shape.setpoint:g} rad +- amplitude/2 ({0.5 * shape.amplitude:g} rad) leaves the whisking '
+                f'range [{lo:g}, {hi:g}] rad of robot.yaml g1_rig.whisking.angle_range')
+        return shape
 
     def _publish(self, events: list[WhiskEvent], trajectories: list[Trajectory]) -> None:
         for traj in trajectories:
@@ -119,28 +124,20 @@ class WhiskGeneratorNode(Node):
                                     f"'{msg.whisker_name}'")
         self._publish(events, trajectories)
 
-    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+    def _on_set_parameters(self, values: dict[str, Any]) -> str | None:
+        """Shape parameters apply from the next cycle not yet planned, ``mode`` at once."""
         current = {name: getattr(self._pattern.params, name) for name in SHAPE_PARAMETERS}
-        mode = self._pattern.mode
-        for param in params:
-            if param.name in SHAPE_PARAMETERS:
-                current[param.name] = param.value
-            elif param.name == 'mode':
-                mode = param.value
-            elif param.name in ('start_delay', 'trajectory_point_period'):
-                return SetParametersResult(successful=False, reason=f'{param.name} is read at start only')
-        try:
-            shape = self._shape(current)
-            self._pattern.set_mode(mode)
-        except (ValueError, TypeError) as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
+        current.update({k: v for k, v in values.items() if k in SHAPE_PARAMETERS})
+        shape = self._shape(current)                   # ValueError: rejected with its reason
+        if 'mode' in values:
+            self._pattern.set_mode(values['mode'])
         self._pattern.set_parameters(shape)
-        return SetParametersResult(successful=True)
+        return None
 
 
-def main(args: list[str] | None = None) -> None:
-    run_node(WhiskGeneratorNode, args=args)
+def main(args: list[str] | None = None) -> int:
+    return run_node(WhiskGeneratorNode, name='whisk_generator', args=args)
 
 
 if __name__ == '__main__':
-    main()
+    raise SystemExit(main())

@@ -1,5 +1,5 @@
 # Parameter defaults of the xy_stage package's nodes (the one source of truth: the nodes
-# declare their parameters from this file). The stage's physical limits (range, speed,
+# declare their parameters from this file; what each one allows is in parameters.yaml). The stage's physical limits (range, speed,
 # acceleration, repeatability) are NOT here: they belong to the robot and are read from the
 # stage-rig section of whisker_sim/config/robot.yaml.
 xy_stage:

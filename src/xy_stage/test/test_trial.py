@@ -257,3 +257,14 @@ def test_save_and_load_roundtrip(tmp_path):
     assert meta == {'seed': 3} and len(back) == 2
     assert back[1].speed == 0.2 and back[1].repeat == 1 and back[1].hall.shape == (20, 2)
     assert math.isnan(back[0].peak_deflection)
+
+
+def test_the_readme_states_the_quick_grid_trial_count():
+    import re
+    from pathlib import Path
+
+    from xy_stage.trials_cli import GRIDS
+
+    readme = (Path(__file__).resolve().parents[1] / 'README.md').read_text()
+    stated = int(re.search(r'--grid quick .*# direct path, (\d+) trials', readme).group(1))
+    assert stated == len(GRIDS['quick']().trials(seed=0, shuffle=False))

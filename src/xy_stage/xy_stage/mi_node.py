@@ -19,12 +19,11 @@ import math
 import numpy as np
 from builtin_interfaces.msg import Time as TimeMsg
 from geometry_msgs.msg import PointStamped
-from rclpy.node import Node
 
+from whisker_common.node_parameters import declare_parameters
+from whisker_common.qos import COMMAND, CONTROL_FEEDBACK, SENSOR_STREAM
+from whisker_common.runtime import ConfigurationError, ManagedNode, run_node
 from whisker_interfaces.msg import ContactEvent, StageState, WhiskerDeflection
-from whisker_sim.node_main import run_node
-from whisker_sim.qos import COMMAND, CONTROL_FEEDBACK, SENSOR_STREAM
-from whisker_sim.ros_params import declare_defaults
 from xy_stage.mi import ONSET, ContactDetector, ContactEventData
 
 
@@ -63,30 +62,29 @@ def contact_event_message(event: ContactEventData, *, whisker_name: str, whisker
     msg.peak_time = sec_to_stamp(event.peak_time)
     return msg
 
-class MIControllerNode(Node):
+class MIControllerNode(ManagedNode):
     """Thin ROS wrapper around :class:`ContactDetector`."""
 
     def __init__(self) -> None:
         super().__init__('mi_controller')
-        p = declare_defaults(self, 'xy_stage', 'mi_controller')
+        p = declare_parameters(self, 'xy_stage', 'mi_controller')
         self.whisker = str(p['whisker'])
         self.retract = bool(p['retract'])
         self.retract_mode = str(p['retract_mode'])
         self.retract_distance = float(p['retract_distance'])
         self.retract_target = (float(p['retract_target_x']), float(p['retract_target_y']))
-        retraction_target(np.zeros(2), np.zeros(2), mode=self.retract_mode, distance=0.0,
-                          target=self.retract_target)   # validates retract_mode
         try:
             self.detector = ContactDetector(threshold=float(p['threshold']),
                                             baseline_samples=int(p['baseline_samples']),
                                             release_fraction=float(p['release_fraction']),
                                             release_samples=int(p['release_samples']))
         except ValueError as exc:
-            raise ValueError(f'mi_controller parameters: {exc}') from exc
+            raise ConfigurationError(f'mi_controller parameters: {exc}') from None
         self._index: int | None = None
         self._next_sample: int | None = None
         self._stage_pos: np.ndarray | None = None
         self._direction: np.ndarray | None = None
+        self._frame_id = ''
         self._contact_pub = self.create_publisher(ContactEvent, 'mi/contact', COMMAND)
         self._retract_pub = self.create_publisher(PointStamped, 'xy_stage/retract', COMMAND)
         self.create_subscription(WhiskerDeflection, 'whiskers/deflection', self._on_deflection, SENSOR_STREAM)
@@ -96,6 +94,7 @@ class MIControllerNode(Node):
                                f'({self.retract_mode})')
 
     def _on_state(self, msg: StageState) -> None:
+        self._frame_id = msg.header.frame_id
         self._stage_pos = np.array([msg.x, msg.y])
         speed = math.hypot(msg.vx, msg.vy)
         if speed > 1e-6:
@@ -139,15 +138,16 @@ class MIControllerNode(Node):
             return
         msg = PointStamped()
         msg.header.stamp = sec_to_stamp(event.time)
+        msg.header.frame_id = self._frame_id
         msg.point.x, msg.point.y = float(target[0]), float(target[1])
         self._retract_pub.publish(msg)
         self.get_logger().info(f'contact at {event.time:.3f} s ({event.magnitude * 1e3:.1f} mV): retract to '
                                f'({target[0] * 1e3:.1f}, {target[1] * 1e3:.1f}) mm')
 
 
-def main(args: list[str] | None = None) -> None:
-    run_node(MIControllerNode, args=args)
+def main(args: list[str] | None = None) -> int:
+    return run_node(MIControllerNode, name='mi_controller', args=args)
 
 
 if __name__ == '__main__':
-    main()
+    raise SystemExit(main())

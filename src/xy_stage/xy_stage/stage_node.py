@@ -29,14 +29,13 @@ from dataclasses import dataclass, field
 from geometry_msgs.msg import PointStamped, PoseStamped
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
-from rclpy.node import Node
 from rclpy.task import Future
 
+from whisker_common.node_parameters import declare_parameters
+from whisker_common.qos import COMMAND, CONTROL_FEEDBACK, SENSOR_STREAM
+from whisker_common.runtime import ManagedNode, run_node
 from whisker_interfaces.action import MoveTo
 from whisker_interfaces.msg import StageSetpoint, StageState
-from whisker_sim.node_main import run_node
-from whisker_sim.qos import COMMAND, CONTROL_FEEDBACK, SENSOR_STREAM
-from whisker_sim.ros_params import declare_defaults
 from xy_stage.controller import GoalState, StageController, StageGoal
 from xy_stage.feedback import FeedbackGapMonitor
 from xy_stage.limits import GoalRejected, load_stage_limits
@@ -57,12 +56,12 @@ class _GoalInFlight:
     last_feedback_tick: int = -1
 
 
-class XYStageNode(Node):
+class XYStageNode(ManagedNode):
     """Thin ROS wrapper around :class:`StageController`."""
 
     def __init__(self) -> None:
         super().__init__('xy_stage')
-        params = declare_defaults(self, 'xy_stage', 'xy_stage')
+        params = declare_parameters(self, 'xy_stage', 'xy_stage')
         self.limits = load_stage_limits()
         self.feedback_every = max(1, int(params['feedback_every']))
         self.controller = StageController(self.limits, duty_cycle=float(params['duty_cycle']),
@@ -112,7 +111,7 @@ class XYStageNode(Node):
             cmd.header.frame_id = msg.header.frame_id
             cmd.x, cmd.y, cmd.vx, cmd.vy = setpoint.x, setpoint.y, setpoint.vx, setpoint.vy
             self._cmd_pub.publish(cmd)
-            self._state_pub.publish(self._state_msg(msg.header.stamp))
+            self._state_pub.publish(self._state_msg(msg.header))
             self._send_feedback()
         for goal in aborted + finished:
             flight = self._in_flight.pop(goal.goal_id, None)
@@ -138,14 +137,16 @@ class XYStageNode(Node):
             fb.distance_remaining = float(math.hypot(measured[0] - flight.goal.x, measured[1] - flight.goal.y))
             flight.handle.publish_feedback(fb)
 
-    def _state_msg(self, stamp) -> StageState:
+    def _state_msg(self, header) -> StageState:
+        """The stage state after a duty cycle, stamped and framed as the pose it acted on."""
         now = self._now
         c = self.controller
         p, v = c.commanded(now)
         target = c.target()
         measured = c.measured
         msg = StageState()
-        msg.header.stamp = stamp
+        msg.header.stamp = header.stamp
+        msg.header.frame_id = header.frame_id
         msg.state = int(c.mode(now))
         msg.x, msg.y = float(measured[0]), float(measured[1])
         msg.setpoint_x, msg.setpoint_y = float(p[0]), float(p[1])
@@ -193,9 +194,9 @@ class XYStageNode(Node):
         return res
 
 
-def main(args: list[str] | None = None) -> None:
-    run_node(XYStageNode, args=args)
+def main(args: list[str] | None = None) -> int:
+    return run_node(XYStageNode, name='xy_stage', args=args)
 
 
 if __name__ == '__main__':
-    main()
+    raise SystemExit(main())

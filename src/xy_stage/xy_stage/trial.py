@@ -112,7 +112,7 @@ class ControlSettings:
     @classmethod
     def from_defaults(cls, **overrides: Any) -> ControlSettings:
         """The ``xy_stage`` and ``mi_controller`` defaults of config/defaults.yaml, with overrides."""
-        from whisker_sim.package_files import load_defaults
+        from whisker_common.package_files import load_defaults
 
         stage = load_defaults('xy_stage', 'xy_stage')
         mi = load_defaults('xy_stage', 'mi_controller')

@@ -12,27 +12,27 @@ from __future__ import annotations
 import threading
 from dataclasses import asdict
 
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.node import Node
-
-from whisker_sim.launcher_link import end_with_launcher
-from whisker_sim.ros_params import declare_defaults
+from whisker_common.node_parameters import declare_parameters
+from whisker_common.runtime import EXIT_FAILURE, ConfigurationError, ManagedNode, run_node
+from whisker_sim.config import load_robot_config
 from xy_stage.limits import load_stage_limits
 from xy_stage.trial import ControlSettings, StageGeometry, TrialGrid, TrialProtocol, save_records
 from xy_stage.trial_ros import RosTrialRunner
 
 
-class TrialRunnerNode(Node):
+class TrialRunnerNode(ManagedNode):
+    """Runs the grid on a worker thread (its waits need the executor spinning) and ends the run."""
+
     def __init__(self) -> None:
         super().__init__('trial_runner')
-        p = declare_defaults(self, 'xy_stage', 'trial_runner')
-        self.grid = TrialGrid.from_ranges(p['radial_range'], p['radial_count'], p['speed_range'],
-                                          p['speed_count'], directions=p['directions'], repeats=p['repeats'])
+        p = declare_parameters(self, 'xy_stage', 'trial_runner')
+        try:
+            self.grid = TrialGrid.from_ranges(p['radial_range'], p['radial_count'], p['speed_range'],
+                                              p['speed_count'], directions=p['directions'], repeats=p['repeats'])
+        except ValueError as exc:
+            raise ConfigurationError(f'trial_runner: {exc}') from None
         self.specs = self.grid.trials(seed=int(p['seed']), shuffle=bool(p['shuffle']))
         self.output = str(p['output'])
-        from whisker_sim.config import load_robot_config
-
         config = load_robot_config()
         self.settings = ControlSettings.from_defaults()
         self.protocol = TrialProtocol(duration=float(p['duration']))
@@ -40,8 +40,10 @@ class TrialRunnerNode(Node):
                                      geometry=StageGeometry.from_robot_config(config), protocol=self.protocol,
                                      quantisation=float(config['stage_rig']['hall']['quantisation']),
                                      timeout=float(p['timeout']))
-        self.error: BaseException | None = None
-        self.done = threading.Event()
+        self._worker = threading.Thread(target=self.run, name='trials', daemon=True)
+
+    def on_start(self) -> None:
+        self._worker.start()
 
     def run(self) -> None:
         try:
@@ -58,36 +60,14 @@ class TrialRunnerNode(Node):
                         'protocol': asdict(self.protocol), 'path': 'ros'}
             save_records(self.output, records, metadata=metadata)
             self.get_logger().info(f'wrote {self.output}')
-        except BaseException as exc:  # noqa: BLE001 - reported by main()
-            self.error = exc
-        finally:
-            self.done.set()
+            self.request_exit()
+        except Exception as exc:  # noqa: BLE001 - ends the run with exit code 1
+            self.request_exit(EXIT_FAILURE, f'trial run failed: {type(exc).__name__}: {exc}')
 
 
-def main(args: list[str] | None = None) -> None:
-    end_with_launcher()
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = TrialRunnerNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        worker = threading.Thread(target=node.run, daemon=True)
-        worker.start()
-        while rclpy.ok() and not node.done.is_set():
-            executor.spin_once(timeout_sec=0.1)
-        if node.error is not None:
-            node.get_logger().error(f'trial run failed: {node.error}')
-            code = 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    raise SystemExit(code)
+def main(args: list[str] | None = None) -> int:
+    return run_node(TrialRunnerNode, name='trial_runner', args=args)
 
 
 if __name__ == '__main__':
-    main()
+    raise SystemExit(main())

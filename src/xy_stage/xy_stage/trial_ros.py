@@ -28,10 +28,10 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
+from whisker_common.qos import COMMAND, CONTROL_FEEDBACK, SENSOR_STREAM
 from whisker_interfaces.action import MoveTo
 from whisker_interfaces.msg import ContactEvent, StageState, WhiskerDeflection
 from whisker_sim.messages import time_ns
-from whisker_sim.qos import COMMAND, CONTROL_FEEDBACK, SENSOR_STREAM
 from xy_stage.action_client import ThreadSafeActionClient
 from xy_stage.limits import StageLimits
 from xy_stage.trial import (

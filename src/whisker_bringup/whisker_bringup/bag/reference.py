@@ -76,7 +76,7 @@ def _wait_sim_time(duration_s: float, procs: list[tuple[subprocess.Popen, str]],
     from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
 
-    from whisker_sim.qos import CLOCK
+    from whisker_common.qos import CLOCK
 
     context = rclpy.Context()
     rclpy.init(context=context)

@@ -7,7 +7,13 @@ complete MCAP file (same schemas, channels, messages and metadata, with a summar
 MCAP reader (rosbags, the mcap library, rosbag2) can open it. Custom data and the ROS
 distribution come from the ``rosbag2`` metadata record the recorder writes when it opens a file.
 
-Usage: ``ros2 run whisker_bringup bag_reindex <bag_dir> [--no-repair]``
+A repair writes the new file next to the old one (``<file>.repair.tmp``, then an atomic rename),
+so it needs about the file's size free on that filesystem: it checks first and refuses, naming
+the file and the bytes needed and free, rather than fill a disk that is often full already (a
+recorder stopped by a full disk is the usual reason to run it). Whatever stops a repair (a full
+disk after all, an error, Ctrl-C), the temporary file is removed and the original is untouched.
+
+Usage: ``ros2 run whisker_bringup bag_reindex <bag_dir> [--no-repair] [--no-space-check]``
 """
 
 from __future__ import annotations
@@ -15,6 +21,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import shutil
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -22,9 +29,37 @@ from pathlib import Path
 from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
 from mcap.writer import CompressionType, Writer
 
-from whisker_bringup.bag.metadata import BagError, BagMetadata, FileInformation, TopicMetadata
+from whisker_bringup.bag.metadata import (
+    METADATA_FILENAME,
+    BagError,
+    BagMetadata,
+    FileInformation,
+    TopicMetadata,
+)
 from whisker_bringup.bag.reader import McapScan, iter_records, rosbag2_record, scan_mcap, topics_from_channels
-from whisker_bringup.bag.writer import LIBRARY, PROFILE
+from whisker_bringup.bag.writer import LIBRARY, PROFILE, is_disk_full
+
+REPAIR_SUFFIX = '.repair.tmp'
+#: Free space a repair wants beyond the file's size: the new summary and re-chunking overhead.
+REPAIR_MARGIN_BYTES = 256 * 1024
+
+
+class NotEnoughSpaceError(BagError):
+    """A repair would not fit on the file's filesystem; nothing was written."""
+
+    def __init__(self, path: Path, *, needed_bytes: int, free_bytes: int) -> None:
+        self.path = path
+        self.needed_bytes = needed_bytes
+        self.free_bytes = free_bytes
+        super().__init__(
+            f'{path}: not enough free space to repair it: needs {needed_bytes} bytes, {free_bytes} free '
+            f'on its filesystem; free space and run bag_reindex again (the file is unchanged)')
+
+
+def repair_space_needed(path: str | os.PathLike[str]) -> int:
+    """Bytes a repair of ``path`` wants free: its size, a sixteenth more and a fixed margin."""
+    size = Path(path).stat().st_size
+    return size + size // 16 + REPAIR_MARGIN_BYTES
 
 
 def _file_order(path: Path) -> tuple[int, str]:
@@ -32,14 +67,41 @@ def _file_order(path: Path) -> tuple[int, str]:
     return (int(match.group(1)) if match else sys.maxsize, path.name)
 
 
-def repair_mcap(path: str | os.PathLike[str], *, chunk_size: int = 256 * 1024) -> McapScan:
+def repair_mcap(
+    path: str | os.PathLike[str], *, chunk_size: int = 256 * 1024, check_space: bool = True,
+) -> McapScan:
     """Rewrite an MCAP file, keeping every readable record, as a complete file with a summary.
 
-    Returns the scan of the original. The new file replaces the old one atomically.
+    Returns the scan of the original. The new file replaces the old one atomically; if anything
+    stops the rewrite, the temporary file is removed and the original is left as it was. With
+    ``check_space`` (the default) a repair that needs more than the free space (see
+    :func:`repair_space_needed`) raises :class:`NotEnoughSpaceError` before writing anything;
+    a disk that fills up during the rewrite raises :class:`BagError`.
     """
     path = Path(path)
+    if check_space:
+        needed, free = repair_space_needed(path), shutil.disk_usage(path.parent).free
+        if free < needed:
+            raise NotEnoughSpaceError(path, needed_bytes=needed, free_bytes=free)
+    tmp = path.with_name(path.name + REPAIR_SUFFIX)
+    try:
+        scan = _rewrite(path, tmp, chunk_size=chunk_size)
+        os.replace(tmp, path)
+    except OSError as exc:
+        if not is_disk_full(exc):
+            raise
+        error = BagError(f'{path}: the disk filled up while repairing it ({exc.strerror}); the file is '
+                         f'unchanged; free space and run bag_reindex again')
+    else:
+        return scan
+    finally:
+        tmp.unlink(missing_ok=True)
+    raise error  # outside the handler: one message, no chained traceback
+
+
+def _rewrite(path: Path, tmp: Path, *, chunk_size: int) -> McapScan:
+    """Copy every readable record of ``path`` into a new complete MCAP file ``tmp`` (synced)."""
     scan = McapScan(path=path)
-    tmp = path.with_name(path.name + '.repair.tmp')
     schema_ids: dict[int, int] = {}
     channel_ids: dict[int, int] = {}
     pending_channels: list[Channel] = []
@@ -80,7 +142,8 @@ def repair_mcap(path: str | os.PathLike[str], *, chunk_size: int = 256 * 1024) -
             raise BagError(f'{path}: MCAP file without a header record')
         _register_pending(writer, pending_channels, schema_ids, channel_ids)
         writer.finish()
-    os.replace(tmp, path)
+        out.flush()
+        os.fsync(out.fileno())  # the bytes are on disk (and their space granted) before the rename
     return scan
 
 
@@ -93,15 +156,23 @@ def _register_pending(writer: Writer, pending: list[Channel], schema_ids: dict[i
 
 
 def reindex(
-    bag_dir: str | os.PathLike[str], *, repair: bool = True, log: Callable[[str], None] = print,
+    bag_dir: str | os.PathLike[str], *, repair: bool = True, check_space: bool = True,
+    log: Callable[[str], None] = print,
 ) -> BagMetadata:
-    """Scan every ``.mcap`` file of ``bag_dir``, repair truncated ones, write ``metadata.yaml``."""
+    """Scan every ``.mcap`` file of ``bag_dir``, repair truncated ones, write ``metadata.yaml``.
+
+    ``check_space`` is passed to :func:`repair_mcap`. Temporary files a killed earlier run left
+    (``*.repair.tmp``, ``metadata.yaml.tmp``) are removed first: nothing ever resumes them.
+    """
     bag_dir = Path(bag_dir)
     if not bag_dir.is_dir():
         raise BagError(f'{bag_dir}: not a bag directory')
     paths = sorted(bag_dir.glob('*.mcap'), key=_file_order)
     if not paths:
         raise BagError(f'{bag_dir}: no .mcap files to reindex')
+    for stale in sorted([*bag_dir.glob(f'*.mcap{REPAIR_SUFFIX}'), *bag_dir.glob(f'{METADATA_FILENAME}.tmp')]):
+        stale.unlink(missing_ok=True)
+        log(f'{stale}: removed (left by an interrupted run)')
     meta = BagMetadata()
     topics: dict[str, TopicMetadata] = {}
     for path in paths:
@@ -109,7 +180,7 @@ def reindex(
         if not scan.complete:
             log(f'{path}: incomplete ({scan.stopped_by}); {scan.message_count} messages readable')
             if repair:
-                scan = repair_mcap(path)
+                scan = repair_mcap(path, check_space=check_space)
                 log(f'{path}: rewritten as a complete MCAP file with {scan.message_count} messages')
         if scan.profile and scan.profile != PROFILE:
             raise BagError(f'{path}: MCAP profile is {scan.profile!r}, not "ros2"')
@@ -133,10 +204,28 @@ def reindex(
     if spans:
         meta.starting_time_ns = min(s for s, _ in spans)
         meta.duration_ns = max(e for _, e in spans) - meta.starting_time_ns
-    meta.write(bag_dir)
+    _write_metadata(meta, bag_dir)
     log(f'{bag_dir}: metadata.yaml written: {meta.message_count} messages on {len(meta.topics)} topics '
         f'in {len(meta.files)} file(s)')
     return meta
+
+
+def _write_metadata(meta: BagMetadata, bag_dir: Path) -> None:
+    """Write ``metadata.yaml``; on failure remove its temporary file, a full disk in one line."""
+    try:
+        meta.write(bag_dir)
+    except OSError as exc:
+        (bag_dir / f'{METADATA_FILENAME}.tmp').unlink(missing_ok=True)
+        if not is_disk_full(exc):
+            raise
+        error = BagError(f'{bag_dir / METADATA_FILENAME}: cannot write it ({exc.strerror}); '
+                         f'free space and run bag_reindex again')
+    except BaseException:
+        (bag_dir / f'{METADATA_FILENAME}.tmp').unlink(missing_ok=True)
+        raise
+    else:
+        return
+    raise error
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -146,12 +235,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('bag_dir', help='the bag directory')
     parser.add_argument('--no-repair', action='store_true',
                         help='do not rewrite truncated .mcap files (metadata.yaml is still rebuilt)')
+    parser.add_argument('--no-space-check', action='store_true',
+                        help='repair even when the free space looks smaller than the file '
+                        '(a compressing filesystem); a disk that fills up still leaves the file unchanged')
     args = parser.parse_args(argv)
     try:
-        reindex(args.bag_dir, repair=not args.no_repair)
-    except BagError as exc:
+        reindex(args.bag_dir, repair=not args.no_repair, check_space=not args.no_space_check)
+    except (BagError, OSError) as exc:
         print(f'bag_reindex: {exc}', file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print('bag_reindex: interrupted; each .mcap file is unchanged or completely repaired', file=sys.stderr)
+        return 130
     return 0
 
 

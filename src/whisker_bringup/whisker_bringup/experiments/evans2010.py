@@ -141,8 +141,8 @@ def expected_sim_seconds(config: dict[str, Any]) -> float:
 def run_shard(spec: RunSpec, run_dir: str, context: provenance.RunContext) -> dict:
     """Worker: run the shard's trials on one stage-rig simulator and save them to ``run_dir/trials.npz``."""
     from whisker_bringup.experiments.trial_bag import write_trial_bag
+    from whisker_common.package_files import load_defaults
     from whisker_sim.config import load_robot_config
-    from whisker_sim.package_files import load_defaults
     from whisker_sim.simulator import WhiskerSimulator
     from xy_stage.limits import load_stage_limits
     from xy_stage.trial import StageGeometry, run_trial, save_records
@@ -215,7 +215,7 @@ def load_trials(bags_root: Path, config: dict[str, Any]) -> list[Any]:
 def alignment(config: dict[str, Any]) -> dict[str, Any]:
     """Trial-cutting parameters: the configured ones, null ones from the template_classifier node's
     defaults (whisker_perception config/defaults.yaml), so the experiment cuts trials as the node does."""
-    from whisker_sim.ros_params import load_defaults
+    from whisker_common.package_files import load_defaults
 
     node = load_defaults('whisker_perception', 'template_classifier')
     out: dict[str, Any] = {}

@@ -65,7 +65,7 @@ class Row:
 
 def fidelity_path() -> Path:
     """whisker_bringup's ``config/fidelity.yaml``."""
-    from whisker_sim.package_files import config_file
+    from whisker_common.package_files import config_file
 
     return config_file('whisker_bringup', FIDELITY_FILE)
 

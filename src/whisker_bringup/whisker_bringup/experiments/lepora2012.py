@@ -229,7 +229,7 @@ def expected_sim_seconds(config: dict[str, Any]) -> float:
 
 def load_point_period() -> float:
     """The whisk generator's trajectory way-point period [s] (its defaults.yaml)."""
-    from whisker_sim.package_files import load_defaults
+    from whisker_common.package_files import load_defaults
 
     return float(load_defaults('whisker_sim', 'whisk_generator')['trajectory_point_period'])
 

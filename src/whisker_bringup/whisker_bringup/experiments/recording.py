@@ -22,7 +22,7 @@ from rclpy.serialization import serialize_message
 
 from whisker_bringup.bag import BagWriter
 from whisker_bringup.bag.rosqos import qos_to_rosbag2
-from whisker_sim.qos import COMMAND, SENSOR_STREAM
+from whisker_common.qos import COMMAND, SENSOR_STREAM
 
 #: Topic (absolute, as a recorder stores it), message type and the QoS its publisher offers.
 TOPICS: dict[str, tuple[str, QoSProfile]] = {

@@ -12,13 +12,13 @@ from pathlib import Path
 
 import pytest
 
-from whisker_sim.launcher_link import LAUNCHER_PID_VARIABLE, child_environment, end_with_launcher
+from whisker_common.launcher_link import LAUNCHER_PID_VARIABLE, child_environment, end_with_launcher
 
 linux_only = pytest.mark.skipif(not sys.platform.startswith('linux'), reason='PR_SET_PDEATHSIG is Linux')
 
 CHILD = '''
 import os, signal, sys, time
-from whisker_sim.launcher_link import LAUNCHER_PID_VARIABLE, end_with_launcher
+from whisker_common.launcher_link import LAUNCHER_PID_VARIABLE, end_with_launcher
 armed = end_with_launcher()
 signal.signal(signal.SIGTERM, lambda *_: (open(sys.argv[1], 'w').write('SIGTERM'), sys.exit(0)))
 # The variable is gone from the environment the node's own children would get.
@@ -56,7 +56,7 @@ def test_child_gets_sigterm_when_its_launcher_is_killed(tmp_path):
     terminated, child_pid_file = tmp_path / 'terminated', tmp_path / 'child.pid'
     launcher_script.write_text(textwrap.dedent(f'''
         import subprocess, sys, time
-        from whisker_sim.launcher_link import child_environment
+        from whisker_common.launcher_link import child_environment
         child = subprocess.Popen([sys.executable, {str(child_script)!r}, {str(terminated)!r}],
                                  env=child_environment(), stdout=subprocess.PIPE, text=True)
         line = child.stdout.readline().strip()
