@@ -44,6 +44,14 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_LOCALHOST_ONLY', None)
 os.environ.setdefault('RCUTILS_COLORIZED_OUTPUT', '0')
 os.environ.setdefault('MPLBACKEND', 'Agg')
+# MuJoCo reads MUJOCO_GL once, at its first import: choose the offscreen GL backend (EGL, else
+# OSMesa) before any test imports mujoco, so the rendering tests can draw in any test order.
+try:
+    from whisker_sim.rendering import choose_gl_backend
+except ImportError:        # the workspace is not on the path: the tests that need it say so
+    pass
+else:
+    choose_gl_backend()
 
 
 @pytest.fixture
@@ -57,6 +65,35 @@ def graph(request, tmp_path):
     failed = getattr(request.node, 'rep_call', None)
     if failed is not None and failed.failed:
         print(g.logs())
+
+
+#: Size of the :func:`small_disk` tmpfs [bytes].
+SMALL_DISK_BYTES = 2 * 1024 * 1024
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 2 MiB tmpfs mounted for one test (a disk to fill up) and always unmounted after it.
+
+    Mounting needs root; the test is skipped with the reason otherwise."""
+    import subprocess
+
+    if os.geteuid() != 0:
+        pytest.skip('mounting a small tmpfs to fill up needs root')
+    mount_point = tmp_path / 'disk'
+    mount_point.mkdir()
+    try:
+        result = subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={SMALL_DISK_BYTES}', 'tmpfs', str(mount_point)],
+                                capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        pytest.skip(f'cannot mount a tmpfs: {exc}')
+    if result.returncode != 0:
+        pytest.skip(f'cannot mount a tmpfs on {mount_point}: {result.stderr.strip() or result.returncode}')
+    try:
+        yield mount_point
+    finally:
+        if subprocess.run(['umount', str(mount_point)], capture_output=True, timeout=30).returncode != 0:
+            subprocess.run(['umount', '-l', str(mount_point)], check=True, timeout=30)
 
 
 @pytest.fixture

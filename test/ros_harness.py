@@ -208,6 +208,7 @@ class Probe:
         self.executor.add_node(self.node)
         self._lock = threading.Lock()
         self._messages: dict[str, list[Any]] = {}
+        self._clients: dict[tuple[type, str], Any] = {}
         self._stamps: dict[str, list[float]] = {}
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
@@ -279,25 +280,29 @@ class Probe:
             time.sleep(0.02)
 
     def call(self, srv_type: type, name: str, request: Any, *, timeout: float = 20.0) -> Any:
-        """Call a service and return its response (TimeoutError if it does not answer)."""
-        client = self.node.create_client(srv_type, name)
-        try:
-            if not client.wait_for_service(timeout_sec=timeout):
-                raise TimeoutError(f'service {name} not available after {timeout} s')
-            future = client.call_async(request)
-            deadline = time.monotonic() + timeout
-            while not future.done():
-                if time.monotonic() > deadline:
-                    raise TimeoutError(f'service {name} did not answer in {timeout} s')
-                time.sleep(0.01)
-            return future.result()
-        finally:
-            self.node.destroy_client(client)
+        """Call a service and return its response (TimeoutError if it does not answer).
+
+        One client per service is kept for the probe's life: a new client's first request can
+        wait for the server to match its response reader (a DDS heartbeat, about 3 s here), so
+        later calls reuse the matched one."""
+        key = (srv_type, name)
+        client = self._clients.get(key)
+        if client is None:
+            client = self._clients[key] = self.node.create_client(srv_type, name)
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise TimeoutError(f'service {name} not available after {timeout} s')
+        future = client.call_async(request)
+        deadline = time.monotonic() + timeout
+        while not future.done():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f'service {name} did not answer in {timeout} s')
+            time.sleep(0.01)
+        return future.result()
 
     def wait_until_taken(self, node: str, queued: int = 1, *, timeout: float = 20.0) -> None:
         """Return once ``node`` has taken ``queued`` messages already acknowledged on each of its topics.
 
-        For a node spun by rclpy's single-threaded executor (every node of the stack): in each
+        For a node spun by rclpy's single-threaded executor (``run_node``'s default): in each
         wait it serves every ready subscription (one message each) before its services, so each
         answered request to its parameter service (every rclpy node has one), sent after the
         previous answer, is one more round in which each non-empty subscription queue gave up a

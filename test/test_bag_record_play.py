@@ -2,8 +2,10 @@
 
 The stream publisher is this file run as a script (``python test_bag_record_play.py --count N``):
 it publishes ``whiskers/deflection`` with a gap-free ``first_sample_index`` (and, with
-``--sim-clock``, ``/clock`` after every sample, as the simulator does) once a subscriber has
-matched, plus one latched ``config`` string.
+``--sim-clock``, ``/clock`` after every sample, as the simulator does) once the recorder's
+subscriptions have matched, plus one latched ``config`` string, and stays (so that reliable
+delivery can complete) until its standard input is closed: the tests close it once the
+recorder's ``/diagnostics`` report every message written.
 """
 
 from __future__ import annotations
@@ -17,14 +19,18 @@ import time
 from pathlib import Path
 
 import pytest
+from ros_harness import wait_until
 
 HERE = Path(__file__).resolve()
 TOPIC = '/whiskers/deflection'
+#: [s] The recorders' /diagnostics period here: their reports count the messages written.
+DIAGNOSTICS_PERIOD = 0.1
 
 
 # --------------------------------------------------------------------------- publisher process
 
-def publish_stream(count: int, rate: float, sim_clock: bool, first: int = 0) -> None:
+def publish_stream(count: int, rate: float, sim_clock: bool, first: int = 0, *,
+                   config_subscribers: int = 0, clock_subscribers: int = 0) -> None:
     import rclpy
     from rclpy.node import Node
     from rosgraph_msgs.msg import Clock
@@ -39,10 +45,11 @@ def publish_stream(count: int, rate: float, sim_clock: bool, first: int = 0) -> 
     latched = node.create_publisher(String, 'config', LATCHED)
     clock_pub = node.create_publisher(Clock, '/clock', CLOCK) if sim_clock else None
     latched.publish(String(data='{"rig": "g1"}'))
+    # The recorder subscribes to each topic once it has discovered it: wait for all it records.
+    wanted = [(pub, 1), (latched, config_subscribers)] + ([(clock_pub, clock_subscribers)] if sim_clock else [])
     deadline = time.monotonic() + 60.0
-    while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
-        time.sleep(0.05)
-    time.sleep(1.0)  # let every matched subscriber finish matching
+    while any(p.get_subscription_count() < n for p, n in wanted) and time.monotonic() < deadline:
+        time.sleep(0.01)
     start = time.monotonic()
     names = ['r0w0', 'r0w1', 'r0w2', 'r0w3']
     msg = WhiskerDeflection(whisker_names=names, sample_period=0.001, num_samples=1)
@@ -60,21 +67,30 @@ def publish_stream(count: int, rate: float, sim_clock: bool, first: int = 0) -> 
         if wait > 0:
             time.sleep(wait)
     print(f'published {count} in {time.monotonic() - start:.3f} s', flush=True)
-    time.sleep(2.0)  # keep the writer alive until reliable delivery completes
+    sys.stdin.read()  # the writers stay until the test has seen every message recorded
     node.destroy_node()
     rclpy.try_shutdown()
 
 
-def start_publisher(tmp_path: Path, count: int, rate: float, *, sim_clock: bool = False) -> subprocess.Popen:
+def start_publisher(tmp_path: Path, count: int, rate: float, *, sim_clock: bool = False,
+                    config_subscribers: int = 0, clock_subscribers: int = 0) -> subprocess.Popen:
+    """The stream publisher; it starts once the recorder has ``config_subscribers`` subscriptions
+    to ``config`` and (``sim_clock``) ``clock_subscribers`` to ``/clock``, besides the stream's."""
     log = (tmp_path / f'publisher_{count}_{rate}.log').open('wb')
     return subprocess.Popen(
         [sys.executable, str(HERE), '--count', str(count), '--rate', str(rate),
+         '--config-subscribers', str(config_subscribers), '--clock-subscribers', str(clock_subscribers),
          *(['--sim-clock'] if sim_clock else [])],
-        stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+        stdin=subprocess.PIPE, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
 
 
-def finish(proc: subprocess.Popen, timeout: float = 120.0) -> None:
+def finish(proc: subprocess.Popen, timeout: float = 120.0, *, kill: bool = False) -> None:
+    """Let the publisher end (it has published everything once it reads the end of its input);
+    ``kill``: end it now (nobody is left to receive the rest)."""
     try:
+        if kill:
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.stdin.close()
         proc.wait(timeout=timeout)
     finally:
         if proc.poll() is None:
@@ -95,7 +111,46 @@ def indices(bag_dir: Path) -> list[int]:
 
 def record(graph, path: Path, topics: list[str], **params):
     return graph.start('whisker_bringup', 'recorder', name=f'recorder_{path.name}',
-                       params={'output': str(path), 'topics': topics, **params})
+                       params={'output': str(path), 'topics': topics,
+                               'diagnostics_period': DIAGNOSTICS_PERIOD, **params})
+
+
+def watch_diagnostics(probe) -> None:
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from whisker_common.qos import COMMAND
+    probe.subscribe('/diagnostics', DiagnosticArray, COMMAND)
+
+
+def report(probe, node, name: str) -> dict[str, str]:
+    """The key values of the latest ``/diagnostics`` status ``name`` of ``node`` ({} before the first)."""
+    for array in reversed(probe.messages('/diagnostics')):
+        for status in array.status:
+            if status.hardware_id == f'/{node.name}' and status.name == name:
+                return {kv.key: kv.value for kv in status.values}
+    return {}
+
+
+def written(probe, rec) -> int:
+    """Messages the recorder ``rec`` last reported written (-1 before its first report)."""
+    return int(report(probe, rec, 'recorder: bag').get('messages_written', -1))
+
+
+def wait_running(probe, graph, rec) -> None:
+    """Wait for the first report of the recorder ``rec``: it has been made and spins."""
+    def reported() -> bool:
+        assert rec.alive(), graph.logs()
+        return written(probe, rec) >= 0
+    assert wait_until(reported, timeout=60), f'{rec.name} never reported\n{graph.logs()}'
+
+
+def wait_written(probe, graph, rec, count: int, timeout: float = 60.0) -> None:
+    """Wait until the recorder ``rec`` reports ``count`` messages written, and no more."""
+    def done() -> bool:
+        assert rec.alive(), graph.logs()
+        return written(probe, rec) >= count
+    assert wait_until(done, timeout=timeout), f'{rec.name} wrote {written(probe, rec)} of {count}\n{graph.logs()}'
+    assert written(probe, rec) == count
 
 
 def stop(node) -> int:
@@ -106,15 +161,22 @@ def stop(node) -> int:
 
 # --------------------------------------------------------------------------- tests
 
-def test_record_play_record_is_byte_identical(graph, tmp_path):
+def test_record_play_record_is_byte_identical(graph, probe, tmp_path):
     from mcap.reader import make_reader
     from rosbags.highlevel import AnyReader
+    from rosgraph_msgs.msg import Clock
 
     from whisker_bringup.bag import open_bag, read_all
+    from whisker_common.qos import CLOCK
+    from whisker_sim.messages import time_ns
 
     a, b = tmp_path / 'a', tmp_path / 'b'
+    watch_diagnostics(probe)
+    probe.subscribe('/clock', Clock, CLOCK)  # counts the player's /clock messages
     rec_a = record(graph, a, ['whiskers/deflection', 'config'], custom_data='{"seed": "3"}')
-    finish(start_publisher(tmp_path, 600, 300.0))
+    publisher = start_publisher(tmp_path, 600, 300.0, config_subscribers=1)
+    wait_written(probe, graph, rec_a, 601)
+    finish(publisher)
     stop(rec_a)
     bag_a = open_bag(a)
     assert bag_a.metadata.custom_data == {'seed': '3'}
@@ -125,7 +187,12 @@ def test_record_play_record_is_byte_identical(graph, tmp_path):
     rec_b = record(graph, b, ['whiskers/deflection', 'config', '/clock'], use_sim_time=True)
     player = graph.start('whisker_bringup', 'player', args=[str(a)], params={'delay_s': 3.0})
     assert player.process.wait(timeout=60) == 0, player.output()
-    time.sleep(1.0)
+    # The player's last /clock is its last message's log time and it exited once every subscriber
+    # had acknowledged everything: with that /clock here the probe has them all, and the recorder
+    # has written every message once it reports 601 plus as many /clock messages.
+    last = max(m.log_time for m in read_all(a))
+    probe.wait_for('/clock', graph=graph, predicate=lambda m: bool(m) and time_ns(m[-1].clock) == last)
+    wait_written(probe, graph, rec_b, 601 + len(probe.messages('/clock')))
     stop(rec_b)
 
     msgs_a, msgs_b = read_all(a), read_all(b, [TOPIC, '/config'])
@@ -151,12 +218,15 @@ def test_record_play_record_is_byte_identical(graph, tmp_path):
         assert sum(1 for _ in make_reader(stream).iter_messages()) == total
 
 
-def test_sigterm_closes_cleanly_and_sigkill_leaves_a_recoverable_bag(graph, tmp_path):
+def test_sigterm_closes_cleanly_and_sigkill_leaves_a_recoverable_bag(graph, probe, tmp_path):
     from whisker_bringup.bag import open_bag
     from whisker_bringup.bag.reindex import reindex
 
+    watch_diagnostics(probe)
     term = record(graph, tmp_path / 'term', ['whiskers/deflection'])
-    finish(start_publisher(tmp_path, 300, 300.0))
+    publisher = start_publisher(tmp_path, 300, 300.0)
+    wait_written(probe, graph, term, 300)
+    finish(publisher)
     term.send(signal.SIGTERM)
     assert term.process.wait(timeout=20) == 0, term.output()
     assert open_bag(tmp_path / 'term').metadata.message_count == 300
@@ -170,7 +240,7 @@ def test_sigterm_closes_cleanly_and_sigkill_leaves_a_recoverable_bag(graph, tmp_
         time.sleep(0.05)
     killed.send(signal.SIGKILL)
     killed.process.wait(timeout=10)
-    finish(publisher)
+    finish(publisher, kill=True)
     assert not (tmp_path / 'kill' / 'metadata.yaml').exists()
     meta = reindex(tmp_path / 'kill', log=lambda _: None)
     got = indices(tmp_path / 'kill')
@@ -183,44 +253,50 @@ def test_sigterm_closes_cleanly_and_sigkill_leaves_a_recoverable_bag(graph, tmp_
 
 
 def test_recorder_pause_resume_and_discovery(graph, probe, tmp_path):
+    from rclpy.duration import Duration
     from std_srvs.srv import Trigger
 
     from whisker_common.qos import SENSOR_STREAM
     from whisker_interfaces.msg import WhiskerDeflection
 
-    rec = graph.start('whisker_bringup', 'recorder',
-                      params={'output': str(tmp_path / 'p'), 'regex': '^/whiskers/'})
-    time.sleep(2.0)  # the topic appears only after the recorder started: discovered while recording
+    watch_diagnostics(probe)
+    rec = graph.start('whisker_bringup', 'recorder', params={
+        'output': str(tmp_path / 'p'), 'regex': '^/whiskers/', 'diagnostics_period': DIAGNOSTICS_PERIOD})
+    wait_running(probe, graph, rec)  # the topic appears only once the recorder runs: discovered while recording
     pub = probe.publisher(WhiskerDeflection, 'whiskers/deflection', SENSOR_STREAM)
-    deadline = time.monotonic() + 30
-    while pub.get_subscription_count() < 1:
-        assert time.monotonic() < deadline, rec.output()
-        time.sleep(0.05)
-    time.sleep(0.5)
+    assert wait_until(lambda: pub.get_subscription_count() >= 1, timeout=30), rec.output()
 
     def burst(first: int) -> None:
         for i in range(first, first + 100):
             pub.publish(WhiskerDeflection(first_sample_index=i, num_samples=1))
-            time.sleep(0.002)
-        time.sleep(1.0)
 
     burst(0)
+    wait_written(probe, graph, rec, 100)
     assert probe.call(Trigger, '/recorder/pause', Trigger.Request()).success
     assert not probe.call(Trigger, '/recorder/pause', Trigger.Request()).success
     burst(100)
+    # Paused, the recorder takes these and writes nothing (no effect to wait for): wait until it
+    # has them all, then until it has taken them all.
+    assert pub.wait_for_all_acked(Duration(seconds=20)), rec.output()
+    probe.wait_until_taken('recorder', 100)
     assert probe.call(Trigger, '/recorder/resume', Trigger.Request()).success
     burst(200)
+    wait_written(probe, graph, rec, 200)
     stop(rec)
     assert indices(tmp_path / 'p') == [*range(100), *range(200, 300)]
 
 
-def test_1khz_stream_in_sim_time_loses_nothing(graph, tmp_path):
+def test_1khz_stream_in_sim_time_loses_nothing(graph, probe, tmp_path):
     """10 s of a 1 kHz deflection stream plus /clock, recorded in sim time: every sample, no gaps."""
     from whisker_bringup.bag import open_bag, read_all
 
     n = 10_000
+    watch_diagnostics(probe)
     rec = record(graph, tmp_path / 'k', ['whiskers/deflection', '/clock'], use_sim_time=True)
-    finish(start_publisher(tmp_path, n, 1000.0, sim_clock=True))
+    # /clock: the recorder's subscription that records it and its sim-time clock's.
+    publisher = start_publisher(tmp_path, n, 1000.0, sim_clock=True, clock_subscribers=2)
+    wait_written(probe, graph, rec, 2 * n, timeout=120)
+    finish(publisher)
     stop(rec)
     assert indices(tmp_path / 'k') == list(range(n))
     meta = open_bag(tmp_path / 'k').metadata
@@ -240,6 +316,7 @@ def test_player_services_offset_and_refusals(graph, probe, tmp_path):
     from whisker_bringup.bag.qos import make_qos
     from whisker_common.qos import CLOCK
     from whisker_interfaces.msg import WhiskerDeflection
+    from whisker_sim.messages import time_ns
 
     bag = tmp_path / 'small'
     t0 = 5_000_000_000
@@ -257,7 +334,8 @@ def test_player_services_offset_and_refusals(graph, probe, tmp_path):
     for _ in range(3):
         assert probe.call(Trigger, '/player/play_next', Trigger.Request()).success
     msgs = probe.wait_for('whiskers/deflection', count=3, timeout=30, graph=graph)
-    time.sleep(0.5)
+    # The /clock of the last stepped message (published before it) has arrived too.
+    probe.wait_for('/clock', graph=graph, predicate=lambda m: bool(m) and time_ns(m[-1].clock) == t0 + 6 * 50_000_000)
     assert [m.first_sample_index for m in probe.messages('whiskers/deflection')] == [4, 5, 6]  # offset 0.2 s
     stamp = probe.messages('/clock')[-1].clock
     assert stamp.sec * 1_000_000_000 + stamp.nanosec == t0 + 6 * 50_000_000  # paused at the stepped message
@@ -286,27 +364,27 @@ def test_player_services_offset_and_refusals(graph, probe, tmp_path):
 
 
 @pytest.mark.slow
-def test_60s_of_every_sim_topic_at_1khz_loses_nothing(graph, tmp_path):
+def test_60s_of_every_sim_topic_at_1khz_loses_nothing(graph, probe, tmp_path):
     """The simulator for 60 s of sim time, every topic recorded: no sample or message missing."""
     from rclpy.serialization import deserialize_message
 
     from whisker_bringup.bag import open_bag, read_all
     from whisker_interfaces.msg import WhiskerDeflection
 
+    watch_diagnostics(probe)
     rec = graph.start('whisker_bringup', 'recorder',
                       params={'output': str(tmp_path / 'soak'), 'use_sim_time': True})
-    time.sleep(2.0)
+    wait_running(probe, graph, rec)  # the recorder runs before the simulator's topics appear
     sim = graph.start('whisker_sim', 'sim', params={'real_time_factor': 1.0})
-    deadline = time.monotonic() + 180
     bag_dir = tmp_path / 'soak'
-    while time.monotonic() < deadline:
-        time.sleep(5.0)
+
+    def simulated_s() -> float:
         assert sim.alive() and rec.alive(), graph.logs()
-        if time.monotonic() > deadline - 110:  # about 65 s of recording
-            break
+        return float(report(probe, sim, 'sim: physics').get('sim_time_s', 0.0))
+    # About 65 s recorded: the simulator's reports give its time.
+    assert wait_until(lambda: simulated_s() >= 66.0, timeout=180, poll=0.5), f'{simulated_s()} s simulated'
+    stop(rec)  # whatever it had not taken yet is a gap-free tail of each topic left out
     sim.stop()
-    time.sleep(2.0)
-    stop(rec)
     bag = open_bag(bag_dir)
     samples = [deserialize_message(m.data, WhiskerDeflection) for m in read_all(bag_dir, [TOPIC])]
     assert samples, bag.metadata.topics
@@ -322,7 +400,8 @@ def test_60s_of_every_sim_topic_at_1khz_loses_nothing(graph, tmp_path):
     for topic in bag.metadata.topics:
         cls = message_class(topic.type)
         msgs = [deserialize_message(m.data, cls) for m in read_all(bag_dir, [topic.name])]
-        if len(msgs) < 100 or not hasattr(msgs[0], 'header') or topic.name == TOPIC:
+        # /diagnostics gathers the reports of several nodes (sim and recorder), each on its own period.
+        if len(msgs) < 100 or not hasattr(msgs[0], 'header') or topic.name in (TOPIC, '/diagnostics'):
             continue
         stamps = [m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in msgs]
         gaps = sorted(b - a for a, b in zip(stamps, stamps[1:]))
@@ -337,5 +416,8 @@ if __name__ == '__main__':
     parser.add_argument('--count', type=int, required=True)
     parser.add_argument('--rate', type=float, required=True)
     parser.add_argument('--sim-clock', action='store_true')
+    parser.add_argument('--config-subscribers', type=int, default=0)
+    parser.add_argument('--clock-subscribers', type=int, default=0)
     options = parser.parse_args()
-    publish_stream(options.count, options.rate, options.sim_clock)
+    publish_stream(options.count, options.rate, options.sim_clock,
+                   config_subscribers=options.config_subscribers, clock_subscribers=options.clock_subscribers)

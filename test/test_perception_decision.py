@@ -6,14 +6,15 @@ tracking method's percepts carry the continuous position."""
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
+from rclpy.duration import Duration
 from rclpy.serialization import deserialize_message
+from ros_harness import wait_until
 from std_srvs.srv import Trigger
 
 from whisker_common.qos import COMMAND, SENSOR_STREAM
@@ -43,15 +44,30 @@ def node_params(model_path, rule=RULE, method='lepora2012'):
             'interrogation_whisks': rule.interrogation_whisks, 'method': method, 'use_sim_time': True}
 
 
-def connect(probe, graph):
+#: Whisks the replay runs ahead of the decision node's posteriors at most: the node's whisk/cycle
+#: queue (COMMAND, 100 deep) then holds every event it has not taken yet, with room to spare.
+REPLAY_WINDOW_WHISKS = 20
+
+
+def inputs(probe):
+    """Publishers of the decision node's inputs and the subscription to its posteriors (they pace
+    the replay), made before the node starts so that its subscriptions know them when they are made."""
     defl = probe.publisher(WhiskerDeflection, 'whiskers/deflection', SENSOR_STREAM)
     cyc = probe.publisher(WhiskCycle, 'whisk/cycle', COMMAND)
     pose = probe.publisher(PoseStamped, 'arm/pose', SENSOR_STREAM)
-    deadline = time.monotonic() + 30
-    while defl.get_subscription_count() < 1 or cyc.get_subscription_count() < 1 or pose.get_subscription_count() < 1:
+    posterior = probe.subscribe('perception/posterior', Posterior, COMMAND)
+    return defl, cyc, pose, posterior
+
+
+def connect(graph, endpoints):
+    """Wait until the decision node and the probe's endpoints are matched; the three publishers."""
+    defl, cyc, pose, posterior = endpoints
+
+    def matched():
         assert all(n.alive() for n in graph.nodes), graph.logs()
-        assert time.monotonic() < deadline, 'decision node did not subscribe'
-        time.sleep(0.05)
+        return (min(pub.get_subscription_count() for pub in (defl, cyc, pose)) >= 1
+                and posterior.get_publisher_count() >= 1)
+    assert wait_until(matched, timeout=30), f'decision node did not match\n{graph.logs()}'
     return defl, cyc, pose
 
 
@@ -63,29 +79,46 @@ def pose_of(truth: GroundTruth) -> PoseStamped:
     return msg
 
 
-def replay(bag, defl, cyc, pose=None):
-    types = {bagio.DEFLECTION: (WhiskerDeflection, defl), bagio.CYCLE: (WhiskCycle, cyc)}
-    topics = [bagio.DEFLECTION, bagio.CYCLE] + ([bagio.GROUND_TRUTH] if pose is not None else [])
-    for topic, _, raw in bagio.raw_messages(bag, topics):
-        if topic == bagio.GROUND_TRUTH:
+def replay(probe, graph, bag, defl, cyc, pose=None):
+    """Publish the bag's deflections and whisk cycles in order, at most REPLAY_WINDOW_WHISKS whisks
+    ahead of the decision node's posteriors (one per whisk).
+
+    With ``pose``, the head's poses go first, all of them, and are acknowledged before: the node
+    looks up the pose at a whisk's mid-time when the whisk's last deflection arrives, and its
+    executor takes one message per topic and round, so a pose published next to that deflection
+    could still be queued then.
+    """
+    if pose is not None:
+        for _, _, raw in bagio.raw_messages(bag, [bagio.GROUND_TRUTH]):
             pose.publish(pose_of(deserialize_message(raw, GroundTruth)))
-        else:
-            cls, pub = types[topic]
-            pub.publish(deserialize_message(raw, cls))
-        time.sleep(0.001)
+        assert pose.wait_for_all_acked(Duration(seconds=30)), f'arm/pose not acknowledged\n{graph.logs()}'
+    types = {bagio.DEFLECTION: (WhiskerDeflection, defl), bagio.CYCLE: (WhiskCycle, cyc)}
+    whisks = 0
+
+    def caught_up() -> bool:
+        assert all(n.alive() for n in graph.nodes), graph.logs()
+        return whisks - len(probe.messages('perception/posterior')) <= REPLAY_WINDOW_WHISKS
+
+    for topic, _, raw in bagio.raw_messages(bag, [bagio.DEFLECTION, bagio.CYCLE]):
+        cls, pub = types[topic]
+        msg = deserialize_message(raw, cls)
+        if topic == bagio.CYCLE and msg.event == WhiskCycle.EVENT_CYCLE_END:
+            whisks += 1
+            assert wait_until(caught_up, timeout=30, poll=0.002), \
+                f'{len(probe.messages("perception/posterior"))} posteriors after {whisks} whisks\n{graph.logs()}'
+        pub.publish(msg)
 
 
 def test_online_decisions_equal_offline_decisions(data, graph, probe):
     offline = training.stream_decisions(data['model'], data['test'], RULE)
     assert any(d['class_index'] == -1 for d in offline) and any(d['class_index'] >= 0 for d in offline)
     probe.subscribe('perception/percept', Percept, COMMAND)
-    probe.subscribe('perception/posterior', Posterior, COMMAND)
+    endpoints = inputs(probe)
     graph.start('whisker_perception', 'decision', params=node_params(data['model_path']))
-    defl, cyc, _ = connect(probe, graph)
-    replay(data['test'], defl, cyc)
+    defl, cyc, _ = connect(graph, endpoints)
+    replay(probe, graph, data['test'], defl, cyc)
+    probe.wait_for('perception/posterior', count=160, timeout=60, graph=graph)  # every whisk integrated
     percepts = probe.wait_for('perception/percept', count=len(offline), timeout=60, graph=graph)
-    time.sleep(0.5)
-    percepts = probe.messages('perception/percept')
     assert [(p.class_index, p.whisks_used) for p in percepts] == [(d['class_index'], d['whisks']) for d in offline]
     assert all(p.method == 'lepora2012' for p in percepts)
     assert [p.decision_index for p in percepts] == list(range(len(offline)))
@@ -108,11 +141,12 @@ def test_tracking_decisions_follow_the_head_pose_as_offline(data, graph, probe):
     rule = StoppingRule(paradigm='free_response', threshold=0.6, deadline_whisks=6, forced=False)
     offline = training.stream_decisions(data['tracking_model'], data['test'], rule, method='tracking')
     probe.subscribe('perception/percept', Percept, COMMAND)
+    endpoints = inputs(probe)
     params = node_params(data['tracking_path'], rule)
     del params['method']  # the default
     graph.start('whisker_perception', 'decision', params=params)
-    defl, cyc, pose = connect(probe, graph)
-    replay(data['test'], defl, cyc, pose)
+    defl, cyc, pose = connect(graph, endpoints)
+    replay(probe, graph, data['test'], defl, cyc, pose)
     percepts = probe.wait_for('perception/percept', count=len(offline), timeout=60, graph=graph)
     assert [(p.class_index, p.whisks_used) for p in percepts] == [(d['class_index'], d['whisks']) for d in offline]
     assert all(p.method == 'tracking' for p in percepts)
@@ -124,16 +158,18 @@ def test_tracking_decisions_follow_the_head_pose_as_offline(data, graph, probe):
 
 
 def test_parameters_validated_at_run_time_and_reset(data, graph, probe):
+    probe.subscribe('perception/percept', Percept, COMMAND)
+    endpoints = inputs(probe)
     graph.start('whisker_perception', 'decision', params=node_params(data['model_path']))
     bad = Parameter(name='threshold', value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=1.5))
     res = probe.call(SetParameters, 'decision/set_parameters', SetParameters.Request(parameters=[bad]), timeout=30)
-    assert not res.results[0].successful and 'threshold must be in [0, 1)' in res.results[0].reason
+    assert not res.results[0].successful and 'Parameter threshold out of range' in res.results[0].reason
     missing = Parameter(name='model_path', value=ParameterValue(type=ParameterType.PARAMETER_STRING,
                                                                 string_value='/nonexistent/m.npz'))
     res = probe.call(SetParameters, 'decision/set_parameters', SetParameters.Request(parameters=[missing]))
     assert not res.results[0].successful and '/nonexistent/m.npz' in res.results[0].reason
-    for name, value, why in (('method', 'stationary', 'method must be one of'),
-                             ('motion_noise', -0.001, 'motion_noise must be >= 0')):
+    for name, value, why in (('method', 'stationary', "parameter 'method' must be one of tracking, lepora2012"),
+                             ('motion_noise', -0.001, 'Parameter motion_noise out of range')):
         pv = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value) if isinstance(value, str) \
             else ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
         res = probe.call(SetParameters, 'decision/set_parameters',
@@ -144,9 +180,8 @@ def test_parameters_validated_at_run_time_and_reset(data, graph, probe):
     res = probe.call(SetParameters, 'decision/set_parameters', SetParameters.Request(parameters=[good]))
     assert res.results[0].successful
     # interrogation after the default 10 whisks now: 160 whisks -> 16 decisions
-    probe.subscribe('perception/percept', Percept, COMMAND)
-    defl, cyc, _ = connect(probe, graph)
-    replay(data['test'], defl, cyc)
+    defl, cyc, _ = connect(graph, endpoints)
+    replay(probe, graph, data['test'], defl, cyc)
     percepts = probe.wait_for('perception/percept', count=16, timeout=60, graph=graph)
     assert all(p.whisks_used == 10 and p.paradigm == 'interrogation' for p in percepts)
     reply = probe.call(Trigger, 'perception/reset', Trigger.Request())
@@ -165,14 +200,13 @@ def test_missing_or_corrupt_model_stops_with_error_naming_it(data, graph, tmp_pa
 
 
 def test_model_for_other_whiskers_stops_with_the_mismatch(data, graph, probe):
+    endpoints = inputs(probe)
     node = graph.start('whisker_perception', 'decision', params=node_params(data['model_path']))
-    defl, _, _ = connect(probe, graph)
-    msg = WhiskerDeflection(whisker_names=['a', 'b'], sample_period=0.001, num_samples=1,
-                            hall_x=[0.0, 0.0], hall_y=[0.0, 0.0])
-    deadline = time.monotonic() + 60
-    while node.alive() and time.monotonic() < deadline:
-        defl.publish(msg)
-        time.sleep(0.1)
+    defl, _, _ = connect(graph, endpoints)
+    # Matched and reliable: one message reaches the node, which stops at once.
+    defl.publish(WhiskerDeflection(whisker_names=['a', 'b'], sample_period=0.001, num_samples=1,
+                                   hall_x=[0.0, 0.0], hall_y=[0.0, 0.0]))
+    node.process.wait(timeout=60)
     assert not node.alive() and node.process.returncode != 0
     out = node.output()
     assert str(data['model_path']) in out and "['r0w0', 'r0w1', 'r0w2', 'r0w3']" in out and "['a', 'b']" in out
@@ -181,9 +215,9 @@ def test_model_for_other_whiskers_stops_with_the_mismatch(data, graph, probe):
 def test_tracking_with_the_simulator_while_the_sweep_node_moves_the_head(graph, probe):
     """sim (G1) + whisk_generator + sweep + decision (method tracking, the reference model): percepts
     made while the head moves along the sweep carry the continuous position."""
-    from pathlib import Path
+    from whisker_perception.node_common import reference_model_path
 
-    model = Path(__file__).resolve().parents[1] / 'bags' / 'reference' / 'lepora2012_model.npz'
+    model = reference_model_path()
     probe.subscribe('perception/percept', Percept, COMMAND)
     probe.subscribe('arm/pose', PoseStamped, SENSOR_STREAM)
     graph.start('whisker_sim', 'sim', params={'rig': 'g1', 'object': 'hemicylinder_50', 'real_time_factor': 1.0,

@@ -7,38 +7,16 @@ prefix of what was published.
 
 from __future__ import annotations
 
-import os
 import shutil
-import subprocess
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
-import pytest
 from ros_harness import wait_until
 
 from whisker_bringup.bag import open_bag
 from whisker_bringup.bag.reindex import reindex
 from whisker_common.qos import SENSOR_STREAM
 from whisker_interfaces.msg import WhiskerDeflection
-
-
-@pytest.fixture
-def small_disk(tmp_path: Path) -> Iterator[Path]:
-    """A 2 MiB tmpfs, always unmounted after the test."""
-    if os.geteuid() != 0:
-        pytest.skip('mounting a small tmpfs to fill up needs root')
-    disk = tmp_path / 'disk'
-    disk.mkdir()
-    result = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=2m', 'tmpfs', str(disk)],
-                            capture_output=True, text=True, timeout=30)
-    if result.returncode != 0:
-        pytest.skip(f'cannot mount a tmpfs: {result.stderr.strip()}')
-    try:
-        yield disk
-    finally:
-        if subprocess.run(['umount', str(disk)], capture_output=True, timeout=30).returncode != 0:
-            subprocess.run(['umount', '-l', str(disk)], check=True, timeout=30)
 
 
 def test_recorder_on_a_full_disk_stops_in_one_line_and_leaves_a_readable_bag(graph, probe, small_disk, tmp_path):

@@ -2,22 +2,43 @@
 
 from __future__ import annotations
 
-import time
-
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from ros_harness import wait_until
 from rosgraph_msgs.msg import Clock
 
-from whisker_common.qos import CLOCK
+from whisker_common.qos import CLOCK, COMMAND
 from whisker_interfaces.msg import GroundTruth, WhiskerDeflection
 from whisker_interfaces.srv import Reset, SetPause, SetScene, Step
 from whisker_sim.messages import time_ns
 
 MS = 1_000_000
+#: [s] The sim's /diagnostics period here: its reports say whether it is paused and at which time.
+DIAGNOSTICS_PERIOD = 0.1
 
 
 def last_sample(probe):
     msgs = probe.messages('whiskers/deflection')
     return msgs[-1].first_sample_index + msgs[-1].num_samples if msgs else 0
+
+
+def physics_reports(probe):
+    """The sim's physics reports received since the last clear, as (paused, sim time [ns])."""
+    reports = []
+    for array in probe.messages('/diagnostics'):
+        for status in array.status:
+            if status.name == 'sim: physics':
+                values = {kv.key: kv.value for kv in status.values}
+                reports.append((values['paused'] == 'True', round(float(values['sim_time_s']) * 1000) * MS))
+    return reports
+
+
+def wait_for_physics(probe, graph, wanted, *, count=1):
+    """Wait until ``count`` physics reports are ``wanted``; return them."""
+    def matching():
+        return [r for r in physics_reports(probe) if wanted(r)]
+    probe.wait_for('/diagnostics', graph=graph, predicate=lambda _: len(matching()) >= count)
+    return matching()
 
 
 def _from_first(msgs, is_new):
@@ -65,9 +86,16 @@ def test_set_scene_switches_object_and_rig_without_restart(graph, probe):
 
 
 def test_pause_step_resume_and_reset(graph, probe):
-    probe.subscribe('whiskers/deflection', WhiskerDeflection)
-    probe.subscribe('/clock', Clock, CLOCK)
-    sim = graph.start('whisker_sim', 'sim', params={'real_time_factor': 1.0, 'start_paused': True})
+    subscriptions = [probe.subscribe('whiskers/deflection', WhiskerDeflection), probe.subscribe('/clock', Clock, CLOCK),
+                     probe.subscribe('/diagnostics', DiagnosticArray, COMMAND)]
+    sim = graph.start('whisker_sim', 'sim', params={'real_time_factor': 1.0, 'start_paused': True,
+                                                    'diagnostics_period': DIAGNOSTICS_PERIOD})
+    # The probe's subscriptions have matched the simulator's publishers before anything is published
+    # (a message sent to a subscription that has not yet matched arrives only seconds later).
+    def matched():
+        assert sim.alive(), graph.logs()
+        return all(sub.get_publisher_count() >= 1 for sub in subscriptions)
+    assert wait_until(matched, timeout=60), graph.logs()
     # Paused from the start: the services answer, nothing is published.
     reply = probe.call(Step, 'sim/step', Step.Request(steps=10), timeout=60)
     assert reply.success, reply.message
@@ -79,8 +107,9 @@ def test_pause_step_resume_and_reset(graph, probe):
     msgs = probe.wait_for('whiskers/deflection', count=3, graph=graph)
     assert [(m.first_sample_index, m.num_samples) for m in msgs] == [(0, 5), (5, 10), (15, 3)]
     probe.wait_for('/clock', graph=graph, predicate=lambda m: bool(m) and time_ns(m[-1].clock) == 18 * MS)
-    time.sleep(1.0)
-    assert len(probe.messages('whiskers/deflection')) == 3     # still paused
+    # Still paused: two reports, a diagnostics period apart, at 18 ms, and no message beyond.
+    wait_for_physics(probe, graph, lambda r: r == (True, 18 * MS), count=2)
+    assert len(probe.messages('whiskers/deflection')) == 3
 
     reply = probe.call(SetPause, 'sim/set_pause', SetPause.Request(pause=False))
     assert reply.success and not reply.paused
@@ -92,10 +121,14 @@ def test_pause_step_resume_and_reset(graph, probe):
 
     reply = probe.call(SetPause, 'sim/set_pause', SetPause.Request(pause=True))
     assert reply.success and reply.paused
-    time.sleep(0.5)
+    # Paused at the time its reports give (it published everything up to then before answering):
+    # every message up to then arrives, and no more while two reports a period apart say so.
+    probe.clear('/diagnostics')
+    paused_at = wait_for_physics(probe, graph, lambda r: r[0])[0][1]
+    probe.wait_for('whiskers/deflection', graph=graph, predicate=lambda _: last_sample(probe) * MS >= paused_at)
     count = len(probe.messages('whiskers/deflection'))
-    time.sleep(1.0)
-    assert len(probe.messages('whiskers/deflection')) == count
+    wait_for_physics(probe, graph, lambda r: r == (True, paused_at), count=2)
+    assert len(probe.messages('whiskers/deflection')) == count and last_sample(probe) * MS == paused_at
 
     reply = probe.call(Reset, 'sim/reset', Reset.Request(seed=7))
     assert reply.success, reply.message

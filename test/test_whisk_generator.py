@@ -9,6 +9,8 @@ import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
+from rclpy.duration import Duration
+from ros_harness import wait_until
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory
 
@@ -18,25 +20,52 @@ from whisker_sim.messages import time_msg, time_ns
 
 MS = 1_000_000
 TICK = 10 * MS
+ACK_TIMEOUT = Duration(seconds=20)
+#: The generator's /clock subscriptions: its own (every tick) and its sim-time clock's.
+CLOCK_SUBSCRIPTIONS = 2
 
 
-def drive_clock(probe, start_ns, end_ns, *, tick_ns=TICK):
-    """Publish /clock from start to end (inclusive) every tick, as fast as the generator keeps up."""
-    pub = probe.publisher(Clock, '/clock', CLOCK)
-    for t in range(start_ns, end_ns + 1, tick_ns):
+def drive_clock(pub, start_ns, end_ns, *, tick_ns=TICK):
+    """Publish /clock from start to end (inclusive) every tick; the number of ticks. The
+    generator's /clock subscription is reliable and as deep as a recording's: it queues them all."""
+    ticks = range(start_ns, end_ns + 1, tick_ns)
+    for t in ticks:
         pub.publish(Clock(clock=time_msg(t)))
-        time.sleep(0.0005)
+    return len(ticks)
 
 
-def wait_for_generator(probe, graph):
-    """Tick /clock until the first trajectory comes back (discovery done)."""
-    pub = probe.publisher(Clock, '/clock', CLOCK)
+def endpoints(probe, *inputs):
+    """The probe's endpoints, made before the generator starts (so the generator's subscriptions
+    know the probe's publishers when they are made): a /clock publisher and subscriptions to the
+    generator's outputs; ``inputs`` are further publishers the test needs matched."""
+    clock = probe.publisher(Clock, '/clock', CLOCK)
+    outputs = [probe.subscribe('whisk/trajectory', JointTrajectory), probe.subscribe('whisk/cycle', WhiskCycle)]
+    return clock, [clock, *inputs], outputs
+
+
+def wait_for_generator(probe, graph, publishers, outputs):
+    """Once every publisher is matched with the generator (the first, /clock, with both of its
+    subscriptions) and every output with the probe, publish t = 0 until the first trajectory comes back.
+
+    One t = 0 is not always enough: only the probe's side of a match is visible here, and a tick
+    sent before the generator's subscription has matched the probe's publisher reaches it only
+    with that publisher's next periodic heartbeat, seconds later. t = 0 again changes nothing.
+    """
+    clock, *inputs = publishers
+
+    def matched():
+        assert all(n.alive() for n in graph.nodes), graph.logs()
+        return (clock.get_subscription_count() >= CLOCK_SUBSCRIPTIONS
+                and all(pub.get_subscription_count() >= 1 for pub in inputs)
+                and all(sub.get_publisher_count() >= 1 for sub in outputs))
+    assert wait_until(matched, timeout=30), f'whisk_generator did not match\n{graph.logs()}'
     deadline = time.monotonic() + 30.0
-    while not probe.messages('whisk/trajectory'):
-        pub.publish(Clock(clock=time_msg(0)))
-        probe.wait_for('whisk/trajectory', count=0, graph=graph)
-        time.sleep(0.1)
-        assert time.monotonic() < deadline, 'whisk_generator never published a trajectory'
+    while True:
+        drive_clock(clock, 0, 0)
+        if wait_until(lambda: probe.messages('whisk/trajectory'), timeout=0.05):
+            return
+        assert all(n.alive() for n in graph.nodes), graph.logs()
+        assert time.monotonic() < deadline, f'whisk_generator never published a trajectory\n{graph.logs()}'
 
 
 def events(probe, kind):
@@ -44,11 +73,10 @@ def events(probe, kind):
 
 
 def test_open_loop_2hz_cycles_and_trajectories(graph, probe):
-    probe.subscribe('whisk/trajectory', JointTrajectory)
-    probe.subscribe('whisk/cycle', WhiskCycle)
+    clock, publishers, outputs = endpoints(probe)
     graph.start('whisker_sim', 'whisk_generator',
                 params={'start_delay': 0.1, 'amplitude': 0.4, 'setpoint': 0.1})
-    wait_for_generator(probe, graph)
+    wait_for_generator(probe, graph, publishers, outputs)
     first = probe.messages('whisk/trajectory')[0]
     assert first.joint_names == ['whisk']
     assert time_ns(first.header.stamp) == 100 * MS              # cycle 0 starts start_delay after t = 0
@@ -56,7 +84,7 @@ def test_open_loop_2hz_cycles_and_trajectories(graph, probe):
     angles = [p.positions[0] for p in first.points]
     assert angles[0] == pytest.approx(-0.1) and max(angles) == pytest.approx(0.3)   # setpoint -/+ amplitude/2
 
-    drive_clock(probe, 0, 3100 * MS)
+    drive_clock(clock, 0, 3100 * MS)
     ends = probe.wait_for('whisk/cycle', graph=graph, predicate=lambda m: sum(
         x.event == WhiskCycle.EVENT_CYCLE_END for x in m) >= 6)
     ends = [m for m in ends if m.event == WhiskCycle.EVENT_CYCLE_END]
@@ -73,10 +101,9 @@ def test_open_loop_2hz_cycles_and_trajectories(graph, probe):
 
 
 def test_parameters_change_at_run_time(graph, probe):
-    probe.subscribe('whisk/trajectory', JointTrajectory)
-    probe.subscribe('whisk/cycle', WhiskCycle)
+    clock, publishers, outputs = endpoints(probe)
     graph.start('whisker_sim', 'whisk_generator', params={'start_delay': 0.0})
-    wait_for_generator(probe, graph)
+    wait_for_generator(probe, graph, publishers, outputs)
 
     def set_param(name, value):
         req = SetParameters.Request(parameters=[ParameterMsg(
@@ -86,7 +113,7 @@ def test_parameters_change_at_run_time(graph, probe):
     assert set_param('frequency', 4.0).successful
     bad = set_param('frequency', -1.0)
     assert not bad.successful and 'frequency' in bad.reason
-    drive_clock(probe, 0, 1600 * MS)
+    drive_clock(clock, 0, 1600 * MS)
     probe.wait_for('whisk/cycle', graph=graph, predicate=lambda m: sum(
         x.event == WhiskCycle.EVENT_CYCLE_END for x in m) >= 4)
     ends = events(probe, WhiskCycle.EVENT_CYCLE_END)
@@ -98,15 +125,16 @@ def test_parameters_change_at_run_time(graph, probe):
 
 
 def test_contact_modulated_protraction_ends_on_contact(graph, probe):
-    probe.subscribe('whisk/trajectory', JointTrajectory)
-    probe.subscribe('whisk/cycle', WhiskCycle)
+    contact = probe.publisher(ContactEvent, 'mi/contact')
+    clock, publishers, outputs = endpoints(probe, contact)
     graph.start('whisker_sim', 'whisk_generator', params={
         'start_delay': 0.0, 'mode': 'contact_modulated', 'amplitude': 0.8, 'setpoint': 0.0})
-    wait_for_generator(probe, graph)
-    drive_clock(probe, 0, 100 * MS)
+    wait_for_generator(probe, graph, publishers, outputs)
+    ticks = drive_clock(clock, 0, 100 * MS)
     probe.wait_for('whisk/cycle', graph=graph, count=1)
-    time.sleep(0.5)                                             # the generator has seen t = 100 ms
-    contact = probe.publisher(ContactEvent, 'mi/contact')
+    # The generator has seen t = 100 ms: every tick is in its queue, then taken.
+    assert clock.wait_for_all_acked(ACK_TIMEOUT), 'whisk_generator did not acknowledge /clock'
+    probe.wait_until_taken('whisk_generator', ticks)
     contact.publish(ContactEvent(kind=ContactEvent.KIND_ONSET, whisker_name='r0w2', whisker_index=2,
                                  onset=time_msg(95 * MS)))
     msgs = probe.wait_for('whisk/cycle', graph=graph, predicate=lambda m: any(
@@ -124,7 +152,7 @@ def test_contact_modulated_protraction_ends_on_contact(graph, probe):
     assert angles.max() == pytest.approx(0.4)                     # cycle 1 (included) is a full whisk
     assert np.all(np.diff(angles[offsets <= 400 * MS]) <= 1e-12)
     # The cycle still ends at 500 ms, flagged as contact-terminated; no second PROTRACTION_END.
-    drive_clock(probe, 110 * MS, 600 * MS)
+    drive_clock(clock, 110 * MS, 600 * MS)
     msgs = probe.wait_for('whisk/cycle', graph=graph, predicate=lambda m: any(
         x.event == WhiskCycle.EVENT_CYCLE_END for x in m))
     (cycle_end,) = [m for m in msgs if m.event == WhiskCycle.EVENT_CYCLE_END]

@@ -69,11 +69,11 @@ def test_trial_over_ros_latency_limits_and_contact_events(stage_graph, probe, gr
     onsets = [c for c in contacts if c.kind == ContactEvent.KIND_ONSET]
     releases = [c for c in contacts if c.kind == ContactEvent.KIND_RELEASE]
     assert len(onsets) == 1 and onsets[0].threshold == pytest.approx(THRESHOLD)
-    # Every stamped message says its frame: the pose's (the sim's world frame).
+    # Every stamped message says its frame: the measured pose's (the stage rig's table frame).
     frames = {m.header.frame_id for topic in ('xy_stage/pose', 'xy_stage/state', 'xy_stage/command')
               for m in probe.messages(topic)}
     retracts = probe.wait_for('xy_stage/retract', count=1, timeout=30, graph=graph)
-    assert frames == {'world'} and {m.header.frame_id for m in retracts} == {'world'}, frames
+    assert frames == {'table'} and {m.header.frame_id for m in retracts} == {'table'}, frames
     t_onset = _t(onsets[0].header.stamp)
     assert onsets[0].magnitude >= THRESHOLD
 

@@ -1,4 +1,5 @@
-"""The bag writer and ``bag_reindex`` on a disk that fills up: a real 2 MiB tmpfs mounted per test.
+"""The bag writer and ``bag_reindex`` on a disk that fills up: a real 2 MiB tmpfs mounted per test
+(the ``small_disk`` fixture of the repository's conftest.py).
 
 Mounting needs root (the tests skip otherwise). Payloads are random, so compression cannot make
 the disk last: the writer meets ENOSPC after some nine thousand 200-byte messages.
@@ -14,7 +15,6 @@ import shutil
 import struct
 import subprocess
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -26,7 +26,7 @@ from whisker_bringup.bag.reindex import main as reindex_main
 from whisker_bringup.bag.reindex import repair_space_needed
 from whisker_bringup.bag.writer import BagWriter, DiskFullError
 
-DISK_SIZE = 2 * 1024 * 1024
+DISK_SIZE = 2 * 1024 * 1024      # the small_disk fixture's (conftest.py)
 T0 = 1_700_000_000_000_000_000
 BLOB = 'whisker_test/msg/Blob'
 NOISE = random.Random(7).randbytes(184 * 24_000)
@@ -36,26 +36,6 @@ def payload(i: int) -> bytes:
     """Message ``i``: a CDR ``uint8[] data`` of 192 bytes, its index first, then random bytes."""
     return struct.pack('<4sIQ', b'\x00\x01\x00\x00', 192, i) + NOISE[184 * i:184 * (i + 1)]
 
-
-@pytest.fixture
-def small_disk(tmp_path: Path) -> Iterator[Path]:
-    """A 2 MiB tmpfs mounted for one test and always unmounted after it."""
-    if os.geteuid() != 0:
-        pytest.skip('mounting a small tmpfs to fill up needs root')
-    mount_point = tmp_path / 'disk'
-    mount_point.mkdir()
-    try:
-        result = subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={DISK_SIZE}', 'tmpfs', str(mount_point)],
-                                capture_output=True, text=True, timeout=30)
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        pytest.skip(f'cannot mount a tmpfs: {exc}')
-    if result.returncode != 0:
-        pytest.skip(f'cannot mount a tmpfs on {mount_point}: {result.stderr.strip() or result.returncode}')
-    try:
-        yield mount_point
-    finally:
-        if subprocess.run(['umount', str(mount_point)], capture_output=True, timeout=30).returncode != 0:
-            subprocess.run(['umount', '-l', str(mount_point)], check=True, timeout=30)
 
 
 def fill(disk: Path, *, leave: int) -> Path:

@@ -3,7 +3,8 @@
 A node makes one :class:`DiagnosticsPublisher` with a function that returns its current
 :class:`Report` s; the publisher sends them as one ``diagnostic_msgs/DiagnosticArray`` on
 ``/diagnostics`` every ``period`` seconds of wall-clock time (a steady timer, so a paused or
-fast simulation still reports), with ``hardware_id`` the node's name. Tools that read
+fast simulation still reports), with ``hardware_id`` the node's name, stamped with the node's
+clock (simulation time under ``use_sim_time``; the simulator passes its own time). Tools that read
 ``/diagnostics`` (``rqt_robot_monitor``, Foxglove, ``ros2 topic echo``) show them.
 """
 
@@ -45,9 +46,11 @@ def _text(value: object) -> str:
 class DiagnosticsPublisher:
     """Publishes a node's reports on ``/diagnostics`` every ``period`` seconds (0: never)."""
 
-    def __init__(self, node: Node, report: Callable[[], list[Report]], *, period: float) -> None:
+    def __init__(self, node: Node, report: Callable[[], list[Report]], *, period: float,
+                 stamp_ns: Callable[[], int] | None = None) -> None:
         self._node = node
         self._report = report
+        self._stamp_ns = stamp_ns or (lambda: node.get_clock().now().nanoseconds)
         self._pub = node.create_publisher(DiagnosticArray, TOPIC, COMMAND)
         if period > 0:
             node.create_timer(period, self.publish, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -55,7 +58,7 @@ class DiagnosticsPublisher:
     def publish(self) -> None:
         """Publish the current reports now."""
         msg = DiagnosticArray()
-        msg.header.stamp = self._node.get_clock().now().to_msg()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(self._stamp_ns(), 1_000_000_000)
         hardware = self._node.get_fully_qualified_name()
         for r in self._report():
             msg.status.append(DiagnosticStatus(

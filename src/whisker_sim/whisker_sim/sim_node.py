@@ -160,7 +160,8 @@ class SimNode(ManagedNode):
         self.create_service(Step, 'sim/step', self._srv_step)
         logger = self.get_logger()
         set_physics_log_sink(lambda text: logger.error(f'MuJoCo: {text}'))   # not MUJOCO_LOG.TXT
-        self._diagnostics = DiagnosticsPublisher(self, self._diagnostic_reports, period=p['diagnostics_period'])
+        self._diagnostics = DiagnosticsPublisher(self, self._diagnostic_reports, period=p['diagnostics_period'],
+                                                 stamp_ns=self._now_ns)
 
         self._thread = threading.Thread(target=self._run, name='physics', daemon=True)
         self._publisher_thread = threading.Thread(target=self._run_publisher, name='publisher', daemon=True)
