@@ -168,7 +168,7 @@ def test_record_play_record_is_byte_identical(graph, probe, tmp_path):
 
     from whisker_bringup.bag import open_bag, read_all
     from whisker_common.qos import CLOCK
-    from whisker_sim.messages import time_ns
+    from whisker_common.stamps import time_ns
 
     a, b = tmp_path / 'a', tmp_path / 'b'
     watch_diagnostics(probe)
@@ -315,8 +315,8 @@ def test_player_services_offset_and_refusals(graph, probe, tmp_path):
     from whisker_bringup.bag import BagWriter
     from whisker_bringup.bag.qos import make_qos
     from whisker_common.qos import CLOCK
+    from whisker_common.stamps import time_ns
     from whisker_interfaces.msg import WhiskerDeflection
-    from whisker_sim.messages import time_ns
 
     bag = tmp_path / 'small'
     t0 = 5_000_000_000

@@ -22,9 +22,10 @@ from rcl_interfaces.srv import SetParameters
 from sensor_msgs.msg import JointState
 
 from whisker_common.qos import COMMAND
+from whisker_common.stamps import time_ns
 from whisker_interfaces.msg import ContactEvent, WhiskCycle, WhiskerDeflection
 from whisker_interfaces.srv import SetPause
-from whisker_sim.messages import deflection_arrays, time_ns
+from whisker_sim.messages import deflection_arrays
 
 pytestmark = pytest.mark.timeout(180)
 

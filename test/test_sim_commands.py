@@ -10,8 +10,9 @@ from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Point, PoseStamped
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from whisker_common.stamps import time_ns
 from whisker_interfaces.msg import ArmCommand, GroundTruth, StageSetpoint, WhiskerDeflection
-from whisker_sim.messages import deflection_arrays, time_ns
+from whisker_sim.messages import deflection_arrays
 
 MS = 1_000_000
 HOME = (-0.145, 0.0, 0.130)

@@ -17,10 +17,10 @@ import numpy as np
 import yaml
 from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from ros_harness import node_command, wait_until
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from ros_harness import node_command, wait_until
 from whisker_common.package_files import config_file
 from whisker_common.qos import CLOCK, COMMAND
 from whisker_interfaces.msg import WhiskerDeflection

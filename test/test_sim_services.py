@@ -8,9 +8,9 @@ from ros_harness import wait_until
 from rosgraph_msgs.msg import Clock
 
 from whisker_common.qos import CLOCK, COMMAND
+from whisker_common.stamps import time_ns
 from whisker_interfaces.msg import GroundTruth, WhiskerDeflection
 from whisker_interfaces.srv import Reset, SetPause, SetScene, Step
-from whisker_sim.messages import time_ns
 
 MS = 1_000_000
 #: [s] The sim's /diagnostics period here: its reports say whether it is paused and at which time.

@@ -10,8 +10,9 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
 
 from whisker_common.qos import CLOCK, LATCHED
+from whisker_common.stamps import time_ns
 from whisker_interfaces.msg import GroundTruth, WhiskerDeflection
-from whisker_sim.messages import deflection_arrays, time_ns
+from whisker_sim.messages import deflection_arrays
 
 MS = 1_000_000
 SIM_SECONDS = 3

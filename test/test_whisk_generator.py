@@ -15,8 +15,8 @@ from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory
 
 from whisker_common.qos import CLOCK
+from whisker_common.stamps import time_msg, time_ns
 from whisker_interfaces.msg import ContactEvent, WhiskCycle
-from whisker_sim.messages import time_msg, time_ns
 
 MS = 1_000_000
 TICK = 10 * MS

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from whisker_common.stamps import time_ns
 from whisker_interfaces.msg import WhiskCycle, WhiskerDeflection
-from whisker_sim.messages import deflection_arrays, time_ns
+from whisker_sim.messages import deflection_arrays
 
 MS = 1_000_000
 

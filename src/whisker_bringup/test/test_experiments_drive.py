@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from whisker_bringup.experiments.drive import GraphRates, GraphStepper, due, rate_period, whisk_parameters
-from whisker_sim.messages import time_ns
+from whisker_common.stamps import time_ns
 from whisker_sim.simulator import WhiskerSimulator
 from whisker_sim.whisk_pattern import EventKind
 

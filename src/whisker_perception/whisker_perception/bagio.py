@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from whisker_common.stamps import time_ns
 from whisker_perception.segmentation import Cycle, sample_times_ns, unpack_samples
 
 DEFLECTION = 'whiskers/deflection'
@@ -57,11 +58,6 @@ def typestore() -> Any:
         types.update(get_types_from_msg(f.read_text(), f'whisker_interfaces/msg/{f.stem}'))
     store.register(types)
     return store
-
-
-def stamp_ns(stamp: Any) -> int:
-    """builtin_interfaces/Time -> integer nanoseconds."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 @dataclass
@@ -124,29 +120,29 @@ def read_bag(path: str | Path, *, topics: Sequence[str] = (DEFLECTION, CYCLE, GR
                 elif names != data.whisker_names:
                     raise ValueError(f'{path}: whisker names change from {list(data.whisker_names)} to {list(names)}')
                 n = int(msg.num_samples)
-                chunks_t.append(sample_times_ns(stamp_ns(msg.header.stamp), float(msg.sample_period), n))
+                chunks_t.append(sample_times_ns(time_ns(msg.header.stamp), float(msg.sample_period), n))
                 chunks_v.append(unpack_samples(msg.hall_x, msg.hall_y, len(names), n))
             elif kind == CYCLE:
                 if msg.event == EVENT_CYCLE_END:
-                    data.cycles.append(Cycle(int(msg.index), stamp_ns(msg.cycle_start), stamp_ns(msg.cycle_end)))
+                    data.cycles.append(Cycle(int(msg.index), time_ns(msg.cycle_start), time_ns(msg.cycle_end)))
             elif kind == GROUND_TRUTH:
                 truth.append(msg)
             elif kind == CONTACT:
                 data.contacts.append({
-                    'kind': int(msg.kind), 'stamp_ns': stamp_ns(msg.header.stamp), 'onset_ns': stamp_ns(msg.onset),
-                    'peak_ns': stamp_ns(msg.peak_time), 'whisker_index': int(msg.whisker_index),
+                    'kind': int(msg.kind), 'stamp_ns': time_ns(msg.header.stamp), 'onset_ns': time_ns(msg.onset),
+                    'peak_ns': time_ns(msg.peak_time), 'whisker_index': int(msg.whisker_index),
                     'whisker_name': str(msg.whisker_name),
                 })
             elif kind == JOINT_STATES:
                 data.joint_names = data.joint_names or tuple(msg.name)
-                joints.append((stamp_ns(msg.header.stamp), np.asarray(msg.position, dtype=np.float64)))
+                joints.append((time_ns(msg.header.stamp), np.asarray(msg.position, dtype=np.float64)))
     if chunks_t:
         t = np.concatenate(chunks_t)
         v = np.concatenate(chunks_v)
         order = np.argsort(t, kind='stable')
         data.times_ns, data.values = t[order], v[order]
     if truth:
-        data.truth_ns = np.array([stamp_ns(m.header.stamp) for m in truth], dtype=np.int64)
+        data.truth_ns = np.array([time_ns(m.header.stamp) for m in truth], dtype=np.int64)
         data.object_name = [str(m.object_name) for m in truth]
         data.object_diameter = np.array([m.object_diameter for m in truth], dtype=np.float64)
         data.head_in_object = np.array([[m.head_in_object.x, m.head_in_object.y, m.head_in_object.z] for m in truth])

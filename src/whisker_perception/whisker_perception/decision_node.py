@@ -23,9 +23,10 @@ from std_srvs.srv import Trigger
 from whisker_common.node_parameters import declare_parameters
 from whisker_common.qos import COMMAND, SENSOR_STREAM
 from whisker_common.runtime import EXIT_FAILURE, ConfigurationError, ManagedNode, run_node
+from whisker_common.stamps import time_msg, time_ns
 from whisker_interfaces.msg import Percept, Posterior, WhiskCycle, WhiskerDeflection
 from whisker_perception.histogram_model import HistogramModel, ModelFileError
-from whisker_perception.node_common import DeflectionBuffer, ns_to_time, reference_model_path, stamp_ns
+from whisker_perception.node_common import DeflectionBuffer, reference_model_path
 from whisker_perception.online import Decision, OnlinePerception, PoseTrack
 from whisker_perception.segmentation import Cycle
 from whisker_perception.stopping import StoppingRule
@@ -136,7 +137,7 @@ class DecisionNode(ManagedNode):
         if msg.event != WhiskCycle.EVENT_CYCLE_END:
             return
         try:
-            self.pending.append(Cycle(int(msg.index), stamp_ns(msg.cycle_start), stamp_ns(msg.cycle_end)))
+            self.pending.append(Cycle(int(msg.index), time_ns(msg.cycle_start), time_ns(msg.cycle_end)))
         except ValueError as exc:
             self.get_logger().error(f'ignoring whisk cycle: {exc}')
             return
@@ -145,7 +146,7 @@ class DecisionNode(ManagedNode):
     def _on_pose(self, msg: PoseStamped) -> None:
         p = msg.pose.position
         try:
-            self.poses.append(stamp_ns(msg.header.stamp), (p.x, p.y, p.z))
+            self.poses.append(time_ns(msg.header.stamp), (p.x, p.y, p.z))
         except ValueError as exc:
             self.get_logger().error(f'ignoring arm/pose: {exc}')
 
@@ -184,7 +185,7 @@ class DecisionNode(ManagedNode):
         if self.evidence_start is None:
             self.evidence_start = cycle.start_ns
         msg = Posterior()
-        msg.header.stamp = ns_to_time(cycle.end_ns)
+        msg.header.stamp = time_msg(cycle.end_ns)
         msg.decision_index = self.decision_index
         msg.whisks = res.whisks
         msg.whisk_index = cycle.index
@@ -200,7 +201,7 @@ class DecisionNode(ManagedNode):
     def _publish_percept(self, d: Decision, cycle: Cycle) -> None:
         classes = self.model.classes
         msg = Percept()
-        msg.header.stamp = ns_to_time(cycle.end_ns)
+        msg.header.stamp = time_msg(cycle.end_ns)
         msg.decision_index = self.decision_index
         msg.is_null = d.is_null
         msg.class_index, msg.probability = d.class_index, d.probability
@@ -220,8 +221,8 @@ class DecisionNode(ManagedNode):
         msg.interrogation_whisks = self.rule.interrogation_whisks
         msg.deadline_whisks = self.rule.deadline_whisks
         msg.forced = self.rule.forced
-        msg.evidence_start = ns_to_time(self.evidence_start)
-        msg.evidence_end = ns_to_time(cycle.end_ns)
+        msg.evidence_start = time_msg(self.evidence_start)
+        msg.evidence_end = time_msg(cycle.end_ns)
         self.percept_pub.publish(msg)
 
 

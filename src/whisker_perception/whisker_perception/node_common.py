@@ -9,9 +9,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from builtin_interfaces.msg import Time
-
 from whisker_common.package_files import share_dir
+from whisker_common.stamps import time_ns
 from whisker_perception.segmentation import SampleBuffer, sample_times_ns, unpack_samples
 
 #: The reference histogram model installed with the package (``share/whisker_perception/models``):
@@ -22,15 +21,6 @@ REFERENCE_MODEL_NAME = 'lepora2012_model.npz'
 def reference_model_path() -> Path:
     """The installed reference model: the decision node's model when ``model_path`` is ''."""
     return share_dir('whisker_perception') / 'models' / REFERENCE_MODEL_NAME
-
-
-def stamp_ns(stamp: Any) -> int:
-    """A builtin_interfaces/Time as integer nanoseconds."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def ns_to_time(t_ns: int) -> Time:
-    return Time(sec=int(t_ns // 1_000_000_000), nanosec=int(t_ns % 1_000_000_000))
 
 
 class DeflectionBuffer(SampleBuffer):
@@ -44,6 +34,6 @@ class DeflectionBuffer(SampleBuffer):
         """Append a message's samples at their sample times; ValueError (buffer unchanged) if malformed."""
         n = int(msg.num_samples)
         names = tuple(msg.whisker_names)
-        times = sample_times_ns(stamp_ns(msg.header.stamp), float(msg.sample_period), n)
+        times = sample_times_ns(time_ns(msg.header.stamp), float(msg.sample_period), n)
         self.append(names, times, unpack_samples(msg.hall_x, msg.hall_y, len(names), n))
         self.period_ns = round(float(msg.sample_period) * 1e9)

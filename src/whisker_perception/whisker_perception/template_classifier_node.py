@@ -16,9 +16,10 @@ from __future__ import annotations
 from whisker_common.node_parameters import declare_parameters
 from whisker_common.qos import COMMAND, SENSOR_STREAM
 from whisker_common.runtime import EXIT_FAILURE, ConfigurationError, ManagedNode, run_node
+from whisker_common.stamps import time_msg, time_ns
 from whisker_interfaces.msg import ContactEvent, ContactPercept, WhiskerDeflection
 from whisker_perception import templates
-from whisker_perception.node_common import DeflectionBuffer, ns_to_time, stamp_ns
+from whisker_perception.node_common import DeflectionBuffer
 
 
 class TemplateClassifierNode(ManagedNode):
@@ -74,14 +75,14 @@ class TemplateClassifierNode(ManagedNode):
         hw_ns = self.templates.half_width * self.buffer.period_ns
         while self.pending:
             ev = self.pending[0]
-            onset = stamp_ns(ev.onset)
+            onset = time_ns(ev.onset)
             if latest < onset + int(round(self.peak_search_s * 1e9)) + hw_ns:
                 break  # the latest possible peak's trial is not complete yet
             self.pending.pop(0)
             self._classify(ev, onset)
         keep_from = latest - int(self.buffer_s * 1e9)
         if self.pending:
-            keep_from = min(keep_from, self._baseline_start(stamp_ns(self.pending[0].onset)))
+            keep_from = min(keep_from, self._baseline_start(time_ns(self.pending[0].onset)))
         self.buffer.drop_before(keep_from)
 
     def _classify(self, ev: ContactEvent, onset: int) -> None:
@@ -102,14 +103,14 @@ class TemplateClassifierNode(ManagedNode):
         speed, radius, win, err = self.templates.estimate(trial[None], estimator=self.estimator)
         k = int(win[0])
         out = ContactPercept()
-        out.header.stamp = ns_to_time(peak_ns)
+        out.header.stamp = time_msg(peak_ns)
         out.radial_distance = float(radius[0])
         out.speed = float(speed[0])
         out.estimator = self.estimator
         out.template_index = k
         out.template_set = self.templates.name
         out.sse = float(err[0])
-        out.peak_time = ns_to_time(peak_ns)
+        out.peak_time = time_msg(peak_ns)
         self.pub.publish(out)
         self.get_logger().info(f'contact at {onset * 1e-9:.3f} s: radial distance {out.radial_distance * 1e3:.1f} mm, '
                                f'speed {out.speed * 1e3:.1f} mm/s (template {k}, SSE {out.sse:.4g} V^2)')

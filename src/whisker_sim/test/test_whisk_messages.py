@@ -6,13 +6,14 @@ import numpy as np
 import pytest
 from visualization_msgs.msg import Marker
 
+from whisker_common import stamps
 from whisker_sim import messages
 
 
 def test_time_round_trip():
-    t = messages.time_msg(12_345_678_901)
+    t = stamps.time_msg(12_345_678_901)
     assert (t.sec, t.nanosec) == (12, 345_678_901)
-    assert messages.time_ns(t) == 12_345_678_901
+    assert stamps.time_ns(t) == 12_345_678_901
 
 
 def test_deflection_message_is_sample_major_and_round_trips():

@@ -19,33 +19,20 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from builtin_interfaces.msg import Duration, Time
+from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Point, PoseStamped, Vector3
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA, Header
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
-from whisker_interfaces.msg import GroundTruth, SessionVariability, WhiskerDeflection
+from whisker_common.stamps import NS_PER_S, set_time, time_msg
+from whisker_interfaces.msg import GroundTruth, SessionVariability, WhiskCycle, WhiskerDeflection
+from whisker_sim.whisk_command import WHOLE_ROW_JOINT
+from whisker_sim.whisk_pattern import Trajectory, WhiskEvent
 
-NS_PER_S = 1_000_000_000
 UINT32_MAX = 2**32 - 1
-
-
-def time_msg(ns: int) -> Time:
-    """builtin_interfaces/Time of ``ns`` nanoseconds."""
-    sec, nanosec = divmod(int(ns), NS_PER_S)
-    return Time(sec=sec, nanosec=nanosec)
-
-
-def set_time(stamp: Time, ns: int) -> None:
-    """Set a builtin_interfaces/Time in place to ``ns`` nanoseconds."""
-    stamp.sec, stamp.nanosec = divmod(int(ns), NS_PER_S)
-
-
-def time_ns(stamp: Time | Duration) -> int:
-    """Nanoseconds of a builtin_interfaces/Time or Duration."""
-    return stamp.sec * NS_PER_S + stamp.nanosec
 
 
 def float32_array(values: np.ndarray) -> array.array:
@@ -333,3 +320,34 @@ class MarkerArrayMessages:
             markers.append(m)
         self.message.markers = markers
         self._layout = layout
+
+
+def trajectory_message(traj: Trajectory) -> JointTrajectory:
+    """whisk/trajectory of a whisk pattern's way-points: joint 'whisk', header.stamp = the first one's time."""
+    msg = JointTrajectory()
+    msg.header.stamp = time_msg(traj.stamp_ns)
+    msg.joint_names = [WHOLE_ROW_JOINT]
+    points = []
+    for offset, angle, rate in zip(traj.offsets_ns.tolist(), traj.angles.tolist(), traj.rates.tolist()):
+        sec, nanosec = divmod(offset, NS_PER_S)
+        points.append(JointTrajectoryPoint(positions=[angle], velocities=[rate],
+                                           time_from_start=Duration(sec=sec, nanosec=nanosec)))
+    msg.points = points
+    return msg
+
+
+def cycle_message(event: WhiskEvent) -> WhiskCycle:
+    """whisk/cycle of a whisk pattern's event (the generator node publishes it, trial bags store it)."""
+    c = event.cycle
+    return WhiskCycle(
+        header=Header(stamp=time_msg(event.stamp_ns)),
+        event=int(event.kind),
+        index=c.index,
+        cycle_start=time_msg(c.start_ns),
+        retraction_start=time_msg(c.retraction_ns),
+        cycle_end=time_msg(c.end_ns),
+        frequency=c.params.frequency,
+        amplitude=c.params.amplitude,
+        setpoint=c.params.setpoint,
+        contact_terminated=c.contact_terminated,
+    )

@@ -53,6 +53,7 @@ from whisker_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, Re
 from whisker_common.node_parameters import declare_parameters
 from whisker_common.qos import CLOCK, COMMAND, LATCHED, SENSOR_STREAM
 from whisker_common.runtime import EXIT_FAILURE, ConfigurationError, ManagedNode, run_node
+from whisker_common.stamps import time_msg, time_ns
 from whisker_interfaces.msg import ArmCommand, GroundTruth, SessionVariability, StageSetpoint, WhiskerDeflection
 from whisker_interfaces.srv import Reset, SetPause, SetScene, Step
 from whisker_sim import messages
@@ -496,8 +497,8 @@ class SimNode(ManagedNode):
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:
         joints = list(msg.joint_names)
-        stamp = messages.time_ns(msg.header.stamp)
-        offsets = [messages.time_ns(pt.time_from_start) for pt in msg.points]
+        stamp = time_ns(msg.header.stamp)
+        offsets = [time_ns(pt.time_from_start) for pt in msg.points]
         positions = [list(pt.positions) for pt in msg.points]
 
         def apply() -> None:
@@ -597,7 +598,7 @@ class SimNode(ManagedNode):
             response.success = False
             response.message = str(exc)
             self.get_logger().warn(str(exc))
-        response.sim_time = messages.time_msg(self._call(self._now_ns))
+        response.sim_time = time_msg(self._call(self._now_ns))
         return response
 
     def _on_set_parameters(self, values: dict[str, Any]) -> str | None:

@@ -17,53 +17,21 @@ from __future__ import annotations
 
 from typing import Any
 
-from builtin_interfaces.msg import Duration
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Header
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory
 
 from whisker_common.node_parameters import declare_parameters
 from whisker_common.qos import CLOCK, COMMAND
 from whisker_common.runtime import ConfigurationError, ManagedNode, run_node
+from whisker_common.stamps import time_ns
 from whisker_interfaces.msg import ContactEvent, WhiskCycle
-from whisker_sim import messages
 from whisker_sim.config import load_robot_config
-from whisker_sim.whisk_command import WHOLE_ROW_JOINT
+from whisker_sim.messages import cycle_message, trajectory_message
 from whisker_sim.whisk_pattern import NS_PER_S, Trajectory, WhiskEvent, WhiskParameters, WhiskPattern
 
 PACKAGE = 'whisker_sim'
 SHAPE_PARAMETERS = ('frequency', 'amplitude', 'setpoint', 'protraction_fraction')
-
-
-def trajectory_message(traj: Trajectory) -> JointTrajectory:
-    """JointTrajectory of joint 'whisk': header.stamp = first way-point's time."""
-    msg = JointTrajectory()
-    msg.header.stamp = messages.time_msg(traj.stamp_ns)
-    msg.joint_names = [WHOLE_ROW_JOINT]
-    points = []
-    for offset, angle, rate in zip(traj.offsets_ns.tolist(), traj.angles.tolist(), traj.rates.tolist()):
-        sec, nanosec = divmod(offset, NS_PER_S)
-        points.append(JointTrajectoryPoint(positions=[angle], velocities=[rate],
-                                           time_from_start=Duration(sec=sec, nanosec=nanosec)))
-    msg.points = points
-    return msg
-
-
-def cycle_message(event: WhiskEvent) -> WhiskCycle:
-    c = event.cycle
-    return WhiskCycle(
-        header=Header(stamp=messages.time_msg(event.stamp_ns)),
-        event=int(event.kind),
-        index=c.index,
-        cycle_start=messages.time_msg(c.start_ns),
-        retraction_start=messages.time_msg(c.retraction_ns),
-        cycle_end=messages.time_msg(c.end_ns),
-        frequency=c.params.frequency,
-        amplitude=c.params.amplitude,
-        setpoint=c.params.setpoint,
-        contact_terminated=c.contact_terminated,
-    )
 
 
 class WhiskGeneratorNode(ManagedNode):
@@ -113,12 +81,12 @@ class WhiskGeneratorNode(ManagedNode):
             self._cycle_pub.publish(cycle_message(event))
 
     def _on_clock(self, msg: Clock) -> None:
-        self._publish(*self._pattern.update(messages.time_ns(msg.clock)))
+        self._publish(*self._pattern.update(time_ns(msg.clock)))
 
     def _on_contact(self, msg: ContactEvent) -> None:
         if msg.kind != ContactEvent.KIND_ONSET:
             return
-        events, trajectories = self._pattern.contact(messages.time_ns(msg.onset))
+        events, trajectories = self._pattern.contact(time_ns(msg.onset))
         if events:
             self.get_logger().debug(f"protraction of cycle {events[0].cycle.index} ended by a contact of "
                                     f"'{msg.whisker_name}'")

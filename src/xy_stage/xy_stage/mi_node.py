@@ -17,19 +17,15 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from builtin_interfaces.msg import Time as TimeMsg
 from geometry_msgs.msg import PointStamped
 
 from whisker_common.node_parameters import declare_parameters
 from whisker_common.qos import COMMAND, CONTROL_FEEDBACK, SENSOR_STREAM
 from whisker_common.runtime import ConfigurationError, ManagedNode, run_node
+from whisker_common.stamps import time_from_seconds
 from whisker_interfaces.msg import ContactEvent, StageState, WhiskerDeflection
+from xy_stage.messages import contact_event_message
 from xy_stage.mi import ONSET, ContactDetector, ContactEventData
-
-
-def sec_to_stamp(t: float) -> TimeMsg:
-    ns = round(t * 1e9)
-    return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 def retraction_target(position: np.ndarray, direction: np.ndarray | None, *, mode: str, distance: float,
@@ -47,20 +43,6 @@ def retraction_target(position: np.ndarray, direction: np.ndarray | None, *, mod
     return np.asarray(position, dtype=float) - distance * np.asarray(direction, dtype=float)
 
 
-
-def contact_event_message(event: ContactEventData, *, whisker_name: str, whisker_index: int) -> ContactEvent:
-    """The ``mi/contact`` message of a detector event (also used to write trial bags offline)."""
-    msg = ContactEvent()
-    msg.header.stamp = sec_to_stamp(event.time)
-    msg.kind = ContactEvent.KIND_ONSET if event.kind == ONSET else ContactEvent.KIND_RELEASE
-    msg.whisker_name = whisker_name
-    msg.whisker_index = int(whisker_index)
-    msg.onset = sec_to_stamp(event.onset_time)
-    msg.magnitude = float(event.magnitude)
-    msg.threshold = float(event.threshold)
-    msg.peak_magnitude = float(event.peak_magnitude)
-    msg.peak_time = sec_to_stamp(event.peak_time)
-    return msg
 
 class MIControllerNode(ManagedNode):
     """Thin ROS wrapper around :class:`ContactDetector`."""
@@ -137,7 +119,7 @@ class MIControllerNode(ManagedNode):
                                    'no retraction')
             return
         msg = PointStamped()
-        msg.header.stamp = sec_to_stamp(event.time)
+        msg.header.stamp = time_from_seconds(event.time)
         msg.header.frame_id = self._frame_id
         msg.point.x, msg.point.y = float(target[0]), float(target[1])
         self._retract_pub.publish(msg)

@@ -34,15 +34,12 @@ from rclpy.task import Future
 from whisker_common.node_parameters import declare_parameters
 from whisker_common.qos import COMMAND, CONTROL_FEEDBACK, SENSOR_STREAM
 from whisker_common.runtime import ManagedNode, run_node
+from whisker_common.stamps import seconds
 from whisker_interfaces.action import MoveTo
 from whisker_interfaces.msg import StageSetpoint, StageState
 from xy_stage.controller import GoalState, StageController, StageGoal
 from xy_stage.feedback import FeedbackGapMonitor
 from xy_stage.limits import GoalRejected, load_stage_limits
-
-
-def stamp_to_sec(stamp) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
 
 
 @dataclass
@@ -87,7 +84,7 @@ class XYStageNode(ManagedNode):
 
     # ------------------------------------------------------------------ topics
     def _on_pose(self, msg: PoseStamped) -> None:
-        now = stamp_to_sec(msg.header.stamp)
+        now = seconds(msg.header.stamp)
         aborted = []
         if self._now is not None and now < self._now - 1e-9:
             self.get_logger().warn(f'sim time went back ({self._now:.3f} -> {now:.3f} s, a reset): '
@@ -156,7 +153,7 @@ class XYStageNode(ManagedNode):
 
     def _on_retract(self, msg: PointStamped) -> None:
         try:
-            goal = self.controller.retract(msg.point.x, msg.point.y, stamp=stamp_to_sec(msg.header.stamp))
+            goal = self.controller.retract(msg.point.x, msg.point.y, stamp=seconds(msg.header.stamp))
         except GoalRejected as exc:
             self.get_logger().warn(f'retraction ignored: {exc}')
             return

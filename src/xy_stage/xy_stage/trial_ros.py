@@ -29,9 +29,9 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from whisker_common.qos import COMMAND, CONTROL_FEEDBACK, SENSOR_STREAM
+from whisker_common.stamps import time_ns
 from whisker_interfaces.action import MoveTo
 from whisker_interfaces.msg import ContactEvent, StageState, WhiskerDeflection
-from whisker_sim.messages import time_ns
 from xy_stage.action_client import ThreadSafeActionClient
 from xy_stage.limits import StageLimits
 from xy_stage.trial import (

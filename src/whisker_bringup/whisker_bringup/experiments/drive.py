@@ -23,8 +23,8 @@ import numpy as np
 
 from whisker_common.package_files import load_defaults
 from whisker_sim import messages
+from whisker_sim.messages import cycle_message
 from whisker_sim.whisk_command import WHOLE_ROW_JOINT, WhiskCommand, parse_trajectory
-from whisker_sim.whisk_generator_node import cycle_message
 from whisker_sim.whisk_pattern import NS_PER_S, EventKind, WhiskParameters, WhiskPattern
 
 SIM_FRAMES = {'g1': 'head', 'stage': 'table'}

@@ -83,21 +83,14 @@ def _draw_scene_side(ax: Any, markers: list[dict], head_cfg: dict, head_pos: np.
     )
 
 
-def rig_picture(config: dict[str, Any], path: Path, *, settle_s: float = 0.4) -> Path:
-    """Side views of the simulated G1 rig over the Fig. 2 object at the sweep's start, middle and end
-    (the configured robot in the first training session, where that object's sweep was recorded)."""
-    from whisker_bringup.experiments import sessions
-    from whisker_bringup.experiments.drive import whisk_parameters
-    from whisker_bringup.experiments.lepora2012 import plan_runs, run_name, sweep_geometry
-    from whisker_sim.config import load_robot_config
-    from whisker_sim.simulator import WhiskerSimulator
-
-    robot = load_robot_config(config['robot_config'] or None)
-    obj = fig2_object(config)
-    first = next(r for r in plan_runs(config) if r.name == run_name('train', 0, obj))
-    sim = WhiskerSimulator(robot, rig='g1', object_name=obj, seed=0, **sessions.simulator_kwargs(first.params))
-    params = whisk_parameters(config.get('whisking'))
-    start, end, _ = sweep_geometry(config, sim.head_position, 0.0)
+def rig_picture(sim: Any, *, start: np.ndarray, end: np.ndarray, whisk: Any, head: dict[str, Any], path: Path,
+                settle_s: float = 0.4) -> Path:
+    """Side views of the simulated G1 rig ``sim`` at the sweep's ``start``, middle and ``end``
+    [m, world frame], whiskers retracted and protracted to ``whisk``'s angles (WhiskParameters);
+    ``head`` is robot.yaml's ``g1_rig.head`` (the outline drawn). The experiment builds the scene
+    (:func:`whisker_bringup.experiments.lepora2012.fig2_rig`)."""
+    obj = sim.object_name
+    params = whisk
     n_settle = int(round(settle_s / sim.sample_period))
     fig, axs = plt.subplots(1, 3, figsize=(13, 4.2), sharey=True)
     for ax, frac, label in zip(axs, (0.0, 0.5, 1.0), ('start', 'middle', 'end')):
@@ -109,7 +102,7 @@ def rig_picture(config: dict[str, Any], path: Path, *, settle_s: float = 0.4) ->
         sim.step_samples(n_settle, whisk_angles=np.full(n_settle, params.protracted_angle))
         lines, touching = sim.whisker_polylines(), sim.in_contact()
         contacts = sim.contact_points()
-        _draw_scene_side(ax, sim.scene_markers(), robot['g1_rig']['head'], sim.head_position)
+        _draw_scene_side(ax, sim.scene_markers(), head, sim.head_position)
         for k, (r, line, t) in enumerate(zip(rest, lines, touching)):
             ax.plot(r[:, 0] * 1, r[:, 2], color='0.75', lw=1, zorder=3)
             ax.plot(

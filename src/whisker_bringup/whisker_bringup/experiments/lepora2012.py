@@ -383,6 +383,23 @@ def paper_comparison(res: dict, classes: Any, null_map: dict[str, Any]) -> dict[
     }
 
 
+def fig2_rig(config: dict[str, Any]) -> dict[str, Any]:
+    """The scene of the rig picture: the configured robot over the Fig. 2 object in the first
+    training session (where that object's sweep was recorded), the sweep's ends and the whisk."""
+    from whisker_bringup.experiments import figures
+    from whisker_bringup.experiments.drive import whisk_parameters
+    from whisker_sim.config import load_robot_config
+    from whisker_sim.simulator import WhiskerSimulator
+
+    robot = load_robot_config(config['robot_config'] or None)
+    obj = figures.fig2_object(config)
+    first = next(r for r in plan_runs(config) if r.name == run_name('train', 0, obj))
+    sim = WhiskerSimulator(robot, rig='g1', object_name=obj, seed=0, **sessions.simulator_kwargs(first.params))
+    start, end, _ = sweep_geometry(config, sim.head_position, 0.0)
+    return {'sim': sim, 'start': start, 'end': end, 'whisk': whisk_parameters(config.get('whisking')),
+            'head': robot['g1_rig']['head']}
+
+
 def analyse(
     config: dict[str, Any],
     *,
@@ -438,7 +455,7 @@ def analyse(
     )
     fig_files = {
         'null_map': figures.null_map(null_map, model.classes, out_dir / 'null_by_position_map.png'),
-        'rig': figures.rig_picture(config, out_dir / 'rig.png'),
+        'rig': figures.rig_picture(**fig2_rig(config), path=out_dir / 'rig.png'),
         'deflections': figures.sweep_deflections(
             bags_root / run_name('train', 0, figures.fig2_object(config)), out_dir / 'sweep_deflections.png'
         ),

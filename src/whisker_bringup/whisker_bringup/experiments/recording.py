@@ -5,7 +5,7 @@ process, which is far faster than the node graph, but their bags must be the bag
 records from the graph: the same topics, message types, offered QoS and timestamps, written by
 the project's bag writer (:class:`whisker_bringup.bag.BagWriter`). Messages are built with the
 sim node's and whisk generator's own conversion functions (:mod:`whisker_sim.messages`,
-:func:`whisker_sim.whisk_generator_node.cycle_message`) and serialised with rclpy.
+:func:`whisker_sim.messages.cycle_message`) and serialised with rclpy.
 
 Timestamps: the bag's log time of a message is the simulation time at which the graph would
 publish it (what ``ros2 bag record --use-sim-time`` stores), i.e. the end of the batch of

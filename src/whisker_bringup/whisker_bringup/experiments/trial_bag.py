@@ -9,7 +9,7 @@ inspected with ROS tools or replayed into the ``template_classifier`` node:
   per message (the sim node's default), unmirrored (:func:`xy_stage.trial.unmirrored_streams`);
 * ``/xy_stage/pose``: the measured pole position at the end of every deflection message;
 * ``/mi/contact``: the onset event of every trial whose contact was detected, as the
-  ``mi_controller`` node publishes it (:func:`xy_stage.mi_node.contact_event_message`).
+  ``mi_controller`` node publishes it (:func:`xy_stage.messages.contact_event_message`).
 
 Only the recorded window of each trial is in the bag (not the placement and settling between
 trials): trial ``k`` starts ``gap_s`` after the end of trial ``k - 1``, sample indices and
@@ -50,8 +50,8 @@ def write_trial_bag(
     Returns the number of messages written per topic.
     """
     from whisker_sim.messages import DeflectionMessages, PoseMessages
+    from xy_stage.messages import contact_event_message
     from xy_stage.mi import ONSET, ContactEventData
-    from xy_stage.mi_node import contact_event_message
     from xy_stage.trial import unmirrored_streams
 
     if samples_per_message < 1:
