@@ -337,3 +337,53 @@ def score(
         np.abs(np.asarray(pred_radius) - true_radius) <= radius_tol + 1e-12
     )
     return float(np.mean(ok))
+
+
+@dataclass(frozen=True)
+class Errors:
+    """How close estimates came to the truth: the score (share within the paper's tolerances) and
+    the mean absolute errors of speed [m/s] and radial distance [m] over ``n`` trials."""
+
+    n: int
+    score: float | None
+    mean_speed_error: float | None
+    mean_radius_error: float | None
+
+    @classmethod
+    def of(cls, ps: np.ndarray, pr: np.ndarray, speeds: np.ndarray, radii: np.ndarray, *,
+           speed_tol: float, radius_tol: float) -> Errors:
+        if not len(speeds):
+            return cls(0, None, None, None)
+        return cls(int(len(speeds)), score(ps, pr, speeds, radii, speed_tol=speed_tol, radius_tol=radius_tol),
+                   float(np.mean(np.abs(ps - speeds))), float(np.mean(np.abs(pr - radii))))
+
+
+@dataclass(frozen=True)
+class SetEvaluation:
+    """One template set on labelled test trials with one estimator: the estimates, their errors
+    overall and per true radial distance (``by_radius``: radial distance [m] -> :class:`Errors`)."""
+
+    estimator: str
+    speed: np.ndarray
+    radius: np.ndarray
+    winner: np.ndarray
+    sse: np.ndarray
+    errors: Errors
+    by_radius: dict[float, Errors]
+
+    def by_radius_rows(self) -> list[dict[str, Any]]:
+        """The per-radius errors as table rows (reports, CSV): radial_distance, speed_error, radius_error, score, n."""
+        return [{'radial_distance': r, 'speed_error': e.mean_speed_error, 'radius_error': e.mean_radius_error,
+                 'score': e.score, 'n': e.n} for r, e in self.by_radius.items()]
+
+
+def evaluate_set(ts: TemplateSet, trials: np.ndarray, speeds: np.ndarray, radii: np.ndarray, *,
+                 speed_tol: float, radius_tol: float, estimator: str = 'nearest') -> SetEvaluation:
+    """Classify ``trials`` with ``ts`` (``estimator``: nearest or interpolated) and score them against
+    the true ``speeds`` [m/s] and ``radii`` [m]: what every template evaluation of the stack reports."""
+    ps, pr, win, err = ts.estimate(trials, estimator=estimator)
+    tol = dict(speed_tol=speed_tol, radius_tol=radius_tol)
+    by_radius = {float(r): Errors.of(ps[radii == r], pr[radii == r], speeds[radii == r], radii[radii == r], **tol)
+                 for r in np.unique(radii)}
+    return SetEvaluation(estimator=estimator, speed=ps, radius=pr, winner=win, sse=err,
+                         errors=Errors.of(ps, pr, speeds, radii, **tol), by_radius=by_radius)

@@ -715,19 +715,15 @@ def evaluate_templates(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     trials, speeds, radii = labelled_trials(test_bags, half_width=ts.half_width, progress=progress)
-    ps, pr, win, err = ts.estimate(trials, estimator=estimator)
+    ev = templates.evaluate_set(ts, trials, speeds, radii, speed_tol=speed_tol, radius_tol=radius_tol,
+                                estimator=estimator)
+    ps, pr, err = ev.speed, ev.radius, ev.sse
     res: dict[str, Any] = {
-        'template_set': ts.name, 'estimator': estimator, 'n_trials': len(trials),
-        'score': templates.score(ps, pr, speeds, radii, speed_tol=speed_tol, radius_tol=radius_tol),
+        'template_set': ts.name, 'estimator': estimator, 'n_trials': len(trials), 'score': ev.errors.score,
         'speed_tol': speed_tol, 'radius_tol': radius_tol,
-        'mean_speed_error': float(np.mean(np.abs(ps - speeds))),
-        'mean_radius_error': float(np.mean(np.abs(pr - radii))),
+        'mean_speed_error': ev.errors.mean_speed_error, 'mean_radius_error': ev.errors.mean_radius_error,
     }
-    by_r = []
-    for r in np.unique(radii):
-        sel = radii == r
-        by_r.append({'radial_distance': float(r), 'speed_error': float(np.mean(np.abs(ps[sel] - speeds[sel]))),
-                     'radius_error': float(np.mean(np.abs(pr[sel] - radii[sel]))), 'n': int(sel.sum())})
+    by_r = ev.by_radius_rows()
     res['by_radial_distance'] = by_r
     _write_csv(out / 'template_trials.csv', [
         {'true_speed': s, 'true_radial_distance': r, 'speed': a, 'radial_distance': b, 'sse': e}

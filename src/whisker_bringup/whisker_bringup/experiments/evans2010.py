@@ -283,14 +283,11 @@ def off_grid(ts: Any, speeds: np.ndarray, radii: np.ndarray) -> np.ndarray:
     return between(ts.speed_levels, speeds) & between(ts.radius_levels, radii)
 
 
-def _errors(ps: np.ndarray, pr: np.ndarray, speeds: np.ndarray, radii: np.ndarray, tol: dict) -> dict:
-    from whisker_perception import templates
+def _errors(errors: Any) -> dict:
+    """A :class:`whisker_perception.templates.Errors` as the report's JSON."""
+    from dataclasses import asdict
 
-    if not len(speeds):
-        return {'n': 0, 'score': None, 'mean_speed_error': None, 'mean_radius_error': None}
-    return {'n': int(len(speeds)), 'score': templates.score(ps, pr, speeds, radii, **tol),
-            'mean_speed_error': float(np.mean(np.abs(ps - speeds))),
-            'mean_radius_error': float(np.mean(np.abs(pr - radii)))}
+    return asdict(errors)
 
 
 def evaluate_set(
@@ -298,42 +295,31 @@ def evaluate_set(
 ) -> dict:
     """Score one template set on the test trials with the paper's nearest-template estimator;
     beside it, the continuous (interpolated) estimator on every trial and both on the off-grid
-    trials (:func:`off_grid`)."""
+    trials (:func:`off_grid`). The scoring is :func:`whisker_perception.templates.evaluate_set`,
+    the same as the ``evaluate_templates`` tool's."""
     from whisker_perception import templates
 
-    win, err = ts.classify(trials)
-    ps, pr = ts.speeds[win], ts.radial_distances[win]
     tol = dict(speed_tol=float(score_cfg['speed_tol']), radius_tol=float(score_cfg['radius_tol']))
-    by_r = []
-    for r in np.unique(radii):
-        sel = radii == r
-        by_r.append(
-            {
-                'radial_distance': float(r),
-                'speed_error': float(np.mean(np.abs(ps[sel] - speeds[sel]))),
-                'radius_error': float(np.mean(np.abs(pr[sel] - radii[sel]))),
-                'score': templates.score(ps[sel], pr[sel], speeds[sel], radii[sel], **tol),
-                'n': int(sel.sum()),
-            }
-        )
-    cs, cr = ts.interpolate(trials, win)
+    near = templates.evaluate_set(ts, trials, speeds, radii, **tol)
+    ps, pr = near.speed, near.radius
+    cs, cr = ts.interpolate(trials, near.winner)
     mid = off_grid(ts, speeds, radii)
     return {
         'name': ts.name,
         'n_templates': int(len(ts.templates)),
-        'score': templates.score(ps, pr, speeds, radii, **tol),
+        'score': near.errors.score,
         'chance': chance_score(ts, speeds, radii, **tol),
-        'mean_speed_error': float(np.mean(np.abs(ps - speeds))),
-        'mean_radius_error': float(np.mean(np.abs(pr - radii))),
-        'by_radial_distance': by_r,
-        'interpolated': _errors(cs, cr, speeds, radii, tol),
-        'off_grid': {'nearest': _errors(ps[mid], pr[mid], speeds[mid], radii[mid], tol),
-                     'interpolated': _errors(cs[mid], cr[mid], speeds[mid], radii[mid], tol)},
+        'mean_speed_error': near.errors.mean_speed_error,
+        'mean_radius_error': near.errors.mean_radius_error,
+        'by_radial_distance': near.by_radius_rows(),
+        'interpolated': _errors(templates.Errors.of(cs, cr, speeds, radii, **tol)),
+        'off_grid': {'nearest': _errors(templates.Errors.of(ps[mid], pr[mid], speeds[mid], radii[mid], **tol)),
+                     'interpolated': _errors(templates.Errors.of(cs[mid], cr[mid], speeds[mid], radii[mid], **tol))},
         'predicted_speed': ps.tolist(),
         'predicted_radius': pr.tolist(),
         'interpolated_speed': cs.tolist(),
         'interpolated_radius': cr.tolist(),
-        'sse': err.tolist(),
+        'sse': near.sse.tolist(),
     }
 
 
