@@ -4,11 +4,12 @@
 
     experiment lepora2012 [--quick] [--out DIR] [--bags DIR] [--jobs N] [--seed S]
     experiment evans2010  [--quick] [--out DIR] [--bags DIR] [--jobs N] [--seed S]
+    experiment evans2010  --engine ray --address auto|HOST:PORT|local
 
 Re-running the same command resumes: finished runs are kept, interrupted ones are redone.
-``--executor package.module:factory`` runs the simulations on the executor that
-``factory()`` returns (any ``concurrent.futures.Executor``, e.g. a dask.distributed
-``Client(...).get_executor()``) instead of local processes.
+``--engine ray`` runs the simulations as Ray tasks on a cluster
+(:mod:`whisker_bringup.experiments.engines`); ``--executor package.module:factory`` on the
+executor that ``factory()`` returns (any ``concurrent.futures.Executor``).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import sys
 from collections.abc import Sequence
 
 from whisker_bringup.experiments.config import ConfigError
+from whisker_bringup.experiments.engines import ENGINES, RayExecutor
 from whisker_bringup.experiments.pipeline import EXPERIMENTS, run_experiment
 from whisker_bringup.experiments.runner import RunConflictError, RunFailedError
 
@@ -53,6 +55,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument('--jobs', type=int, help='worker processes (default: every core)')
     p.add_argument('--seed', type=int, help="base seed (default: the configuration's)")
     p.add_argument('--config', help='experiment configuration file (default: config/experiments/<name>.yaml)')
+    p.add_argument('--engine', choices=ENGINES, default='local',
+                   help='local: worker processes on this machine (--jobs); ray: Ray tasks on a cluster (--address)')
+    p.add_argument('--address', help="with --engine ray: 'auto' (this machine's cluster, the default), "
+                                     "HOST:PORT of a head node, or 'local' (a cluster for this run only)")
     p.add_argument('--executor', help='MODULE:CALLABLE returning a concurrent.futures.Executor to run on')
     p.add_argument('--max-runs', type=int, help='execute at most this many unfinished runs, then stop')
     p.add_argument('--no-analysis', action='store_true', help='only simulate; do not train, evaluate, report')
@@ -71,11 +77,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.replicates is not None and args.replicates < 1:
         print(f'experiment: --replicates must be >= 1, got {args.replicates}', file=sys.stderr)
         return 2
+    if args.address is not None and args.engine != 'ray':
+        print('experiment: --address is for --engine ray', file=sys.stderr)
+        return 2
+    if args.engine == 'ray' and args.executor:
+        print('experiment: --engine ray and --executor exclude each other', file=sys.stderr)
+        return 2
     try:
-        executor = load_executor(args.executor) if args.executor else None
+        if args.engine == 'ray':
+            executor = RayExecutor(address=args.address or 'auto')
+        else:
+            executor = load_executor(args.executor) if args.executor else None
     except ValueError as exc:
         print(f'experiment: {exc}', file=sys.stderr)
         return 2
+    try:
+        return _run(args, executor)
+    finally:
+        if isinstance(executor, RayExecutor):
+            executor.shutdown()
+
+
+def _run(args: argparse.Namespace, executor) -> int:  # noqa: ANN001 - any concurrent.futures.Executor
     try:
         result = run_experiment(
             args.name,
