@@ -18,3 +18,10 @@ lint:
 
 clean:
 	rm -rf ros2_ws/build ros2_ws/install ros2_ws/log
+
+# The demo graph with the Foxglove viewer bridge beside it: in Foxglove, Open connection ->
+# ws://localhost:8765 and import src/whisker_bringup/config/foxglove/live_demo.json (the bag goes
+# to bags/view/).
+.PHONY: view
+view:
+	@bash scripts/run.sh launcher demo --viewer --set recorder.output=bags/view/view_$$(date -u +%Y%m%d-%H%M%S)

@@ -11,6 +11,9 @@
 #      is stamped complete only at the end, and a venv without the stamp is deleted and made
 #      again, so an interrupted run never leaves a venv that a rerun would trust;
 #   3. repoints the wheels' exported CMake files from the wheel build machine's Python to this one;
+#      then installs the Debian packages of offscreen OpenGL (Mesa's EGL and OSMesa, pinned below)
+#      for the rendered videos and pictures, once (stamped in the venv); without root or apt it
+#      says so in one line and carries on (everything but rendering works without them);
 #   4. runs `colcon build` in ros2_ws/ when any file under src/ changed since the last build;
 #   5. writes env.sh, the one script a user sources.
 set -euo pipefail
@@ -98,6 +101,40 @@ fi
 if [[ -z "$ROS_SYSTEM" && ! -f "$VENV/.cmake-repointed" ]]; then
   "$VENV/bin/python" "$ROOT/scripts/repoint_cmake.py" "$VENV"
   touch "$VENV/.cmake-repointed"
+fi
+
+# ---------------------------------------------------------------- 3b. offscreen GL (Debian)
+# Mesa's EGL (software rasteriser, or the GPU's driver where there is one) and OSMesa, the two
+# headless backends of whisker_sim.rendering. Pinned to Debian 12's versions; a newer installed
+# version is kept. Runs once per venv (stamp); --force tries again.
+GL_PACKAGES=(libegl1=1.6.0-1 libegl-mesa0=22.3.6-1+deb12u2 libgl1-mesa-dri=22.3.6-1+deb12u2
+             libosmesa6=22.3.6-1+deb12u2)
+GL_STAMP="$VENV/.gl-packages"
+if [[ $FORCE == 1 || "$(cat "$GL_STAMP" 2>/dev/null)" != "${GL_PACKAGES[*]}" ]]; then
+  GL_MISSING=()
+  for pkg in "${GL_PACKAGES[@]}"; do
+    have="$(dpkg-query -W -f='${Version}' "${pkg%%=*}" 2>/dev/null || true)"
+    if [[ -z "$have" ]] || ! dpkg --compare-versions "$have" ge "${pkg#*=}" 2>/dev/null; then
+      GL_MISSING+=("$pkg")
+    fi
+  done
+  if [[ ${#GL_MISSING[@]} -gt 0 ]]; then
+    if ! command -v apt-get >/dev/null 2>&1; then
+      say "no apt-get: offscreen GL (${GL_MISSING[*]%%=*}) not installed; carrying on without rendered videos and pictures."
+    elif [[ "$(id -u)" != 0 ]]; then
+      say "not root: offscreen GL (${GL_MISSING[*]%%=*}) not installed; carrying on without rendered videos and pictures."
+    else
+      say "installing offscreen GL with apt-get: ${GL_MISSING[*]} ..."
+      if { DEBIAN_FRONTEND=noninteractive apt-get update -qq \
+           && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${GL_MISSING[@]}"; } \
+           >"$VENV/.gl-packages.log" 2>&1; then
+        say "offscreen GL installed."
+      else
+        say "apt-get could not install them (see $VENV/.gl-packages.log); carrying on without rendered videos and pictures."
+      fi
+    fi
+  fi
+  echo "${GL_PACKAGES[*]}" > "$GL_STAMP"
 fi
 
 # ---------------------------------------------------------------- 5. env.sh (used by step 4)

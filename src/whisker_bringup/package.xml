@@ -15,6 +15,8 @@
   <exec_depend>whisker_perception</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
+  <!-- viewer_bridge: the Foxglove SDK (PyPI foxglove-sdk, pinned in requirements/tools.txt) -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

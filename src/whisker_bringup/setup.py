@@ -13,6 +13,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
         ('share/' + package_name + '/config/experiments', glob('config/experiments/*.yaml')),
+        ('share/' + package_name + '/config/foxglove', glob('config/foxglove/*.json')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
     install_requires=['setuptools'],
@@ -31,6 +32,8 @@ setup(
             'demo = whisker_bringup.demo:main',
             'experiment = whisker_bringup.experiments.cli:main',
             'calibrate = whisker_bringup.experiments.calibrate:main',
+            'render_bag = whisker_bringup.bag_video:main',
+            'viewer_bridge = whisker_bringup.viewer_bridge_node:main',
         ],
     },
 )

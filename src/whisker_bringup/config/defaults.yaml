@@ -90,3 +90,27 @@ sweep:
     linger: 1.0
     # JSON file to write the percepts and the summary to ('' : none).
     summary_path: ''
+
+viewer_bridge:
+  ros__parameters:
+    # Address and port of the Foxglove WebSocket server (Foxglove: Open connection ->
+    # ws://localhost:8765). 127.0.0.1 serves this machine only; port 0 takes any free port (logged).
+    host: 127.0.0.1
+    port: 8765
+    # Server name shown by Foxglove.
+    server_name: whisker
+    # MarkerArray the 3D scene is built from (channel viewer/scene, foxglove.SceneUpdate); '' = none.
+    scene_topic: whiskers/markers
+    # WhiskerDeflection stream shown as Hall output per whisker (channel viewer/hall, JSON); '' = none.
+    deflection_topic: whiskers/deflection
+    # [Hz of simulated time] Blocks per second of the Hall channel: block mean and min/max of
+    # round(1 / (rate * sample period)) samples each (100 Hz: 10 samples of the 1 kHz stream).
+    deflection_rate: 100.0
+    # Topics forwarded unchanged (CDR with their ros2msg schema), every message. [''] lists none.
+    topics: [perception/posterior, perception/percept, perception/contact_percept, mi/contact, whisk/cycle]
+    # High-rate state topics forwarded unchanged, at most state_rate messages per simulated second.
+    state_topics: [sim/ground_truth, arm/pose, xy_stage/pose, xy_stage/state, whiskers/joint_states]
+    # [Hz of simulated time] Rate limit of the state topics; 0 forwards every message.
+    state_rate: 30.0
+    # [s] How often the ROS graph is looked at for the forwarded topics (they may start later).
+    discovery_period_s: 1.0

@@ -34,8 +34,10 @@ decision:
 recorder:
   ros__parameters:
     use_sim_time: true
+    # whiskers/joint_states and arm/pose are what the demo's video is rendered from (render_bag).
     topics: [whiskers/deflection, whisk/cycle, whisk/trajectory, sim/ground_truth, arm/pose,
-             arm/command, perception/posterior, perception/percept, sim/variability, /clock]
+             arm/command, perception/posterior, perception/percept, sim/variability, /clock,
+             whiskers/joint_states]
 
 sweep:
   ros__parameters:

@@ -158,3 +158,44 @@ sweep:
   summary_path:
     description: JSON file of the percepts and the summary ('' = none)
     read_only: true
+
+viewer_bridge:
+  host:
+    description: Address the Foxglove WebSocket server listens on (127.0.0.1 = this machine only)
+    read_only: true
+  port:
+    description: Port of the Foxglove WebSocket server (0 = any free port, named in the log)
+    range: [1, 65535]
+    allow_zero: true
+    read_only: true
+  server_name:
+    description: Server name shown by Foxglove
+    read_only: true
+  scene_topic:
+    description: MarkerArray the 3D scene (viewer/scene, foxglove.SceneUpdate) is built from ('' = none)
+    read_only: true
+  deflection_topic:
+    description: WhiskerDeflection stream shown as Hall output per whisker (viewer/hall, JSON; '' = none)
+    read_only: true
+  deflection_rate:
+    description: Blocks per simulated second of viewer/hall (mean and min/max of each block of samples)
+    unit: Hz
+    range: [0.1, 100000.0]
+    read_only: true
+  topics:
+    description: Topics forwarded unchanged, every message ([''] lists none)
+    read_only: true
+  state_topics:
+    description: State topics forwarded unchanged at most state_rate times per simulated second ([''] lists none)
+    read_only: true
+  state_rate:
+    description: Rate limit of the state topics in simulated time (0 = every message)
+    unit: Hz
+    range: [0.01, 100000.0]
+    allow_zero: true
+    read_only: true
+  discovery_period_s:
+    description: How often the ROS graph is looked at for the forwarded topics
+    unit: s
+    range: [0.05, 60.0]
+    read_only: true

@@ -9,6 +9,11 @@ percept), waits for the sweep to end, stops every node, and prints a summary: th
 against the ground truth and where the bag and the summary are. The decision node uses the
 reference model committed under ``bags/reference/`` (trained by the full lepora2012
 experiment, see bags/README.md); ``--model`` takes another one.
+
+Then it renders the recorded run as a video, ``<bag>.mp4`` beside the bag with a few PNG
+frames (``bag_video.render_bag``: the recorded joint states and head pose drawn offscreen by
+MuJoCo, the percepts in the caption); ``--no-video`` skips it, and where no offscreen OpenGL
+is available it says why in one line and ends as without it.
 """
 
 from __future__ import annotations
@@ -23,6 +28,11 @@ from pathlib import Path
 from whisker_bringup.bag import BagError, open_bag
 from whisker_bringup.launcher import Launcher
 from whisker_perception.node_common import reference_model_path
+
+#: The demo's video: frames per second of simulated time and size [px]. At 15 frames of 640 x 360
+#: the 100 s sweep renders in about a minute with Mesa's software rasteriser on 2 cores.
+VIDEO_FPS = 15.0
+VIDEO_SIZE = (640, 360)
 
 
 def repository_root() -> Path:
@@ -65,6 +75,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--threshold', type=float, default=None, help='free-response posterior threshold')
     parser.add_argument('--out', type=Path, default=None, help='bag directory to create')
     parser.add_argument('--timeout', type=float, default=170.0, help='wall-clock limit of the run [s]')
+    parser.add_argument('--no-video', action='store_true', help='do not render the run as a video')
+    parser.add_argument('--video-fps', type=float, default=VIDEO_FPS,
+                        help=f'video frames per second of sim time ({VIDEO_FPS:g})')
     args = parser.parse_args(argv)
 
     root = repository_root()
@@ -117,7 +130,36 @@ def main(argv: list[str] | None = None) -> int:
     for topic in sorted(metadata.topics, key=lambda t: t.name):
         print(f'[demo]           {topic.message_count:7d}  {topic.name}  ({topic.type})')
     print(f'[demo] percepts: {summary_path}')
+    if code == 0 and not args.no_video:
+        return render_video(bag, fps=args.video_fps)
     return 0 if code == 0 else code
+
+
+def render_video(bag: Path, *, fps: float) -> int:
+    """Render the recorded run to ``<bag>.mp4`` (printing progress); 0, or 1 if rendering failed.
+
+    Without offscreen OpenGL it prints one line saying why and returns 0: the run itself succeeded.
+    """
+    from whisker_bringup import bag_video  # chooses MuJoCo's GL backend before importing it
+    from whisker_sim import rendering
+
+    ok, why = rendering.gl_available()
+    if not ok:
+        print(f'[demo] no video: {why}')
+        return 0
+    print(f'[demo] rendering the video ({fps:g} frames per simulated second, {VIDEO_SIZE[0]}x{VIDEO_SIZE[1]}) ...',
+          flush=True)
+    try:
+        result = bag_video.render_bag(bag, fps=fps, width=VIDEO_SIZE[0], height=VIDEO_SIZE[1],
+                                      progress=bag_video.print_progress('[demo] video'))
+    except (BagError, RuntimeError, ValueError) as exc:
+        print(f'[demo] the video could not be rendered: {exc}', file=sys.stderr)
+        return 1
+    print(f'[demo] video:    {result.video} ({result.frames} frames of {result.sim_seconds:.0f} s, '
+          f'rendered in {result.wall_seconds:.0f} s)')
+    if result.stills:
+        print(f'[demo] stills:   {result.stills[0].parent}/ ({len(result.stills)} PNG)')
+    return 0
 
 
 if __name__ == '__main__':

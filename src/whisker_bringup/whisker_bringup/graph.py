@@ -8,7 +8,7 @@ list and the parameters exist once.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +39,21 @@ class GraphSpec:
     nodes: tuple[NodeSpec, ...]
     description: str = ''
     parameters: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+
+#: The Foxglove viewer bridge that ``launcher <graph> --viewer`` and ``viewer:=true`` add to a graph.
+VIEWER_NODE = NodeSpec(package=PACKAGE, executable='viewer_bridge', name='viewer_bridge')
+
+
+def with_viewer(graph: GraphSpec) -> GraphSpec:
+    """``graph`` with the viewer bridge beside its nodes (unchanged if it has one already).
+
+    The bridge reads the graph's parameters file like every other node; it needs nothing there
+    (its defaults serve ws://127.0.0.1:8765), so any graph can be watched.
+    """
+    if any(n.name == VIEWER_NODE.name for n in graph.nodes):
+        return graph
+    return replace(graph, nodes=(*graph.nodes, VIEWER_NODE))
 
 
 def graphs_file() -> Path:

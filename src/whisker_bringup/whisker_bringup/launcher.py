@@ -8,6 +8,7 @@ then SIGTERM, then SIGKILL of its process group), so nothing is left running.
 
     launcher demo
     launcher demo --set sim.real_time_factor=2.0 --duration 30
+    launcher demo --viewer            # and the Foxglove viewer bridge on ws://127.0.0.1:8765
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from typing import Any, TextIO
 
 import yaml
 
-from whisker_bringup.graph import GraphSpec, NodeSpec, available_graphs, load_graph
+from whisker_bringup.graph import GraphSpec, NodeSpec, available_graphs, load_graph, with_viewer
 from whisker_common.launcher_link import child_environment, end_with_launcher
 
 STOP_SEQUENCE = ((signal.SIGINT, 10.0), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0))
@@ -119,8 +120,11 @@ class Launcher:
         ros_args: Sequence[str] = (),
         out: TextIO = sys.stdout,
         only: Iterable[str] | None = None,
+        viewer: bool = False,
     ) -> None:
         self.graph = load_graph(graph) if isinstance(graph, str) else graph
+        if viewer:                       # the Foxglove viewer bridge beside the graph's nodes
+            self.graph = with_viewer(self.graph)
         self.params_files = [self.graph.params_file, *params_files]
         self.overrides = overrides or {}
         unknown = set(self.overrides) - {n.name for n in self.graph.nodes}
@@ -211,12 +215,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--duration', type=float, default=None, help='stop after this many wall seconds')
     parser.add_argument('--only', action='append', default=None, metavar='NODE',
                         help='start only these nodes of the graph')
+    parser.add_argument('--viewer', action='store_true',
+                        help='also start the Foxglove viewer bridge (viewer_bridge, ws://127.0.0.1:8765)')
     args, ros_args = parser.parse_known_args(argv)
     if ros_args and ros_args[0] == '--ros-args':
         ros_args = ros_args[1:]
     try:
         launcher = Launcher(args.graph, params_files=args.params_file, overrides=parse_overrides(args.set),
-                            ros_args=ros_args, only=args.only)
+                            ros_args=ros_args, only=args.only, viewer=args.viewer)
     except (KeyError, ValueError, FileNotFoundError) as exc:
         print(f'launcher: {exc}', file=sys.stderr)
         return 2

@@ -13,6 +13,10 @@
   transient-local, depth 1.
 * ``CLOCK``: ``/clock``, as rosgraph expects it (best effort would drop ticks in a recording,
   so it is reliable here; subscribers with the default clock QoS still match).
+* ``VIEWER``: what a live viewer takes (the Foxglove bridge). Best effort, keep-last 1000 (a
+  second of messages of the sim at full speed, for a viewer that takes its queue in batches):
+  a viewer that falls behind loses samples instead of holding a reliable publisher back, and
+  it matches reliable publishers.
 """
 
 from __future__ import annotations
@@ -53,5 +57,12 @@ CLOCK = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=SENSOR_STREAM_DEPTH,
     reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+VIEWER = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
     durability=DurabilityPolicy.VOLATILE,
 )

@@ -46,6 +46,22 @@ WHISKERS_PER_ROW = 4
 ROW_AZIMUTH_STEP = math.pi / 3.0
 _WHISKER_CONTYPE = 2
 
+#: The named cameras of each rig's model (whisker_sim.rendering reads them by name), first the
+#: one a video of the rig uses unless told otherwise:
+#:
+#: * ``g1_overview``: a three-quarter view of the head, its whiskers and the object, the head's
+#:   100 mm sweep around its home (the demo's and the experiment's) in view;
+#: * ``g1_side``: the world seen along +y, a little above the objects' tops: the whisking plane
+#:   of row 0 from the side, the same sweep in view;
+#: * ``g1_whiskers``: carried by the head, a closer view of row 0 from the side and above (it
+#:   moves with the arm);
+#: * ``stage_overview``: a three-quarter view of the whisker, its follicle case and the pole;
+#: * ``stage_top``: straight down on the whisker's bending plane (world x-y).
+CAMERAS: dict[str, tuple[str, ...]] = {
+    'g1': ('g1_overview', 'g1_side', 'g1_whiskers'),
+    'stage': ('stage_overview', 'stage_top'),
+}
+
 
 @dataclass
 class WhiskerInfo:
@@ -94,6 +110,7 @@ class BuiltModel:
     stage_velocity_actuators: tuple[str, str] | None = None
     pole_body: str | None = None
     scene_shapes: list[dict[str, Any]] = field(default_factory=list)
+    cameras: list[str] = field(default_factory=list)      # named cameras, the rig's default first
 
 
 def _fmt(values: Any) -> str:
@@ -102,6 +119,30 @@ def _fmt(values: Any) -> str:
 
 def _sub(parent: ET.Element, tag: str, **attrs: Any) -> ET.Element:
     return ET.SubElement(parent, tag, {k: (v if isinstance(v, str) else _fmt(v)) for k, v in attrs.items()})
+
+
+def look_at(target: Any, *, distance: float, azimuth: float, elevation: float) -> tuple[np.ndarray, np.ndarray]:
+    """Position and ``xyaxes`` (right, up) of a camera ``distance`` [m] from ``target``, looking at it.
+
+    The camera sits in the direction ``(cos(el) cos(az), cos(el) sin(az), sin(el))`` from the
+    target (azimuth ``az`` about world z from +x, elevation ``el`` above the horizontal, both in
+    radians, ``|el| < pi/2``); its image's right is horizontal and its up points skyward.
+    """
+    direction = np.array([math.cos(elevation) * math.cos(azimuth), math.cos(elevation) * math.sin(azimuth),
+                          math.sin(elevation)])
+    forward = -direction
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    return np.asarray(target, float) + distance * direction, np.concatenate([right, up])
+
+
+def _camera(parent: ET.Element, name: str, target: Any, *, distance: float, azimuth_deg: float,
+            elevation_deg: float, fovy: float = 45.0) -> None:
+    """Add a fixed camera ``name`` under ``parent`` looking at ``target`` (see :func:`look_at`)."""
+    pos, xyaxes = look_at(target, distance=distance, azimuth=math.radians(azimuth_deg),
+                          elevation=math.radians(elevation_deg))
+    _sub(parent, 'camera', name=name, pos=pos, xyaxes=xyaxes, fovy=fovy)
 
 
 def beam_spec(config: dict[str, Any], rig: str, length: float) -> BeamSpec:
@@ -178,11 +219,19 @@ class _Builder:
              gravity=sim['gravity'])
         visual = _sub(self.root, 'visual')
         _sub(visual, 'global', offwidth=1280, offheight=960)
+        _sub(visual, 'headlight', ambient='0.2 0.2 0.2', diffuse='0.35 0.35 0.35', specular='0.1 0.1 0.1')
         self.asset = _sub(self.root, 'asset')
+        # Rendering only (whisker_sim.rendering): a sky gradient and a 5 cm checker on the table
+        # for scale. Textures, lights and cameras change no physics.
+        _sub(self.asset, 'texture', name='sky', type='skybox', builtin='gradient', rgb1='0.93 0.95 0.98',
+             rgb2='0.62 0.68 0.78', width=256, height=256)
+        _sub(self.asset, 'texture', name='table_grid', type='2d', builtin='checker', rgb1='0.78 0.78 0.80',
+             rgb2='0.70 0.70 0.73', width=256, height=256)
         _sub(self.asset, 'material', name='whisker', rgba='0.15 0.15 0.15 1')
         _sub(self.asset, 'material', name='object', rgba='0.85 0.6 0.2 1')
         _sub(self.asset, 'material', name='head', rgba='0.95 0.85 0.1 1')
-        _sub(self.asset, 'material', name='table', rgba='0.7 0.7 0.72 1')
+        _sub(self.asset, 'material', name='table', texture='table_grid', texrepeat='20 20', texuniform='true',
+             rgba='1 1 1 1', specular='0.05')
         contact = sim['contact']
         default = _sub(self.root, 'default')
         wd = _sub(default, 'default', **{'class': 'whisker'})
@@ -196,7 +245,10 @@ class _Builder:
         vd = _sub(default, 'default', **{'class': 'visual'})
         _sub(vd, 'geom', contype=0, conaffinity=0, group=2, material='head')
         self.world = _sub(self.root, 'worldbody')
-        _sub(self.world, 'light', name='top', pos='0 0 1.5', dir='0 0 -1', directional='true')
+        _sub(self.world, 'light', name='top', pos='0 0 1.5', dir='0 0 -1', directional='true',
+             diffuse='0.55 0.55 0.55')
+        _sub(self.world, 'light', name='fill', pos='-0.6 -0.8 0.6', dir='0.6 0.8 -0.5', directional='true',
+             castshadow='false', diffuse='0.3 0.3 0.3')
         _sub(self.world, 'geom', name='table', type='plane', size='1 1 0.01', material='table',
              **{'class': 'object'})
         self.actuator = _sub(self.root, 'actuator')
@@ -313,9 +365,28 @@ class _Builder:
                                              pos=pos, axes=axes, module_mass=float(head_cfg['module_mass']),
                                              rest_curvature=0.0 if draw is None else draw.rest_curvature))
         obj = self.g1_object()
+        self.g1_cameras(head)
         return BuiltModel(xml='', rig='g1', object=obj, rows=self.rows, segments=self.segments,
                           timestep=self.timestep, whiskers=whiskers, head_body='head',
-                          protraction_actuators=self.protraction_actuators, scene_shapes=self.scene_shapes)
+                          protraction_actuators=self.protraction_actuators, scene_shapes=self.scene_shapes,
+                          cameras=list(CAMERAS['g1']))
+
+    def g1_cameras(self, head: ET.Element) -> None:
+        """The G1 rig's named cameras (see :data:`CAMERAS`), placed from the rig's geometry."""
+        head_cfg = self.config['g1_rig']['head']
+        home = np.asarray(head_cfg['home'], float)
+        top = float(self.config['g1_rig']['objects']['top_height'])
+        reach = float(max(head_cfg['tip_radial_distances']))
+        depth = float(head_cfg['tip_plane_depth'])
+        # From the back of the head 50 mm behind home to the tips 50 mm ahead of it.
+        near, far = home[0] - float(head_cfg['top_radius']) - 0.05, home[0] + reach + 0.05
+        middle = 0.5 * (near + far)
+        _camera(self.world, 'g1_overview', [home[0] + 0.55 * reach, 0.0, top - 0.005], distance=1.1 * (far - near),
+                azimuth_deg=-55.0, elevation_deg=25.0)
+        _camera(self.world, 'g1_side', [middle, 0.0, 0.5 * (top + home[2])], distance=1.35 * (far - near),
+                azimuth_deg=-90.0, elevation_deg=8.0, fovy=30.0)
+        tips = np.array([0.5 * (float(head_cfg['bottom_radius']) + reach), 0.0, -depth])
+        _camera(head, 'g1_whiskers', tips, distance=0.3, azimuth_deg=-75.0, elevation_deg=22.0)
 
     def g1_object(self) -> ObjectInfo:
         objects = self.config['g1_rig']['objects']
@@ -395,12 +466,17 @@ class _Builder:
         obj = ObjectInfo(name=self.object_name, index=0 if present else -1,
                          diameter=2.0 * radius if present else math.nan, origin=np.zeros(3),
                          top_height=height if present else math.nan, geoms=['pole'] if present else [])
+        length = float(cfg['whisker']['length'])
+        middle = follicle_pos + np.array([0.0, 0.5 * length, -0.01])
+        _camera(self.world, 'stage_overview', middle, distance=0.27, azimuth_deg=-140.0, elevation_deg=32.0)
+        _sub(self.world, 'camera', name='stage_top', pos=middle + np.array([0.0, 0.0, 0.5]),
+             xyaxes='1 0 0 0 1 0', fovy=30.0)
         return BuiltModel(xml='', rig='stage', object=obj, rows=1, segments=self.segments,
                           timestep=self.timestep,
                           whiskers=[whisker], stage_joints=('stage_x', 'stage_y'),
                           stage_position_actuators=('stage_x_position', 'stage_y_position'),
                           stage_velocity_actuators=('stage_x_velocity', 'stage_y_velocity'),
-                          pole_body='pole', scene_shapes=self.scene_shapes)
+                          pole_body='pole', scene_shapes=self.scene_shapes, cameras=list(CAMERAS['stage']))
 
 
 def _cone_vertices(bottom_radius: float, top_radius: float, height: float, sides: int = 32) -> np.ndarray:

@@ -1,0 +1,412 @@
+"""Render a recorded run as a video: the bag's joint states and head pose drawn by MuJoCo.
+
+    render_bag bags/demo/demo_20260101-120000            # -> bags/demo/demo_20260101-120000.mp4
+    render_bag <bag> -o out.mp4 --fps 15 --camera g1_overview --start 10 --duration 5
+
+ROS-free (the bag library, ``mcap_ros2``'s decoder for the schemas recorded in the bag,
+``whisker_sim``'s model builder and renderer). The scene is rebuilt from the bag: the rig and
+object from its first ``sim/ground_truth`` message (else the custom data ``rig``/``object``;
+``object_name`` overrides), the row and segment counts from the joint names, and the robot and
+session from the custom data ``variability`` (every draw the simulator published: each
+module's beam and rest shape, the head's mounting, the object's placement; the nominal robot
+without it). Each frame, at ``fps`` frames per second of sim time (log time), takes the latest
+``whiskers/joint_states`` (every joint: protraction, follicle and beam springs, the stage's
+slides) and ``arm/pose`` (the G1 head) at or before it, sets them and renders; the latest
+``perception/percept`` is written in the frame's caption when the bag has them. Topics match
+by name suffix, so namespaced bags render too.
+
+Output: ``<bag>.mp4`` beside the bag directory (GIF where ffmpeg is missing; see
+``whisker_sim.rendering.VideoWriter``) and ``stills`` PNG frames, evenly spread over the run,
+in ``<video stem>_frames/``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import heapq
+import json
+import math
+import sys
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from whisker_bringup.bag import BagError, open_bag
+
+# Chooses MuJoCo's offscreen GL backend on import, so it must come before anything imports
+# mujoco (nothing above does).
+from whisker_sim import rendering
+
+JOINT_STATES = 'whiskers/joint_states'
+ARM_POSE = 'arm/pose'
+GROUND_TRUTH = 'sim/ground_truth'
+PERCEPT = 'perception/percept'
+NS_PER_S = 1_000_000_000
+#: A percept stays in the caption this long after it was published [s of sim time].
+PERCEPT_SHOWN_S = 3.0
+
+Progress = Callable[[int, int], None]
+
+
+@dataclass(frozen=True)
+class BagScene:
+    """What the model of a recorded run is built from."""
+
+    rig: str
+    object_name: str
+    rows: int
+    segments: int
+    variability: dict[str, Any] | None = None      # the simulator's draws (custom data), None: nominal
+
+    def describe(self) -> str:
+        robot = 'nominal robot' if self.variability is None else (
+            f'{self.variability.get("profile", "?")} robot {self.variability.get("robot_seed", "?")}, '
+            f'session {self.variability.get("session_seed", "?")}')
+        return f'{self.rig} rig, {self.object_name}, {self.rows} row(s) x {self.segments} segments, {robot}'
+
+
+@dataclass
+class RenderResult:
+    """What :func:`render_bag` wrote and how long it took."""
+
+    video: Path
+    stills: list[Path] = field(default_factory=list)
+    frames: int = 0
+    sim_seconds: float = 0.0
+    wall_seconds: float = 0.0
+    scene: BagScene | None = None
+
+
+def _matches(topic: str, name: str) -> bool:
+    topic = topic.rstrip('/')
+    return topic == name or topic.endswith('/' + name)
+
+
+def _topic(bag: Any, name: str) -> str | None:
+    """The bag's one topic whose name ends with ``name`` (None if none; BagError if several)."""
+    found = sorted(t for t in bag.topics if _matches(t, name))
+    if len(found) > 1:
+        raise BagError(f'{bag.path}: more than one topic matches {name!r}: {found}')
+    return found[0] if found else None
+
+
+class _Decoders:
+    """CDR decoders from the schemas recorded in the bag (cached per schema)."""
+
+    def __init__(self) -> None:
+        self._factory = DecoderFactory()
+        self._cache: dict[tuple[str, bytes], Callable[[bytes], Any]] = {}
+
+    def decode(self, schema: Any, encoding: str, data: bytes) -> Any:
+        key = (schema.name, bytes(schema.data))
+        decoder = self._cache.get(key)
+        if decoder is None:
+            decoder = self._factory.decoder_for(encoding, schema)
+            if decoder is None:
+                raise BagError(f'no decoder for {schema.name} ({encoding})')
+            self._cache[key] = decoder
+        return decoder(data)
+
+
+def _raw_messages(bag: Any, topics: list[str]) -> Iterator[tuple[int, str, Any, str, bytes]]:
+    """``(log_time, topic, schema, encoding, data)`` of ``topics`` over every file, in log-time order."""
+
+    def one(path: Path) -> Iterator[tuple[int, str, Any, str, bytes]]:
+        with path.open('rb') as stream:
+            for schema, channel, message in make_reader(stream).iter_messages(topics=topics, log_time_order=True):
+                yield message.log_time, channel.topic, schema, channel.message_encoding, message.data
+
+    yield from heapq.merge(*(one(f) for f in bag.files), key=lambda record: record[0])
+
+
+def _first(bag: Any, topic: str | None, decoders: _Decoders) -> Any:
+    if topic is None:
+        return None
+    for _, _, schema, encoding, data in _raw_messages(bag, [topic]):
+        return decoders.decode(schema, encoding, data)
+    return None
+
+
+def _joint_layout(names: list[str]) -> tuple[str | None, int, int]:
+    """(rig guessed from the joints or None, rows, segments) of a joint-state name list."""
+    rig = 'stage' if 'stage_x' in names else ('g1' if any(n.endswith('_protraction') for n in names) else None)
+    rows = 1 + max((int(n[1:n.index('w')]) for n in names if n.startswith('r') and 'w' in n
+                    and n[1:n.index('w')].isdigit()), default=0)
+    first = 'r0w0' if rig != 'stage' else 'w0'
+    beams = [n for n in names if n.startswith(f'{first}_s') and n.endswith('_x')]   # one per segment
+    return rig, rows, len(beams)
+
+
+def bag_scene(bag_path: str | Path, *, object_name: str | None = None) -> BagScene:
+    """The scene of a recorded run (see the module docstring); BagError if it cannot be told."""
+    with open_bag(bag_path) as bag:
+        decoders = _Decoders()
+        custom = dict(bag.metadata.custom_data)
+        joints_topic = _topic(bag, JOINT_STATES)
+        if joints_topic is None:
+            raise BagError(f'{bag.path}: no {JOINT_STATES} topic: the run cannot be rendered '
+                           '(record it with the simulator\'s joint states)')
+        joints = _first(bag, joints_topic, decoders)
+        if joints is None:
+            raise BagError(f'{bag.path}: {joints_topic} holds no message')
+        truth = _first(bag, _topic(bag, GROUND_TRUTH), decoders)
+    variability = None
+    if custom.get('variability'):
+        try:
+            variability = json.loads(custom['variability'])
+        except json.JSONDecodeError as exc:
+            raise BagError(f'{bag_path}: custom data variability is not JSON: {exc}') from exc
+    names = list(joints.name)
+    joint_rig, rows, segments = _joint_layout(names)
+    rig = (truth.rig if truth is not None and truth.rig else None) or custom.get('rig') or \
+        (variability or {}).get('rig') or joint_rig
+    if rig not in ('g1', 'stage'):
+        raise BagError(f'{bag_path}: cannot tell the rig (no ground truth, custom data or known joints)')
+    obj = object_name or (truth.object_name if truth is not None and truth.object_name else None) \
+        or custom.get('object')
+    if obj is None:
+        from whisker_sim.config import load_robot_config
+
+        config = load_robot_config()
+        obj = config['g1_rig']['objects']['default'] if rig == 'g1' else config['stage_rig']['default_object']
+    if variability is not None and _is_ideal(variability):
+        variability = None
+    if segments < 2:
+        raise BagError(f'{bag_path}: {JOINT_STATES} names no whisker segment joints of the {rig} rig')
+    return BagScene(rig=rig, object_name=str(obj), rows=rows if rig == 'g1' else 1, segments=segments,
+                    variability=variability)
+
+
+def _is_ideal(draws: dict[str, Any]) -> bool:
+    magnitudes = draws.get('magnitudes') or {}
+    return all(float(v) == 0.0 for level in magnitudes.values() for v in level.values())
+
+
+def model_variation(draws: dict[str, Any]) -> Any:
+    """The ``ModelVariation`` of a session from its published draws (``describe_variability``)."""
+    from whisker_sim.variability import ModelVariation, WhiskerDraw
+
+    known = {f.name for f in dataclasses.fields(WhiskerDraw)}
+
+    def whisker(entry: dict[str, Any]) -> WhiskerDraw:
+        return WhiskerDraw(**{k: tuple(v) if isinstance(v, list) else v for k, v in entry.items() if k in known})
+
+    session = draws['session']
+    return ModelVariation(whiskers=tuple(whisker(w) for w in draws['robot']),
+                          object_offset=tuple(session['object_offset']), object_yaw=float(session['object_yaw']),
+                          mounting_offset=tuple(session['mounting_offset']))
+
+
+def build_scene(scene: BagScene) -> tuple[Any, Any, Any]:
+    """Compile the scene's model: ``(built, model, data)`` at the model's rest pose."""
+    import mujoco
+
+    from whisker_sim.model_builder import build_model
+
+    variation = None if scene.variability is None else model_variation(scene.variability)
+    built = build_model(rig=scene.rig, object_name=scene.object_name, rows=scene.rows, segments=scene.segments,
+                        variation=variation)
+    model = mujoco.MjModel.from_xml_string(built.xml)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    return built, model, data
+
+
+def _caption(t_s: float, scene: BagScene, percept: Any) -> str:
+    text = f't = {t_s:6.2f} s   {scene.object_name}'
+    if percept is not None:
+        if percept.is_null:
+            text += '   percept: undecided'
+        else:
+            where = percept.position_mean if math.isfinite(percept.position_mean) else percept.position
+            text += f'   percept: {percept.shape_diameter * 1e3:.0f} mm at {where * 1e3:.1f} mm'
+    return text
+
+
+def _draw_caption(frame: np.ndarray, text: str) -> np.ndarray:
+    """``frame`` with ``text`` on a dark band along its bottom edge."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    image = Image.fromarray(frame)
+    draw = ImageDraw.Draw(image)
+    size = max(10, frame.shape[0] // 24)
+    try:
+        font: Any = ImageFont.load_default(size=size)
+    except TypeError:                       # pragma: no cover - Pillow without FreeType
+        font = ImageFont.load_default()
+    band = size + 8
+    draw.rectangle([0, frame.shape[0] - band, frame.shape[1], frame.shape[0]], fill=(20, 20, 24))
+    draw.text((6, frame.shape[0] - band + 3), text, fill=(235, 235, 235), font=font)
+    return np.asarray(image)
+
+
+def default_output(bag_path: str | Path) -> Path:
+    """``<bag>.mp4`` beside a bag directory, or the ``.mcap`` file's name with ``.mp4``."""
+    path = Path(bag_path).resolve()
+    if path.is_file():
+        return path.with_suffix('.mp4')
+    return path.parent / f'{path.name}.mp4'
+
+
+def render_bag(bag_path: str | Path, *, output: str | Path | None = None, fps: float = 15.0, width: int = 640,
+               height: int = 360, camera: str | None = None, stills: int = 4, start_s: float = 0.0,
+               duration_s: float | None = None, object_name: str | None = None, captions: bool = True,
+               whisker_scale: float = 3.0, multisamples: int = 0, progress: Progress | None = None) -> RenderResult:
+    """Render a recorded run to a video (see the module docstring); returns what was written.
+
+    ``start_s`` and ``duration_s`` [s of sim time] cut a part, from the bag's first joint state;
+    ``camera`` is a camera of the rig's model (default: its first, ``g1_overview`` / ``stage_overview``);
+    ``multisamples`` anti-aliases (0, the default, renders about twice as fast in software);
+    ``progress(done, total)`` is called after each frame. BagError for a bag without joint states;
+    RuntimeError (one line, from ``gl_available``) where no offscreen GL context can be made.
+    """
+    ok, why = rendering.gl_available()
+    if not ok:
+        raise RuntimeError(why)
+    if fps <= 0:
+        raise ValueError(f'fps must be > 0, got {fps!r}')
+    started = time.monotonic()
+    scene = bag_scene(bag_path, object_name=object_name)
+    built, model, data = build_scene(scene)
+    import mujoco
+
+    joint_index = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j): int(model.jnt_qposadr[j])
+                   for j in range(model.njnt)}
+    head_mocap = -1
+    if built.head_body is not None:
+        head_mocap = int(model.body_mocapid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, built.head_body)])
+    out = Path(output) if output is not None else default_output(bag_path)
+    result = RenderResult(video=out, scene=scene)
+    with open_bag(bag_path) as bag:
+        joints_topic = _topic(bag, JOINT_STATES)
+        pose_topic = _topic(bag, ARM_POSE) if built.head_body is not None else None
+        percept_topic = _topic(bag, PERCEPT) if captions else None
+        topics = [t for t in (joints_topic, pose_topic, percept_topic) if t is not None]
+        count = bag.topics[joints_topic].message_count
+        decoders = _Decoders()
+        times = [log_time for log_time, *_ in _raw_messages(bag, [joints_topic])]
+        if not times:
+            raise BagError(f'{bag.path}: {joints_topic} holds no message')
+        t0 = times[0] + round(start_s * NS_PER_S)
+        t_end = times[-1] if duration_s is None else min(times[-1], t0 + round(duration_s * NS_PER_S))
+        step = NS_PER_S / fps
+        total = 0 if t_end < t0 else int((t_end - t0) // step) + 1
+        if total == 0:
+            raise ValueError(f'{bag.path}: nothing to render from {start_s} s (the joint states span '
+                             f'{(times[-1] - times[0]) / NS_PER_S:.2f} s, {count} messages)')
+        keep = set(np.linspace(0, total - 1, min(stills, total)).round().astype(int).tolist()) if stills else set()
+        stills_dir = out.parent / f'{out.stem}_frames'
+        latest: dict[str, tuple[Any, str, bytes]] = {}
+        percept: tuple[int, Any] | None = None
+        joint_names: list[str] | None = None
+        qpos_addr = np.zeros(0, dtype=np.intp)
+        columns = np.zeros(0, dtype=np.intp)
+        frame_index = 0
+        with rendering.SceneRenderer(model, data, width=width, height=height, camera=camera,
+                                     whisker_scale=whisker_scale, multisamples=multisamples) as renderer, \
+                rendering.VideoWriter(out, fps=fps) as video:
+            messages = _raw_messages(bag, topics)
+            pending = next(messages, None)
+            while frame_index < total:
+                t_frame = t0 + round(frame_index * step)
+                while pending is not None and pending[0] <= t_frame:
+                    log_time, topic, schema, encoding, payload = pending
+                    if topic == percept_topic:
+                        percept = (log_time, decoders.decode(schema, encoding, payload))
+                    else:
+                        latest[topic] = (schema, encoding, payload)
+                    pending = next(messages, None)
+                if joints_topic in latest:
+                    msg = decoders.decode(*latest[joints_topic])
+                    names = list(msg.name)
+                    if names != joint_names:
+                        joint_names = names
+                        pairs = [(i, joint_index[n]) for i, n in enumerate(names) if n in joint_index]
+                        if not pairs:
+                            raise BagError(f'{bag.path}: no joint of {joints_topic} is in the rebuilt '
+                                           f'{scene.rig} model (names {names[:3]}...)')
+                        columns = np.array([i for i, _ in pairs], dtype=np.intp)
+                        qpos_addr = np.array([a for _, a in pairs], dtype=np.intp)
+                    data.qpos[qpos_addr] = np.asarray(msg.position, dtype=float)[columns]
+                if pose_topic is not None and pose_topic in latest and head_mocap >= 0:
+                    p = decoders.decode(*latest[pose_topic]).pose.position
+                    data.mocap_pos[head_mocap] = (p.x, p.y, p.z)
+                renderer.update_kinematics()
+                frame = renderer.render()
+                if captions:
+                    shown = percept[1] if percept is not None and \
+                        t_frame - percept[0] <= PERCEPT_SHOWN_S * NS_PER_S else None
+                    frame = _draw_caption(frame, _caption((t_frame - times[0]) / NS_PER_S, scene, shown))
+                video.append(frame)
+                if frame_index in keep:
+                    result.stills.append(rendering.write_png(
+                        stills_dir / f'{out.stem}_t{(t_frame - times[0]) / NS_PER_S:07.2f}s.png', frame))
+                frame_index += 1
+                if progress is not None:
+                    progress(frame_index, total)
+        result.video = video.path
+    result.frames = total
+    result.sim_seconds = (t_end - t0) / NS_PER_S
+    result.wall_seconds = time.monotonic() - started
+    return result
+
+
+def print_progress(prefix: str = '[render_bag]') -> Progress:
+    """A progress callback that prints one line every 10 % of the frames."""
+    shown = {'step': -1}
+
+    def report(done: int, total: int) -> None:
+        step = (10 * done) // total
+        if step > shown['step'] and step > 0:
+            shown['step'] = step
+            print(f'{prefix} {done}/{total} frames ({100 * done // total} %)', flush=True)
+
+    return report
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line: render a bag to MP4 (exit 0), 1 without GL or on a bad bag, 2 on bad options."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('bag', type=Path, help='bag directory (or .mcap file)')
+    parser.add_argument('-o', '--output', type=Path, default=None, help='video file (default: <bag>.mp4)')
+    parser.add_argument('--fps', type=float, default=15.0, help='frames per second of sim time (15)')
+    parser.add_argument('--width', type=int, default=640)
+    parser.add_argument('--height', type=int, default=360)
+    parser.add_argument('--camera', default=None,
+                        help='camera of the rig (g1_side, g1_overview, g1_whiskers, stage_overview, stage_top)')
+    parser.add_argument('--start', type=float, default=0.0, help='[s] from the first joint state')
+    parser.add_argument('--duration', type=float, default=None, help='[s] of sim time (default: to the end)')
+    parser.add_argument('--stills', type=int, default=4, help='PNG frames to write beside the video (4)')
+    parser.add_argument('--object', dest='object_name', default=None, help='object of the scene (default: the bag\'s)')
+    parser.add_argument('--no-captions', action='store_true', help='no time/percept caption')
+    parser.add_argument('--multisamples', type=int, default=0, help='anti-aliasing samples per pixel (0)')
+    args = parser.parse_args(argv)
+    ok, why = rendering.gl_available()
+    if not ok:
+        print(f'render_bag: no video: {why}', file=sys.stderr)
+        return 1
+    try:
+        result = render_bag(args.bag, output=args.output, fps=args.fps, width=args.width, height=args.height,
+                            camera=args.camera, stills=args.stills, start_s=args.start,
+                            duration_s=args.duration, object_name=args.object_name,
+                            captions=not args.no_captions, multisamples=args.multisamples,
+                            progress=print_progress())
+    except (BagError, ValueError) as exc:
+        print(f'render_bag: {exc}', file=sys.stderr)
+        return 2 if isinstance(exc, ValueError) else 1
+    print(f'[render_bag] {result.video}: {result.frames} frames, {result.sim_seconds:.1f} s of sim time, '
+          f'rendered in {result.wall_seconds:.1f} s ({result.scene.describe() if result.scene else ""})')
+    for still in result.stills:
+        print(f'[render_bag] still {still}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
