@@ -49,9 +49,10 @@ def test_demo_perceives_records_and_reports(tmp_path):
         p['decision_index'] for p in summary['percepts']]
     # The 100 s sweep at 1 kHz in batches of 10 samples (the recorder joins a few simulated
     # seconds after the simulator starts at twice real time), and a posterior for every whisk the
-    # bag holds (the first and last whisk may fall on either side of the recording's ends).
+    # bag holds but those at its ends: the decision node subscribes after the recorder and it is
+    # stopped with it, a few whisks on either side (at most 5 s of the 100 s sweep).
     assert counts['/whiskers/deflection'] >= 9_000
-    assert cycle_ends >= 170 and counts['/perception/posterior'] >= cycle_ends - 2
+    assert cycle_ends >= 170 and counts['/perception/posterior'] >= cycle_ends - 10
     assert counts['/clock'] >= counts['/whiskers/deflection'] - 10
     assert sum(p.is_null for p in percepts[:summary['decisions']]) == summary['null_decisions']
     # The simulated robot is the realistic one; its session's draws are in the bag and its metadata.

@@ -19,6 +19,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import time
 
 import pytest
 from rcl_interfaces.msg import ParameterType
@@ -119,11 +120,26 @@ def test_integers_are_accepted_for_floats_at_start(graph, probe):
 
 
 def _ctrl_c(node) -> None:
-    """A terminal's Ctrl-C under ros2 launch: SIGINT to the process group, then launch's own SIGINT."""
+    """A terminal's Ctrl-C under ros2 launch: SIGINT to the process group, then launch's own SIGINT
+    once the node is shutting down."""
     os.killpg(node.pid, signal.SIGINT)
     wait_until(lambda: 'shutting down' in node.output() or not node.alive(), timeout=5.0)
     if node.alive():
         os.killpg(node.pid, signal.SIGINT)
+
+
+def _hammer_ctrl_c(node, *, timeout: float = 30.0) -> int:
+    """Ctrl-C pressed again and again (every 20 ms) until the node has exited: its exit code.
+
+    Every moment of the shutdown gets a signal: the cleanup, and the interpreter's teardown after it."""
+    deadline = time.monotonic() + timeout
+    while node.alive() and time.monotonic() < deadline:
+        try:
+            os.killpg(node.pid, signal.SIGINT)
+        except ProcessLookupError:
+            break
+        time.sleep(0.02)
+    return node.process.wait(timeout=10)
 
 
 def test_ctrl_c_twice_ends_every_node_cleanly_and_the_bag_is_complete(graph, probe, tmp_path):
@@ -139,10 +155,11 @@ def test_ctrl_c_twice_ends_every_node_cleanly_and_the_bag_is_complete(graph, pro
     probe.wait_for('whiskers/deflection', count=20, timeout=60, graph=graph)
     assert wait_until(lambda: 'recording /whiskers/deflection [' in recorder.output(), timeout=30), recorder.output()
     probe.wait_for('whiskers/deflection', count=60, timeout=60, graph=graph)
+    _ctrl_c(recorder)
+    _ctrl_c(sim)
+    codes = {'generator': _hammer_ctrl_c(generator)}
     for node in (recorder, generator, sim):
-        _ctrl_c(node)
-    for node in (recorder, generator, sim):
-        assert node.process.wait(timeout=30) == 0, node.output()
+        assert node.process.wait(timeout=30) == 0, (codes, node.output())
         assert 'Traceback' not in node.output() and 'KeyboardInterrupt' not in node.output(), node.output()
     assert (bag / 'metadata.yaml').is_file(), recorder.output()
     assert open_bag(bag).metadata.message_count > 0

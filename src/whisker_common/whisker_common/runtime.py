@@ -195,4 +195,9 @@ def run_node(make_node: Callable[[], Node], *, name: str, args: list[str] | None
                     code = code or EXIT_FAILURE
             node.destroy_node()
         rclpy.try_shutdown()
+        # The process is exiting: a signal from now on (the second Ctrl-C of a terminal under
+        # ros2 launch, say) would meet the interpreter's teardown, which restores the default
+        # handlers, and end the process by the signal instead of with the run's exit code.
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
     return code
