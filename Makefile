@@ -14,7 +14,8 @@ bench:
 	@bash scripts/run.sh bench
 
 lint:
-	@bash scripts/run.sh ruff check src test bench scripts
+	@bash scripts/run.sh ruff check src test bench scripts docs conftest.py
+	@bash scripts/run.sh ruff format --check src test bench scripts docs conftest.py
 
 clean:
 	rm -rf ros2_ws/build ros2_ws/install ros2_ws/log

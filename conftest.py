@@ -48,7 +48,7 @@ os.environ.setdefault('MPLBACKEND', 'Agg')
 # OSMesa) before any test imports mujoco, so the rendering tests can draw in any test order.
 try:
     from whisker_sim.rendering import choose_gl_backend
-except ImportError:        # the workspace is not on the path: the tests that need it say so
+except ImportError:  # the workspace is not on the path: the tests that need it say so
     pass
 else:
     choose_gl_backend()
@@ -83,8 +83,12 @@ def small_disk(tmp_path):
     mount_point = tmp_path / 'disk'
     mount_point.mkdir()
     try:
-        result = subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={SMALL_DISK_BYTES}', 'tmpfs', str(mount_point)],
-                                capture_output=True, text=True, timeout=30)
+        result = subprocess.run(
+            ['mount', '-t', 'tmpfs', '-o', f'size={SMALL_DISK_BYTES}', 'tmpfs', str(mount_point)],
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
     except (OSError, subprocess.TimeoutExpired) as exc:
         pytest.skip(f'cannot mount a tmpfs: {exc}')
     if result.returncode != 0:

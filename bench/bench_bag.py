@@ -59,15 +59,21 @@ def discard_consumer() -> None:
 
 def sample_message():
     from whisker_interfaces.msg import WhiskerDeflection
-    return WhiskerDeflection(whisker_names=['r0w0', 'r0w1', 'r0w2', 'r0w3'], sample_period=0.001,
-                             num_samples=10, hall_x=[0.1] * 40, hall_y=[0.2] * 40)
+
+    return WhiskerDeflection(
+        whisker_names=['r0w0', 'r0w1', 'r0w2', 'r0w3'],
+        sample_period=0.001,
+        num_samples=10,
+        hall_x=[0.1] * 40,
+        hall_y=[0.2] * 40,
+    )
 
 
 def run_level(node, pub, kind: str, rate: float, seconds: float, workdir: Path) -> dict:
     """Publish at ``rate`` for ``seconds`` to a fresh consumer of ``kind``; return sent/received."""
     from whisker_common.launcher_link import child_environment
 
-    env = child_environment()          # the recorder ends with this process, also if it is killed
+    env = child_environment()  # the recorder ends with this process, also if it is killed
     log = (workdir / f'{kind}_{int(rate)}.log').open('w+b')
     if kind == 'discard':
         cmd = [sys.executable, str(HERE), '--consume']
@@ -101,9 +107,15 @@ def run_level(node, pub, kind: str, rate: float, seconds: float, workdir: Path) 
         received = int(match.group(1)) if match else -1
     else:
         from whisker_bringup.bag import open_bag
+
         received = open_bag(bag).metadata.message_count
-    return {'rate_target': rate, 'rate_achieved': round(achieved, 1), 'sent': n, 'received': received,
-            'lost': n - received}
+    return {
+        'rate_target': rate,
+        'rate_achieved': round(achieved, 1),
+        'sent': n,
+        'received': received,
+        'lost': n - received,
+    }
 
 
 def ladders(kinds: list[str], rates: list[float], seconds: float, workdir: Path) -> dict[str, dict]:
@@ -141,6 +153,7 @@ def writer_throughput(n: int, workdir: Path) -> float:
     from rclpy.serialization import serialize_message
 
     from whisker_bringup.bag import BagWriter
+
     data = serialize_message(sample_message())
     with BagWriter(workdir / 'writer') as writer:
         topic = writer.add_topic('/' + TOPIC, 'whisker_interfaces/msg/WhiskerDeflection')
@@ -155,6 +168,7 @@ def replay_throughput(n: int, workdir: Path) -> dict:
     from rclpy.serialization import serialize_message
 
     from whisker_bringup.bag import BagWriter
+
     bag = workdir / 'replay'
     data = serialize_message(sample_message())
     with BagWriter(bag) as writer:
@@ -168,8 +182,12 @@ def replay_throughput(n: int, workdir: Path) -> dict:
     if not match:
         raise RuntimeError(f'player output without a summary:\n{out.stdout}{out.stderr}')
     played, seconds = int(match.group(1)), float(match.group(2))
-    return {'messages': played, 'seconds': seconds, 'msgs_per_s': round(played / seconds, 1),
-            'note': 'rate:=0, /clock published before every message, no subscriber'}
+    return {
+        'messages': played,
+        'seconds': seconds,
+        'msgs_per_s': round(played / seconds, 1),
+        'note': 'rate:=0, /clock published before every message, no subscriber',
+    }
 
 
 def main() -> None:
@@ -180,8 +198,11 @@ def main() -> None:
     if args.consume:
         discard_consumer()
         return
-    rates = [1000.0, 2000.0, 4000.0, 6000.0] if args.quick else [1000.0, 2000.0, 3000.0, 4000.0, 5000.0,
-                                                                   6000.0, 7000.0, 8000.0, 10000.0]
+    rates = (
+        [1000.0, 2000.0, 4000.0, 6000.0]
+        if args.quick
+        else [1000.0, 2000.0, 3000.0, 4000.0, 5000.0, 6000.0, 7000.0, 8000.0, 10000.0]
+    )
     seconds = 2.0 if args.quick else 4.0
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     with tempfile.TemporaryDirectory(prefix='bench-bag-') as tmp:
@@ -190,10 +211,14 @@ def main() -> None:
         discard, recorder = results['discard'], results['recorder']
         ceiling = discard['sustained_msgs_per_s']
         from rclpy.serialization import serialize_message
+
         size = len(serialize_message(sample_message()))
         result = {
-            'machine': {'cpus': os.cpu_count(), 'python': platform.python_version(),
-                        'rmw': os.environ.get('RMW_IMPLEMENTATION', '')},
+            'machine': {
+                'cpus': os.cpu_count(),
+                'python': platform.python_version(),
+                'rmw': os.environ.get('RMW_IMPLEMENTATION', ''),
+            },
             'message': f'WhiskerDeflection, 4 whiskers x 10 samples ({size} bytes CDR)',
             'seconds_per_level': seconds,
             'raw_discard_subscription': discard,

@@ -34,8 +34,16 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def timed(executor, shards: int, tmp: Path, name: str) -> float:  # noqa: ANN001 - any Executor
     t0 = time.perf_counter()
-    result = run_experiment('evans2010', quick=True, bags=tmp / name, out=tmp / f'out_{name}', executor=executor,
-                            max_runs=shards, analyse=False, progress=False)
+    result = run_experiment(
+        'evans2010',
+        quick=True,
+        bags=tmp / name,
+        out=tmp / f'out_{name}',
+        executor=executor,
+        max_runs=shards,
+        analyse=False,
+        progress=False,
+    )
     wall = time.perf_counter() - t0
     assert len(result.execution.executed) == shards, result.execution
     return wall

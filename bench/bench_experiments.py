@@ -56,7 +56,7 @@ def bench_lepora(whisks: int, tmp: Path) -> dict:
 
 def bench_evans(trials: int, tmp: Path) -> dict:
     config = load_experiment_config('evans2010', 'full')
-    first = evans2010.plan_runs(config)[0]            # its robot and session as the experiment has them
+    first = evans2010.plan_runs(config)[0]  # its robot and session as the experiment has them
     spec = RunSpec('bench_shard', {**first.params, 'count': trials})
     t0, c0 = time.perf_counter(), time.process_time()
     context = provenance.RunContext(config=config, code=provenance.code_version())

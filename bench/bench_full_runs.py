@@ -39,16 +39,28 @@ def collect(experiment: str) -> dict | None:
         analysis = sum(float(t.get(k, 0.0)) for k in ('train_s', 'evaluate_s', 'classify_s'))
         # A report analysed again from finished runs: the runs' wall time as their done markers recorded it.
         wall = t.get('wall_s') if t.get('runs_executed') else t.get('recorded_wall_s')
-        reps.append({'summary': str(path.relative_to(ROOT)), 'wall_s': wall, 'worker_s': t.get('worker_s'),
-                     'jobs': t.get('jobs'), 'analysis_s': analysis, 'runs_executed': t.get('runs_executed'),
-                     'runs_skipped': t.get('runs_skipped'), 'code': s.get('code', {}).get('code_version')})
+        reps.append(
+            {
+                'summary': str(path.relative_to(ROOT)),
+                'wall_s': wall,
+                'worker_s': t.get('worker_s'),
+                'jobs': t.get('jobs'),
+                'analysis_s': analysis,
+                'runs_executed': t.get('runs_executed'),
+                'runs_skipped': t.get('runs_skipped'),
+                'code': s.get('code', {}).get('code_version'),
+            }
+        )
     if not reps:
         return None
     measured = [r for r in reps if r['wall_s']]
     minutes = [(r['wall_s'] + r['analysis_s']) / 60.0 for r in measured]
-    return {'experiment': experiment, 'replicates': reps,
-            'full_run_min': (sum(minutes) / len(minutes)) if minutes else None,
-            'target_min': TARGET_MIN[experiment]}
+    return {
+        'experiment': experiment,
+        'replicates': reps,
+        'full_run_min': (sum(minutes) / len(minutes)) if minutes else None,
+        'target_min': TARGET_MIN[experiment],
+    }
 
 
 def run(experiment: str) -> dict:
@@ -56,11 +68,17 @@ def run(experiment: str) -> dict:
 
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        result = run_experiment(experiment, bags=Path(tmp) / 'bags', out=Path(tmp) / 'out', replicates=1,
-                                progress=False)
+        result = run_experiment(
+            experiment, bags=Path(tmp) / 'bags', out=Path(tmp) / 'out', replicates=1, progress=False
+        )
         wall = time.perf_counter() - t0
-    return {'experiment': experiment, 'full_run_min': wall / 60.0, 'target_min': TARGET_MIN[experiment],
-            'runs': len(result.execution.records), 'code': result.code.get('code_version')}
+    return {
+        'experiment': experiment,
+        'full_run_min': wall / 60.0,
+        'target_min': TARGET_MIN[experiment],
+        'runs': len(result.execution.records),
+        'code': result.code.get('code_version'),
+    }
 
 
 def main() -> None:
@@ -73,16 +91,22 @@ def main() -> None:
     out = ROOT / 'bench' / 'results'
     out.mkdir(parents=True, exist_ok=True)
     (out / 'full_runs.json').write_text(json.dumps(result, indent=1))
-    lines = ['# Full experiment runs on the realistic robot (measured)', '',
-             f'{os.cpu_count()} CPUs; load average {load:.1f} when collected. One full run = all runs of one '
-             'session seed plus the analysis.', '',
-             '| experiment | replicates | full run [min] | target [min] | within |', '|---|---|---|---|---|']
+    lines = [
+        '# Full experiment runs on the realistic robot (measured)',
+        '',
+        f'{os.cpu_count()} CPUs; load average {load:.1f} when collected. One full run = all runs of one '
+        'session seed plus the analysis.',
+        '',
+        '| experiment | replicates | full run [min] | target [min] | within |',
+        '|---|---|---|---|---|',
+    ]
     for r in rows:
         minutes = r['full_run_min']
         within = 'n/a' if minutes is None else ('yes' if minutes <= r['target_min'] else 'no')
         shown = 'n/a' if minutes is None else f'{minutes:.1f}'
-        lines.append(f"| {r['experiment']} | {len(r.get('replicates', [1]))} | {shown} | {r['target_min']:.0f} | "
-                     f'{within} |')
+        lines.append(
+            f'| {r["experiment"]} | {len(r.get("replicates", [1]))} | {shown} | {r["target_min"]:.0f} | {within} |'
+        )
     (out / 'full_runs.md').write_text('\n'.join(lines) + '\n')
     print('\n'.join(lines))
 

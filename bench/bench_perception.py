@@ -47,8 +47,11 @@ def best_of(fn, repeats: int) -> float:
 
 
 def model_120(rng: np.random.Generator) -> tuple[HistogramModel, np.ndarray]:
-    classes = ClassTable(tuple(f's{i}' for i in range(6)), tuple(0.03 + 0.01 * i for i in range(6)),
-                         tuple(0.0025 + 0.005 * i for i in range(20)))
+    classes = ClassTable(
+        tuple(f's{i}' for i in range(6)),
+        tuple(0.03 + 0.01 * i for i in range(6)),
+        tuple(0.0025 + 0.005 * i for i in range(20)),
+    )
     whisks, labels = [], []
     for c in range(len(classes)):
         for _ in range(2):
@@ -79,14 +82,26 @@ def bench_update(rng: np.random.Generator) -> dict:
     fast()
     t_fast = best_of(fast, 200)
     t_naive = best_of(naive, 20)
-    return {'classes': model.n_classes, 'whiskers': 4, 'channels': model.n_channels, 'samples_per_whisk': 500,
-            'bins_per_channel': model.n_bins, 'update_ms': t_fast * 1e3, 'naive_update_ms': t_naive * 1e3,
-            'speedup': t_naive / t_fast, 'target_ms': 1.0, 'meets_target': t_fast * 1e3 < 1.0}
+    return {
+        'classes': model.n_classes,
+        'whiskers': 4,
+        'channels': model.n_channels,
+        'samples_per_whisk': 500,
+        'bins_per_channel': model.n_bins,
+        'update_ms': t_fast * 1e3,
+        'naive_update_ms': t_naive * 1e3,
+        'speedup': t_naive / t_fast,
+        'target_ms': 1.0,
+        'meets_target': t_fast * 1e3 < 1.0,
+    }
 
 
 def bench_montecarlo(rng: np.random.Generator) -> dict:
-    classes = ClassTable(tuple(f's{i}' for i in range(6)), tuple(0.03 + 0.01 * i for i in range(6)),
-                         tuple(0.0025 + 0.005 * i for i in range(20)))
+    classes = ClassTable(
+        tuple(f's{i}' for i in range(6)),
+        tuple(0.03 + 0.01 * i for i in range(6)),
+        tuple(0.0025 + 0.005 * i for i in range(20)),
+    )
     truth = np.repeat(np.arange(len(classes)), 20)
     ll = -0.5 * (rng.normal(size=(truth.size, len(classes))) + 3.0 * (truth[:, None] != np.arange(len(classes))))
     table, counts = mc.class_whisk_table(truth, len(classes))
@@ -111,15 +126,23 @@ def bench_montecarlo(rng: np.random.Generator) -> dict:
     t = time.perf_counter()
     n_naive = run(mc.decide_naive, subset)
     t_naive = (time.perf_counter() - t) * n_fast / n_naive
-    return {'sequences': n_fast, 'data_points': len(rules), 'max_whisks': 20, 'classes': len(classes),
-            'seconds': t_fast, 'naive_seconds_extrapolated': t_naive,
-            'naive_measured_sequences': n_naive, 'speedup': t_naive / t_fast, 'target_s': 10.0,
-            'meets_target': t_fast < 10.0}
+    return {
+        'sequences': n_fast,
+        'data_points': len(rules),
+        'max_whisks': 20,
+        'classes': len(classes),
+        'seconds': t_fast,
+        'naive_seconds_extrapolated': t_naive,
+        'naive_measured_sequences': n_naive,
+        'speedup': t_naive / t_fast,
+        'target_s': 10.0,
+        'meets_target': t_fast < 10.0,
+    }
 
 
 def bench_tracking_update(rng: np.random.Generator) -> dict:
     model = HistogramModel.load(REFERENCE_MODEL)
-    rule = StoppingRule(threshold=0.999, deadline_whisks=0)       # never stops: every call a full update
+    rule = StoppingRule(threshold=0.999, deadline_whisks=0)  # never stops: every call a full update
     n_w = len(model.whisker_names)
     whisk = np.round(rng.uniform(2.45, 2.55, (500, n_w, 2)) / 0.001) * 0.001
     methods = {}
@@ -130,15 +153,22 @@ def bench_tracking_update(rng: np.random.Generator) -> dict:
 
         def step(online: OnlinePerception = online) -> None:
             result = online.whisk(whisk, head[next(calls) % 400])
-            tracking.estimate(result.posterior, model.classes)      # what the node publishes per whisk
+            tracking.estimate(result.posterior, model.classes)  # what the node publishes per whisk
 
         step()
         methods[method] = best_of(step, 200)
     t = methods['tracking']
-    return {'model': str(REFERENCE_MODEL.relative_to(REFERENCE_MODEL.parents[2])), 'classes': model.n_classes,
-            'whiskers': n_w, 'samples_per_whisk': 500, 'update_ms': t * 1e3,
-            'lepora2012_update_ms': methods['lepora2012'] * 1e3, 'ratio_to_lepora2012': t / methods['lepora2012'],
-            'target_ms': 1.0, 'meets_target': t * 1e3 < 1.0}
+    return {
+        'model': str(REFERENCE_MODEL.relative_to(REFERENCE_MODEL.parents[2])),
+        'classes': model.n_classes,
+        'whiskers': n_w,
+        'samples_per_whisk': 500,
+        'update_ms': t * 1e3,
+        'lepora2012_update_ms': methods['lepora2012'] * 1e3,
+        'ratio_to_lepora2012': t / methods['lepora2012'],
+        'target_ms': 1.0,
+        'meets_target': t * 1e3 < 1.0,
+    }
 
 
 def bench_tracking_montecarlo(rng: np.random.Generator, stationary_seconds: float) -> dict:
@@ -147,24 +177,37 @@ def bench_tracking_montecarlo(rng: np.random.Generator, stationary_seconds: floa
     truth = np.repeat(np.arange(classes), 20)
     ll = -0.5 * (rng.normal(size=(truth.size, classes)) + 3.0 * (truth[:, None] != np.arange(classes)))
     rows = rng.integers(0, truth.size, (n_seq, n_whisks))
-    shifts = np.round(rng.normal(0.1, 0.05, (n_seq, n_whisks)), 2)      # 0.5 mm per whisk on 5 mm bins
+    shifts = np.round(rng.normal(0.1, 0.05, (n_seq, n_whisks)), 2)  # 0.5 mm per whisk on 5 mm bins
     t = time.perf_counter()
-    for start in range(0, n_seq, 10_000):                               # bounded memory: (10k, 20, 120)
-        tracking.filter_sequences(ll, rows[start:start + 10_000], shifts[start:start + 10_000],
-                                  n_shapes=n_shapes, sigma_bins=0.1)
+    for start in range(0, n_seq, 10_000):  # bounded memory: (10k, 20, 120)
+        tracking.filter_sequences(
+            ll, rows[start : start + 10_000], shifts[start : start + 10_000], n_shapes=n_shapes, sigma_bins=0.1
+        )
     seconds = time.perf_counter() - t
-    return {'sequences': n_seq, 'max_whisks': n_whisks, 'classes': classes, 'seconds': seconds,
-            'ratio_to_stationary_monte_carlo': seconds / stationary_seconds, 'target_s': 10.0,
-            'meets_target': seconds < 10.0}
+    return {
+        'sequences': n_seq,
+        'max_whisks': n_whisks,
+        'classes': classes,
+        'seconds': seconds,
+        'ratio_to_stationary_monte_carlo': seconds / stationary_seconds,
+        'target_s': 10.0,
+        'meets_target': seconds < 10.0,
+    }
 
 
 def main() -> None:
     rng = np.random.default_rng(0)
     mc_res = bench_montecarlo(rng)
-    res = {'benchmark': 'perception', 'machine': platform.platform(), 'python': platform.python_version(),
-           'numpy': np.__version__, 'online_update': bench_update(rng), 'monte_carlo': mc_res,
-           'tracking_update': bench_tracking_update(rng),
-           'tracking_monte_carlo': bench_tracking_montecarlo(rng, mc_res['seconds'])}
+    res = {
+        'benchmark': 'perception',
+        'machine': platform.platform(),
+        'python': platform.python_version(),
+        'numpy': np.__version__,
+        'online_update': bench_update(rng),
+        'monte_carlo': mc_res,
+        'tracking_update': bench_tracking_update(rng),
+        'tracking_monte_carlo': bench_tracking_montecarlo(rng, mc_res['seconds']),
+    }
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(res, indent=1))
     print(json.dumps(res, indent=1))

@@ -94,8 +94,7 @@ class NodeUnderTest:
         # message into their (keep-last) histories, so the sim node does all the work of
         # publishing to a matched reliable reader, but this process spends no Python on them.
         self.sink = rclpy.create_node('bench_sim_sink', context=self.context)
-        self.sink.create_subscription(WhiskerDeflection, 'whiskers/deflection', lambda _: None,
-                                      SENSOR_STREAM, raw=True)
+        self.sink.create_subscription(WhiskerDeflection, 'whiskers/deflection', lambda _: None, SENSOR_STREAM, raw=True)
         self._pause = self.node.create_client(SetPause, 'sim/set_pause')
         self._SetPause = SetPause
         trajectory_pub = self.node.create_publisher(JointTrajectory, 'whisk/trajectory', COMMAND)
@@ -105,9 +104,19 @@ class NodeUnderTest:
         self._spin.start()
         # The ideal profile: the node steps the very model and whisk the raw and core loops step
         # (the realistic default varies the model and jitters the whisk).
-        self.proc = NodeProcess(node_command('whisker_sim', 'sim', params={
-            'real_time_factor': 0.0, 'segments': segments, 'start_paused': True,
-            'variability_profile': 'ideal'}), name='sim')
+        self.proc = NodeProcess(
+            node_command(
+                'whisker_sim',
+                'sim',
+                params={
+                    'real_time_factor': 0.0,
+                    'segments': segments,
+                    'start_paused': True,
+                    'variability_profile': 'ideal',
+                },
+            ),
+            name='sim',
+        )
         if not self._pause.wait_for_service(timeout_sec=120.0):
             raise RuntimeError(f'sim node offers no sim/set_pause:\n{self.proc.output()}')
         deadline = time.monotonic() + 30.0
@@ -116,16 +125,17 @@ class NodeUnderTest:
                 raise RuntimeError('sim node does not subscribe to whisk/trajectory')
             time.sleep(0.05)
         times, angles = waypoints
-        msg = JointTrajectory(joint_names=['whisk'])          # zero stamp: from now (t = 0, paused)
-        msg.points = [JointTrajectoryPoint(positions=[a], time_from_start=Duration(sec=t // 10**9,
-                                                                                  nanosec=t % 10**9))
-                      for t, a in zip(times.tolist(), angles.tolist())]
+        msg = JointTrajectory(joint_names=['whisk'])  # zero stamp: from now (t = 0, paused)
+        msg.points = [
+            JointTrajectoryPoint(positions=[a], time_from_start=Duration(sec=t // 10**9, nanosec=t % 10**9))
+            for t, a in zip(times.tolist(), angles.tolist())
+        ]
         trajectory_pub.publish(msg)
-        time.sleep(1.0)                  # reliable delivery; applied while paused, at t = 0
+        time.sleep(1.0)  # reliable delivery; applied while paused, at t = 0
         self.end_ns = int(times[-1])
 
     def _on_clock(self, data: bytes) -> None:
-        ns = struct.unpack_from('<iI', data, 4)           # CDR header, then sec, nanosec
+        ns = struct.unpack_from('<iI', data, 4)  # CDR header, then sec, nanosec
         ns = ns[0] * 1_000_000_000 + ns[1]
         wall = time.perf_counter()
         with self._lock:
@@ -152,12 +162,17 @@ class NodeUnderTest:
 
         from whisker_common.qos import LATCHED, SENSOR_STREAM
         from whisker_interfaces.msg import GroundTruth
+
         if on and not self._extra:
-            self._extra = [self.sink.create_subscription(t, topic, lambda _: None, qos, raw=True)
-                           for t, topic, qos in ((JointState, 'whiskers/joint_states', SENSOR_STREAM),
-                                                 (PoseStamped, 'arm/pose', SENSOR_STREAM),
-                                                 (GroundTruth, 'sim/ground_truth', SENSOR_STREAM),
-                                                 (MarkerArray, 'whiskers/markers', LATCHED))]
+            self._extra = [
+                self.sink.create_subscription(t, topic, lambda _: None, qos, raw=True)
+                for t, topic, qos in (
+                    (JointState, 'whiskers/joint_states', SENSOR_STREAM),
+                    (PoseStamped, 'arm/pose', SENSOR_STREAM),
+                    (GroundTruth, 'sim/ground_truth', SENSOR_STREAM),
+                    (MarkerArray, 'whiskers/markers', LATCHED),
+                )
+            ]
         elif not on and self._extra:
             for sub in self._extra:
                 self.sink.destroy_subscription(sub)
@@ -209,7 +224,7 @@ def measure(segments: int, *, repeats: int, window: float, batch: int) -> dict:
 
     def loop_window(loop: RawLoop | CoreLoop) -> tuple[float, float, float]:
         done = loop.sample if isinstance(loop, RawLoop) else loop.sim.sample_index
-        loop.run((done // cycle_samples + 1) * cycle_samples - done)      # to the next cycle start
+        loop.run((done // cycle_samples + 1) * cycle_samples - done)  # to the next cycle start
         wall, cpu = loop.run(window_samples)
         return window_samples * period, wall, cpu
 
@@ -229,25 +244,32 @@ def measure(segments: int, *, repeats: int, window: float, batch: int) -> dict:
                 node.subscribe_everything(everything)
             return node.run(window)
 
-        for kind in KINDS:                   # warm-up: one window of each, not counted
+        for kind in KINDS:  # warm-up: one window of each, not counted
             one(kind)
         for rep in range(repeats):
-            order = KINDS[rep % len(KINDS):] + KINDS[:rep % len(KINDS)]
+            order = KINDS[rep % len(KINDS) :] + KINDS[: rep % len(KINDS)]
             for kind in order:
                 samples[kind].append(one(kind))
     finally:
         node.close()
-    row: dict = {'segments': segments, 'dofs': int(raw.sim.model.nv), 'timestep': raw.sim.timestep,
-                 'window_sim_seconds': window, 'repeats': repeats}
+    row: dict = {
+        'segments': segments,
+        'dofs': int(raw.sim.model.nv),
+        'timestep': raw.sim.timestep,
+        'window_sim_seconds': window,
+        'repeats': repeats,
+    }
     for kind, values in samples.items():
         row[f'{kind}_rtf'] = _stats([s / w for s, w, _ in values])
         row[f'{kind}_cpu_rtf'] = _stats([s / c for s, _, c in values])
     raw_values = samples['raw']
     for kind in ('core', 'node', 'node_all'):
-        row[f'{kind}_over_raw'] = _stats([(s / w) / (rs / rw) for (s, w, _), (rs, rw, _)
-                                          in zip(samples[kind], raw_values)])
-        row[f'{kind}_cpu_over_raw'] = _stats([(s / c) / (rs / rc) for (s, _, c), (rs, _, rc)
-                                              in zip(samples[kind], raw_values)])
+        row[f'{kind}_over_raw'] = _stats(
+            [(s / w) / (rs / rw) for (s, w, _), (rs, rw, _) in zip(samples[kind], raw_values)]
+        )
+        row[f'{kind}_cpu_over_raw'] = _stats(
+            [(s / c) / (rs / rc) for (s, _, c), (rs, _, rc) in zip(samples[kind], raw_values)]
+        )
     # What the node adds per message, in CPU: (node CPU - raw CPU) per simulated second / messages per s.
     messages_per_s = 1.0 / (batch * period)
     raw_cpu_per_s = float(np.median([c / s for s, _, c in raw_values]))
@@ -259,20 +281,24 @@ def measure(segments: int, *, repeats: int, window: float, batch: int) -> dict:
 
 
 def _fmt(stats: dict[str, float]) -> str:
-    return f"{stats['median']:.2f} ({stats['min']:.2f}-{stats['max']:.2f})"
+    return f'{stats["median"]:.2f} ({stats["min"]:.2f}-{stats["max"]:.2f})'
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--segments', type=int, nargs='+', default=[10, 20, 40])
     parser.add_argument('--repeats', type=int, default=5, help='interleaved repetitions per N')
-    parser.add_argument('--window', type=float, default=1.0,
-                        help='simulated seconds per measurement window (whole whisk cycles: 0.5 s each)')
+    parser.add_argument(
+        '--window',
+        type=float,
+        default=1.0,
+        help='simulated seconds per measurement window (whole whisk cycles: 0.5 s each)',
+    )
     args = parser.parse_args(argv)
     if args.repeats < 1 or args.window <= 0 or (args.window * WHISK_FREQUENCY) % 1:
         parser.error('--repeats must be >= 1 and --window a positive multiple of the 0.5 s whisk cycle')
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    os.environ['ROS_DOMAIN_ID'] = str(150 + os.getpid() % 80)   # away from the test sessions' 1..100
+    os.environ['ROS_DOMAIN_ID'] = str(150 + os.getpid() % 80)  # away from the test sessions' 1..100
 
     from whisker_common.package_files import load_defaults
     from whisker_sim.simulator import WhiskerSimulator
@@ -284,10 +310,13 @@ def main(argv: list[str] | None = None) -> int:
     for n in args.segments:
         row = measure(n, repeats=args.repeats, window=args.window, batch=batch)
         rows.append(row)
-        print(f"N={n:3d}  raw {_fmt(row['raw_rtf'])}  core {_fmt(row['core_rtf'])}  "
-              f"node {_fmt(row['node_rtf'])}  all topics {_fmt(row['node_all_rtf'])}  "
-              f"node/raw {_fmt(row['node_over_raw'])}  "
-              f"node/raw CPU {_fmt(row['node_cpu_over_raw'])}", flush=True)
+        print(
+            f'N={n:3d}  raw {_fmt(row["raw_rtf"])}  core {_fmt(row["core_rtf"])}  '
+            f'node {_fmt(row["node_rtf"])}  all topics {_fmt(row["node_all_rtf"])}  '
+            f'node/raw {_fmt(row["node_over_raw"])}  '
+            f'node/raw CPU {_fmt(row["node_cpu_over_raw"])}',
+            flush=True,
+        )
     default = next((r for r in rows if r['segments'] == WhiskerSimulator().segments), rows[0])
     result = {
         'benchmark': 'sim',
@@ -297,8 +326,10 @@ def main(argv: list[str] | None = None) -> int:
         'load_average_after': os.getloadavg(),
         'python': platform.python_version(),
         'mujoco': mujoco.__version__,
-        'scene': (f'g1, 1 row of 4 whiskers, hemicylinder_50, head at home, '
-                  f'whisking at {WHISK_FREQUENCY:g} Hz from 0 to {WHISK_PEAK:g} rad'),
+        'scene': (
+            f'g1, 1 row of 4 whiskers, hemicylinder_50, head at home, '
+            f'whisking at {WHISK_FREQUENCY:g} Hz from 0 to {WHISK_PEAK:g} rad'
+        ),
         'samples_per_message': batch,
         'unthrottled_messages_per_batch': int(sim_defaults['unthrottled_messages_per_batch']),
         'statistics': 'median (min-max) over interleaved repetitions; ratios per repetition',
@@ -319,39 +350,55 @@ def main(argv: list[str] | None = None) -> int:
 
 def write_markdown(result: dict) -> None:
     rows = result['rows']
-    lines = ['# sim node vs raw MuJoCo stepping (real-time factor, higher is faster)', '',
-             f"{result['machine']}, {result['cpus']} CPUs, load average "
-             f"{result['load_average_before'][0]:.2f} before, {result['load_average_after'][0]:.2f} after; "
-             f"MuJoCo {result['mujoco']}; "
-             f"{result['scene']}; {result['samples_per_message']} samples per message, up to "
-             f"{result['unthrottled_messages_per_batch']} messages per physics call (the node runs "
-             'unthrottled).', '',
-             f"Median (min-max) of {rows[0]['repeats']} interleaved windows of "
-             f"{rows[0]['window_sim_seconds']:g} simulated s each; node / raw is the median of the "
-             'per-window ratios. node: subscriber on /clock and whiskers/deflection; all topics: also '
-             'joint states, arm pose, ground truth and markers.',
-             '', '## Wall clock', '',
-             '| N | DoFs | raw mj_step | core step_samples | sim node | node / raw | node, all topics '
-             '| all topics / raw |',
-             '|---|---|---|---|---|---|---|---|']
+    lines = [
+        '# sim node vs raw MuJoCo stepping (real-time factor, higher is faster)',
+        '',
+        f'{result["machine"]}, {result["cpus"]} CPUs, load average '
+        f'{result["load_average_before"][0]:.2f} before, {result["load_average_after"][0]:.2f} after; '
+        f'MuJoCo {result["mujoco"]}; '
+        f'{result["scene"]}; {result["samples_per_message"]} samples per message, up to '
+        f'{result["unthrottled_messages_per_batch"]} messages per physics call (the node runs '
+        'unthrottled).',
+        '',
+        f'Median (min-max) of {rows[0]["repeats"]} interleaved windows of '
+        f'{rows[0]["window_sim_seconds"]:g} simulated s each; node / raw is the median of the '
+        'per-window ratios. node: subscriber on /clock and whiskers/deflection; all topics: also '
+        'joint states, arm pose, ground truth and markers.',
+        '',
+        '## Wall clock',
+        '',
+        '| N | DoFs | raw mj_step | core step_samples | sim node | node / raw | node, all topics | all topics / raw |',
+        '|---|---|---|---|---|---|---|---|',
+    ]
     for r in rows:
-        lines.append(f"| {r['segments']} | {r['dofs']} | {_fmt(r['raw_rtf'])} | {_fmt(r['core_rtf'])} | "
-                     f"{_fmt(r['node_rtf'])} | {_fmt(r['node_over_raw'])} | {_fmt(r['node_all_rtf'])} | "
-                     f"{_fmt(r['node_all_over_raw'])} |")
-    lines += ['', '## CPU time (simulated s per CPU s: stepping thread for raw and core, whole node process '
-              'for the node)', '',
-              '| N | raw CPU us / sample | raw | core | node | node / raw | all topics / raw '
-              '| node extra CPU us / message | all topics: us / message |',
-              '|---|---|---|---|---|---|---|---|---|']
+        lines.append(
+            f'| {r["segments"]} | {r["dofs"]} | {_fmt(r["raw_rtf"])} | {_fmt(r["core_rtf"])} | '
+            f'{_fmt(r["node_rtf"])} | {_fmt(r["node_over_raw"])} | {_fmt(r["node_all_rtf"])} | '
+            f'{_fmt(r["node_all_over_raw"])} |'
+        )
+    lines += [
+        '',
+        '## CPU time (simulated s per CPU s: stepping thread for raw and core, whole node process for the node)',
+        '',
+        '| N | raw CPU us / sample | raw | core | node | node / raw | all topics / raw '
+        '| node extra CPU us / message | all topics: us / message |',
+        '|---|---|---|---|---|---|---|---|---|',
+    ]
     for r in rows:
-        lines.append(f"| {r['segments']} | {r['raw_cpu_us_per_sample']:.0f} | {_fmt(r['raw_cpu_rtf'])} | "
-                     f"{_fmt(r['core_cpu_rtf'])} | {_fmt(r['node_cpu_rtf'])} | "
-                     f"{_fmt(r['node_cpu_over_raw'])} | "
-                     f"{_fmt(r['node_all_cpu_over_raw'])} | {r['node_extra_cpu_us_per_message']:.0f} | "
-                     f"{r['node_all_extra_cpu_us_per_message']:.0f} |")
+        lines.append(
+            f'| {r["segments"]} | {r["raw_cpu_us_per_sample"]:.0f} | {_fmt(r["raw_cpu_rtf"])} | '
+            f'{_fmt(r["core_cpu_rtf"])} | {_fmt(r["node_cpu_rtf"])} | '
+            f'{_fmt(r["node_cpu_over_raw"])} | '
+            f'{_fmt(r["node_all_cpu_over_raw"])} | {r["node_extra_cpu_us_per_message"]:.0f} | '
+            f'{r["node_all_extra_cpu_us_per_message"]:.0f} |'
+        )
     met = {key: 'met' if value else 'NOT met' for key, value in result['meets_targets'].items()}
-    lines += ['', f"Targets: node / raw >= 0.9 ({met['node_over_raw']}; all topics: "
-              f"{met['node_all_over_raw']}), default model raw >= 2 ({met['default_raw_rtf']}).", '']
+    lines += [
+        '',
+        f'Targets: node / raw >= 0.9 ({met["node_over_raw"]}; all topics: '
+        f'{met["node_all_over_raw"]}), default model raw >= 2 ({met["default_raw_rtf"]}).',
+        '',
+    ]
     OUT_MD.write_text('\n'.join(lines))
 
 

@@ -30,15 +30,31 @@ def main() -> None:
     for n in args.segments:
         raw = raw_rtf(n, args.seconds)
         core = core_rtf(n, args.seconds)
-        rows.append(dict(segments=n, raw_rtf=round(raw, 3), step_samples_rtf=round(core, 3),
-                         raw_steps_per_second=round(raw / 0.0005, 1)))
+        rows.append(
+            dict(
+                segments=n,
+                raw_rtf=round(raw, 3),
+                step_samples_rtf=round(core, 3),
+                raw_steps_per_second=round(raw / 0.0005, 1),
+            )
+        )
         print(f'N={n:3d}: raw RTF {raw:6.2f}  step_samples RTF {core:6.2f}')
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps(dict(
-        benchmark='sim_raw', model='g1, 1 row of 4 whiskers, hemicylinder_50, 2 Hz whisking 0.3 rad peak',
-        timestep=0.0005, simulated_seconds=args.seconds, mujoco=mujoco.__version__,
-        machine=dict(platform=platform.platform(), processor=platform.processor(), cpus=os.cpu_count()),
-        results=rows), indent=2) + '\n')
+    RESULTS.write_text(
+        json.dumps(
+            dict(
+                benchmark='sim_raw',
+                model='g1, 1 row of 4 whiskers, hemicylinder_50, 2 Hz whisking 0.3 rad peak',
+                timestep=0.0005,
+                simulated_seconds=args.seconds,
+                mujoco=mujoco.__version__,
+                machine=dict(platform=platform.platform(), processor=platform.processor(), cpus=os.cpu_count()),
+                results=rows,
+            ),
+            indent=2,
+        )
+        + '\n'
+    )
     print(f'wrote {RESULTS}')
 
 

@@ -58,8 +58,9 @@ def same_record(a: TrialRecord, b: TrialRecord) -> bool:
     return True
 
 
-def timed_trial(spec: TrialSpec, sim: CountingSim, kwargs: dict[str, Any], *,
-                batched: bool) -> tuple[TrialRecord, float, int]:
+def timed_trial(
+    spec: TrialSpec, sim: CountingSim, kwargs: dict[str, Any], *, batched: bool
+) -> tuple[TrialRecord, float, int]:
     """One trial: its record, CPU seconds and ``step_samples`` calls."""
     calls = sim.calls
     t0 = time.process_time()
@@ -70,9 +71,12 @@ def timed_trial(spec: TrialSpec, sim: CountingSim, kwargs: dict[str, Any], *,
 def bench_profile(profile: str, specs: list[TrialSpec]) -> dict[str, Any]:
     """Both ways on one profile, trial by trial; the per-trial costs and their ratio."""
     sim = CountingSim(rig='stage', object_name='pole', variability=profile, seed=specs[0].seed)
-    kwargs = dict(settings=ControlSettings.from_defaults(), geometry=StageGeometry.from_robot_config(sim.config),
-                  limits=load_stage_limits(sim.config))
-    run_trial(specs[0], sim=sim, **kwargs)            # warm-up: imports, rollout buffers
+    kwargs = dict(
+        settings=ControlSettings.from_defaults(),
+        geometry=StageGeometry.from_robot_config(sim.config),
+        limits=load_stage_limits(sim.config),
+    )
+    run_trial(specs[0], sim=sim, **kwargs)  # warm-up: imports, rollout buffers
     single, batched, calls_single, calls_batched, identical = [], [], [], [], True
     for spec in specs:
         ref, cpu_single, n_single = timed_trial(spec, sim, kwargs, batched=False)
@@ -99,20 +103,26 @@ def bench_profile(profile: str, specs: list[TrialSpec]) -> dict[str, Any]:
 
 def markdown(result: dict[str, Any]) -> str:
     """The results as a Markdown table."""
-    lines = ['# Evans 2010 direct trial path: CPU per trial', '',
-             f"{result['trials']} trials of the paper's grid (seed 0) per profile, both ways alternating in one "
-             f"process; load average {result['load_average'][0]:.2f} -> {result['load_average'][1]:.2f} "
-             f"on {result['cpus']} CPUs.", '',
-             '| profile | sample by sample [s/trial] | batched [s/trial] | speed-up (sum) | speed-up (median) '
-             '| step_samples calls per trial | records identical | paper grid, 1 core [min] |',
-             '|---|---|---|---|---|---|---|---|']
+    lines = [
+        '# Evans 2010 direct trial path: CPU per trial',
+        '',
+        f"{result['trials']} trials of the paper's grid (seed 0) per profile, both ways alternating in one "
+        f'process; load average {result["load_average"][0]:.2f} -> {result["load_average"][1]:.2f} '
+        f'on {result["cpus"]} CPUs.',
+        '',
+        '| profile | sample by sample [s/trial] | batched [s/trial] | speed-up (sum) | speed-up (median) '
+        '| step_samples calls per trial | records identical | paper grid, 1 core [min] |',
+        '|---|---|---|---|---|---|---|---|',
+    ]
     for profile in PROFILES:
         r = result[profile]
-        lines.append(f"| {profile} | {r['cpu_s_per_trial_sample_by_sample']:.3f} | {r['cpu_s_per_trial_batched']:.3f} "
-                     f"| {r['speedup']:.2f} | {r['speedup_median_of_trials']:.2f} "
-                     f"| {r['step_calls_per_trial_sample_by_sample']:.0f} -> {r['step_calls_per_trial_batched']:.0f} "
-                     f"| {'yes' if r['records_identical'] else 'NO'} "
-                     f"| {r['paper_grid_cpu_min_sample_by_sample']:.0f} -> {r['paper_grid_cpu_min_batched']:.0f} |")
+        lines.append(
+            f'| {profile} | {r["cpu_s_per_trial_sample_by_sample"]:.3f} | {r["cpu_s_per_trial_batched"]:.3f} '
+            f'| {r["speedup"]:.2f} | {r["speedup_median_of_trials"]:.2f} '
+            f'| {r["step_calls_per_trial_sample_by_sample"]:.0f} -> {r["step_calls_per_trial_batched"]:.0f} '
+            f'| {"yes" if r["records_identical"] else "NO"} '
+            f'| {r["paper_grid_cpu_min_sample_by_sample"]:.0f} -> {r["paper_grid_cpu_min_batched"]:.0f} |'
+        )
     return '\n'.join(lines) + '\n'
 
 
@@ -120,13 +130,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--trials', type=int, default=8)
     args = parser.parse_args()
-    specs = TrialGrid.paper().trials(seed=0)[:args.trials]
+    specs = TrialGrid.paper().trials(seed=0)[: args.trials]
     load_before = os.getloadavg()[0]
     result: dict[str, Any] = {'trials': len(specs)}
     for profile in PROFILES:
         result[profile] = bench_profile(profile, specs)
-    result.update(load_average=[load_before, os.getloadavg()[0]], python=platform.python_version(),
-                  machine=platform.machine(), cpus=os.cpu_count())
+    result.update(
+        load_average=[load_before, os.getloadavg()[0]],
+        python=platform.python_version(),
+        machine=platform.machine(),
+        cpus=os.cpu_count(),
+    )
     out = ROOT / 'bench' / 'results'
     out.mkdir(parents=True, exist_ok=True)
     (out / 'trials.json').write_text(json.dumps(result, indent=1))

@@ -61,8 +61,9 @@ class WatchedBridge:
     """A viewer_bridge process and one client subscribed to all of its channels, reading on a thread."""
 
     def __init__(self, node: NodeUnderTest, *, everything: bool) -> None:
-        self.proc = NodeProcess(node_command('whisker_bringup', 'viewer_bridge', params={'port': 0}),
-                                name='viewer_bridge')
+        self.proc = NodeProcess(
+            node_command('whisker_bringup', 'viewer_bridge', params={'port': 0}), name='viewer_bridge'
+        )
         found: list[int] = []
 
         def port_logged() -> bool:
@@ -80,8 +81,10 @@ class WatchedBridge:
         self.client.subscribe(*sorted(t for t in self.client.channels if everything or t in shown))
         # The bridge takes its ROS subscriptions within 0.1 s; wait until the sim's publishers see them.
         deflection, markers = '/whiskers/deflection', '/whiskers/markers'
-        if not wait_until(lambda: node.node.count_subscribers(deflection) >= 2
-                          and node.node.count_subscribers(markers) >= 1, timeout=30):
+        if not wait_until(
+            lambda: node.node.count_subscribers(deflection) >= 2 and node.node.count_subscribers(markers) >= 1,
+            timeout=30,
+        ):
             raise RuntimeError(f'the bridge did not subscribe:\n{self.proc.output()}')
         time.sleep(0.5)
         self._stop = threading.Event()
@@ -134,6 +137,7 @@ def measure(*, repeats: int, window: float) -> dict:
     node = NodeUnderTest(segments, whisk_waypoints(len(KINDS) * (repeats + 1) * per_window + 2.0))
     rows: dict[str, list[dict]] = {k: [] for k in KINDS}
     try:
+
         def one(kind: str) -> dict:
             bridge = WatchedBridge(node, everything=kind == 'with_all') if kind != 'without' else None
             try:
@@ -142,15 +146,21 @@ def measure(*, repeats: int, window: float) -> dict:
                 bridge_cpu_s = bridge.cpu_s() - cpu0 if bridge else 0.0
             finally:
                 received = bridge.close() if bridge else {}
-            return {'sim_s': sim_s, 'wall_s': wall_s, 'rtf': sim_s / wall_s, 'sim_cpu_per_sim_s': sim_cpu_s / sim_s,
-                    'bridge_cpu_per_sim_s': bridge_cpu_s / sim_s, 'received': received}
+            return {
+                'sim_s': sim_s,
+                'wall_s': wall_s,
+                'rtf': sim_s / wall_s,
+                'sim_cpu_per_sim_s': sim_cpu_s / sim_s,
+                'bridge_cpu_per_sim_s': bridge_cpu_s / sim_s,
+                'received': received,
+            }
 
-        for kind in KINDS:                   # warm-up, not counted
+        for kind in KINDS:  # warm-up, not counted
             one(kind)
         for rep in range(repeats):
-            for kind in KINDS[rep % len(KINDS):] + KINDS[:rep % len(KINDS)]:
+            for kind in KINDS[rep % len(KINDS) :] + KINDS[: rep % len(KINDS)]:
                 rows[kind].append(one(kind))
-                print(f"  {rep + 1}/{repeats} {kind:8s} rtf {rows[kind][-1]['rtf']:.2f}", flush=True)
+                print(f'  {rep + 1}/{repeats} {kind:8s} rtf {rows[kind][-1]["rtf"]:.2f}', flush=True)
     finally:
         node.close()
 
@@ -182,19 +192,20 @@ def measure(*, repeats: int, window: float) -> dict:
 
 
 def _fmt(stats: dict[str, float]) -> str:
-    return f"{stats['median']:.2f} ({stats['min']:.2f}-{stats['max']:.2f})"
+    return f'{stats["median"]:.2f} ({stats["min"]:.2f}-{stats["max"]:.2f})'
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--repeats', type=int, default=7, help='repetitions of each kind of window')
-    parser.add_argument('--window', type=float, default=10.0,
-                        help='simulated seconds per window (whole whisk cycles: 0.5 s each)')
+    parser.add_argument(
+        '--window', type=float, default=10.0, help='simulated seconds per window (whole whisk cycles: 0.5 s each)'
+    )
     args = parser.parse_args(argv)
     if args.repeats < 1 or args.window <= 0 or (args.window * 2.0) % 1:
         parser.error('--repeats must be >= 1 and --window a positive multiple of the 0.5 s whisk cycle')
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    os.environ['ROS_DOMAIN_ID'] = str(150 + os.getpid() % 80)   # away from the test sessions' 1..100
+    os.environ['ROS_DOMAIN_ID'] = str(150 + os.getpid() % 80)  # away from the test sessions' 1..100
 
     import foxglove
     import mujoco
@@ -212,8 +223,10 @@ def main(argv: list[str] | None = None) -> int:
         'foxglove_sdk': getattr(foxglove, '__version__', None) or _distribution_version('foxglove-sdk'),
         'scene': 'g1, 1 row of 4 whiskers, hemicylinder_50, head at home, ideal profile, benchmark whisk at 2 Hz',
         'sim': 'real_time_factor 0 (as fast as possible)',
-        'viewer': ('viewer_bridge defaults; one client reading every frame, subscribed to the live demo '
-                   "layout's channels (with) or to every advertised channel (with_all)"),
+        'viewer': (
+            'viewer_bridge defaults; one client reading every frame, subscribed to the live demo '
+            "layout's channels (with) or to every advertised channel (with_all)"
+        ),
         'statistics': 'median (min-max) over alternating windows; with / without per repetition',
         **row,
         'target': {'with_over_without': TARGET},
@@ -221,18 +234,21 @@ def main(argv: list[str] | None = None) -> int:
     }
     OUT_JSON.parent.mkdir(parents=True, exist_ok=True)
     OUT_JSON.write_text(json.dumps(result, indent=1) + '\n')
-    print(f"sim rtf without the bridge {_fmt(row['without_rtf'])}; with the bridge and a live-demo viewer "
-          f"{_fmt(row['with_rtf'])}, with / without {_fmt(row['with_over_without'])} "
-          f"(target >= {TARGET}: {'met' if result['meets_target'] else 'NOT met'}); viewer of every channel "
-          f"{_fmt(row['with_all_rtf'])}, with_all / without {_fmt(row['with_all_over_without'])}; bridge CPU "
-          f"{row['bridge_cpu_s_per_sim_s']['with']['median']:.3f} / "
-          f"{row['bridge_cpu_s_per_sim_s']['with_all']['median']:.3f} s per simulated s")
+    print(
+        f'sim rtf without the bridge {_fmt(row["without_rtf"])}; with the bridge and a live-demo viewer '
+        f'{_fmt(row["with_rtf"])}, with / without {_fmt(row["with_over_without"])} '
+        f'(target >= {TARGET}: {"met" if result["meets_target"] else "NOT met"}); viewer of every channel '
+        f'{_fmt(row["with_all_rtf"])}, with_all / without {_fmt(row["with_all_over_without"])}; bridge CPU '
+        f'{row["bridge_cpu_s_per_sim_s"]["with"]["median"]:.3f} / '
+        f'{row["bridge_cpu_s_per_sim_s"]["with_all"]["median"]:.3f} s per simulated s'
+    )
     print(f'wrote {OUT_JSON}')
     return 0
 
 
 def _distribution_version(name: str) -> str | None:
     from importlib.metadata import PackageNotFoundError, version
+
     try:
         return version(name)
     except PackageNotFoundError:

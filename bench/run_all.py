@@ -1,7 +1,7 @@
 """Run every benchmark in bench/ (each writes its results to bench/results/).
 
-    make bench                  # all of them
-    make bench ARGS=sim         # (or: scripts/run.sh bench sim) only bench_sim*.py
+make bench                  # all of them
+make bench ARGS=sim         # (or: scripts/run.sh bench sim) only bench_sim*.py
 """
 
 from __future__ import annotations

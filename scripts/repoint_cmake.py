@@ -41,9 +41,7 @@ def repoint(venv: Path) -> list[Path]:
         if '/opt/python/cp311-cp311' not in text:
             continue
         new = BUILD_PYTHON.sub(
-            lambda m: replacement(
-                m, python_include=python_include, numpy_include=numpy_include, prefix=str(venv)
-            ),
+            lambda m: replacement(m, python_include=python_include, numpy_include=numpy_include, prefix=str(venv)),
             text,
         )
         path.write_text(new)

@@ -44,14 +44,13 @@ class FoxgloveClient:
     url: str
     open_timeout: float = 10.0
     server_info: dict[str, Any] | None = None
-    channels: dict[str, dict[str, Any]] = field(default_factory=dict)      # topic -> advertised channel
+    channels: dict[str, dict[str, Any]] = field(default_factory=dict)  # topic -> advertised channel
     received: list[Received] = field(default_factory=list)
     times_ns: list[int] = field(default_factory=list)
-    _subscriptions: dict[int, str] = field(default_factory=dict)            # subscription id -> topic
+    _subscriptions: dict[int, str] = field(default_factory=dict)  # subscription id -> topic
 
     def __post_init__(self) -> None:
-        self._connection = connect(self.url, subprotocols=SUBPROTOCOLS, open_timeout=self.open_timeout,
-                                   max_size=None)
+        self._connection = connect(self.url, subprotocols=SUBPROTOCOLS, open_timeout=self.open_timeout, max_size=None)
         self.ws = self._connection.__enter__()
 
     def __enter__(self) -> FoxgloveClient:
@@ -96,8 +95,10 @@ class FoxgloveClient:
         while not predicate():
             remaining = deadline - time.monotonic()
             if remaining <= 0:
-                raise TimeoutError(f'{what}: not after {timeout:.0f} s (channels {sorted(self.channels)}, '
-                                   f'{len(self.received)} messages)')
+                raise TimeoutError(
+                    f'{what}: not after {timeout:.0f} s (channels {sorted(self.channels)}, '
+                    f'{len(self.received)} messages)'
+                )
             try:
                 self.poll(min(remaining, 0.2))
             except ConnectionClosed as exc:
@@ -148,7 +149,7 @@ def protobuf_fields(data: bytes) -> dict[int, list[Any]]:
             value, i = struct.unpack_from('<Q', data, i)[0], i + 8
         elif wire == 2:
             length = varint()
-            value, i = bytes(data[i:i + length]), i + length
+            value, i = bytes(data[i : i + length]), i + length
         elif wire == 5:
             value, i = struct.unpack_from('<I', data, i)[0], i + 4
         else:
@@ -170,7 +171,7 @@ class SceneEntitySummary:
     id: str
     frame_id: str
     stamp_ns: int
-    primitives: dict[str, int]          # kind -> how many
+    primitives: dict[str, int]  # kind -> how many
 
 
 def scene_entities(payload: bytes) -> list[SceneEntitySummary]:
@@ -180,10 +181,12 @@ def scene_entities(payload: bytes) -> list[SceneEntitySummary]:
         entity = protobuf_fields(raw)
         stamp = protobuf_fields(entity.get(ENTITY_TIMESTAMP, [b''])[0])
         sec, nsec = stamp.get(1, [0])[0], stamp.get(2, [0])[0]
-        out.append(SceneEntitySummary(
-            id=entity.get(ENTITY_ID, [b''])[0].decode(),
-            frame_id=entity.get(ENTITY_FRAME_ID, [b''])[0].decode(),
-            stamp_ns=sec * 1_000_000_000 + nsec,
-            primitives={kind: len(entity.get(number, [])) for kind, number in ENTITY_PRIMITIVES.items()},
-        ))
+        out.append(
+            SceneEntitySummary(
+                id=entity.get(ENTITY_ID, [b''])[0].decode(),
+                frame_id=entity.get(ENTITY_FRAME_ID, [b''])[0].decode(),
+                stamp_ns=sec * 1_000_000_000 + nsec,
+                primitives={kind: len(entity.get(number, [])) for kind, number in ENTITY_PRIMITIVES.items()},
+            )
+        )
     return out

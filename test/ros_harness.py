@@ -81,7 +81,7 @@ def process_cpu_s(pid: int) -> float:
         try:
             total += int((task / 'schedstat').read_text().split()[0])
         except (FileNotFoundError, ProcessLookupError):
-            pass                                   # a thread that just ended
+            pass  # a thread that just ended
     return total * 1e-9
 
 
@@ -106,7 +106,7 @@ class NodeProcess:
             stdout=self._log,
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
-            env=child_environment(env),                 # ends with this process, also on SIGKILL
+            env=child_environment(env),  # ends with this process, also on SIGKILL
             start_new_session=True,
         )
 
@@ -156,9 +156,7 @@ class Graph:
         self.log_dir = Path(log_dir or tempfile.mkdtemp(prefix='whisker-graph-'))
         self.nodes: list[NodeProcess] = []
 
-    def start(
-        self, package: str, executable: str, *, env: dict[str, str] | None = None, **kwargs: Any
-    ) -> NodeProcess:
+    def start(self, package: str, executable: str, *, env: dict[str, str] | None = None, **kwargs: Any) -> NodeProcess:
         """Start ``ros2 run package executable`` with ``node_command`` options (params, remaps...)."""
         cmd = node_command(package, executable, **kwargs)
         return self.start_command(kwargs.get('name') or executable, cmd, env=env)
@@ -265,7 +263,7 @@ class Probe:
         deadline = time.monotonic() + timeout
         while True:
             msgs = self.messages(topic)
-            if (predicate(msgs) if predicate else len(msgs) >= count):
+            if predicate(msgs) if predicate else len(msgs) >= count:
                 return msgs
             if graph is not None:
                 dead = [n for n in graph.nodes if not n.alive()]

@@ -29,8 +29,9 @@ RELIABLE = [make_qos(depth=5000, reliability='reliable')]
 def write_stream_bag(path: Path, count: int = COUNT) -> None:
     """``count`` deflection messages and as many /clock ticks, 1 ms apart, offered reliable."""
     writer = BagWriter(path)
-    deflection = writer.add_topic('/whiskers/deflection', 'whisker_interfaces/msg/WhiskerDeflection',
-                                  offered_qos_profiles=RELIABLE)
+    deflection = writer.add_topic(
+        '/whiskers/deflection', 'whisker_interfaces/msg/WhiskerDeflection', offered_qos_profiles=RELIABLE
+    )
     clock = writer.add_topic('/clock', 'rosgraph_msgs/msg/Clock', offered_qos_profiles=RELIABLE)
     msg = WhiskerDeflection(whisker_names=['r0w0'], sample_period=0.001, num_samples=1, hall_x=[0.0], hall_y=[0.0])
     tick = Clock()
@@ -49,11 +50,17 @@ def test_rate_0_exit_when_done_delivers_every_reliable_message(graph, probe, tmp
     write_stream_bag(bag)
     probe.subscribe('/whiskers/deflection', WhiskerDeflection, SENSOR_STREAM)
     probe.subscribe('/clock', Clock, CLOCK)
-    player = graph.start('whisker_bringup', 'player', args=[str(bag)],
-                         params={'rate': 0.0, 'exit_when_done': True, 'start_paused': True, 'clock_check_s': 0.0})
+    player = graph.start(
+        'whisker_bringup',
+        'player',
+        args=[str(bag)],
+        params={'rate': 0.0, 'exit_when_done': True, 'start_paused': True, 'clock_check_s': 0.0},
+    )
     # Resume once the player's publishers have matched the probe's subscriptions.
-    assert wait_until(lambda: probe.node.count_publishers('/whiskers/deflection') >= 1
-                      and probe.node.count_publishers('/clock') >= 1, timeout=60), player.output()
+    assert wait_until(
+        lambda: probe.node.count_publishers('/whiskers/deflection') >= 1 and probe.node.count_publishers('/clock') >= 1,
+        timeout=60,
+    ), player.output()
     assert probe.call(Trigger, '/player/resume', Trigger.Request()).success
     assert player.process.wait(timeout=120) == 0, player.output()
     assert f'played {2 * COUNT} messages' in player.output(), player.output()
@@ -69,10 +76,11 @@ def test_rate_0_exit_when_done_delivers_every_reliable_message(graph, probe, tmp
 def test_a_clock_publisher_appearing_during_replay_stops_the_player(graph, probe, tmp_path):
     bag = tmp_path / 'stream'
     write_stream_bag(bag, count=200)
-    player = graph.start('whisker_bringup', 'player', args=[str(bag)],
-                         params={'rate': 0.01, 'clock_check_s': 0.0, 'publish_clock': True})
+    player = graph.start(
+        'whisker_bringup', 'player', args=[str(bag)], params={'rate': 0.01, 'clock_check_s': 0.0, 'publish_clock': True}
+    )
     assert wait_until(lambda: 'playing ' in player.output(), timeout=60), player.output()
-    probe.publisher(Clock, '/clock', CLOCK)           # e.g. a simulator started during the replay
+    probe.publisher(Clock, '/clock', CLOCK)  # e.g. a simulator started during the replay
     assert player.process.wait(timeout=60) == 2, player.output()
     out = player.output()
     assert 'another node publishes /clock (' in out and 'during replay' in out and 'Traceback' not in out, out

@@ -29,8 +29,10 @@ DIAGNOSTICS_PERIOD = 0.1
 
 # --------------------------------------------------------------------------- publisher process
 
-def publish_stream(count: int, rate: float, sim_clock: bool, first: int = 0, *,
-                   config_subscribers: int = 0, clock_subscribers: int = 0) -> None:
+
+def publish_stream(
+    count: int, rate: float, sim_clock: bool, first: int = 0, *, config_subscribers: int = 0, clock_subscribers: int = 0
+) -> None:
     import rclpy
     from rclpy.node import Node
     from rosgraph_msgs.msg import Clock
@@ -72,16 +74,37 @@ def publish_stream(count: int, rate: float, sim_clock: bool, first: int = 0, *,
     rclpy.try_shutdown()
 
 
-def start_publisher(tmp_path: Path, count: int, rate: float, *, sim_clock: bool = False,
-                    config_subscribers: int = 0, clock_subscribers: int = 0) -> subprocess.Popen:
+def start_publisher(
+    tmp_path: Path,
+    count: int,
+    rate: float,
+    *,
+    sim_clock: bool = False,
+    config_subscribers: int = 0,
+    clock_subscribers: int = 0,
+) -> subprocess.Popen:
     """The stream publisher; it starts once the recorder has ``config_subscribers`` subscriptions
     to ``config`` and (``sim_clock``) ``clock_subscribers`` to ``/clock``, besides the stream's."""
     log = (tmp_path / f'publisher_{count}_{rate}.log').open('wb')
     return subprocess.Popen(
-        [sys.executable, str(HERE), '--count', str(count), '--rate', str(rate),
-         '--config-subscribers', str(config_subscribers), '--clock-subscribers', str(clock_subscribers),
-         *(['--sim-clock'] if sim_clock else [])],
-        stdin=subprocess.PIPE, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+        [
+            sys.executable,
+            str(HERE),
+            '--count',
+            str(count),
+            '--rate',
+            str(rate),
+            '--config-subscribers',
+            str(config_subscribers),
+            '--clock-subscribers',
+            str(clock_subscribers),
+            *(['--sim-clock'] if sim_clock else []),
+        ],
+        stdin=subprocess.PIPE,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
 
 
 def finish(proc: subprocess.Popen, timeout: float = 120.0, *, kill: bool = False) -> None:
@@ -100,25 +123,31 @@ def finish(proc: subprocess.Popen, timeout: float = 120.0, *, kill: bool = False
 
 # --------------------------------------------------------------------------- helpers
 
+
 def indices(bag_dir: Path) -> list[int]:
     from rclpy.serialization import deserialize_message
 
     from whisker_bringup.bag import read_all
     from whisker_interfaces.msg import WhiskerDeflection
+
     msgs = read_all(bag_dir, [TOPIC])
     return [deserialize_message(m.data, WhiskerDeflection).first_sample_index for m in msgs]
 
 
 def record(graph, path: Path, topics: list[str], **params):
-    return graph.start('whisker_bringup', 'recorder', name=f'recorder_{path.name}',
-                       params={'output': str(path), 'topics': topics,
-                               'diagnostics_period': DIAGNOSTICS_PERIOD, **params})
+    return graph.start(
+        'whisker_bringup',
+        'recorder',
+        name=f'recorder_{path.name}',
+        params={'output': str(path), 'topics': topics, 'diagnostics_period': DIAGNOSTICS_PERIOD, **params},
+    )
 
 
 def watch_diagnostics(probe) -> None:
     from diagnostic_msgs.msg import DiagnosticArray
 
     from whisker_common.qos import COMMAND
+
     probe.subscribe('/diagnostics', DiagnosticArray, COMMAND)
 
 
@@ -138,17 +167,21 @@ def written(probe, rec) -> int:
 
 def wait_running(probe, graph, rec) -> None:
     """Wait for the first report of the recorder ``rec``: it has been made and spins."""
+
     def reported() -> bool:
         assert rec.alive(), graph.logs()
         return written(probe, rec) >= 0
+
     assert wait_until(reported, timeout=60), f'{rec.name} never reported\n{graph.logs()}'
 
 
 def wait_written(probe, graph, rec, count: int, timeout: float = 60.0) -> None:
     """Wait until the recorder ``rec`` reports ``count`` messages written, and no more."""
+
     def done() -> bool:
         assert rec.alive(), graph.logs()
         return written(probe, rec) >= count
+
     assert wait_until(done, timeout=timeout), f'{rec.name} wrote {written(probe, rec)} of {count}\n{graph.logs()}'
     assert written(probe, rec) == count
 
@@ -160,6 +193,7 @@ def stop(node) -> int:
 
 
 # --------------------------------------------------------------------------- tests
+
 
 def test_record_play_record_is_byte_identical(graph, probe, tmp_path):
     from mcap.reader import make_reader
@@ -197,8 +231,9 @@ def test_record_play_record_is_byte_identical(graph, probe, tmp_path):
 
     msgs_a, msgs_b = read_all(a), read_all(b, [TOPIC, '/config'])
     assert [m.topic for m in msgs_b].count(TOPIC) == 600
-    by_topic = {t: ([m for m in msgs_a if m.topic == t], [m for m in msgs_b if m.topic == t])
-                for t in (TOPIC, '/config')}
+    by_topic = {
+        t: ([m for m in msgs_a if m.topic == t], [m for m in msgs_b if m.topic == t]) for t in (TOPIC, '/config')
+    }
     for topic, (ma, mb) in by_topic.items():
         assert [m.data for m in mb] == [m.data for m in ma], topic  # byte-identical payloads, same order
     # B logs in the replayed time (the player's /clock from A's timeline): the same stamps within the
@@ -260,8 +295,11 @@ def test_recorder_pause_resume_and_discovery(graph, probe, tmp_path):
     from whisker_interfaces.msg import WhiskerDeflection
 
     watch_diagnostics(probe)
-    rec = graph.start('whisker_bringup', 'recorder', params={
-        'output': str(tmp_path / 'p'), 'regex': '^/whiskers/', 'diagnostics_period': DIAGNOSTICS_PERIOD})
+    rec = graph.start(
+        'whisker_bringup',
+        'recorder',
+        params={'output': str(tmp_path / 'p'), 'regex': '^/whiskers/', 'diagnostics_period': DIAGNOSTICS_PERIOD},
+    )
     wait_running(probe, graph, rec)  # the topic appears only once the recorder runs: discovered while recording
     pub = probe.publisher(WhiskerDeflection, 'whiskers/deflection', SENSOR_STREAM)
     assert wait_until(lambda: pub.get_subscription_count() >= 1, timeout=30), rec.output()
@@ -321,16 +359,23 @@ def test_player_services_offset_and_refusals(graph, probe, tmp_path):
     bag = tmp_path / 'small'
     t0 = 5_000_000_000
     with BagWriter(bag) as writer:
-        topic = writer.add_topic(TOPIC, 'whisker_interfaces/msg/WhiskerDeflection',
-                                 offered_qos_profiles=[make_qos(depth=0, history='unknown')])
+        topic = writer.add_topic(
+            TOPIC,
+            'whisker_interfaces/msg/WhiskerDeflection',
+            offered_qos_profiles=[make_qos(depth=0, history='unknown')],
+        )
         for i in range(20):
             data = serialize_message(WhiskerDeflection(first_sample_index=i))
             writer.write(topic, t0 + i * 50_000_000, data)
 
     probe.subscribe('whiskers/deflection', WhiskerDeflection)
     probe.subscribe('/clock', Clock, CLOCK)
-    player = graph.start('whisker_bringup', 'player', args=[str(bag)],
-                         params={'start_paused': True, 'start_offset_s': 0.2, 'exit_when_done': False})
+    player = graph.start(
+        'whisker_bringup',
+        'player',
+        args=[str(bag)],
+        params={'start_paused': True, 'start_offset_s': 0.2, 'exit_when_done': False},
+    )
     for _ in range(3):
         assert probe.call(Trigger, '/player/play_next', Trigger.Request()).success
     msgs = probe.wait_for('whiskers/deflection', count=3, timeout=30, graph=graph)
@@ -348,18 +393,17 @@ def test_player_services_offset_and_refusals(graph, probe, tmp_path):
 
     # Another /clock publisher (the simulator, say) is alive: the player refuses to start.
     probe.publisher(Clock, '/clock', CLOCK)
-    refused = graph.start('whisker_bringup', 'player', name='refused', args=[str(bag)],
-                          params={'clock_check_s': 10.0})
+    refused = graph.start('whisker_bringup', 'player', name='refused', args=[str(bag)], params={'clock_check_s': 10.0})
     assert refused.process.wait(timeout=30) == 2
     assert 'another node publishes /clock (' in refused.output() and 'allow_other_clock' in refused.output()
     # Missing and truncated bags give an error naming the file.
-    missing = graph.start('whisker_bringup', 'player', name='missing', args=[str(tmp_path / 'none')],
-                          params={'allow_other_clock': True})
+    missing = graph.start(
+        'whisker_bringup', 'player', name='missing', args=[str(tmp_path / 'none')], params={'allow_other_clock': True}
+    )
     assert missing.process.wait(timeout=30) == 2 and f'{tmp_path / "none"}: no such bag' in missing.output()
     data = (bag / 'small_0.mcap').read_bytes()
     (bag / 'small_0.mcap').write_bytes(data[: len(data) // 2])
-    torn = graph.start('whisker_bringup', 'player', name='torn', args=[str(bag)],
-                       params={'allow_other_clock': True})
+    torn = graph.start('whisker_bringup', 'player', name='torn', args=[str(bag)], params={'allow_other_clock': True})
     assert torn.process.wait(timeout=30) == 2 and 'small_0.mcap: truncated MCAP file' in torn.output()
 
 
@@ -372,8 +416,7 @@ def test_60s_of_every_sim_topic_at_1khz_loses_nothing(graph, probe, tmp_path):
     from whisker_interfaces.msg import WhiskerDeflection
 
     watch_diagnostics(probe)
-    rec = graph.start('whisker_bringup', 'recorder',
-                      params={'output': str(tmp_path / 'soak'), 'use_sim_time': True})
+    rec = graph.start('whisker_bringup', 'recorder', params={'output': str(tmp_path / 'soak'), 'use_sim_time': True})
     wait_running(probe, graph, rec)  # the recorder runs before the simulator's topics appear
     sim = graph.start('whisker_sim', 'sim', params={'real_time_factor': 1.0})
     bag_dir = tmp_path / 'soak'
@@ -381,6 +424,7 @@ def test_60s_of_every_sim_topic_at_1khz_loses_nothing(graph, probe, tmp_path):
     def simulated_s() -> float:
         assert sim.alive() and rec.alive(), graph.logs()
         return float(report(probe, sim, 'sim: physics').get('sim_time_s', 0.0))
+
     # About 65 s recorded: the simulator's reports give its time.
     assert wait_until(lambda: simulated_s() >= 66.0, timeout=180, poll=0.5), f'{simulated_s()} s simulated'
     stop(rec)  # whatever it had not taken yet is a gap-free tail of each topic left out
@@ -396,6 +440,7 @@ def test_60s_of_every_sim_topic_at_1khz_loses_nothing(graph, probe, tmp_path):
     # Other streams: their header stamps (set by the simulator) have no hole. Log times cannot
     # show this: a message queued behind a burst is logged later, in a cluster.
     from whisker_bringup.bag.rosqos import message_class
+
     checked = 0
     for topic in bag.metadata.topics:
         cls = message_class(topic.type)
@@ -411,6 +456,7 @@ def test_60s_of_every_sim_topic_at_1khz_loses_nothing(graph, probe, tmp_path):
         checked += 1
     assert checked >= 2, [t.name for t in bag.metadata.topics]
 
+
 if __name__ == '__main__':
     parser = argparse.ArgumentParser()
     parser.add_argument('--count', type=int, required=True)
@@ -419,5 +465,10 @@ if __name__ == '__main__':
     parser.add_argument('--config-subscribers', type=int, default=0)
     parser.add_argument('--clock-subscribers', type=int, default=0)
     options = parser.parse_args()
-    publish_stream(options.count, options.rate, options.sim_clock,
-                   config_subscribers=options.config_subscribers, clock_subscribers=options.clock_subscribers)
+    publish_stream(
+        options.count,
+        options.rate,
+        options.sim_clock,
+        config_subscribers=options.config_subscribers,
+        clock_subscribers=options.clock_subscribers,
+    )

@@ -18,7 +18,9 @@ def test_demo_perceives_records_and_reports(tmp_path):
     result = subprocess.run(
         # The video (about a minute of rendering) is checked below on a part of the bag.
         [str(executable_path('whisker_bringup', 'demo')), '--out', str(bag_dir), '--timeout', '240', '--no-video'],
-        capture_output=True, text=True, timeout=300,
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     out = result.stdout
     assert result.returncode == 0, out[-4000:] + result.stderr[-2000:]
@@ -37,16 +39,23 @@ def test_demo_perceives_records_and_reports(tmp_path):
         for connection, _, raw in reader.messages():
             reader.deserialize(raw, connection.msgtype)
             counts[connection.topic] = counts.get(connection.topic, 0) + 1
-        percepts = [reader.deserialize(raw, c.msgtype) for c, _, raw in
-                    reader.messages([c for c in reader.connections if c.topic == '/perception/percept'])]
-        cycle_ends = sum(reader.deserialize(raw, c.msgtype).event == 2 for c, _, raw in  # EVENT_CYCLE_END
-                         reader.messages([c for c in reader.connections if c.topic == '/whisk/cycle']))
+        percepts = [
+            reader.deserialize(raw, c.msgtype)
+            for c, _, raw in reader.messages([c for c in reader.connections if c.topic == '/perception/percept'])
+        ]
+        cycle_ends = sum(
+            reader.deserialize(raw, c.msgtype).event == 2
+            for c, _, raw in reader.messages(  # EVENT_CYCLE_END
+                [c for c in reader.connections if c.topic == '/whisk/cycle']
+            )
+        )
     # The graph keeps whisking while the sweep node writes its summary and the launcher stops the
     # nodes, so the bag may hold a decision or two more than the summary: never fewer, and the
     # summary's decisions are the bag's first ones.
     assert counts['/perception/percept'] >= summary['decisions']
-    assert [p.decision_index for p in percepts][:summary['decisions']] == [
-        p['decision_index'] for p in summary['percepts']]
+    assert [p.decision_index for p in percepts][: summary['decisions']] == [
+        p['decision_index'] for p in summary['percepts']
+    ]
     # The 100 s sweep at 1 kHz in batches of 10 samples (the recorder joins a few simulated
     # seconds after the simulator starts at twice real time), and a posterior for every whisk the
     # bag holds but those at its ends: the decision node subscribes after the recorder and it is
@@ -54,7 +63,7 @@ def test_demo_perceives_records_and_reports(tmp_path):
     assert counts['/whiskers/deflection'] >= 9_000
     assert cycle_ends >= 170 and counts['/perception/posterior'] >= cycle_ends - 10
     assert counts['/clock'] >= counts['/whiskers/deflection'] - 10
-    assert sum(p.is_null for p in percepts[:summary['decisions']]) == summary['null_decisions']
+    assert sum(p.is_null for p in percepts[: summary['decisions']]) == summary['null_decisions']
     # The simulated robot is the realistic one; its session's draws are in the bag and its metadata.
     draws = json.loads(open_bag(bag_dir).metadata.custom_data['variability'])
     assert (draws['profile'], draws['robot_seed'], draws['session_seed']) == ('realistic', 0, 900)
@@ -69,6 +78,5 @@ def test_demo_perceives_records_and_reports(tmp_path):
     scene = bag_video.bag_scene(bag_dir)
     assert (scene.rig, scene.object_name, scene.variability['session_seed']) == ('g1', 'hemicylinder_50', 900)
     if rendering.gl_available()[0]:
-        video = bag_video.render_bag(bag_dir, start_s=50.0, duration_s=1.0, fps=10.0, width=160, height=90,
-                                     stills=1)
+        video = bag_video.render_bag(bag_dir, start_s=50.0, duration_s=1.0, fps=10.0, width=160, height=90, stills=1)
         assert video.frames == 11 and video.video == tmp_path / 'demo_bag.mp4' and video.stills

@@ -78,18 +78,20 @@ def test_each_shard_is_a_bag_of_its_trial_windows(quick: dict) -> None:
         assert bag_meta[key] == meta[key], key
     labels = json.loads(bag_meta['trials'])
     assert [(t['radial_distance'], t['speed'], t['direction']) for t in labels] == [
-        (r.radial_distance, r.speed, r.direction) for r in records]
+        (r.radial_distance, r.speed, r.direction) for r in records
+    ]
     # Continuous 1 kHz samples within each trial; log time is the batch's last sample.
     msgs = [m for _, m in by_topic['/whiskers/deflection']]
     index = np.concatenate([m.first_sample_index + np.arange(m.num_samples) for m in msgs])
     assert np.all(np.diff(index) >= 1) and np.sum(np.diff(index) > 1) == len(records) - 1
-    assert all(t == (m.first_sample_index + m.num_samples) * 1_000_000
-               for t, m in by_topic['/whiskers/deflection'][:50])
+    assert all(
+        t == (m.first_sample_index + m.num_samples) * 1_000_000 for t, m in by_topic['/whiskers/deflection'][:50]
+    )
     hall = np.column_stack([np.concatenate([m.hall_x for m in msgs]), np.concatenate([m.hall_y for m in msgs])])
     quantisation = load_robot_config()['stage_rig']['hall']['quantisation']
     ok_plus = ok_minus = 0
     for k, rec in enumerate(records):
-        stream = hall[k * 4000:(k + 1) * 4000]
+        stream = hall[k * 4000 : (k + 1) * 4000]
         if rec.direction > 0:
             assert np.array_equal(stream, rec.hall)
             ok_plus += 1
@@ -103,8 +105,11 @@ def test_each_shard_is_a_bag_of_its_trial_windows(quick: dict) -> None:
     # Cut at the bag's MI onsets as the template_classifier node cuts the stream, a +x trial
     # gives the record's aligned trial.
     plus = next(k for k, r in enumerate(records) if r.direction > 0 and r.onset_index >= 0)
-    onset = next(m for _, m in by_topic['/mi/contact']
-                 if labels[plus]['start_time'] <= m.onset.sec + m.onset.nanosec * 1e-9 < labels[plus]['start_time'] + 4)
+    onset = next(
+        m
+        for _, m in by_topic['/mi/contact']
+        if labels[plus]['start_time'] <= m.onset.sec + m.onset.nanosec * 1e-9 < labels[plus]['start_time'] + 4
+    )
     times = index.astype(np.int64) * 1_000_000 + 1_000_000
     cut, _ = templates.extract_trial(times, hall, onset.onset.sec * 1_000_000_000 + onset.onset.nanosec)
     expected, _, _ = training.record_trials([records[plus]])

@@ -31,9 +31,7 @@ def quick(tmp_path_factory: pytest.TempPathFactory) -> dict:
     base = tmp_path_factory.mktemp('lepora2012')
     bags, out = base / 'bags', base / 'out'
     first = run_experiment('lepora2012', quick=True, bags=bags, out=out, jobs=2, max_runs=4, progress=False)
-    unfinished = [
-        r.name for r in lepora2012.plan_runs(first.config) if r.name not in first.execution.executed
-    ]
+    unfinished = [r.name for r in lepora2012.plan_runs(first.config) if r.name not in first.execution.executed]
     partial = bags / unfinished[0]  # what a run killed mid-sweep leaves: a bag without done marker
     partial.mkdir()
     (partial / f'{partial.name}_0.mcap').write_bytes(b'\x89MCAP0\r\n')

@@ -36,8 +36,16 @@ def ray_head():
     # process (the driver) and to the head through the environment.
     previous = os.environ.get('RAY_AUTH_TOKEN')
     os.environ['RAY_AUTH_TOKEN'] = secrets.token_hex(32)
-    start = [ray_cli, 'start', '--head', '--node-ip-address=127.0.0.1', f'--port={port}', '--num-cpus=2',
-             '--include-dashboard=false', '--disable-usage-stats']
+    start = [
+        ray_cli,
+        'start',
+        '--head',
+        '--node-ip-address=127.0.0.1',
+        f'--port={port}',
+        '--num-cpus=2',
+        '--include-dashboard=false',
+        '--disable-usage-stats',
+    ]
     try:
         result = subprocess.run(start, capture_output=True, text=True, timeout=180)
         assert result.returncode == 0, result.stdout + result.stderr
@@ -72,20 +80,37 @@ def _shard_data(shard: Path) -> dict:
     types = {t.name: message_class(t.type) for t in bag.metadata.topics}
     # Compared as messages: rclpy leaves the CDR padding bytes unspecified, so two processes
     # serialise equal messages to bytes that may differ in the padding.
-    messages = [(m.topic, m.log_time, deserialize_message(m.data, types[m.topic]))
-                for m in read_all(shard, list(types))]
+    messages = [
+        (m.topic, m.log_time, deserialize_message(m.data, types[m.topic])) for m in read_all(shard, list(types))
+    ]
     custom = {k: v for k, v in bag.metadata.custom_data.items() if k != 'created'}
     return {'arrays': arrays, 'provenance': meta, 'messages': messages, 'custom_data': custom}
 
 
 def test_ray_cluster_runs_the_same_shards_as_the_local_pool(ray_head, tmp_path):
-    local = run_experiment('evans2010', quick=True, bags=tmp_path / 'local', out=tmp_path / 'out_local', jobs=2,
-                           max_runs=2, analyse=False, progress=False)
+    local = run_experiment(
+        'evans2010',
+        quick=True,
+        bags=tmp_path / 'local',
+        out=tmp_path / 'out_local',
+        jobs=2,
+        max_runs=2,
+        analyse=False,
+        progress=False,
+    )
     executor = RayExecutor(address=ray_head)
     try:
         assert executor.cluster_cpus == 2
-        remote = run_experiment('evans2010', quick=True, bags=tmp_path / 'ray', out=tmp_path / 'out_ray',
-                                executor=executor, max_runs=2, analyse=False, progress=False)
+        remote = run_experiment(
+            'evans2010',
+            quick=True,
+            bags=tmp_path / 'ray',
+            out=tmp_path / 'out_ray',
+            executor=executor,
+            max_runs=2,
+            analyse=False,
+            progress=False,
+        )
     finally:
         executor.shutdown()
     assert sorted(local.execution.executed) == sorted(remote.execution.executed) == ['shard_00', 'shard_01']

@@ -11,8 +11,26 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 BASE_PYTHON = getattr(sys, '_base_executable', sys.executable)
-TOOLS = ['bash', 'dirname', 'flock', 'sha256sum', 'cat', 'cut', 'awk', 'rm', 'sort', 'xargs', 'find',
-         'mkdir', 'touch', 'printf', 'grep', 'sed', 'env', 'df']
+TOOLS = [
+    'bash',
+    'dirname',
+    'flock',
+    'sha256sum',
+    'cat',
+    'cut',
+    'awk',
+    'rm',
+    'sort',
+    'xargs',
+    'find',
+    'mkdir',
+    'touch',
+    'printf',
+    'grep',
+    'sed',
+    'env',
+    'df',
+]
 
 
 def scratch_checkout(tmp_path: Path) -> Path:
@@ -45,8 +63,14 @@ def tool_dir(tmp_path: Path, *, without: tuple[str, ...] = (), fakes: dict[str, 
 def run_bootstrap(root: Path, bin_dir: Path, **env: str) -> subprocess.CompletedProcess:
     clean = {k: v for k, v in os.environ.items() if k not in ('VIRTUAL_ENV', 'WHISKER_PYTHON')}
     clean.update(PATH=str(bin_dir), **env)
-    return subprocess.run(['bash', str(root / 'scripts' / 'bootstrap.sh')], cwd=root, env=clean,
-                          capture_output=True, text=True, timeout=300)
+    return subprocess.run(
+        ['bash', str(root / 'scripts' / 'bootstrap.sh')],
+        cwd=root,
+        env=clean,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
 
 
 def one_error_sentence(result: subprocess.CompletedProcess) -> str:
@@ -96,8 +120,9 @@ def test_rerun_with_nothing_changed_rebuilds_nothing():
     stamp = ROOT / 'ros2_ws' / 'install' / '.bootstrap-src-hash'
     venv_stamp = ROOT / '.venv' / '.bootstrap-complete'
     before = (stamp.stat().st_mtime_ns, venv_stamp.stat().st_mtime_ns)
-    result = subprocess.run(['bash', str(ROOT / 'scripts' / 'bootstrap.sh')], capture_output=True,
-                            text=True, timeout=120)
+    result = subprocess.run(
+        ['bash', str(ROOT / 'scripts' / 'bootstrap.sh')], capture_output=True, text=True, timeout=120
+    )
     assert result.returncode == 0, result.stderr
     assert 'building the workspace' not in result.stderr
     assert 'creating the virtual environment' not in result.stderr

@@ -39,9 +39,25 @@ def run_inner_pytest(tmp_path: Path, body: str, *extra: str) -> tuple[subprocess
     test_file = tmp_path / 'test_inner.py'
     test_file.write_text(textwrap.dedent(body).replace('PID_FILE', repr(str(pid_file))))
     result = subprocess.run(
-        [sys.executable, '-m', 'pytest', str(test_file), '-q', '-p', 'no:cacheprovider',
-         f'--rootdir={ROOT}', '-c', str(ROOT / 'pytest.ini'), '-p', 'conftest', *extra],
-        cwd=ROOT, capture_output=True, text=True, timeout=240,
+        [
+            sys.executable,
+            '-m',
+            'pytest',
+            str(test_file),
+            '-q',
+            '-p',
+            'no:cacheprovider',
+            f'--rootdir={ROOT}',
+            '-c',
+            str(ROOT / 'pytest.ini'),
+            '-p',
+            'conftest',
+            *extra,
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=240,
         env={**os.environ, 'PYTHONPATH': os.pathsep.join([str(ROOT), os.environ.get('PYTHONPATH', '')])},
     )
     pids = [int(x) for x in pid_file.read_text().split()] if pid_file.exists() else []
@@ -52,7 +68,9 @@ PUBLISHER = str(ROOT / 'test' / 'helpers' / 'publish_deflection.py')
 
 
 def test_processes_stopped_when_test_fails(tmp_path):
-    result, pids = run_inner_pytest(tmp_path, f'''
+    result, pids = run_inner_pytest(
+        tmp_path,
+        f"""
         import sys
 
         def test_fails(graph):
@@ -60,7 +78,8 @@ def test_processes_stopped_when_test_fails(tmp_path):
             open(PID_FILE, 'w').write(str(node.pid))
             assert node.alive()
             assert False, 'deliberate failure'
-    ''')
+    """,
+    )
     assert result.returncode == 1, result.stdout + result.stderr
     assert 'deliberate failure' in result.stdout
     assert len(pids) == 1
@@ -68,14 +87,18 @@ def test_processes_stopped_when_test_fails(tmp_path):
 
 
 def test_processes_stopped_when_test_times_out(tmp_path):
-    result, pids = run_inner_pytest(tmp_path, f'''
+    result, pids = run_inner_pytest(
+        tmp_path,
+        f"""
         import sys, time
 
         def test_hangs(graph):
             node = graph.start_command('publisher', [sys.executable, {PUBLISHER!r}])
             open(PID_FILE, 'w').write(str(node.pid))
             time.sleep(120)
-    ''', '--timeout=8')
+    """,
+        '--timeout=8',
+    )
     assert result.returncode != 0
     assert 'Timeout' in result.stdout + result.stderr
     assert len(pids) == 1
@@ -87,12 +110,14 @@ def test_graph_context_stops_nodes_and_their_children(tmp_path):
 
     script = tmp_path / 'parent.py'
     child_pid_file = tmp_path / 'child.pid'
-    script.write_text(textwrap.dedent(f'''
+    script.write_text(
+        textwrap.dedent(f"""
         import subprocess, sys, time
         child = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(600)'])
         open({str(child_pid_file)!r}, 'w').write(str(child.pid))
         time.sleep(600)
-    '''))
+    """)
+    )
     try:
         with Graph(log_dir=tmp_path) as g:
             node = g.start_command('parent', [sys.executable, str(script)])
@@ -100,13 +125,14 @@ def test_graph_context_stops_nodes_and_their_children(tmp_path):
                 if child_pid_file.exists() and child_pid_file.read_text():
                     break
                 import time
+
                 time.sleep(0.05)
             raise RuntimeError('test body failed')
     except RuntimeError:
         pass
     child = int(child_pid_file.read_text())
     assert gone_within(node.pid)
-    assert gone_within(child), 'a node\'s child process survived the graph'
+    assert gone_within(child), "a node's child process survived the graph"
 
 
 def test_wait_for_reports_the_topic_and_count_on_timeout(probe):
@@ -137,7 +163,9 @@ def test_probe_takes_a_1khz_stream_with_little_cpu(graph, probe):
 
 def test_node_ends_when_the_test_process_is_killed_outright(tmp_path):
     """SIGKILL runs no teardown: the sim node still ends, told by the kernel (launcher_link)."""
-    result, pids = run_inner_pytest(tmp_path, '''
+    result, pids = run_inner_pytest(
+        tmp_path,
+        """
         import os, signal
 
         def test_killed(graph, probe):
@@ -147,7 +175,8 @@ def test_node_ends_when_the_test_process_is_killed_outright(tmp_path):
             probe.wait_for('whiskers/deflection', count=5, timeout=90, graph=graph)
             open(PID_FILE, 'w').write(str(node.pid))
             os.kill(os.getpid(), signal.SIGKILL)
-    ''')
+    """,
+    )
     assert result.returncode == -signal.SIGKILL, result.stdout + result.stderr
     assert len(pids) == 1
     assert gone_within(pids[0], 20.0), f'sim node {pids[0]} outlived the killed test process'

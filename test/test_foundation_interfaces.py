@@ -46,7 +46,7 @@ def fill(msg, depth: int = 0, salt: int = 1):
         k = salt + index
         current = getattr(msg, field)
         if ftype.startswith('sequence<') or ftype.endswith(']'):
-            inner = ftype[len('sequence<'):-1] if ftype.startswith('sequence<') else ftype.split('[')[0]
+            inner = ftype[len('sequence<') : -1] if ftype.startswith('sequence<') else ftype.split('[')[0]
             inner = inner.split(',')[0]
             setattr(msg, field, [scalar(inner, k + j) for j in range(3)] if '/' not in inner else [])
         elif '/' in ftype:

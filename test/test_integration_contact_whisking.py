@@ -30,9 +30,9 @@ from whisker_sim.messages import deflection_arrays
 pytestmark = pytest.mark.timeout(180)
 
 WHISKER = 'r0w2'
-AMPLITUDE = 0.5          # [rad] peak to peak, set-point 0: the open-loop protraction reaches +0.25 rad
-THRESHOLD = 0.05         # [V] Hall noise is about 1 mV
-CYCLES = 3               # whisks compared in each regime
+AMPLITUDE = 0.5  # [rad] peak to peak, set-point 0: the open-loop protraction reaches +0.25 rad
+THRESHOLD = 0.05  # [V] Hall noise is about 1 mV
+CYCLES = 3  # whisks compared in each regime
 # Half real time: the reflex loop (deflection -> mi_controller -> generator -> trajectory -> sim)
 # takes wall-clock time, which a loaded machine stretches; at half speed it costs half as much
 # simulated time, so the protraction ends within a few ms of the contact.
@@ -40,13 +40,18 @@ RTF = 0.25
 
 
 def _cycles(probe, event: int, since_ns: int) -> dict[int, WhiskCycle]:
-    return {m.index: m for m in probe.messages('whisk/cycle')
-            if m.event == event and time_ns(m.cycle_start) >= since_ns}
+    return {
+        m.index: m for m in probe.messages('whisk/cycle') if m.event == event and time_ns(m.cycle_start) >= since_ns
+    }
 
 
 def _wait_cycles(probe, graph, since_ns: int, n: int) -> None:
-    probe.wait_for('whisk/cycle', timeout=90, graph=graph,
-                   predicate=lambda _: len(_cycles(probe, WhiskCycle.EVENT_CYCLE_END, since_ns)) >= n)
+    probe.wait_for(
+        'whisk/cycle',
+        timeout=90,
+        graph=graph,
+        predicate=lambda _: len(_cycles(probe, WhiskCycle.EVENT_CYCLE_END, since_ns)) >= n,
+    )
 
 
 def _latest_sample_ns(probe) -> int:
@@ -89,15 +94,33 @@ def test_protraction_ends_on_contact_and_reaches_less_than_open_loop(graph, prob
     probe.subscribe('mi/contact', ContactEvent, qos=COMMAND)
     # The sim starts paused, and runs once the other nodes listen: the MI detector's resting output
     # (its first 200 samples) is then the whisker before whisking starts, off the object.
-    graph.start('whisker_sim', 'sim', params={'rig': 'g1', 'object': 'hemicylinder_50', 'real_time_factor': RTF,
-                                             'marker_rate': 0.0, 'start_paused': True})
-    graph.start('whisker_sim', 'whisk_generator', params={'mode': 'open_loop', 'amplitude': AMPLITUDE,
-                                                         'setpoint': 0.0, 'frequency': 2.0})
-    graph.start('xy_stage', 'mi_controller', params={'use_sim_time': True, 'retract': False, 'whisker': WHISKER,
-                                                    'threshold': THRESHOLD})
+    graph.start(
+        'whisker_sim',
+        'sim',
+        params={
+            'rig': 'g1',
+            'object': 'hemicylinder_50',
+            'real_time_factor': RTF,
+            'marker_rate': 0.0,
+            'start_paused': True,
+        },
+    )
+    graph.start(
+        'whisker_sim',
+        'whisk_generator',
+        params={'mode': 'open_loop', 'amplitude': AMPLITUDE, 'setpoint': 0.0, 'frequency': 2.0},
+    )
+    graph.start(
+        'xy_stage',
+        'mi_controller',
+        params={'use_sim_time': True, 'retract': False, 'whisker': WHISKER, 'threshold': THRESHOLD},
+    )
     deadline = time.monotonic() + 90
-    while not (probe.node.count_subscribers('whiskers/deflection') >= 2 and probe.node.count_subscribers('/clock') >= 2
-               and probe.node.count_publishers('whisk/trajectory') >= 1):
+    while not (
+        probe.node.count_subscribers('whiskers/deflection') >= 2
+        and probe.node.count_subscribers('/clock') >= 2
+        and probe.node.count_publishers('whisk/trajectory') >= 1
+    ):
         assert time.monotonic() < deadline and all(n.alive() for n in graph.nodes), graph.logs()
         time.sleep(0.1)
     assert probe.call(SetPause, 'sim/set_pause', SetPause.Request(pause=False)).success
@@ -108,8 +131,13 @@ def test_protraction_ends_on_contact_and_reaches_less_than_open_loop(graph, prob
     # Open loop: CYCLES whole whisks with joint states.
     t_open = _latest_sample_ns(probe)
     _wait_cycles(probe, graph, t_open, CYCLES)
-    req = SetParameters.Request(parameters=[ParameterMsg(name='mode', value=ParameterValue(
-        type=ParameterType.PARAMETER_STRING, string_value='contact_modulated'))])
+    req = SetParameters.Request(
+        parameters=[
+            ParameterMsg(
+                name='mode', value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value='contact_modulated')
+            )
+        ]
+    )
     assert probe.call(SetParameters, 'whisk_generator/set_parameters', req).results[0].successful
     # The probe's newest sample lags the generator's clock: the cycle under way is left out.
     t_switch = _latest_sample_ns(probe)
@@ -142,19 +170,21 @@ def test_protraction_ends_on_contact_and_reaches_less_than_open_loop(graph, prob
         # /clock it has seen, which may be a tick or two before the onset's own stamp.
         near = [t for t in onsets if -30_000_000 <= t_end - t <= 50_000_000]
         assert near and time_ns(planned[i].cycle_start) <= near[0] < t_planned, (
-            f'cycle {i} ({time_ns(planned[i].cycle_start)} ns): protraction end {t_end} ns not at an MI onset '
-            f'{onsets}')
+            f'cycle {i} ({time_ns(planned[i].cycle_start)} ns): protraction end {t_end} ns not at an MI onset {onsets}'
+        )
         assert t_end < t_planned - 20_000_000
         lead.append((t_planned - t_end) * 1e-6)
 
     rest = [ends[i] for i in open_loop]
     opened = _per_cycle(probe, [ends[i] for i in open_loop], w, rest)
     closed = _per_cycle(probe, [ends[i] for i in closed_loop], w, rest)
-    print(f'open loop (angle rad, peak V): {opened}; contact modulated: {closed}; '
-          f'protraction ended {lead} ms before the plan')
+    print(
+        f'open loop (angle rad, peak V): {opened}; contact modulated: {closed}; '
+        f'protraction ended {lead} ms before the plan'
+    )
     # Open loop reaches the planned +amplitude/2; contact modulation stops clearly short of it ...
     assert all(a == pytest.approx(AMPLITUDE / 2, abs=0.03) for a, _ in opened)
     assert max(a for a, _ in closed) < min(a for a, _ in opened) - 0.05
     # ... and the whisker is bent less: minimal impingement.
     assert np.mean([m for _, m in closed]) < 0.8 * np.mean([m for _, m in opened]), (opened, closed)
-    assert min(m for _, m in closed) > THRESHOLD                # it still touched every time
+    assert min(m for _, m in closed) > THRESHOLD  # it still touched every time

@@ -38,8 +38,14 @@ RTF = 1.0
 # near the middle of the whisker (0.13 m at 0.216 m/s), whose deflection plateaus for ~100 ms
 # before the whisker slips off or not (a bifurcation the simulator resolves differently from
 # run to run), so their peak, and with it the alignment, is not reproducible.
-ROS_TRIALS = ((0.08, 0.036, 1), (0.18, 0.036, -1), (0.13, 0.126, -1), (0.08, 0.126, 1), (0.13, 0.036, -1),
-              (0.18, 0.216, 1))
+ROS_TRIALS = (
+    (0.08, 0.036, 1),
+    (0.18, 0.036, -1),
+    (0.13, 0.126, -1),
+    (0.08, 0.126, 1),
+    (0.13, 0.036, -1),
+    (0.18, 0.216, 1),
+)
 
 
 @pytest.fixture(scope='module')
@@ -58,17 +64,24 @@ def test_contact_percept_per_trial_with_radial_distance_and_speed(template_file,
     probe.subscribe('perception/contact_percept', ContactPercept, qos=COMMAND)
     # The ideal robot, as the templates' direct-path trials: this test is about the node (it must
     # classify as the offline tools do), not about the calibrated robot's trial-to-trial creep.
-    graph.start('whisker_sim', 'sim', params={'rig': 'stage', 'real_time_factor': RTF, 'marker_rate': 0.0,
-                                             'variability_profile': 'ideal'})
+    graph.start(
+        'whisker_sim',
+        'sim',
+        params={'rig': 'stage', 'real_time_factor': RTF, 'marker_rate': 0.0, 'variability_profile': 'ideal'},
+    )
     graph.start('xy_stage', 'xy_stage', params={'use_sim_time': True})
     graph.start('xy_stage', 'mi_controller', params={'use_sim_time': True})
-    graph.start('whisker_perception', 'template_classifier',
-                params={'use_sim_time': True, 'template_path': str(path)})
+    graph.start('whisker_perception', 'template_classifier', params={'use_sim_time': True, 'template_path': str(path)})
     probe.wait_for('xy_stage/state', count=10, timeout=90, graph=graph)
     config = load_robot_config()
-    runner = RosTrialRunner(probe.node, limits=load_stage_limits(config), settings=ControlSettings.from_defaults(),
-                            geometry=StageGeometry.from_robot_config(config),
-                            quantisation=config['stage_rig']['hall']['quantisation'], timeout=90)
+    runner = RosTrialRunner(
+        probe.node,
+        limits=load_stage_limits(config),
+        settings=ControlSettings.from_defaults(),
+        geometry=StageGeometry.from_robot_config(config),
+        quantisation=config['stage_rig']['hall']['quantisation'],
+        timeout=90,
+    )
     results = []
     for i, (r, v, d) in enumerate(ROS_TRIALS):
         n_onsets = len(_onsets(probe))

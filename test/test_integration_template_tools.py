@@ -33,8 +33,9 @@ def record_files(tmp_path_factory):
 
 
 def _run(exe: str, *args) -> subprocess.CompletedProcess:
-    return subprocess.run([str(executable_path('whisker_perception', exe)), *map(str, args)],
-                          capture_output=True, text=True, timeout=120)
+    return subprocess.run(
+        [str(executable_path('whisker_perception', exe)), *map(str, args)], capture_output=True, text=True, timeout=120
+    )
 
 
 def test_train_and_evaluate_templates_on_trial_records(record_files, tmp_path):
@@ -49,7 +50,7 @@ def test_train_and_evaluate_templates_on_trial_records(record_files, tmp_path):
     np.testing.assert_allclose(ts.radius_levels, RADII)
     # Each template is the mean of its two training trials (+x and mirrored -x), cut as the node cuts them.
     trials, speeds, radii = training.record_trials([r for r in records if r.repeat == 0])
-    k = 1 * len(RADII) + 0                                  # speed 0.15, radial distance 0.09
+    k = 1 * len(RADII) + 0  # speed 0.15, radial distance 0.09
     sel = (speeds == SPEEDS[1]) & (radii == RADII[0])
     assert sel.sum() == 2
     np.testing.assert_allclose(ts.templates[k], trials[sel].mean(axis=0), atol=1e-9)

@@ -35,12 +35,20 @@ BAD_START_PARAMETERS = [
     ('whisker_sim', 'sim', {'segments': 1000}, "parameter 'segments' = 1000 is not allowed"),
     ('whisker_sim', 'sim', {'real_time_factor': math.nan}, "parameter 'real_time_factor' = nan is not allowed"),
     ('whisker_sim', 'whisk_generator', {'amplitude': 10.0}, "parameter 'amplitude' = 10 is not allowed"),
-    ('whisker_sim', 'whisk_generator', {'amplitude': 1.0, 'setpoint': 0.6},
-     'leaves the whisking range [-0.8, 0.8] rad'),
+    (
+        'whisker_sim',
+        'whisk_generator',
+        {'amplitude': 1.0, 'setpoint': 0.6},
+        'leaves the whisking range [-0.8, 0.8] rad',
+    ),
     ('xy_stage', 'xy_stage', {'command_latency': -1.0}, "parameter 'command_latency' = -1 is not allowed"),
     ('xy_stage', 'mi_controller', {'threshold': -0.5}, "parameter 'threshold' = -0.5 is not allowed"),
-    ('xy_stage', 'mi_controller', {'retract_mode': 'sideways'},
-     "parameter 'retract_mode' = 'sideways' is not allowed: must be one of reverse, target"),
+    (
+        'xy_stage',
+        'mi_controller',
+        {'retract_mode': 'sideways'},
+        "parameter 'retract_mode' = 'sideways' is not allowed: must be one of reverse, target",
+    ),
     ('whisker_perception', 'decision', {'threshold': 2.0}, "parameter 'threshold' = 2 is not allowed"),
     ('whisker_perception', 'decision', {'buffer_s': math.inf}, "parameter 'buffer_s' = inf is not allowed"),
     ('whisker_perception', 'decision', {'model_path': '/nonexistent/model.npz'}, '/nonexistent/model.npz'),
@@ -51,15 +59,22 @@ BAD_START_PARAMETERS = [
 
 def test_bad_start_parameters_exit_2_with_one_line_naming_them(graph):
     """All started at once (each a separate process); each must say what is wrong in one line."""
-    nodes = [(graph.start(pkg, exe, name=f'{exe}_{i}', params=params), expected)
-             for i, (pkg, exe, params, expected) in enumerate(BAD_START_PARAMETERS)]
+    nodes = [
+        (graph.start(pkg, exe, name=f'{exe}_{i}', params=params), expected)
+        for i, (pkg, exe, params, expected) in enumerate(BAD_START_PARAMETERS)
+    ]
     problems = []
     for node, expected in nodes:
         code = node.process.wait(timeout=120)
         out = node.output()
         lines = [line for line in out.splitlines() if line.strip()]
-        if code != 2 or 'Traceback' in out or len(lines) != 1 or expected not in lines[0] \
-                or not lines[0].startswith('['):
+        if (
+            code != 2
+            or 'Traceback' in out
+            or len(lines) != 1
+            or expected not in lines[0]
+            or not lines[0].startswith('[')
+        ):
             problems.append(f'{" ".join(node.cmd)}: exit {code}, output:\n{out}')
     assert not problems, '\n\n'.join(problems)
 
@@ -79,7 +94,7 @@ def test_run_time_parameters_are_checked_by_the_same_rules(graph, probe):
     graph.start('whisker_sim', 'whisk_generator')
     graph.start('xy_stage', 'xy_stage')
     graph.start('xy_stage', 'mi_controller')
-    graph.start('whisker_perception', 'decision')          # the installed reference model by default
+    graph.start('whisker_perception', 'decision')  # the installed reference model by default
 
     def rejected(node: str, expected: str, **values) -> None:
         (result,) = _set(probe, node, **values)
@@ -98,7 +113,7 @@ def test_run_time_parameters_are_checked_by_the_same_rules(graph, probe):
 
     # Within the rules: accepted, integers stored as floats.
     assert all(r.successful for r in _set(probe, 'whisk_generator', amplitude=1.0))
-    rejected('whisk_generator', 'leaves the whisking range', setpoint=0.6)      # +- 0.5 rad beyond 0.8
+    rejected('whisk_generator', 'leaves the whisking range', setpoint=0.6)  # +- 0.5 rad beyond 0.8
     assert all(r.successful for r in _set(probe, 'decision', buffer_s=5))
     value = _get(probe, 'decision', 'buffer_s')
     assert value.type == ParameterType.PARAMETER_DOUBLE and value.double_value == 5.0
@@ -112,7 +127,7 @@ def test_integers_are_accepted_for_floats_at_start(graph, probe):
 
     probe.subscribe('whiskers/deflection', WhiskerDeflection)
     sim = graph.start('whisker_sim', 'sim', params={'real_time_factor': 0, 'timestep': 0})
-    assert 'real_time_factor:=0' in sim.cmd and 'timestep:=0' in sim.cmd       # YAML integers
+    assert 'real_time_factor:=0' in sim.cmd and 'timestep:=0' in sim.cmd  # YAML integers
     decision = graph.start('whisker_perception', 'decision', params={'threshold': 0, 'motion_noise': 0})
     probe.wait_for('whiskers/deflection', count=20, timeout=60, graph=graph)
     # No model_path: the reference model installed with the package (what demo.launch.py runs).
@@ -150,8 +165,12 @@ def test_ctrl_c_twice_ends_every_node_cleanly_and_the_bag_is_complete(graph, pro
     bag = tmp_path / 'bag'
     sim = graph.start('whisker_sim', 'sim', params={'real_time_factor': 1.0})
     generator = graph.start('whisker_sim', 'whisk_generator')
-    recorder = graph.start('whisker_bringup', 'recorder', args=[str(bag)],
-                           params={'topics': ['whiskers/deflection', '/clock'], 'use_sim_time': True})
+    recorder = graph.start(
+        'whisker_bringup',
+        'recorder',
+        args=[str(bag)],
+        params={'topics': ['whiskers/deflection', '/clock'], 'use_sim_time': True},
+    )
     probe.wait_for('whiskers/deflection', count=20, timeout=60, graph=graph)
     assert wait_until(lambda: 'recording /whiskers/deflection [' in recorder.output(), timeout=30), recorder.output()
     probe.wait_for('whiskers/deflection', count=60, timeout=60, graph=graph)
@@ -165,14 +184,14 @@ def test_ctrl_c_twice_ends_every_node_cleanly_and_the_bag_is_complete(graph, pro
     assert open_bag(bag).metadata.message_count > 0
 
 
-PARENT = textwrap.dedent('''
+PARENT = textwrap.dedent("""
     import os, subprocess, sys, time
     env = dict(os.environ)
     env.pop('WHISKER_LAUNCHER_PID', None)          # started as ros2 run / ros2 launch would start it
     child = subprocess.Popen(sys.argv[1:], env=env)
     print(child.pid, flush=True)
     child.wait()
-''')
+""")
 
 
 @pytest.mark.parametrize('how', [signal.SIGKILL, signal.SIGTERM], ids=['SIGKILL', 'SIGTERM'])
@@ -181,12 +200,13 @@ def test_node_ends_with_a_parent_that_is_not_the_launcher(graph, probe, how, tmp
 
     probe.subscribe('whiskers/deflection', WhiskerDeflection)
     sim = str(executable_path('whisker_sim', 'sim'))
-    parent = graph.start_command('parent', [sys.executable, '-c', PARENT, sim, '--ros-args', '-p',
-                                            'real_time_factor:=1.0'])
+    parent = graph.start_command(
+        'parent', [sys.executable, '-c', PARENT, sim, '--ros-args', '-p', 'real_time_factor:=1.0']
+    )
     assert wait_until(lambda: parent.output().split('\n')[0].strip().isdigit(), timeout=30), parent.output()
     child = int(parent.output().split('\n')[0])
     probe.wait_for('whiskers/deflection', count=5, timeout=60, graph=graph)
-    os.kill(parent.pid, how)                       # the parent only: the node is not told
+    os.kill(parent.pid, how)  # the parent only: the node is not told
     parent.process.wait(timeout=10)
 
     def gone() -> bool:
@@ -211,31 +231,47 @@ def test_sim_and_recorder_report_on_diagnostics(graph, probe, tmp_path):
 
     probe.subscribe('/diagnostics', DiagnosticArray, COMMAND)
     graph.start('whisker_sim', 'sim', params={'real_time_factor': 1.0, 'diagnostics_period': 0.5})
-    graph.start('whisker_bringup', 'recorder', args=[str(tmp_path / 'bag')],
-                params={'topics': ['whiskers/deflection'], 'diagnostics_period': 0.5})
+    graph.start(
+        'whisker_bringup',
+        'recorder',
+        args=[str(tmp_path / 'bag')],
+        params={'topics': ['whiskers/deflection'], 'diagnostics_period': 0.5},
+    )
 
     def statuses(name: str) -> list:
         return [s for m in probe.messages('/diagnostics') for s in m.status if s.name == name]
 
-    probe.wait_for('/diagnostics', timeout=60, graph=graph,
-                   predicate=lambda _: len(statuses('sim: physics')) >= 3 and statuses('recorder: bag'))
+    probe.wait_for(
+        '/diagnostics',
+        timeout=60,
+        graph=graph,
+        predicate=lambda _: len(statuses('sim: physics')) >= 3 and statuses('recorder: bag'),
+    )
     arm = probe.publisher(ArmCommand, 'arm/command')
     assert wait_until(lambda: arm.get_subscription_count() >= 1, timeout=30)
     bad = ArmCommand()
-    bad.target.x, bad.target.y, bad.target.z, bad.max_speed = 9.0, 0.0, 0.1, 0.1   # outside the workspace
+    bad.target.x, bad.target.y, bad.target.z, bad.max_speed = 9.0, 0.0, 0.1, 0.1  # outside the workspace
     arm.publish(bad)
     assert arm.wait_for_all_acked()
 
     def values(status) -> dict[str, str]:
         return {kv.key: kv.value for kv in status.values}
 
-    probe.wait_for('/diagnostics', timeout=30, graph=graph,
-                   predicate=lambda _: int(values(statuses('sim: physics')[-1])['rejected_commands']) >= 1)
+    probe.wait_for(
+        '/diagnostics',
+        timeout=30,
+        graph=graph,
+        predicate=lambda _: int(values(statuses('sim: physics')[-1])['rejected_commands']) >= 1,
+    )
     sim = values(statuses('sim: physics')[-1])
     assert float(sim['real_time_factor_requested']) == 1.0
     assert 0.5 < float(sim['real_time_factor_achieved']) < 1.5, sim
     assert sim['physics_warnings'] == '0' and statuses('sim: physics')[-1].hardware_id == '/sim'
-    probe.wait_for('/diagnostics', timeout=30, graph=graph,
-                   predicate=lambda _: int(values(statuses('recorder: bag')[-1])['messages_written']) > 0)
+    probe.wait_for(
+        '/diagnostics',
+        timeout=30,
+        graph=graph,
+        predicate=lambda _: int(values(statuses('recorder: bag')[-1])['messages_written']) > 0,
+    )
     rec = values(statuses('recorder: bag')[-1])
     assert int(rec['free_bytes']) > 0 and rec['messages_dropped'] == '0' and float(rec['lag_s']) >= 0.0, rec

@@ -34,14 +34,27 @@ def data(tmp_path_factory):
     model = training.train_model([train], out=d / 'model.npz', progress=False)
     other = synthetic.write_sweep_bag(d / 'train2', shapes=SHAPES, seed=30, gain=0.04, noise=0.004, offset=2.502)
     tracking = training.train_tracking_model([[train], [other]], out=d / 'tracking.npz', progress=False)
-    return {'dir': d, 'test': test, 'model_path': d / 'model.npz', 'model': model,
-            'tracking_path': d / 'tracking.npz', 'tracking_model': tracking}
+    return {
+        'dir': d,
+        'test': test,
+        'model_path': d / 'model.npz',
+        'model': model,
+        'tracking_path': d / 'tracking.npz',
+        'tracking_model': tracking,
+    }
 
 
 def node_params(model_path, rule=RULE, method='lepora2012'):
-    return {'model_path': str(model_path), 'paradigm': rule.paradigm, 'threshold': rule.threshold,
-            'deadline_whisks': rule.deadline_whisks, 'forced': rule.forced,
-            'interrogation_whisks': rule.interrogation_whisks, 'method': method, 'use_sim_time': True}
+    return {
+        'model_path': str(model_path),
+        'paradigm': rule.paradigm,
+        'threshold': rule.threshold,
+        'deadline_whisks': rule.deadline_whisks,
+        'forced': rule.forced,
+        'interrogation_whisks': rule.interrogation_whisks,
+        'method': method,
+        'use_sim_time': True,
+    }
 
 
 #: Whisks the replay runs ahead of the decision node's posteriors at most: the node's whisk/cycle
@@ -65,8 +78,10 @@ def connect(graph, endpoints):
 
     def matched():
         assert all(n.alive() for n in graph.nodes), graph.logs()
-        return (min(pub.get_subscription_count() for pub in (defl, cyc, pose)) >= 1
-                and posterior.get_publisher_count() >= 1)
+        return (
+            min(pub.get_subscription_count() for pub in (defl, cyc, pose)) >= 1 and posterior.get_publisher_count() >= 1
+        )
+
     assert wait_until(matched, timeout=30), f'decision node did not match\n{graph.logs()}'
     return defl, cyc, pose
 
@@ -104,8 +119,9 @@ def replay(probe, graph, bag, defl, cyc, pose=None):
         msg = deserialize_message(raw, cls)
         if topic == bagio.CYCLE and msg.event == WhiskCycle.EVENT_CYCLE_END:
             whisks += 1
-            assert wait_until(caught_up, timeout=30, poll=0.002), \
+            assert wait_until(caught_up, timeout=30, poll=0.002), (
                 f'{len(probe.messages("perception/posterior"))} posteriors after {whisks} whisks\n{graph.logs()}'
+            )
         pub.publish(msg)
 
 
@@ -164,19 +180,27 @@ def test_parameters_validated_at_run_time_and_reset(data, graph, probe):
     bad = Parameter(name='threshold', value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=1.5))
     res = probe.call(SetParameters, 'decision/set_parameters', SetParameters.Request(parameters=[bad]), timeout=30)
     assert not res.results[0].successful and 'Parameter threshold out of range' in res.results[0].reason
-    missing = Parameter(name='model_path', value=ParameterValue(type=ParameterType.PARAMETER_STRING,
-                                                                string_value='/nonexistent/m.npz'))
+    missing = Parameter(
+        name='model_path', value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value='/nonexistent/m.npz')
+    )
     res = probe.call(SetParameters, 'decision/set_parameters', SetParameters.Request(parameters=[missing]))
     assert not res.results[0].successful and '/nonexistent/m.npz' in res.results[0].reason
-    for name, value, why in (('method', 'stationary', "parameter 'method' must be one of tracking, lepora2012"),
-                             ('motion_noise', -0.001, 'Parameter motion_noise out of range')):
-        pv = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value) if isinstance(value, str) \
+    for name, value, why in (
+        ('method', 'stationary', "parameter 'method' must be one of tracking, lepora2012"),
+        ('motion_noise', -0.001, 'Parameter motion_noise out of range'),
+    ):
+        pv = (
+            ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+            if isinstance(value, str)
             else ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
-        res = probe.call(SetParameters, 'decision/set_parameters',
-                         SetParameters.Request(parameters=[Parameter(name=name, value=pv)]))
+        )
+        res = probe.call(
+            SetParameters, 'decision/set_parameters', SetParameters.Request(parameters=[Parameter(name=name, value=pv)])
+        )
         assert not res.results[0].successful and why in res.results[0].reason, res.results[0].reason
-    good = Parameter(name='paradigm', value=ParameterValue(type=ParameterType.PARAMETER_STRING,
-                                                           string_value='interrogation'))
+    good = Parameter(
+        name='paradigm', value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value='interrogation')
+    )
     res = probe.call(SetParameters, 'decision/set_parameters', SetParameters.Request(parameters=[good]))
     assert res.results[0].successful
     # interrogation after the default 10 whisks now: 160 whisks -> 16 decisions
@@ -192,8 +216,7 @@ def test_missing_or_corrupt_model_stops_with_error_naming_it(data, graph, tmp_pa
     corrupt = tmp_path / 'corrupt.npz'
     corrupt.write_bytes(b'garbage')
     for path, what in ((tmp_path / 'absent.npz', 'model file not found'), (corrupt, 'not a readable')):
-        node = graph.start('whisker_perception', 'decision', name=f'decision_{path.stem}',
-                           params=node_params(path))
+        node = graph.start('whisker_perception', 'decision', name=f'decision_{path.stem}', params=node_params(path))
         node.process.wait(timeout=60)
         assert node.process.returncode != 0
         assert str(path) in node.output() and what in node.output()
@@ -204,8 +227,11 @@ def test_model_for_other_whiskers_stops_with_the_mismatch(data, graph, probe):
     node = graph.start('whisker_perception', 'decision', params=node_params(data['model_path']))
     defl, _, _ = connect(graph, endpoints)
     # Matched and reliable: one message reaches the node, which stops at once.
-    defl.publish(WhiskerDeflection(whisker_names=['a', 'b'], sample_period=0.001, num_samples=1,
-                                   hall_x=[0.0, 0.0], hall_y=[0.0, 0.0]))
+    defl.publish(
+        WhiskerDeflection(
+            whisker_names=['a', 'b'], sample_period=0.001, num_samples=1, hall_x=[0.0, 0.0], hall_y=[0.0, 0.0]
+        )
+    )
     node.process.wait(timeout=60)
     assert not node.alive() and node.process.returncode != 0
     out = node.output()
@@ -220,15 +246,35 @@ def test_tracking_with_the_simulator_while_the_sweep_node_moves_the_head(graph, 
     model = reference_model_path()
     probe.subscribe('perception/percept', Percept, COMMAND)
     probe.subscribe('arm/pose', PoseStamped, SENSOR_STREAM)
-    graph.start('whisker_sim', 'sim', params={'rig': 'g1', 'object': 'hemicylinder_50', 'real_time_factor': 1.0,
-                                             'marker_rate': 0.0})
+    graph.start(
+        'whisker_sim',
+        'sim',
+        params={'rig': 'g1', 'object': 'hemicylinder_50', 'real_time_factor': 1.0, 'marker_rate': 0.0},
+    )
     graph.start('whisker_sim', 'whisk_generator', params={'use_sim_time': True, 'frequency': 2.0})
-    graph.start('whisker_perception', 'decision', params={
-        'model_path': str(model), 'method': 'tracking', 'paradigm': 'interrogation', 'interrogation_whisks': 2,
-        'use_sim_time': True})
+    graph.start(
+        'whisker_perception',
+        'decision',
+        params={
+            'model_path': str(model),
+            'method': 'tracking',
+            'paradigm': 'interrogation',
+            'interrogation_whisks': 2,
+            'use_sim_time': True,
+        },
+    )
     # 30 mm at 3 mm/s: 10 s of simulated time, 20 whisks, toward -x as the reference model's sweeps
-    graph.start('whisker_bringup', 'sweep', params={'start': [-0.120, 0.0, 0.130], 'end': [-0.150, 0.0, 0.130],
-                                                    'sweep_speed': 0.003, 'linger': 1.0, 'use_sim_time': True})
+    graph.start(
+        'whisker_bringup',
+        'sweep',
+        params={
+            'start': [-0.120, 0.0, 0.130],
+            'end': [-0.150, 0.0, 0.130],
+            'sweep_speed': 0.003,
+            'linger': 1.0,
+            'use_sim_time': True,
+        },
+    )
 
     def stamp(msg) -> float:
         return msg.sec + msg.nanosec * 1e-9
@@ -246,9 +292,13 @@ def test_tracking_with_the_simulator_while_the_sweep_node_moves_the_head(graph, 
         def x_at(t: float) -> float:
             return float(xs[np.argmin(np.abs(times - t))])
 
-        return [p for p in probe.messages('perception/percept')
-                if times[0] <= stamp(p.evidence_start) and stamp(p.evidence_end) <= times[-1]
-                and abs(x_at(stamp(p.evidence_end)) - x_at(stamp(p.evidence_start))) > 0.001]
+        return [
+            p
+            for p in probe.messages('perception/percept')
+            if times[0] <= stamp(p.evidence_start)
+            and stamp(p.evidence_end) <= times[-1]
+            and abs(x_at(stamp(p.evidence_end)) - x_at(stamp(p.evidence_start))) > 0.001
+        ]
 
     probe.wait_for('perception/percept', timeout=150, graph=graph, predicate=lambda _: len(during_sweep()) >= 3)
     percepts = during_sweep()

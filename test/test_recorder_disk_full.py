@@ -21,15 +21,23 @@ from whisker_interfaces.msg import WhiskerDeflection
 
 def test_recorder_on_a_full_disk_stops_in_one_line_and_leaves_a_readable_bag(graph, probe, small_disk, tmp_path):
     bag = small_disk / 'bag'
-    recorder = graph.start('whisker_bringup', 'recorder', args=[str(bag)],
-                           params={'topics': ['whiskers/deflection'], 'flush_period_s': 0.05,
-                                   'chunk_size_bytes': 16384, 'compression': 'none'})
+    recorder = graph.start(
+        'whisker_bringup',
+        'recorder',
+        args=[str(bag)],
+        params={
+            'topics': ['whiskers/deflection'],
+            'flush_period_s': 0.05,
+            'chunk_size_bytes': 16384,
+            'compression': 'none',
+        },
+    )
     pub = probe.publisher(WhiskerDeflection, 'whiskers/deflection', SENSOR_STREAM)
     assert wait_until(lambda: pub.get_subscription_count() >= 1, timeout=60), recorder.output()
     rng = np.random.default_rng(0)
     msg = WhiskerDeflection(whisker_names=['r0w0'], sample_period=0.001, num_samples=500)
     sent = 0
-    while recorder.alive() and sent < 2000:            # 8 kB each: the 2 MiB disk fills after ~250
+    while recorder.alive() and sent < 2000:  # 8 kB each: the 2 MiB disk fills after ~250
         msg.first_sample_index = sent
         msg.hall_x = rng.normal(size=500).tolist()
         msg.hall_y = rng.normal(size=500).tolist()
@@ -53,5 +61,4 @@ def test_recorder_on_a_full_disk_stops_in_one_line_and_leaves_a_readable_bag(gra
 def _read(bag: Path) -> list[WhiskerDeflection]:
     from rclpy.serialization import deserialize_message
 
-    return [deserialize_message(m.data, WhiskerDeflection)
-            for m in open_bag(bag).messages(['/whiskers/deflection'])]
+    return [deserialize_message(m.data, WhiskerDeflection) for m in open_bag(bag).messages(['/whiskers/deflection'])]

@@ -24,8 +24,12 @@ def sample_count(probe):
 
 
 def wait_samples(probe, graph, end_index, timeout=120):
-    probe.wait_for('whiskers/deflection', timeout=timeout, graph=graph, predicate=lambda m: bool(m) and (
-        m[-1].first_sample_index + m[-1].num_samples >= end_index))
+    probe.wait_for(
+        'whiskers/deflection',
+        timeout=timeout,
+        graph=graph,
+        predicate=lambda m: bool(m) and (m[-1].first_sample_index + m[-1].num_samples >= end_index),
+    )
 
 
 def hall_between(probe, start_index, end_index):
@@ -50,10 +54,13 @@ def _held_at(poses, x_target, hold_s):
 
 
 def trajectory(joints, points_ms, positions):
-    return JointTrajectory(joint_names=joints, points=[
-        JointTrajectoryPoint(positions=list(p),
-                             time_from_start=Duration(sec=t // 1000, nanosec=(t % 1000) * MS))
-        for t, p in zip(points_ms, positions)])
+    return JointTrajectory(
+        joint_names=joints,
+        points=[
+            JointTrajectoryPoint(positions=list(p), time_from_start=Duration(sec=t // 1000, nanosec=(t % 1000) * MS))
+            for t, p in zip(points_ms, positions)
+        ],
+    )
 
 
 @pytest.mark.parametrize('real_time_factor', [1.0, 0.0], ids=['real_time', 'fastest'])
@@ -87,7 +94,8 @@ def test_head_follows_arm_command_at_the_commanded_speed(graph, probe, real_time
     assert x[-1] == pytest.approx(target[0], abs=1e-6)
     assert t[np.argmax(x >= target[0] - 1e-6)] - t0 == pytest.approx(1.02, abs=0.03)
     assert np.allclose([p.pose.position.y for p in poses], 0.0) and np.allclose(
-        [p.pose.position.z for p in poses], HOME[2])
+        [p.pose.position.z for p in poses], HOME[2]
+    )
 
 
 def test_touching_whisker_deflects_far_above_noise_free_one_stays_within_it(graph, probe):
@@ -101,15 +109,19 @@ def test_touching_whisker_deflects_far_above_noise_free_one_stays_within_it(grap
     pub.publish(trajectory(['whisk'], [300], [[0.2]]))
     wait_samples(probe, graph, start + 2000)
     # Ground truth travels on its own topic: on a loaded machine it can arrive after the deflection.
-    probe.wait_for('sim/ground_truth', timeout=60, graph=graph, predicate=lambda m: bool(m) and (
-        time_ns(m[-1].header.stamp) >= (start + 2000) * MS))
+    probe.wait_for(
+        'sim/ground_truth',
+        timeout=60,
+        graph=graph,
+        predicate=lambda m: bool(m) and (time_ns(m[-1].header.stamp) >= (start + 2000) * MS),
+    )
     baseline = hall_between(probe, 100, start)
     held = hall_between(probe, start + 1500, start + 2000)
-    noise = baseline.std(axis=0)                              # (W, 2)
+    noise = baseline.std(axis=0)  # (W, 2)
     assert np.all(noise < 0.002), f'noise floor {noise}'
-    shift = np.abs(held.mean(axis=0) - baseline.mean(axis=0))[:, 0]   # in-plane (x) axis
+    shift = np.abs(held.mean(axis=0) - baseline.mean(axis=0))[:, 0]  # in-plane (x) axis
     truth = [m for m in probe.messages('sim/ground_truth') if time_ns(m.header.stamp) > (start + 1500) * MS]
-    contact = np.array([m.in_contact for m in truth]).mean(axis=0)   # share of the window in contact
+    contact = np.array([m.in_contact for m in truth]).mean(axis=0)  # share of the window in contact
     touching, free = contact > 0.8, contact == 0.0
     assert touching.any() and free.any(), f'touching {touching}, free {free}'
     assert np.all(shift[touching] > 50 * noise[touching, 0]), f'shift {shift}, noise {noise[:, 0]}'

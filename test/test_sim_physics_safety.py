@@ -49,8 +49,12 @@ def _swing_and_watch(graph, probe, sim) -> np.ndarray:
     pub.publish(_swing(now))
     assert pub.wait_for_all_acked()
     end = now + 1_500_000_000
-    msgs = probe.wait_for('whiskers/deflection', timeout=60, graph=graph, predicate=lambda ms: ms and (
-        ms[-1].header.stamp.sec * 1_000_000_000 + ms[-1].header.stamp.nanosec) > end)
+    msgs = probe.wait_for(
+        'whiskers/deflection',
+        timeout=60,
+        graph=graph,
+        predicate=lambda ms: ms and (ms[-1].header.stamp.sec * 1_000_000_000 + ms[-1].header.stamp.nanosec) > end,
+    )
     names = len(msgs[0].whisker_names)
     x = np.concatenate([np.asarray(m.hall_x)[0::names] for m in msgs])
     y = np.concatenate([np.asarray(m.hall_y)[0::names] for m in msgs])
@@ -62,32 +66,49 @@ def _physics_statuses(probe) -> list:
 
 
 def test_a_1_ms_full_range_swing_is_followed_at_the_motor_limits(graph, probe):
-    sim = graph.start('whisker_sim', 'sim', params={'real_time_factor': 1.0, 'diagnostics_period': 0.5,
-                                                    'variability_profile': 'ideal'})
+    sim = graph.start(
+        'whisker_sim',
+        'sim',
+        params={'real_time_factor': 1.0, 'diagnostics_period': 0.5, 'variability_profile': 'ideal'},
+    )
     jumps = _swing_and_watch(graph, probe, sim)
-    assert jumps.max() < 1.0, jumps.max()                 # 2.5 V and more when MuJoCo diverged
-    statuses = probe.wait_for('/diagnostics', timeout=30, graph=graph,
-                              predicate=lambda _: len(_physics_statuses(probe)) >= 2)
+    assert jumps.max() < 1.0, jumps.max()  # 2.5 V and more when MuJoCo diverged
+    statuses = probe.wait_for(
+        '/diagnostics', timeout=30, graph=graph, predicate=lambda _: len(_physics_statuses(probe)) >= 2
+    )
     assert statuses and all(s.level == DiagnosticStatus.OK for s in _physics_statuses(probe)), sim.output()
     assert 'physics:' not in sim.output() and 'MuJoCo:' not in sim.output(), sim.output()
 
 
 def test_a_diverging_solve_is_an_error_in_the_log_and_on_diagnostics(graph, probe, tmp_path):
     robot = yaml.safe_load(config_file('whisker_sim', 'robot.yaml').read_text())
-    robot['g1_rig']['whisking'].update(max_speed=1.0e6, max_acceleration=1.0e12)   # motors without limits
+    robot['g1_rig']['whisking'].update(max_speed=1.0e6, max_acceleration=1.0e12)  # motors without limits
     robot_file = tmp_path / 'unlimited_robot.yaml'
     robot_file.write_text(yaml.safe_dump(robot))
     workdir = tmp_path / 'cwd'
     workdir.mkdir()
-    cmd = node_command('whisker_sim', 'sim', params={
-        'real_time_factor': 1.0, 'diagnostics_period': 0.5, 'variability_profile': 'ideal',
-        'robot_config': str(robot_file)})
+    cmd = node_command(
+        'whisker_sim',
+        'sim',
+        params={
+            'real_time_factor': 1.0,
+            'diagnostics_period': 0.5,
+            'variability_profile': 'ideal',
+            'robot_config': str(robot_file),
+        },
+    )
     sim = graph.start_command('sim', ['bash', '-c', f'cd {shlex.quote(str(workdir))} && exec {shlex.join(cmd)}'])
     _swing_and_watch(graph, probe, sim)
     assert wait_until(lambda: 'physics: MuJoCo mjWARN_BADQACC' in sim.output(), timeout=30), sim.output()
     errors = [line for line in sim.output().splitlines() if line.startswith('[ERROR]')]
     assert any('MuJoCo:' in line and 'QACC' in line for line in errors), sim.output()
-    probe.wait_for('/diagnostics', timeout=30, graph=graph, predicate=lambda _: any(
-        s.level == DiagnosticStatus.ERROR and 'mjWARN_BADQACC' in s.message for s in _physics_statuses(probe)))
-    assert not list(Path(workdir).iterdir()), list(Path(workdir).iterdir())      # no MUJOCO_LOG.TXT
+    probe.wait_for(
+        '/diagnostics',
+        timeout=30,
+        graph=graph,
+        predicate=lambda _: any(
+            s.level == DiagnosticStatus.ERROR and 'mjWARN_BADQACC' in s.message for s in _physics_statuses(probe)
+        ),
+    )
+    assert not list(Path(workdir).iterdir()), list(Path(workdir).iterdir())  # no MUJOCO_LOG.TXT
     assert sim.alive()

@@ -35,8 +35,10 @@ def physics_reports(probe):
 
 def wait_for_physics(probe, graph, wanted, *, count=1):
     """Wait until ``count`` physics reports are ``wanted``; return them."""
+
     def matching():
         return [r for r in physics_reports(probe) if wanted(r)]
+
     probe.wait_for('/diagnostics', graph=graph, predicate=lambda _: len(matching()) >= count)
     return matching()
 
@@ -62,6 +64,7 @@ def test_set_scene_switches_object_and_rig_without_restart(graph, probe):
     # faster than the probe takes them): wait for the new scene's, then nothing old follows.
     def is_new(t):
         return t.object_name == 'hemicylinder_80'
+
     truth = probe.wait_for('sim/ground_truth', graph=graph, predicate=lambda m: len(_from_first(m, is_new)) >= 5)
     new = _from_first(truth, is_new)
     assert {m.object_name for m in new} == {'hemicylinder_80'}
@@ -75,31 +78,41 @@ def test_set_scene_switches_object_and_rig_without_restart(graph, probe):
 
     def is_stage(d):
         return d.whisker_names == ['w0']
+
     msgs = probe.wait_for('whiskers/deflection', graph=graph, predicate=lambda m: len(_from_first(m, is_stage)) >= 5)
     stage = _from_first(msgs, is_stage)
     assert all(d.whisker_names == ['w0'] and d.header.frame_id == 'table' for d in stage)
-    assert stage[0].first_sample_index == 0                  # the simulation restarted at t = 0
-    truth = probe.wait_for('sim/ground_truth', graph=graph,
-                           predicate=lambda m: len(_from_first(m, lambda t: t.rig == 'stage')) >= 2)
+    assert stage[0].first_sample_index == 0  # the simulation restarted at t = 0
+    truth = probe.wait_for(
+        'sim/ground_truth', graph=graph, predicate=lambda m: len(_from_first(m, lambda t: t.rig == 'stage')) >= 2
+    )
     assert truth[-1].rig == 'stage' and truth[-1].object_name == 'pole'
     assert sim.alive() and sim.pid == pid
 
 
 def test_pause_step_resume_and_reset(graph, probe):
-    subscriptions = [probe.subscribe('whiskers/deflection', WhiskerDeflection), probe.subscribe('/clock', Clock, CLOCK),
-                     probe.subscribe('/diagnostics', DiagnosticArray, COMMAND)]
-    sim = graph.start('whisker_sim', 'sim', params={'real_time_factor': 1.0, 'start_paused': True,
-                                                    'diagnostics_period': DIAGNOSTICS_PERIOD})
+    subscriptions = [
+        probe.subscribe('whiskers/deflection', WhiskerDeflection),
+        probe.subscribe('/clock', Clock, CLOCK),
+        probe.subscribe('/diagnostics', DiagnosticArray, COMMAND),
+    ]
+    sim = graph.start(
+        'whisker_sim',
+        'sim',
+        params={'real_time_factor': 1.0, 'start_paused': True, 'diagnostics_period': DIAGNOSTICS_PERIOD},
+    )
+
     # The probe's subscriptions have matched the simulator's publishers before anything is published
     # (a message sent to a subscription that has not yet matched arrives only seconds later).
     def matched():
         assert sim.alive(), graph.logs()
         return all(sub.get_publisher_count() >= 1 for sub in subscriptions)
+
     assert wait_until(matched, timeout=60), graph.logs()
     # Paused from the start: the services answer, nothing is published.
     reply = probe.call(Step, 'sim/step', Step.Request(steps=10), timeout=60)
     assert reply.success, reply.message
-    assert time_ns(reply.sim_time) == 5 * MS                  # 10 physics steps of 0.5 ms = 5 samples
+    assert time_ns(reply.sim_time) == 5 * MS  # 10 physics steps of 0.5 ms = 5 samples
     msgs = probe.wait_for('whiskers/deflection', count=1, graph=graph)
     assert [(m.first_sample_index, m.num_samples) for m in msgs] == [(0, 5)]
     reply = probe.call(Step, 'sim/step', Step.Request(steps=25))  # rounded up to whole samples: 13

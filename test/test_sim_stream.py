@@ -21,6 +21,7 @@ SIM_SECONDS = 3
 def samples_up_to(seconds):
     def enough(msgs):
         return bool(msgs) and msgs[-1].first_sample_index + msgs[-1].num_samples >= seconds * 1000
+
     return enough
 
 
@@ -30,9 +31,13 @@ def samples_spanning(seconds):
     Counted from the first message the probe got, not from time 0: on a loaded machine discovery
     can match the probe seconds after the sim started publishing.
     """
+
     def enough(msgs):
-        return bool(msgs) and (msgs[-1].first_sample_index + msgs[-1].num_samples
-                               - msgs[0].first_sample_index) >= seconds * 1000
+        return (
+            bool(msgs)
+            and (msgs[-1].first_sample_index + msgs[-1].num_samples - msgs[0].first_sample_index) >= seconds * 1000
+        )
+
     return enough
 
 
@@ -40,10 +45,8 @@ def samples_spanning(seconds):
 def test_1khz_in_sim_time_without_loss(graph, probe, real_time_factor):
     probe.subscribe('whiskers/deflection', WhiskerDeflection)
     probe.subscribe('/clock', Clock, CLOCK)
-    graph.start('whisker_sim', 'sim', params={'real_time_factor': real_time_factor,
-                                              'samples_per_message': 10})
-    msgs = probe.wait_for('whiskers/deflection', predicate=samples_spanning(SIM_SECONDS), timeout=120,
-                          graph=graph)
+    graph.start('whisker_sim', 'sim', params={'real_time_factor': real_time_factor, 'samples_per_message': 10})
+    msgs = probe.wait_for('whiskers/deflection', predicate=samples_spanning(SIM_SECONDS), timeout=120, graph=graph)
     # The probe may join after the first messages; from its first message on, nothing is lost.
     first = [m.first_sample_index for m in msgs]
     counts = [m.num_samples for m in msgs]
@@ -101,5 +104,5 @@ def test_ancillary_topics(graph, probe):
     assert truth.head_in_object.x == pytest.approx(-0.145)
     markers = probe.wait_for('whiskers/markers', graph=graph)[-1].markers
     strips = [m for m in markers if m.type == Marker.LINE_STRIP]
-    assert len(strips) == 8 and all(len(m.points) == 11 for m in strips)    # N = 10 segments
+    assert len(strips) == 8 and all(len(m.points) == 11 for m in strips)  # N = 10 segments
     assert {m.ns for m in markers} >= {'whiskers', 'contacts', 'head', 'object_surface', 'object_base'}

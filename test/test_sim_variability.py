@@ -54,7 +54,11 @@ def test_sim_publishes_its_session_draws_latched_and_a_reset_starts_a_new_sessio
     probe.subscribe('sim/variability', SessionVariability, LATCHED)
     first = probe.wait_for('sim/variability', count=1, graph=graph)[0]
     assert (first.profile, first.robot_seed, first.session_seed, first.rig) == (
-        'realistic', ROBOT_SEED, SESSION_SEED, 'g1')                       # realistic is the default
+        'realistic',
+        ROBOT_SEED,
+        SESSION_SEED,
+        'g1',
+    )  # realistic is the default
     assert (first.header.stamp.sec, first.header.stamp.nanosec) == (0, 0)
     assert draws(first) == expected_draws(SESSION_SEED)
 
@@ -65,8 +69,8 @@ def test_sim_publishes_its_session_draws_latched_and_a_reset_starts_a_new_sessio
     assert (second.robot_seed, second.session_seed) == (ROBOT_SEED, NEXT_SESSION)
     new, old = draws(second), draws(first)
     assert new == expected_draws(NEXT_SESSION)
-    assert new['robot'] == old['robot']                 # the same robot...
-    assert new['session'] != old['session']             # ...in another session
+    assert new['robot'] == old['robot']  # the same robot...
+    assert new['session'] != old['session']  # ...in another session
 
     # A reset without a session seed keeps the session; a scene change republishes its draws.
     assert probe.call(Reset, 'sim/reset', Reset.Request(seed=3)).success
@@ -90,8 +94,10 @@ def messages_in_file(path, topic: str) -> int:
 
 
 def _acknowledged(recorder, session_seed: int) -> bool:
-    return f'custom_data variability: profile \'realistic\', rig \'g1\', robot seed {ROBOT_SEED}, ' \
-           f'session seed {session_seed}' in recorder.output()
+    return (
+        f"custom_data variability: profile 'realistic', rig 'g1', robot seed {ROBOT_SEED}, "
+        f'session seed {session_seed}' in recorder.output()
+    )
 
 
 def test_recorded_bag_carries_the_draws_in_its_metadata(graph, probe, tmp_path):
@@ -104,28 +110,30 @@ def test_recorded_bag_carries_the_draws_in_its_metadata(graph, probe, tmp_path):
     probe.subscribe('sim/variability', SessionVariability, LATCHED)
     start_sim(graph, probe)
     # Both recorders start after the simulator: the latched topic reaches them all the same.
-    everything = graph.start('whisker_bringup', 'recorder', name='rec_all',
-                             params={'output': str(tmp_path / 'all')})
-    deflection_only = graph.start('whisker_bringup', 'recorder', name='rec_deflection',
-                                  params={'output': str(tmp_path / 'deflection'), 'topics': ['whiskers/deflection'],
-                                          'flush_period_s': 0.1})
+    everything = graph.start('whisker_bringup', 'recorder', name='rec_all', params={'output': str(tmp_path / 'all')})
+    deflection_only = graph.start(
+        'whisker_bringup',
+        'recorder',
+        name='rec_deflection',
+        params={'output': str(tmp_path / 'deflection'), 'topics': ['whiskers/deflection'], 'flush_period_s': 0.1},
+    )
     for rec in (everything, deflection_only):
-        assert wait_until(lambda rec=rec: _acknowledged(rec, SESSION_SEED) or not rec.alive(), timeout=60), \
-            rec.output()
+        assert wait_until(lambda rec=rec: _acknowledged(rec, SESSION_SEED) or not rec.alive(), timeout=60), rec.output()
     # The all-topics recorder must have written the first session's message before the reset
     # (depth 1: a later match would only get the second): wait until it is in the file.
-    assert wait_until(lambda: messages_in_file(tmp_path / 'all' / 'all_0.mcap', '/sim/variability') == 1,
-                      timeout=60, poll=0.1), everything.output()
+    assert wait_until(
+        lambda: messages_in_file(tmp_path / 'all' / 'all_0.mcap', '/sim/variability') == 1, timeout=60, poll=0.1
+    ), everything.output()
     assert probe.call(Reset, 'sim/reset', Reset.Request(seed=-1, session_seed=NEXT_SESSION)).success
     for rec in (everything, deflection_only):
-        assert wait_until(lambda rec=rec: _acknowledged(rec, NEXT_SESSION) or not rec.alive(), timeout=60), \
-            rec.output()
+        assert wait_until(lambda rec=rec: _acknowledged(rec, NEXT_SESSION) or not rec.alive(), timeout=60), rec.output()
     published = probe.wait_for('sim/variability', graph=graph, predicate=lambda m: NEXT_SESSION in sessions(probe))
     latest = published[-1].draws_json
     # The recorded topic comes through the recorder's own (raw) subscription: wait until its
     # second message is written too before stopping the recorder.
-    assert wait_until(lambda: messages_in_file(tmp_path / 'all' / 'all_0.mcap', '/sim/variability') == 2,
-                      timeout=60, poll=0.1), everything.output()
+    assert wait_until(
+        lambda: messages_in_file(tmp_path / 'all' / 'all_0.mcap', '/sim/variability') == 2, timeout=60, poll=0.1
+    ), everything.output()
 
     # A clean close: metadata.yaml's custom_data holds the latest draws, exactly as published.
     assert everything.stop() == 0, everything.output()
@@ -170,6 +178,7 @@ HALL_GAIN = 'profiles.realistic.robot.hall_gain'
 def _set_hall_gain(value):
     def edit(data):
         data['profiles']['realistic']['robot']['hall_gain']['value'] = value
+
     return edit
 
 
@@ -177,22 +186,41 @@ def _drop_trial_section(data):
     del data['profiles']['realistic']['trial']
 
 
-@pytest.mark.parametrize(('params', 'expected'), [
-    ({'variability_profile': 'bogus'},
-     "sim parameter variability_profile must be one of ['ideal', 'realistic'] (profiles of the package's "
-     "variability.yaml), got 'bogus'"),
-    ({'robot_seed': -1}, "parameter 'robot_seed' = -1 is not allowed: must be an integer in [0, 4294967295]"),
-    ({'session_seed': 2**32},
-     "parameter 'session_seed' = 4294967296 is not allowed: must be an integer in [0, 4294967295]"),
-    ({'variability_file': 'NEGATIVE'}, f'{HALL_GAIN}: must be a finite number 0 .. 0.2 (relative), got -0.05'),
-    ({'variability_file': 'NAN'}, f'{HALL_GAIN}: must be a finite number 0 .. 0.2 (relative), got nan'),
-    ({'variability_file': 'NO_TRIAL'}, 'profiles.realistic.trial: missing section'),
-    ({'variability_file': 'NOT_YAML'}, 'not valid YAML: while parsing a flow node | expected the node content'),
-], ids=['unknown-profile', 'negative-robot-seed', 'session-seed-too-large', 'negative-magnitude',
-        'nan-magnitude', 'missing-section', 'not-yaml'])
+@pytest.mark.parametrize(
+    ('params', 'expected'),
+    [
+        (
+            {'variability_profile': 'bogus'},
+            "sim parameter variability_profile must be one of ['ideal', 'realistic'] (profiles of the package's "
+            "variability.yaml), got 'bogus'",
+        ),
+        ({'robot_seed': -1}, "parameter 'robot_seed' = -1 is not allowed: must be an integer in [0, 4294967295]"),
+        (
+            {'session_seed': 2**32},
+            "parameter 'session_seed' = 4294967296 is not allowed: must be an integer in [0, 4294967295]",
+        ),
+        ({'variability_file': 'NEGATIVE'}, f'{HALL_GAIN}: must be a finite number 0 .. 0.2 (relative), got -0.05'),
+        ({'variability_file': 'NAN'}, f'{HALL_GAIN}: must be a finite number 0 .. 0.2 (relative), got nan'),
+        ({'variability_file': 'NO_TRIAL'}, 'profiles.realistic.trial: missing section'),
+        ({'variability_file': 'NOT_YAML'}, 'not valid YAML: while parsing a flow node | expected the node content'),
+    ],
+    ids=[
+        'unknown-profile',
+        'negative-robot-seed',
+        'session-seed-too-large',
+        'negative-magnitude',
+        'nan-magnitude',
+        'missing-section',
+        'not-yaml',
+    ],
+)
 def test_bad_variability_parameters_stop_the_node_with_one_line(graph, tmp_path, params, expected):
-    files = {'NEGATIVE': _set_hall_gain(-0.05), 'NAN': _set_hall_gain(math.nan), 'NO_TRIAL': _drop_trial_section,
-             'NOT_YAML': 'profiles:\n  realistic: [1,\n'}
+    files = {
+        'NEGATIVE': _set_hall_gain(-0.05),
+        'NAN': _set_hall_gain(math.nan),
+        'NO_TRIAL': _drop_trial_section,
+        'NOT_YAML': 'profiles:\n  realistic: [1,\n',
+    }
     if params.get('variability_file') in files:
         path = _variability_file(tmp_path, files[params['variability_file']])
         params = {**params, 'variability_file': path}

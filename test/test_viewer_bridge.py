@@ -45,39 +45,65 @@ def bridge_port(node, *, timeout: float = 30.0) -> int:
 
 def test_bridge_serves_the_scene_and_hall_samples_at_the_sims_stamps(graph, probe):
     graph.start('whisker_sim', 'sim', params={'real_time_factor': 1.0, 'marker_rate': 20.0})
-    bridge = graph.start('whisker_bringup', 'viewer_bridge',
-                         params={'port': 0, 'state_rate': STATE_RATE, 'discovery_period_s': 0.2})
+    bridge = graph.start(
+        'whisker_bringup', 'viewer_bridge', params={'port': 0, 'state_rate': STATE_RATE, 'discovery_period_s': 0.2}
+    )
     probe.subscribe('whiskers/deflection', WhiskerDeflection)
     with FoxgloveClient(f'ws://127.0.0.1:{bridge_port(bridge)}') as client:
         assert client.subprotocol == 'foxglove.sdk.v1'
-        client.wait(lambda: client.server_info is not None and {'/viewer/scene', '/viewer/hall', '/sim/ground_truth'}
-                    <= set(client.channels), timeout=20, what='serverInfo and advertise of the channels')
+        client.wait(
+            lambda: (
+                client.server_info is not None
+                and {'/viewer/scene', '/viewer/hall', '/sim/ground_truth'} <= set(client.channels)
+            ),
+            timeout=20,
+            what='serverInfo and advertise of the channels',
+        )
         assert 'time' in client.server_info['capabilities']
         hall_channel, truth_channel = client.channels['/viewer/hall'], client.channels['/sim/ground_truth']
         assert hall_channel['encoding'] == 'json'
         assert client.channels['/viewer/scene']['schemaName'] == 'foxglove.SceneUpdate'
-        assert (truth_channel['encoding'], truth_channel['schemaEncoding'], truth_channel['schemaName']) == \
-            ('cdr', 'ros2msg', 'whisker_interfaces/msg/GroundTruth')
+        assert (truth_channel['encoding'], truth_channel['schemaEncoding'], truth_channel['schemaName']) == (
+            'cdr',
+            'ros2msg',
+            'whisker_interfaces/msg/GroundTruth',
+        )
         # Nothing is taken from the graph before a viewer subscribes (the probe receives already).
         probe.wait_for('whiskers/deflection', count=1, timeout=20, graph=graph)
         assert probe.node.count_subscribers('whiskers/deflection') == 1
 
         client.subscribe('/viewer/hall', '/viewer/scene', '/sim/ground_truth')
-        client.wait(lambda: len(client.messages('/viewer/hall')) >= 30 and len(client.messages('/viewer/scene')) >= 3
-                    and len(client.messages('/sim/ground_truth')) >= 5 and client.times_ns,
-                    timeout=20, what='hall, scene, ground truth and time')
+        client.wait(
+            lambda: (
+                len(client.messages('/viewer/hall')) >= 30
+                and len(client.messages('/viewer/scene')) >= 3
+                and len(client.messages('/sim/ground_truth')) >= 5
+                and client.times_ns
+            ),
+            timeout=20,
+            what='hall, scene, ground truth and time',
+        )
         assert wait_until(lambda: probe.node.count_subscribers('whiskers/deflection') == 2, timeout=10)
 
         # Hall: one block per 10-sample message (100 Hz), logged at the message's sim stamp, the block mean.
-        sent = {m.first_sample_index: m for m in probe.wait_for(
-            'whiskers/deflection', predicate=lambda msgs: bool(msgs) and msgs[-1].first_sample_index
-            >= max(json.loads(r.payload)['first_sample_index'] for r in client.messages('/viewer/hall')),
-            timeout=10, graph=graph)}
+        sent = {
+            m.first_sample_index: m
+            for m in probe.wait_for(
+                'whiskers/deflection',
+                predicate=lambda msgs: (
+                    bool(msgs)
+                    and msgs[-1].first_sample_index
+                    >= max(json.loads(r.payload)['first_sample_index'] for r in client.messages('/viewer/hall'))
+                ),
+                timeout=10,
+                graph=graph,
+            )
+        }
         matched = 0
         for frame in client.messages('/viewer/hall'):
             block = json.loads(frame.payload)
             msg = sent.get(block['first_sample_index'])
-            if msg is None:            # sent before the probe's subscription matched
+            if msg is None:  # sent before the probe's subscription matched
                 continue
             stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
             assert frame.log_time_ns == stamp == block['timestamp']['sec'] * 1_000_000_000 + block['timestamp']['nsec']
@@ -93,8 +119,10 @@ def test_bridge_serves_the_scene_and_hall_samples_at_the_sims_stamps(graph, prob
         assert matched >= 20, f'only {matched} hall blocks matched a probe message'
 
         # Scene: the markers' entities, stamped with the sim time of the batch's last sample.
-        message_ends = {m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec + (m.num_samples - 1) * PERIOD_NS
-                        for m in sent.values()}
+        message_ends = {
+            m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec + (m.num_samples - 1) * PERIOD_NS
+            for m in sent.values()
+        }
         for frame in client.messages('/viewer/scene'):
             entities = scene_entities(frame.payload)
             ids = {e.id for e in entities}
@@ -111,7 +139,7 @@ def test_bridge_serves_the_scene_and_hall_samples_at_the_sims_stamps(graph, prob
             truth = deserialize_message(frame.payload, GroundTruth)
             assert frame.log_time_ns == truth.header.stamp.sec * 1_000_000_000 + truth.header.stamp.nanosec
             times.append(frame.log_time_ns)
-        slot = round(1e9 / STATE_RATE)          # one message per slot of 1 / STATE_RATE simulated seconds
+        slot = round(1e9 / STATE_RATE)  # one message per slot of 1 / STATE_RATE simulated seconds
         assert np.all(np.diff([t // slot for t in times]) >= 1) and max(np.diff(times)) <= 2 * slot, times
 
         # The server's clock is the simulation's (seconds since the sim started, not the epoch).
@@ -128,10 +156,16 @@ def test_bad_port_and_port_in_use_stop_the_bridge_with_one_line(graph):
         taken.bind(('127.0.0.1', 0))
         taken.listen()
         port = taken.getsockname()[1]
-        cases = [(graph.start('whisker_bringup', 'viewer_bridge', name='bridge_range', params={'port': 70000}),
-                  "parameter 'port' = 70000 is not allowed"),
-                 (graph.start('whisker_bringup', 'viewer_bridge', name='bridge_taken', params={'port': port}),
-                  f'cannot serve on 127.0.0.1:{port}: the port is in use')]
+        cases = [
+            (
+                graph.start('whisker_bringup', 'viewer_bridge', name='bridge_range', params={'port': 70000}),
+                "parameter 'port' = 70000 is not allowed",
+            ),
+            (
+                graph.start('whisker_bringup', 'viewer_bridge', name='bridge_taken', params={'port': port}),
+                f'cannot serve on 127.0.0.1:{port}: the port is in use',
+            ),
+        ]
         for node, expected in cases:
             code = node.process.wait(timeout=60)
             out = node.output()

@@ -55,9 +55,12 @@ def wait_for_generator(probe, graph, publishers, outputs):
 
     def matched():
         assert all(n.alive() for n in graph.nodes), graph.logs()
-        return (clock.get_subscription_count() >= CLOCK_SUBSCRIPTIONS
-                and all(pub.get_subscription_count() >= 1 for pub in inputs)
-                and all(sub.get_publisher_count() >= 1 for sub in outputs))
+        return (
+            clock.get_subscription_count() >= CLOCK_SUBSCRIPTIONS
+            and all(pub.get_subscription_count() >= 1 for pub in inputs)
+            and all(sub.get_publisher_count() >= 1 for sub in outputs)
+        )
+
     assert wait_until(matched, timeout=30), f'whisk_generator did not match\n{graph.logs()}'
     deadline = time.monotonic() + 30.0
     while True:
@@ -74,19 +77,19 @@ def events(probe, kind):
 
 def test_open_loop_2hz_cycles_and_trajectories(graph, probe):
     clock, publishers, outputs = endpoints(probe)
-    graph.start('whisker_sim', 'whisk_generator',
-                params={'start_delay': 0.1, 'amplitude': 0.4, 'setpoint': 0.1})
+    graph.start('whisker_sim', 'whisk_generator', params={'start_delay': 0.1, 'amplitude': 0.4, 'setpoint': 0.1})
     wait_for_generator(probe, graph, publishers, outputs)
     first = probe.messages('whisk/trajectory')[0]
     assert first.joint_names == ['whisk']
-    assert time_ns(first.header.stamp) == 100 * MS              # cycle 0 starts start_delay after t = 0
+    assert time_ns(first.header.stamp) == 100 * MS  # cycle 0 starts start_delay after t = 0
     assert time_ns(first.points[-1].time_from_start) == 500 * MS
     angles = [p.positions[0] for p in first.points]
-    assert angles[0] == pytest.approx(-0.1) and max(angles) == pytest.approx(0.3)   # setpoint -/+ amplitude/2
+    assert angles[0] == pytest.approx(-0.1) and max(angles) == pytest.approx(0.3)  # setpoint -/+ amplitude/2
 
     drive_clock(clock, 0, 3100 * MS)
-    ends = probe.wait_for('whisk/cycle', graph=graph, predicate=lambda m: sum(
-        x.event == WhiskCycle.EVENT_CYCLE_END for x in m) >= 6)
+    ends = probe.wait_for(
+        'whisk/cycle', graph=graph, predicate=lambda m: sum(x.event == WhiskCycle.EVENT_CYCLE_END for x in m) >= 6
+    )
     ends = [m for m in ends if m.event == WhiskCycle.EVENT_CYCLE_END]
     assert [m.index for m in ends] == list(range(6))
     assert [time_ns(m.cycle_end) for m in ends] == [100 * MS + (k + 1) * 500 * MS for k in range(6)]
@@ -106,16 +109,20 @@ def test_parameters_change_at_run_time(graph, probe):
     wait_for_generator(probe, graph, publishers, outputs)
 
     def set_param(name, value):
-        req = SetParameters.Request(parameters=[ParameterMsg(
-            name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value))])
+        req = SetParameters.Request(
+            parameters=[
+                ParameterMsg(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value))
+            ]
+        )
         return probe.call(SetParameters, 'whisk_generator/set_parameters', req).results[0]
 
     assert set_param('frequency', 4.0).successful
     bad = set_param('frequency', -1.0)
     assert not bad.successful and 'frequency' in bad.reason
     drive_clock(clock, 0, 1600 * MS)
-    probe.wait_for('whisk/cycle', graph=graph, predicate=lambda m: sum(
-        x.event == WhiskCycle.EVENT_CYCLE_END for x in m) >= 4)
+    probe.wait_for(
+        'whisk/cycle', graph=graph, predicate=lambda m: sum(x.event == WhiskCycle.EVENT_CYCLE_END for x in m) >= 4
+    )
     ends = events(probe, WhiskCycle.EVENT_CYCLE_END)
     # Cycles 0 and 1 were planned at 2 Hz (at the first tick, before the change); cycle 2 is
     # planned when cycle 1 starts, after it.
@@ -127,18 +134,23 @@ def test_parameters_change_at_run_time(graph, probe):
 def test_contact_modulated_protraction_ends_on_contact(graph, probe):
     contact = probe.publisher(ContactEvent, 'mi/contact')
     clock, publishers, outputs = endpoints(probe, contact)
-    graph.start('whisker_sim', 'whisk_generator', params={
-        'start_delay': 0.0, 'mode': 'contact_modulated', 'amplitude': 0.8, 'setpoint': 0.0})
+    graph.start(
+        'whisker_sim',
+        'whisk_generator',
+        params={'start_delay': 0.0, 'mode': 'contact_modulated', 'amplitude': 0.8, 'setpoint': 0.0},
+    )
     wait_for_generator(probe, graph, publishers, outputs)
     ticks = drive_clock(clock, 0, 100 * MS)
     probe.wait_for('whisk/cycle', graph=graph, count=1)
     # The generator has seen t = 100 ms: every tick is in its queue, then taken.
     assert clock.wait_for_all_acked(ACK_TIMEOUT), 'whisk_generator did not acknowledge /clock'
     probe.wait_until_taken('whisk_generator', ticks)
-    contact.publish(ContactEvent(kind=ContactEvent.KIND_ONSET, whisker_name='r0w2', whisker_index=2,
-                                 onset=time_msg(95 * MS)))
-    msgs = probe.wait_for('whisk/cycle', graph=graph, predicate=lambda m: any(
-        x.event == WhiskCycle.EVENT_PROTRACTION_END for x in m))
+    contact.publish(
+        ContactEvent(kind=ContactEvent.KIND_ONSET, whisker_name='r0w2', whisker_index=2, onset=time_msg(95 * MS))
+    )
+    msgs = probe.wait_for(
+        'whisk/cycle', graph=graph, predicate=lambda m: any(x.event == WhiskCycle.EVENT_PROTRACTION_END for x in m)
+    )
     (end,) = [m for m in msgs if m.event == WhiskCycle.EVENT_PROTRACTION_END]
     assert end.contact_terminated and end.index == 0
     assert time_ns(end.retraction_start) == 100 * MS
@@ -146,15 +158,16 @@ def test_contact_modulated_protraction_ends_on_contact(graph, probe):
     assert time_ns(revised.header.stamp) == 100 * MS
     angles = np.array([p.positions[0] for p in revised.points])
     offsets = np.array([time_ns(p.time_from_start) for p in revised.points])
-    peak = -0.4 + 0.8 * (1 - np.cos(np.pi * 0.4)) / 2             # reached at 100 ms of a 250 ms protraction
+    peak = -0.4 + 0.8 * (1 - np.cos(np.pi * 0.4)) / 2  # reached at 100 ms of a 250 ms protraction
     assert angles[0] == pytest.approx(peak)
     assert angles[offsets == 400 * MS][0] == pytest.approx(-0.4)  # retracted at the planned end (500 ms)
-    assert angles.max() == pytest.approx(0.4)                     # cycle 1 (included) is a full whisk
+    assert angles.max() == pytest.approx(0.4)  # cycle 1 (included) is a full whisk
     assert np.all(np.diff(angles[offsets <= 400 * MS]) <= 1e-12)
     # The cycle still ends at 500 ms, flagged as contact-terminated; no second PROTRACTION_END.
     drive_clock(clock, 110 * MS, 600 * MS)
-    msgs = probe.wait_for('whisk/cycle', graph=graph, predicate=lambda m: any(
-        x.event == WhiskCycle.EVENT_CYCLE_END for x in m))
+    msgs = probe.wait_for(
+        'whisk/cycle', graph=graph, predicate=lambda m: any(x.event == WhiskCycle.EVENT_CYCLE_END for x in m)
+    )
     (cycle_end,) = [m for m in msgs if m.event == WhiskCycle.EVENT_CYCLE_END]
     assert time_ns(cycle_end.cycle_end) == 500 * MS and cycle_end.contact_terminated
     assert len([m for m in msgs if m.event == WhiskCycle.EVENT_PROTRACTION_END and m.index == 0]) == 1

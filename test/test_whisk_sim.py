@@ -28,6 +28,7 @@ def test_2hz_whisking_gives_two_deflection_cycles_per_second(graph, probe):
     probe.subscribe('whisk/cycle', WhiskCycle)
     graph.start('whisker_sim', 'sim', params={'real_time_factor': 1.0})
     graph.start('whisker_sim', 'whisk_generator', params={'frequency': 2.0})
+
     # Discovery may match the probe's deflection subscription later than its cycle subscription:
     # use the first 5 whole whisks (not cycle 0) after the first deflection sample received.
     def first_received_ns() -> int | None:
@@ -62,8 +63,15 @@ def test_2hz_whisking_gives_two_deflection_cycles_per_second(graph, probe):
     t0, t1 = choose(cycle_table(cycles))
     assert t1 - t0 == 2500 * MS
     # Cycle events may arrive before the deflection samples of the same time: wait for those.
-    probe.wait_for('whiskers/deflection', timeout=60, graph=graph, predicate=lambda msgs: bool(msgs) and (
-        time_ns(msgs[-1].header.stamp) + msgs[-1].num_samples * round(msgs[-1].sample_period * 1e9) >= t1))
+    probe.wait_for(
+        'whiskers/deflection',
+        timeout=60,
+        graph=graph,
+        predicate=lambda msgs: (
+            bool(msgs)
+            and (time_ns(msgs[-1].header.stamp) + msgs[-1].num_samples * round(msgs[-1].sample_period * 1e9) >= t1)
+        ),
+    )
     stamps, hall = [], []
     for m in probe.messages('whiskers/deflection'):
         stamps.append(time_ns(m.header.stamp) + np.arange(m.num_samples) * round(m.sample_period * 1e9))
@@ -72,8 +80,9 @@ def test_2hz_whisking_gives_two_deflection_cycles_per_second(graph, probe):
     window = (stamps >= t0) & (stamps < t1)
     assert np.count_nonzero(window) == 2500, (
         f'whisks {t0 / 1e9:.3f}-{t1 / 1e9:.3f} s, samples {stamps.min() / 1e9:.3f}-{stamps.max() / 1e9:.3f} s '
-        f'({stamps.size} received)')
-    x = hall[window][:, :, 0]                       # in-plane axis, every whisker
+        f'({stamps.size} received)'
+    )
+    x = hall[window][:, :, 0]  # in-plane axis, every whisker
     swing = np.percentile(x, 99, axis=0) - np.percentile(x, 1, axis=0)
     w = int(np.argmax(swing))
     assert swing[w] > 0.1, f'no whisker deflects: swings {swing} V'

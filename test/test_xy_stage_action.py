@@ -122,7 +122,7 @@ def test_move_reached_with_feedback_and_limits(rig, probe):
     t = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in states]
     vx = [s.vx for s in states]
     assert max(vx) == pytest.approx(0.5, abs=1e-9)
-    assert all(-0.06 - 1e-9 <= s.setpoint_x <= 0.05 + 1e-9 for s in states)   # the profile never overshoots
+    assert all(-0.06 - 1e-9 <= s.setpoint_x <= 0.05 + 1e-9 for s in states)  # the profile never overshoots
     # Nothing moves during the 0.3 s command latency after the goal was sent.
     moving = [ti for ti, s in zip(t, states, strict=True) if s.state == StageState.STATE_MOVING]
     assert moving[0] >= t_sent + 0.3 - 1e-6
@@ -130,11 +130,14 @@ def test_move_reached_with_feedback_and_limits(rig, probe):
     assert max(acc) <= 5.0 + 1e-6
 
 
-@pytest.mark.parametrize('x, y, speed, reason', [
-    (0.30, 0.15, 0.1, 'x = 300.000 mm is outside the stage range'),
-    (0.0, 0.15, 0.9, 'speed 900.000 mm/s exceeds the stage limit 720.0 mm/s'),
-    (math.nan, 0.15, 0.1, 'not finite'),
-])
+@pytest.mark.parametrize(
+    'x, y, speed, reason',
+    [
+        (0.30, 0.15, 0.1, 'x = 300.000 mm is outside the stage range'),
+        (0.0, 0.15, 0.9, 'speed 900.000 mm/s exceeds the stage limit 720.0 mm/s'),
+        (math.nan, 0.15, 0.1, 'not finite'),
+    ],
+)
 def test_invalid_goal_aborted_with_reason_and_node_keeps_running(rig, graph, x, y, speed, reason):
     _stage, client = rig
     result = _wait(_send(client, x, y, speed).get_result_async())
@@ -152,7 +155,7 @@ def _wait_until(predicate, timeout=60):
 def test_preempt_and_cancel(rig):
     stage, client = rig
     first = _send(client, 0.15, 0.15, 0.1)
-    _wait_until(lambda: stage.position()[0] > -0.05)          # the first move is under way
+    _wait_until(lambda: stage.position()[0] > -0.05)  # the first move is under way
     second = _send(client, -0.1, 0.2, 0.4)
     r1 = _wait(first.get_result_async())
     assert not r1.result.reached and r1.result.reason.startswith('preempted by goal')
@@ -165,10 +168,10 @@ def test_preempt_and_cancel(rig):
     r3 = _wait(third.get_result_async())
     assert not r3.result.reached and r3.result.reason == 'cancelled by the client'
     t_cancel = stage.t
-    _wait_until(lambda: stage.t > t_cancel + 0.1)                 # braking takes 0.1 / 5 = 0.02 s
+    _wait_until(lambda: stage.t > t_cancel + 0.1)  # braking takes 0.1 / 5 = 0.02 s
     x_stop, _ = stage.position()
     _wait_until(lambda: stage.t > t_cancel + 0.4)
-    assert stage.position()[0] == pytest.approx(x_stop, abs=1e-4)   # braked to a standstill
+    assert stage.position()[0] == pytest.approx(x_stop, abs=1e-4)  # braked to a standstill
     assert -0.08 < x_stop < 0.0
     # A goal cancelled while it still waits for the latency never moves the stage.
     fourth = _send(client, 0.1, 0.2, 0.1)
@@ -182,13 +185,13 @@ def test_missed_pose_feedback_is_reported_as_a_gap(rig, graph):
     stage, _client = rig
     xy_stage = next(n for n in graph.nodes if n.name == 'xy_stage')
     pattern = re.compile(r'fell behind the simulation: 4 pose message\(s\) between ([\d.]+) and ([\d.]+) s')
-    assert 'fell behind' not in xy_stage.output()              # lock-step: nothing missed so far
+    assert 'fell behind' not in xy_stage.output()  # lock-step: nothing missed so far
     stage.skip(4)
     _wait_until(lambda: pattern.search(xy_stage.output()) is not None)
     after, before = (float(v) for v in pattern.search(xy_stage.output()).groups())
     assert before - after == pytest.approx(0.05, abs=1e-6)
     t_resumed = stage.t
-    _wait_until(lambda: stage.t > t_resumed + 0.2)              # the controller ticks on as before
+    _wait_until(lambda: stage.t > t_resumed + 0.2)  # the controller ticks on as before
     assert len(pattern.findall(xy_stage.output())) == 1
 
 
@@ -206,5 +209,5 @@ def test_idle_controller_uses_little_cpu(graph, probe):
     time.sleep(5.0)
     used = (process_cpu_s(stage.pid) - c0) / (time.monotonic() - w0)
     ticks = len(probe.messages('xy_stage/state')) - n0
-    assert ticks > 100, f'only {ticks} duty cycles in 5 s'      # it did run: ~100 Hz of sim time
+    assert ticks > 100, f'only {ticks} duty cycles in 5 s'  # it did run: ~100 Hz of sim time
     assert used < 0.4, f'xy_stage used {used:.0%} of a core while idle'

@@ -23,8 +23,13 @@ pytestmark = pytest.mark.timeout(300)
 
 # (radial distance [m], speed [m/s], direction, command latency [s] or None for the default)
 TRIALS = {
-    'realistic': [(0.10, 0.108, 1, None), (0.15, 0.180, -1, None), (0.08, 0.036, -1, None),
-                  (0.18, 0.216, 1, None), (0.12, 0.072, 1, 0.0)],
+    'realistic': [
+        (0.10, 0.108, 1, None),
+        (0.15, 0.180, -1, None),
+        (0.08, 0.036, -1, None),
+        (0.18, 0.216, 1, None),
+        (0.12, 0.072, 1, 0.0),
+    ],
     'ideal': [(0.10, 0.108, -1, None), (0.17, 0.216, 1, None), (0.13, 0.144, -1, 0.0)],
 }
 
@@ -62,7 +67,7 @@ def test_batched_trials_are_the_sample_by_sample_trials(profile):
         assert_same_record(ref, rec)
         assert np.array_equal(single.data.qpos, batched.data.qpos) and single.time == batched.time
         samples, steps = single.calls - calls[0], batched.calls - calls[1]
-        assert steps < samples / (5 if latency == 0.0 else 50)        # the batches are long
+        assert steps < samples / (5 if latency == 0.0 else 50)  # the batches are long
         phases.append(rec.duty_cycle_phase)
-    if profile == 'realistic':                                        # the draws did vary
+    if profile == 'realistic':  # the draws did vary
         assert len(set(phases)) == len(phases) and min(phases) > 0.0

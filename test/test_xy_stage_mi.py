@@ -37,23 +37,28 @@ def _t(stamp) -> float:
 
 @pytest.fixture
 def stage_graph(graph, probe):
-    for topic, kind in (('xy_stage/pose', PoseStamped), ('xy_stage/state', StageState),
-                        ('whiskers/deflection', WhiskerDeflection)):
+    for topic, kind in (
+        ('xy_stage/pose', PoseStamped),
+        ('xy_stage/state', StageState),
+        ('whiskers/deflection', WhiskerDeflection),
+    ):
         probe.subscribe(topic, kind)
     probe.subscribe('mi/contact', ContactEvent, qos=COMMAND)
     probe.subscribe('xy_stage/command', StageSetpoint, qos=COMMAND)
     probe.subscribe('xy_stage/retract', PointStamped, qos=COMMAND)
     graph.start('whisker_sim', 'sim', params={'rig': 'stage', 'real_time_factor': RTF, 'marker_rate': 0.0})
-    graph.start('xy_stage', 'xy_stage', params={'use_sim_time': True, 'command_latency': LATENCY,
-                                                'duty_cycle': DUTY})
+    graph.start('xy_stage', 'xy_stage', params={'use_sim_time': True, 'command_latency': LATENCY, 'duty_cycle': DUTY})
     graph.start('xy_stage', 'mi_controller', params={'use_sim_time': True, 'threshold': THRESHOLD})
     probe.wait_for('xy_stage/state', count=10, timeout=90, graph=graph)
     config = load_robot_config()
-    runner = RosTrialRunner(probe.node, limits=load_stage_limits(config),
-                            settings=ControlSettings.from_defaults(command_latency=LATENCY, duty_cycle=DUTY,
-                                                                   threshold=THRESHOLD),
-                            geometry=StageGeometry.from_robot_config(config),
-                            quantisation=config['stage_rig']['hall']['quantisation'], timeout=90)
+    runner = RosTrialRunner(
+        probe.node,
+        limits=load_stage_limits(config),
+        settings=ControlSettings.from_defaults(command_latency=LATENCY, duty_cycle=DUTY, threshold=THRESHOLD),
+        geometry=StageGeometry.from_robot_config(config),
+        quantisation=config['stage_rig']['hall']['quantisation'],
+        timeout=90,
+    )
     return runner
 
 
@@ -70,8 +75,11 @@ def test_trial_over_ros_latency_limits_and_contact_events(stage_graph, probe, gr
     releases = [c for c in contacts if c.kind == ContactEvent.KIND_RELEASE]
     assert len(onsets) == 1 and onsets[0].threshold == pytest.approx(THRESHOLD)
     # Every stamped message says its frame: the measured pose's (the stage rig's table frame).
-    frames = {m.header.frame_id for topic in ('xy_stage/pose', 'xy_stage/state', 'xy_stage/command')
-              for m in probe.messages(topic)}
+    frames = {
+        m.header.frame_id
+        for topic in ('xy_stage/pose', 'xy_stage/state', 'xy_stage/command')
+        for m in probe.messages(topic)
+    }
     retracts = probe.wait_for('xy_stage/retract', count=1, timeout=30, graph=graph)
     assert frames == {'table'} and {m.header.frame_id for m in retracts} == {'table'}, frames
     t_onset = _t(onsets[0].header.stamp)
@@ -80,15 +88,13 @@ def test_trial_over_ros_latency_limits_and_contact_events(stage_graph, probe, gr
     # The onset is the first sample whose magnitude (vs the resting output) crosses the threshold.
     msgs = probe.messages('whiskers/deflection')
     idx = np.concatenate([m.first_sample_index + np.arange(m.num_samples) for m in msgs])
-    hall = np.column_stack([np.concatenate([m.hall_x for m in msgs]),
-                            np.concatenate([m.hall_y for m in msgs])])
-    t_samples = np.concatenate([_t(m.header.stamp) + np.arange(m.num_samples) * m.sample_period
-                                for m in msgs])
+    hall = np.column_stack([np.concatenate([m.hall_x for m in msgs]), np.concatenate([m.hall_y for m in msgs])])
+    t_samples = np.concatenate([_t(m.header.stamp) + np.arange(m.num_samples) * m.sample_period for m in msgs])
     rest = hall[:200].mean(axis=0)
     mag = np.hypot(*(hall - rest).T)
     crossing = t_samples[np.argmax(mag >= THRESHOLD)]
     assert abs(crossing - t_onset) <= 0.0015
-    assert np.all(np.diff(idx) == 1)                       # no sample lost on the way
+    assert np.all(np.diff(idx) == 1)  # no sample lost on the way
 
     # The retraction starts at the stage's first duty-cycle tick once the latency has passed: within
     # the latency plus one duty cycle (+ one 1 ms sample) of the crossing while the stage keeps up.
@@ -133,8 +139,10 @@ def test_trial_over_ros_latency_limits_and_contact_events(stage_graph, probe, gr
     # path; over DDS late setpoints perturb the approach by a few percent on a loaded machine.)
     rec_neg = runner.run_trial(TrialSpec(1, 0.10, 0.1, -1, 0, 0))
     assert rec_neg.mirrored and rec_neg.onset_index > 0
-    assert rec_neg.peak_magnitude == pytest.approx(rec.peak_magnitude, rel=0.25), (rec.peak_magnitude,
-                                                                                    rec_neg.peak_magnitude)
+    assert rec_neg.peak_magnitude == pytest.approx(rec.peak_magnitude, rel=0.25), (
+        rec.peak_magnitude,
+        rec_neg.peak_magnitude,
+    )
     assert rec_neg.hall[rec_neg.peak_index, 0] > rec_neg.resting[0]
 
 
@@ -164,9 +172,21 @@ def test_trial_runner_node_writes_records(graph, probe, tmp_path):
     graph.start('whisker_sim', 'sim', params={'rig': 'stage', 'real_time_factor': RTF, 'marker_rate': 0.0})
     graph.start('xy_stage', 'xy_stage', params={'use_sim_time': True})
     graph.start('xy_stage', 'mi_controller', params={'use_sim_time': True})
-    runner = graph.start('xy_stage', 'trial_runner', params={
-        'use_sim_time': True, 'radial_range': [0.1, 0.1], 'radial_count': 1, 'speed_range': [0.1, 0.1],
-        'speed_count': 1, 'directions': [-1], 'repeats': 1, 'duration': 1.5, 'output': str(out)})
+    runner = graph.start(
+        'xy_stage',
+        'trial_runner',
+        params={
+            'use_sim_time': True,
+            'radial_range': [0.1, 0.1],
+            'radial_count': 1,
+            'speed_range': [0.1, 0.1],
+            'speed_count': 1,
+            'directions': [-1],
+            'repeats': 1,
+            'duration': 1.5,
+            'output': str(out),
+        },
+    )
     deadline = time.monotonic() + 150
     while runner.alive():
         assert time.monotonic() < deadline, graph.logs()

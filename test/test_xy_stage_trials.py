@@ -108,15 +108,14 @@ def test_measured_stage_motion_within_limits(trial):
 
 def test_run_trials_save_and_plot_peak_map(sim, tmp_path):
     grid = TrialGrid((0.09, 0.15), (0.05, 0.15), directions=(1,), repeats=1)
-    records = run_trials(grid, sim=sim, seed=2,
-                         settings=ControlSettings.from_defaults(threshold=THRESHOLD))
+    records = run_trials(grid, sim=sim, seed=2, settings=ControlSettings.from_defaults(threshold=THRESHOLD))
     assert len(records) == 4
     path = save_records(tmp_path / 'trials.npz', records, metadata={'grid': 'test'})
     back, meta = load_records(path)
     assert meta == {'grid': 'test'}
     radii, speeds, values = peak_map(back)
     assert radii.tolist() == [0.09, 0.15] and speeds.tolist() == [0.05, 0.15]
-    assert values[1, 0] > values[0, 0] and values[0, 0] > values[0, 1]   # faster: larger; farther: smaller
+    assert values[1, 0] > values[0, 0] and values[0, 0] > values[0, 1]  # faster: larger; farther: smaller
     png, csv = tmp_path / 'fig2.png', tmp_path / 'fig2.csv'
     assert peak_map_main([str(path), '-o', str(png), '--csv', str(csv)]) == 0
     assert png.stat().st_size > 5000 and png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'

@@ -48,8 +48,12 @@ def whisk(*, whisks: int = 2, fps: float = 200.0):
     sim = WhiskerSimulator(rig='g1', object_name=OBJECT, variability='realistic', robot_seed=0, session_seed=0)
     filmed = FilmedSimulator(sim, fps=fps)
     params = whisk_parameters()
-    stepper = GraphStepper(filmed, rates=GraphRates.sim_defaults(), sink=None,
-                           angle_limits=tuple(sim.config['g1_rig']['whisking']['angle_range']))
+    stepper = GraphStepper(
+        filmed,
+        rates=GraphRates.sim_defaults(),
+        sink=None,
+        angle_limits=tuple(sim.config['g1_rig']['whisking']['angle_range']),
+    )
     stepper.hold(params.retracted_angle)
     stepper.advance(200)
     stepper.start_whisking(params, cycles=whisks, point_period_ns=round(load_point_period() * 1e9))
@@ -69,8 +73,7 @@ def whisk(*, whisks: int = 2, fps: float = 200.0):
     film = filmed.film
     joint = sim.joint_names.index(f'{sim.whisker_names[0]}_protraction')
     module = np.interp(t[last], film.times, [j[joint] for j in film.joint_positions])
-    return sim, film, t[last] - t[last][0], module, np.concatenate(bend)[last], np.concatenate(touch)[last], \
-        t[last][0]
+    return sim, film, t[last] - t[last][0], module, np.concatenate(bend)[last], np.concatenate(touch)[last], t[last][0]
 
 
 def still(sim, film, index: int, camera: str, path: Path) -> Path:
@@ -94,8 +97,9 @@ def deflection_plot(t, angle, bend, touch, lengths, path: Path) -> Path:
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7.0, 4.6), sharex=True, height_ratios=[1, 2.2],
-                                      constrained_layout=True)
+    fig, (top, bottom) = plt.subplots(
+        2, 1, figsize=(7.0, 4.6), sharex=True, height_ratios=[1, 2.2], constrained_layout=True
+    )
     ms = 1e3 * t
     top.plot(ms, angle, color='0.2')
     top.set_ylabel('module angle\n[rad]')
@@ -107,8 +111,9 @@ def deflection_plot(t, angle, bend, touch, lengths, path: Path) -> Path:
         bottom.plot(ms, 1e3 * bend[:, w, 1], color=colour, linestyle=':', linewidth=1.0)
         on = touch[:, w]
         if on.any():
-            bottom.fill_between(ms, floor - 0.4 * w, floor - 0.4 * w - 0.3, where=on, color=colour, step='mid',
-                                linewidth=0)
+            bottom.fill_between(
+                ms, floor - 0.4 * w, floor - 0.4 * w - 0.3, where=on, color=colour, step='mid', linewidth=0
+            )
     bottom.set_ylabel('base deflection [mrad]\n(x solid, y dotted)')
     bottom.set_xlabel('time in the whisk [ms]   (bars at the bottom: the whisker touches the object)')
     bottom.legend(fontsize=8, loc='upper right')
@@ -125,8 +130,7 @@ def stage_stills(out: Path) -> list[Path]:
 
     sim = WhiskerSimulator(rig='stage', object_name='pole', variability='realistic', robot_seed=0, session_seed=0)
     filmed = FilmedSimulator(sim, fps=200.0)
-    record = run_trial(TrialSpec(index=0, radial_distance=0.12, speed=0.2, direction=1, repeat=0, seed=0),
-                       sim=filmed)
+    record = run_trial(TrialSpec(index=0, radial_distance=0.12, speed=0.2, direction=1, repeat=0, seed=0), sim=filmed)
     del record
     bends = [abs(float(j[sim.joint_names.index('w0_follicle_x')])) for j in filmed.film.joint_positions]
     peak = int(np.argmax(bends))
@@ -161,8 +165,9 @@ def main(argv: list[str] | None = None) -> int:
     written = [
         still(sim, film, middle, 'g1_overview', out / 'g1_rig.png'),
         still(sim, film, peak, 'g1_whiskers', out / 'whiskers_bending.png'),
-        deflection_plot(t, angle, bend, touch, sim.config['g1_rig']['whisker']['lengths'],
-                        out / 'whisk_deflections.png'),
+        deflection_plot(
+            t, angle, bend, touch, sim.config['g1_rig']['whisker']['lengths'], out / 'whisk_deflections.png'
+        ),
         *stage_stills(out),
     ]
     if args.videos:

@@ -38,22 +38,36 @@ def main(argv: list[str]) -> int:
     classes = HistogramModel.load(reference_model_path()).classes
     posteriors = [deserialize_message(m.data, Posterior) for m in read_all(bag, ['/perception/posterior'])]
     percepts = [deserialize_message(m.data, Percept) for m in read_all(bag, ['/perception/percept'])]
-    truth = 0.050                     # the demo sweeps over the 50 mm hemi-cylinder
+    truth = 0.050  # the demo sweeps over the 50 mm hemi-cylinder
     right = [p for p in percepts if not p.is_null and abs(p.shape_diameter - truth) < 1e-6]
     decision = max(right, key=lambda p: (p.whisks_used, -p.decision_index))
-    steps = [np.asarray(m.probabilities).reshape(classes.n_shapes, classes.n_positions)
-             for m in posteriors if m.decision_index == decision.decision_index]
+    steps = [
+        np.asarray(m.probabilities).reshape(classes.n_shapes, classes.n_positions)
+        for m in posteriors
+        if m.decision_index == decision.decision_index
+    ]
     shown = sorted({0, len(steps) // 3, 2 * len(steps) // 3, len(steps) - 1})
     diameters = [f'{d * 1e3:.0f}' for d in classes.shape_diameters]
     pos_mm = np.asarray(classes.positions) * 1e3
-    fig, axes = plt.subplots(1, len(shown) + 1, figsize=(3.1 * (len(shown) + 1), 3.3),
-                             gridspec_kw={'width_ratios': [1] * len(shown) + [1.2]})
+    fig, axes = plt.subplots(
+        1, len(shown) + 1, figsize=(3.1 * (len(shown) + 1), 3.3), gridspec_kw={'width_ratios': [1] * len(shown) + [1.2]}
+    )
     for ax, k in zip(axes, shown):
-        ax.imshow(steps[k], aspect='auto', origin='lower', cmap='magma', interpolation='nearest',
-                  extent=(pos_mm[0], pos_mm[-1], -0.5, classes.n_shapes - 0.5))
-        ax.set(title=f'after {k + 1} whisk{"s" if k else ""}', xlabel='position (mm)',
-               yticks=range(classes.n_shapes), yticklabels=diameters,
-               xlim=(decision.position_mean * 1e3 - 15, decision.position_mean * 1e3 + 15))
+        ax.imshow(
+            steps[k],
+            aspect='auto',
+            origin='lower',
+            cmap='magma',
+            interpolation='nearest',
+            extent=(pos_mm[0], pos_mm[-1], -0.5, classes.n_shapes - 0.5),
+        )
+        ax.set(
+            title=f'after {k + 1} whisk{"s" if k else ""}',
+            xlabel='position (mm)',
+            yticks=range(classes.n_shapes),
+            yticklabels=diameters,
+            xlim=(decision.position_mean * 1e3 - 15, decision.position_mean * 1e3 + 15),
+        )
     axes[0].set_ylabel('diameter (mm)')
     marginals = np.array([s.sum(axis=1) for s in steps])
     ax = axes[-1]
@@ -62,9 +76,12 @@ def main(argv: list[str]) -> int:
     ax.axhline(decision.threshold, color='0.5', lw=0.8, ls='--')
     ax.set(title='shape marginal', xlabel='whisks', ylabel='probability', ylim=(0, 1))
     ax.legend(fontsize=7, loc='upper left')
-    fig.suptitle(f'Decision {decision.decision_index} of the demo: the posterior over shape x position sharpening '
-                 f'while the head sweeps over the 50 mm hemi-cylinder (decided {decision.shape_diameter * 1e3:.0f} mm, '
-                 f'{decision.position_mean * 1e3:.1f} mm, after {decision.whisks_used} whisks)', fontsize=9)
+    fig.suptitle(
+        f'Decision {decision.decision_index} of the demo: the posterior over shape x position sharpening '
+        f'while the head sweeps over the 50 mm hemi-cylinder (decided {decision.shape_diameter * 1e3:.0f} mm, '
+        f'{decision.position_mean * 1e3:.1f} mm, after {decision.whisks_used} whisks)',
+        fontsize=9,
+    )
     fig.tight_layout()
     fig.savefig(OUT, dpi=110)
     print(f'{OUT.relative_to(ROOT)} from {bag.name}: {OUT.stat().st_size // 1024} kB')

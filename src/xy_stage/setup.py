@@ -18,8 +18,7 @@ setup(
     zip_safe=True,
     maintainer='Whisker robot maintainers',
     maintainer_email='maintainers@whisker-robot.org',
-    description='XY positioning stage controller, minimal-impingement controller and the Evans 2010 '
-                'trial protocol.',
+    description='XY positioning stage controller, minimal-impingement controller and the Evans 2010 trial protocol.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

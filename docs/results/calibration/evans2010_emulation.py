@@ -36,8 +36,9 @@ def emulated_scores(bags: Path, spreads: list[float], *, seed: int = 5) -> list[
         varied = trials * np.exp(sd * z)[:, None, None]
         ts = templates.build_templates(varied[train], speeds[train], radii[train], n_speeds=13, n_radii=50)
         win, _ = ts.classify(varied[~train])
-        scores.append(templates.score(ts.speeds[win], ts.radial_distances[win], speeds[~train], radii[~train],
-                                      **config['score']))
+        scores.append(
+            templates.score(ts.speeds[win], ts.radial_distances[win], speeds[~train], radii[~train], **config['score'])
+        )
     return scores
 
 

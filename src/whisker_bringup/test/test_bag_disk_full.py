@@ -26,7 +26,7 @@ from whisker_bringup.bag.reindex import main as reindex_main
 from whisker_bringup.bag.reindex import repair_space_needed
 from whisker_bringup.bag.writer import BagWriter, DiskFullError
 
-DISK_SIZE = 2 * 1024 * 1024      # the small_disk fixture's (conftest.py)
+DISK_SIZE = 2 * 1024 * 1024  # the small_disk fixture's (conftest.py)
 T0 = 1_700_000_000_000_000_000
 BLOB = 'whisker_test/msg/Blob'
 NOISE = random.Random(7).randbytes(184 * 24_000)
@@ -34,8 +34,7 @@ NOISE = random.Random(7).randbytes(184 * 24_000)
 
 def payload(i: int) -> bytes:
     """Message ``i``: a CDR ``uint8[] data`` of 192 bytes, its index first, then random bytes."""
-    return struct.pack('<4sIQ', b'\x00\x01\x00\x00', 192, i) + NOISE[184 * i:184 * (i + 1)]
-
+    return struct.pack('<4sIQ', b'\x00\x01\x00\x00', 192, i) + NOISE[184 * i : 184 * (i + 1)]
 
 
 def fill(disk: Path, *, leave: int) -> Path:
@@ -206,12 +205,24 @@ def test_reindex_on_a_full_disk_refuses_in_one_line_and_changes_nothing(small_di
 
 
 def test_disk_full_error_message_and_pickling(tmp_path):
-    error = DiskFullError(tmp_path / 'bag', os_errno=errno.EDQUOT, filename=tmp_path / 'bag' / 'bag_0.mcap',
-                          messages_written=12, messages_dropped=3)
+    error = DiskFullError(
+        tmp_path / 'bag',
+        os_errno=errno.EDQUOT,
+        filename=tmp_path / 'bag' / 'bag_0.mcap',
+        messages_written=12,
+        messages_dropped=3,
+    )
     assert isinstance(error, OSError) and error.errno == errno.EDQUOT
-    assert str(error) == (f'bag {tmp_path}/bag: {os.strerror(errno.EDQUOT)} writing bag_0.mcap; 12 messages '
-                          f'were written (up to the last flush), 3 lost, later ones are dropped; '
-                          f'run "bag_reindex {tmp_path}/bag" after freeing space')
+    assert str(error) == (
+        f'bag {tmp_path}/bag: {os.strerror(errno.EDQUOT)} writing bag_0.mcap; 12 messages '
+        f'were written (up to the last flush), 3 lost, later ones are dropped; '
+        f'run "bag_reindex {tmp_path}/bag" after freeing space'
+    )
     copy = pickle.loads(pickle.dumps(error))
     assert (str(copy), copy.path, copy.messages_written, copy.messages_dropped, copy.errno) == (
-        str(error), error.path, 12, 3, errno.EDQUOT)
+        str(error),
+        error.path,
+        12,
+        3,
+        errno.EDQUOT,
+    )

@@ -30,8 +30,14 @@ QOS = [make_qos(history='unknown', depth=0)]
 @lru_cache(maxsize=None)
 def deflection(i: int) -> bytes:
     """Serialized once per index: rclpy leaves CDR padding bytes unspecified, so reuse the bytes."""
-    msg = WhiskerDeflection(whisker_names=['r0w0', 'r0w1'], sample_period=0.001, num_samples=1,
-                            first_sample_index=i, hall_x=[0.001 * i, -0.5], hall_y=[0.25, 0.0])
+    msg = WhiskerDeflection(
+        whisker_names=['r0w0', 'r0w1'],
+        sample_period=0.001,
+        num_samples=1,
+        first_sample_index=i,
+        hall_x=[0.001 * i, -0.5],
+        hall_y=[0.25, 0.0],
+    )
     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(i * 1_000_000, 1_000_000_000)
     return serialize_message(msg)
 
@@ -110,8 +116,7 @@ def test_split_by_duration_and_size(tmp_path):
     assert [f.path for f in meta.files] == [f'dur_{i}.mcap' for i in range(5)]
     assert [f.message_count for f in meta.files] == [200] * 5
     assert meta.files[1].starting_time_ns == T0 + 100_000_000 and meta.files[1].duration_ns == 99_000_000
-    assert [m.data for m in read_all(tmp_path / 'dur', ['/whiskers/deflection'])] == [
-        deflection(i) for i in range(500)]
+    assert [m.data for m in read_all(tmp_path / 'dur', ['/whiskers/deflection'])] == [deflection(i) for i in range(500)]
     meta = write_bag(tmp_path / 'size', n=3000, max_file_size_bytes=40_000, chunk_size=8_000).close()
     assert len(meta.files) >= 3
     sizes = [(tmp_path / 'size' / f.path).stat().st_size for f in meta.files]
@@ -159,10 +164,10 @@ def test_truncation_anywhere_recovers_a_prefix(tmp_path):
     for fraction in (0.05, 0.2, 0.45, 0.7, 0.9, 0.999):
         cut = tmp_path / f'cut{fraction}'
         cut.mkdir()
-        (cut / 'cut_0.mcap').write_bytes(source[:int(len(source) * fraction)])
+        (cut / 'cut_0.mcap').write_bytes(source[: int(len(source) * fraction)])
         meta = reindex(cut, log=lambda _: None)
         got = read_all(cut)
-        assert [m.data for m in got] == [m.data for m in expected[:len(got)]]
+        assert [m.data for m in got] == [m.data for m in expected[: len(got)]]
         assert meta.message_count == len(got) >= previous
         previous = len(got)
     assert previous == 800  # cut inside the summary section: nothing lost
@@ -219,7 +224,7 @@ def test_custom_data_set_while_recording_survives_a_kill(tmp_path):
     shutil.copytree(tmp_path / 'bag', killed)  # the state a SIGKILL leaves on disk
     meta = reindex(killed, log=lambda _: None)
     assert meta.custom_data == {'seed': '7', 'config': '{"rig": "g1"}', 'variability': '{"session_seed": 4}'}
-    writer.set_custom_data('variability', '{"session_seed": 5}')   # the latest value wins
+    writer.set_custom_data('variability', '{"session_seed": 5}')  # the latest value wins
     assert writer.close().custom_data['variability'] == '{"session_seed": 5}'
     assert open_bag(tmp_path / 'bag').metadata.custom_data['variability'] == '{"session_seed": 5}'
     (tmp_path / 'bag' / 'metadata.yaml').unlink()

@@ -38,12 +38,25 @@ def test_infinite_duration_is_rmw_duration_infinite():
 
 
 def test_v8_integer_policies_normalise_to_v9_names():
-    v8 = {'history': 1, 'depth': 7, 'reliability': 2, 'durability': 1,
-          'deadline': {'sec': 0, 'nsec': 5}, 'lifespan': {'sec': 3, 'nsec': 0}, 'liveliness': 3,
-          'liveliness_lease_duration': {'sec': 0, 'nsec': 0}, 'avoid_ros_namespace_conventions': False}
+    v8 = {
+        'history': 1,
+        'depth': 7,
+        'reliability': 2,
+        'durability': 1,
+        'deadline': {'sec': 0, 'nsec': 5},
+        'lifespan': {'sec': 3, 'nsec': 0},
+        'liveliness': 3,
+        'liveliness_lease_duration': {'sec': 0, 'nsec': 0},
+        'avoid_ros_namespace_conventions': False,
+    }
     q = qos_from_rosbag2(v8)
     assert (q['history'], q['depth'], q['reliability'], q['durability'], q['liveliness']) == (
-        'keep_last', 7, 'best_effort', 'transient_local', 'manual_by_topic')
+        'keep_last',
+        7,
+        'best_effort',
+        'transient_local',
+        'manual_by_topic',
+    )
     assert q['deadline'] == {'sec': 0, 'nsec': 5} and q['lifespan'] == {'sec': 3, 'nsec': 0}
     with pytest.raises(ValueError, match='reliability 9'):
         qos_from_rosbag2({**v8, 'reliability': 9})
@@ -67,11 +80,20 @@ def test_channel_qos_text_is_yaml_cpp_block_style():
 def _metadata() -> BagMetadata:
     q = make_qos(depth=5000)
     return BagMetadata(
-        topics=[TopicMetadata('/a', 'std_msgs/msg/String', offered_qos_profiles=[q], message_count=3,
-                              type_description_hash='RIHS01_' + '0' * 64),
-                TopicMetadata('/b', 'std_msgs/msg/String', offered_qos_profiles=[q], message_count=4)],
+        topics=[
+            TopicMetadata(
+                '/a',
+                'std_msgs/msg/String',
+                offered_qos_profiles=[q],
+                message_count=3,
+                type_description_hash='RIHS01_' + '0' * 64,
+            ),
+            TopicMetadata('/b', 'std_msgs/msg/String', offered_qos_profiles=[q], message_count=4),
+        ],
         files=[FileInformation('x_0.mcap', 100, 50, 5), FileInformation('x_1.mcap', 160, 40, 2)],
-        starting_time_ns=100, duration_ns=100, custom_data={'seed': '1'},
+        starting_time_ns=100,
+        duration_ns=100,
+        custom_data={'seed': '1'},
     )
 
 
@@ -79,17 +101,32 @@ def test_metadata_yaml_layout_and_round_trip():
     meta = _metadata()
     data = yaml.safe_load(meta.dumps())
     info = data['rosbag2_bagfile_information']
-    assert list(info) == ['version', 'storage_identifier', 'duration', 'starting_time', 'message_count',
-                          'topics_with_message_count', 'compression_format', 'compression_mode',
-                          'relative_file_paths', 'files', 'custom_data', 'ros_distro']
+    assert list(info) == [
+        'version',
+        'storage_identifier',
+        'duration',
+        'starting_time',
+        'message_count',
+        'topics_with_message_count',
+        'compression_format',
+        'compression_mode',
+        'relative_file_paths',
+        'files',
+        'custom_data',
+        'ros_distro',
+    ]
     assert info['version'] == 9 and info['storage_identifier'] == 'mcap' and info['ros_distro'] == 'jazzy'
     assert info['message_count'] == 7
     assert info['relative_file_paths'] == ['x_0.mcap', 'x_1.mcap']
     topic = info['topics_with_message_count'][0]
     assert topic['message_count'] == 3
     assert topic['topic_metadata']['offered_qos_profiles'][0]['depth'] == 5000
-    assert info['files'][1] == {'path': 'x_1.mcap', 'starting_time': {'nanoseconds_since_epoch': 160},
-                                'duration': {'nanoseconds': 40}, 'message_count': 2}
+    assert info['files'][1] == {
+        'path': 'x_1.mcap',
+        'starting_time': {'nanoseconds_since_epoch': 160},
+        'duration': {'nanoseconds': 40},
+        'message_count': 2,
+    }
     assert '*id' not in meta.dumps() and '&id' not in meta.dumps()  # no YAML aliases
     assert BagMetadata.from_yaml(data) == meta
     empty = BagMetadata(files=[FileInformation('x_0.mcap')])
@@ -115,7 +152,8 @@ def test_schema_text_follows_rosbag2_layout():
     clock = interface_file('rosgraph_msgs/msg/Clock', '.msg').read_text()
     time = interface_file('builtin_interfaces/msg/Time', '.msg').read_text()
     assert message_definition('rosgraph_msgs/msg/Clock') == (
-        clock + '\n' + SEPARATOR + 'MSG: builtin_interfaces/Time\n' + time)
+        clock + '\n' + SEPARATOR + 'MSG: builtin_interfaces/Time\n' + time
+    )
     assert len(SEPARATOR) == 81
     # Header and Time appear once each, Header (a direct dependency) before Time (its dependency).
     text = message_definition('whisker_interfaces/msg/WhiskerDeflection')

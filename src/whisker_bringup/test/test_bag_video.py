@@ -27,13 +27,14 @@ SMALL = dict(fps=10.0, width=160, height=90)
 def test_the_scene_comes_from_the_bag():
     scene = bag_video.bag_scene(REFERENCE)
     assert (scene.rig, scene.object_name, scene.rows, scene.segments) == ('g1', 'hemicylinder_50', 1, 10)
-    assert scene.variability is None                    # recorded before the draws were stored: nominal
+    assert scene.variability is None  # recorded before the draws were stored: nominal
     assert bag_video.bag_scene(REFERENCE, object_name='hemicylinder_70').object_name == 'hemicylinder_70'
 
 
 def test_the_published_draws_rebuild_the_session_model_exactly():
-    sim = WhiskerSimulator(rig='g1', object_name='hemicylinder_60', variability='realistic', robot_seed=3,
-                           session_seed=17)
+    sim = WhiskerSimulator(
+        rig='g1', object_name='hemicylinder_60', variability='realistic', robot_seed=3, session_seed=17
+    )
     variation = bag_video.model_variation(sim.describe_variability())
     rebuilt = build_model(rig='g1', object_name='hemicylinder_60', variation=variation)
     assert rebuilt.xml == sim.built.xml
@@ -51,8 +52,14 @@ def test_a_bag_without_joint_states_names_the_topic(tmp_path):
 @needs_gl
 def test_render_a_second_of_the_reference_bag(tmp_path):
     shown = []
-    result = bag_video.render_bag(REFERENCE, output=tmp_path / 'ref.mp4', duration_s=1.0, stills=2,
-                                  progress=lambda done, total: shown.append((done, total)), **SMALL)
+    result = bag_video.render_bag(
+        REFERENCE,
+        output=tmp_path / 'ref.mp4',
+        duration_s=1.0,
+        stills=2,
+        progress=lambda done, total: shown.append((done, total)),
+        **SMALL,
+    )
     assert result.video == tmp_path / 'ref.mp4' and result.video.read_bytes()[4:8] == b'ftyp'
     assert result.frames == 11 and shown[-1] == (11, 11) and result.sim_seconds == pytest.approx(1.0)
     assert [p.parent.name for p in result.stills] == ['ref_frames'] * 2
@@ -66,8 +73,16 @@ def test_frames_follow_the_recorded_whisks(tmp_path):
     """A frame at the start (before whisking) and one mid-protraction differ: joints come from the bag."""
     frames = []
     for start in (0.0, 0.45):
-        result = bag_video.render_bag(REFERENCE, output=tmp_path / f'at_{start}.mp4', start_s=start,
-                                      duration_s=0.0, stills=1, captions=False, camera='g1_whiskers', **SMALL)
+        result = bag_video.render_bag(
+            REFERENCE,
+            output=tmp_path / f'at_{start}.mp4',
+            start_s=start,
+            duration_s=0.0,
+            stills=1,
+            captions=False,
+            camera='g1_whiskers',
+            **SMALL,
+        )
         assert result.frames == 1
         frames.append(iio.imread(result.stills[0]).astype(float))
     assert np.abs(frames[0] - frames[1]).mean() > 0.5
@@ -76,7 +91,27 @@ def test_frames_follow_the_recorded_whisks(tmp_path):
 @needs_gl
 def test_the_console_script(tmp_path, capsys):
     out = tmp_path / 'cli.mp4'
-    assert bag_video.main([str(REFERENCE), '-o', str(out), '--duration', '0.3', '--fps', '10', '--width', '160',
-                           '--height', '90', '--stills', '0', '--camera', 'g1_side']) == 0
+    assert (
+        bag_video.main(
+            [
+                str(REFERENCE),
+                '-o',
+                str(out),
+                '--duration',
+                '0.3',
+                '--fps',
+                '10',
+                '--width',
+                '160',
+                '--height',
+                '90',
+                '--stills',
+                '0',
+                '--camera',
+                'g1_side',
+            ]
+        )
+        == 0
+    )
     assert out.is_file() and f'{out}: 4 frames' in capsys.readouterr().out
     assert bag_video.main([str(REFERENCE), '-o', str(out), '--camera', 'nowhere', '--duration', '0.1']) == 2

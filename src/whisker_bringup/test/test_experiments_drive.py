@@ -14,9 +14,7 @@ from whisker_sim.whisk_pattern import EventKind
 
 
 def test_rate_gate_matches_the_sim_node() -> None:
-    assert (
-        rate_period(100.0, 0.001) == 10 and rate_period(0.0, 0.001) == 0 and rate_period(5000.0, 0.001) == 1
-    )
+    assert rate_period(100.0, 0.001) == 10 and rate_period(0.0, 0.001) == 0 and rate_period(5000.0, 0.001) == 1
     assert due(10, 0, 10) and due(10, 5, 15) and not due(10, 1, 9) and not due(0, 0, 100)
     # Over 1 s at 1 kHz in batches of 10: exactly 100 messages at 100 Hz, 20 at 20 Hz.
     for rate, expected in ((100.0, 100), (20.0, 20)):
@@ -59,10 +57,7 @@ def test_whisk_command_follows_the_generator_waveform(recorded: dict) -> None:
     expected = np.where(
         half,
         lo + (hi - lo) * (1 - np.cos(np.pi * phase / p.protraction_fraction)) / 2,
-        hi
-        + (lo - hi)
-        * (1 - np.cos(np.pi * (phase - p.protraction_fraction) / (1 - p.protraction_fraction)))
-        / 2,
+        hi + (lo - hi) * (1 - np.cos(np.pi * (phase - p.protraction_fraction) / (1 - p.protraction_fraction))) / 2,
     )
     # Linear interpolation between 5 ms way-points of a raised cosine: error <= A pi^2 dt^2 / (8 Tp^2).
     bound = (hi - lo) / 2 * math.pi**2 * 0.005**2 / (8 * (p.protraction_fraction * period) ** 2) + 1e-9
@@ -87,9 +82,7 @@ def test_messages_are_the_graphs(recorded: dict) -> None:
     assert [time_ns(m.cycle_end) - t0 for m in ends] == [500_000_000, 1_000_000_000]
     deflections = [(m, ns) for t, m, ns in out if t == '/whiskers/deflection']
     first, log_ns = deflections[0]
-    assert (
-        first.num_samples == 10 and first.first_sample_index == 0 and time_ns(first.header.stamp) == 1_000_000
-    )
+    assert first.num_samples == 10 and first.first_sample_index == 0 and time_ns(first.header.stamp) == 1_000_000
     assert log_ns == 10_000_000  # published when the batch is done
     indices = [m.first_sample_index for m, _ in deflections]
     assert indices == list(range(0, 10 * n_batches, 10))  # no gap, no repeat

@@ -12,19 +12,23 @@ from whisker_sim.variability import default_variability_path, load_profile
 
 
 def _summary(shape, position, trend=True, results=None):
-    return {'paper_comparison': {'interrogation_min_shape_error_mm': shape,
-                                 'forced_shape_error_above_0.5_mm': position},
-            'trends': {'null_rate_rises_with_threshold': trend},
-            'results': results or [{'score': 0.5}, {'score': 0.6}, {'score': 0.7}]}
+    return {
+        'paper_comparison': {'interrogation_min_shape_error_mm': shape, 'forced_shape_error_above_0.5_mm': position},
+        'trends': {'null_rate_rises_with_threshold': trend},
+        'results': results or [{'score': 0.5}, {'score': 0.6}, {'score': 0.7}],
+    }
 
 
-SPEC = {'quantities': [
-    fidelity.Quantity('shape', 'paper_comparison.interrogation_min_shape_error_mm', 4.0, unit='mm',
-                      tolerance=0.6, fitted=True),
-    fidelity.Quantity('forced', 'paper_comparison.forced_shape_error_above_0.5_mm', '> 1', range=(1.0, 3.0)),
-    fidelity.Quantity('trend', 'trends.null_rate_rises_with_threshold', True, min_fraction=0.6),
-    fidelity.Quantity('last score', 'results[-1].score', 0.65, tolerance=0.1),
-]}
+SPEC = {
+    'quantities': [
+        fidelity.Quantity(
+            'shape', 'paper_comparison.interrogation_min_shape_error_mm', 4.0, unit='mm', tolerance=0.6, fitted=True
+        ),
+        fidelity.Quantity('forced', 'paper_comparison.forced_shape_error_above_0.5_mm', '> 1', range=(1.0, 3.0)),
+        fidelity.Quantity('trend', 'trends.null_rate_rises_with_threshold', True, min_fraction=0.6),
+        fidelity.Quantity('last score', 'results[-1].score', 0.65, tolerance=0.1),
+    ]
+}
 
 
 def test_rows_carry_mean_spread_and_the_verdict():
@@ -32,13 +36,13 @@ def test_rows_carry_mean_spread_and_the_verdict():
     shape, forced, trend, score = rows
     assert shape.simulation == pytest.approx(4.3) and shape.spread == pytest.approx(0.2)
     assert shape.within and shape.fitted
-    assert forced.simulation == pytest.approx(2.8) and forced.within          # mean inside the range
+    assert forced.simulation == pytest.approx(2.8) and forced.within  # mean inside the range
     assert trend.simulation == pytest.approx(2 / 3) and trend.within
     assert score.simulation == pytest.approx(0.7) and score.within
     assert fidelity.share_within(rows) == (3, 3)
     far = fidelity.evaluate(SPEC, [_summary(6.0, 0.5, trend=False)])
     assert [r.within for r in far] == [False, False, False, True]
-    assert far[0].spread is None                                              # one replicate: no spread
+    assert far[0].spread is None  # one replicate: no spread
 
 
 def test_missing_values_do_not_count_and_lookup_handles_dotted_keys():
@@ -51,8 +55,15 @@ def test_missing_values_do_not_count_and_lookup_handles_dotted_keys():
 
 def test_write_gives_json_markdown_and_png(tmp_path):
     rows = fidelity.evaluate(SPEC, [_summary(4.1, 2.0), _summary(4.5, 2.5)])
-    files = fidelity.write(rows, tmp_path, experiment='lepora2012', variant='full', seeds=[0, 1],
-                           code={'code_version': 'abc'}, calibration_scale=1.2)
+    files = fidelity.write(
+        rows,
+        tmp_path,
+        experiment='lepora2012',
+        variant='full',
+        seeds=[0, 1],
+        code={'code_version': 'abc'},
+        calibration_scale=1.2,
+    )
     doc = json.loads(files['json'].read_text())
     assert doc['code_version'] == 'abc' and doc['predictions_within'] == [3, 3]
     assert {'quantity', 'paper', 'simulation', 'spread', 'tolerance', 'within', 'fitted'} <= set(doc['quantities'][0])
@@ -77,7 +88,7 @@ def test_solve_scale_interpolates_in_log_scale_and_extrapolates_outside():
     assert bracketed and scale == pytest.approx(math.sqrt(2.0))
     scale, bracketed = calibrate.solve_scale([0.5, 1.0], [2.0, 3.0], 4.0)
     assert not bracketed and scale == pytest.approx(2.0)
-    falling, _ = calibrate.solve_scale([1.0, 2.0], [0.8, 0.6], 0.7)         # a score falls with variability
+    falling, _ = calibrate.solve_scale([1.0, 2.0], [0.8, 0.6], 0.7)  # a score falls with variability
     assert falling == pytest.approx(math.sqrt(2.0))
     with pytest.raises(ValueError, match='does not change'):
         calibrate.solve_scale([1.0, 2.0], [3.0, 3.0], 4.0)
@@ -99,8 +110,17 @@ def test_write_scale_changes_only_that_rig_of_that_profile(tmp_path):
 
 
 def test_the_report_section_is_replaced_not_repeated_and_misses_are_explained(tmp_path):
-    spec = {'quantities': [fidelity.Quantity('shape', 'paper_comparison.interrogation_min_shape_error_mm', 4.0,
-                                             tolerance=0.6, explanation='because of X')]}
+    spec = {
+        'quantities': [
+            fidelity.Quantity(
+                'shape',
+                'paper_comparison.interrogation_min_shape_error_mm',
+                4.0,
+                tolerance=0.6,
+                explanation='because of X',
+            )
+        ]
+    }
     rows = fidelity.evaluate(spec, [_summary(9.0, 1.0)])
     files = fidelity.write(rows, tmp_path, experiment='e', variant='full', seeds=[0], code={}, calibration_scale=None)
     assert '* **shape** (paper: ): because of X' in files['md'].read_text()

@@ -95,8 +95,11 @@ def test_bad_variability_configuration_is_one_line() -> None:
     for name in ('lepora2012', 'evans2010'):
         module = lepora2012 if name == 'lepora2012' else evans2010
         config = load_experiment_config(name, 'quick', overrides={'variability': {'profile': 'realistc'}})
-        with pytest.raises(ConfigError, match=r"'variability.profile' is 'realistc': expected one of \['ideal', "
-                                              r"'realistic'\]") as err:
+        with pytest.raises(
+            ConfigError,
+            match=r"'variability.profile' is 'realistc': expected one of \['ideal', "
+            r"'realistic'\]",
+        ) as err:
             module.plan_runs(config)
         assert '\n' not in str(err.value)
         config = load_experiment_config(name, 'quick', overrides={'variability': {'robot_seed': -1}})
@@ -115,8 +118,9 @@ def test_evans_split_by_sessions_trains_on_the_first_repeat() -> None:
 
     records = [Rec(0), Rec(1), Rec(0), Rec(1)]
     index = np.array([0, 1, 3])
-    mask = evans2010.training_mask({'split': 'sessions'}, records, index, np.zeros(3), np.zeros(3),
-                                   rng=np.random.default_rng(0))
+    mask = evans2010.training_mask(
+        {'split': 'sessions'}, records, index, np.zeros(3), np.zeros(3), rng=np.random.default_rng(0)
+    )
     assert mask.tolist() == [True, False, False]
 
 
@@ -124,8 +128,13 @@ def test_evans_split_by_sessions_trains_on_the_first_repeat() -> None:
 @pytest.fixture(scope='module')
 def realistic_trials() -> dict:
     """A +x and a -x trial at the same radial distance and speed, one session of a realistic robot."""
-    sim = WhiskerSimulator(rig='stage', object_name='pole', variability='realistic', robot_seed=0,
-                           session_seed=sessions.session_seed(0, 'repeat', 0))
+    sim = WhiskerSimulator(
+        rig='stage',
+        object_name='pole',
+        variability='realistic',
+        robot_seed=0,
+        session_seed=sessions.session_seed(0, 'repeat', 0),
+    )
     settings = ControlSettings.from_defaults(threshold=THRESHOLD)
     plus = run_trial(TrialSpec(0, 0.10, 0.108, 1, 0, 11, session_trial=0), sim=sim, settings=settings)
     minus = run_trial(TrialSpec(1, 0.10, 0.108, -1, 0, 12, session_trial=1), sim=sim, settings=settings)
@@ -252,9 +261,14 @@ def test_evans_shard_metadata_regenerates_its_session(tmp_path: Path) -> None:
     assert described['profile'] == 'realistic' and described['rig'] == 'stage'
     assert described['session_seed'] == runs[1].params['session_seed'] and described['robot_seed'] == 0
     assert described['noise_seed'] == yaml.safe_load(meta['run_params'])['trial_seeds'][0]
-    again = WhiskerSimulator(rig='stage', object_name='pole', variability=described['profile'],
-                             robot_seed=described['robot_seed'], session_seed=described['session_seed'],
-                             seed=described['noise_seed'])
+    again = WhiskerSimulator(
+        rig='stage',
+        object_name='pole',
+        variability=described['profile'],
+        robot_seed=described['robot_seed'],
+        session_seed=described['session_seed'],
+        seed=described['noise_seed'],
+    )
     assert again.describe_variability() == described
     labels = json.loads(custom['trials'])
     assert [t['command_latency'] for t in labels] == [r.command_latency for r in recs_a]
@@ -284,11 +298,19 @@ def test_lepora_sweep_bag_carries_the_session(tmp_path: Path) -> None:
 
 
 def test_run_metadata_stores_the_variability_as_json() -> None:
-    meta = provenance.run_metadata(experiment='x', variant='quick', run='r', seed=1, config={}, run_params={},
-                                   variability={'profile': 'ideal', 'robot_seed': 0})
+    meta = provenance.run_metadata(
+        experiment='x',
+        variant='quick',
+        run='r',
+        seed=1,
+        config={},
+        run_params={},
+        variability={'profile': 'ideal', 'robot_seed': 0},
+    )
     assert json.loads(meta['variability']) == {'profile': 'ideal', 'robot_seed': 0}
-    assert 'variability' not in provenance.run_metadata(experiment='x', variant='quick', run='r', seed=1,
-                                                        config={}, run_params={})
+    assert 'variability' not in provenance.run_metadata(
+        experiment='x', variant='quick', run='r', seed=1, config={}, run_params={}
+    )
 
 
 def test_graph_stepper_plays_each_whisk_with_the_robots_jitter() -> None:
@@ -318,8 +340,12 @@ def test_run_spec_params_record_robot_and_session() -> None:
     assert params == {'variability': 'ideal', 'robot_seed': 2, 'session': 'train_1', 'session_seed': 7}
     assert len(digest) == 12 and digest != sessions.profile_digest(sessions.RobotVariability('realistic', 2))
     params['variability_digest'] = digest
-    assert sessions.simulator_kwargs(params) == {'variability': 'ideal', 'robot_seed': 2, 'session_seed': 7,
-                                                 'variability_file': None}
+    assert sessions.simulator_kwargs(params) == {
+        'variability': 'ideal',
+        'robot_seed': 2,
+        'session_seed': 7,
+        'variability_file': None,
+    }
     RunSpec('x', params)  # JSON-serialisable parameters
 
 
@@ -330,8 +356,9 @@ def test_a_variability_file_of_the_configuration_is_used(tmp_path: Path) -> None
     data['profiles']['wobbly'] = data['profiles']['realistic']
     path = tmp_path / 'variability.yaml'
     path.write_text(yaml.safe_dump(data))
-    config = load_experiment_config('evans2010', 'quick',
-                                    overrides={'variability': {'profile': 'wobbly', 'file': str(path)}})
+    config = load_experiment_config(
+        'evans2010', 'quick', overrides={'variability': {'profile': 'wobbly', 'file': str(path)}}
+    )
     spec = evans2010.plan_runs(config)[0]
     assert spec.params['variability'] == 'wobbly' and spec.params['variability_file'] == str(path)
     sim = WhiskerSimulator(rig='stage', object_name='pole', **sessions.simulator_kwargs(spec.params))

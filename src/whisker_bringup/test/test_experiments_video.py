@@ -17,9 +17,9 @@ def test_filming_keeps_a_state_per_frame_and_changes_nothing():
     plain = WhiskerSimulator(rig='g1', variability='realistic', session_seed=5)
     filmed = video.FilmedSimulator(WhiskerSimulator(rig='g1', variability='realistic', session_seed=5), fps=50.0)
     out_plain, out_filmed = [], []
-    for start in range(0, 700, 70):             # batches of 70 samples: 3.5 frames each
-        out_plain.append(plain.step_samples(70, whisk_angles=angles[start:start + 70]))
-        out_filmed.append(filmed.step_samples(70, whisk_angles=angles[start:start + 70]))
+    for start in range(0, 700, 70):  # batches of 70 samples: 3.5 frames each
+        out_plain.append(plain.step_samples(70, whisk_angles=angles[start : start + 70]))
+        out_filmed.append(filmed.step_samples(70, whisk_angles=angles[start : start + 70]))
     np.testing.assert_array_equal(np.concatenate(out_plain), np.concatenate(out_filmed))
     film = filmed.film
     assert len(film.times) == 35 and np.allclose(np.diff(film.times), 0.02) and film.times[0] == 0.001
@@ -28,7 +28,7 @@ def test_filming_keeps_a_state_per_frame_and_changes_nothing():
     np.testing.assert_array_equal(film.joint_positions[-1], filmed.sample_state(681 - 630).joint_positions)
     filmed.recording = False
     filmed.step_samples(100)
-    assert len(film.times) == 35 and filmed.sample_index == 800       # attribute reads go to the simulator
+    assert len(film.times) == 35 and filmed.sample_index == 800  # attribute reads go to the simulator
 
 
 @pytest.mark.skipif(not GL_OK, reason=f'no offscreen rendering: {GL_WHY}')

@@ -56,25 +56,28 @@ def test_the_header_stamp_is_read_from_the_serialized_bytes(msg):
     assert cdr_stamp_ns(b'\x00\x01') is None
 
 
-@pytest.mark.parametrize(('type_name', 'leads'), [
-    ('whisker_interfaces/msg/GroundTruth', True),
-    ('whisker_interfaces/msg/ContactEvent', True),        # constants first, then the header
-    ('whisker_interfaces/msg/WhiskCycle', True),
-    ('rosgraph_msgs/msg/Clock', True),                    # builtin_interfaces/Time first
-    ('geometry_msgs/msg/PoseStamped', True),
-    ('std_msgs/msg/String', False),
-    ('geometry_msgs/msg/Point', False),
-])
+@pytest.mark.parametrize(
+    ('type_name', 'leads'),
+    [
+        ('whisker_interfaces/msg/GroundTruth', True),
+        ('whisker_interfaces/msg/ContactEvent', True),  # constants first, then the header
+        ('whisker_interfaces/msg/WhiskCycle', True),
+        ('rosgraph_msgs/msg/Clock', True),  # builtin_interfaces/Time first
+        ('geometry_msgs/msg/PoseStamped', True),
+        ('std_msgs/msg/String', False),
+        ('geometry_msgs/msg/Point', False),
+    ],
+)
 def test_which_definitions_start_with_a_stamp(type_name, leads):
     assert stamp_leads(message_definition(type_name)) is leads
 
 
 def test_the_rate_limiter_keeps_one_message_per_slot_and_restarts_when_time_goes_back():
-    limiter = RateLimiter(20.0)                           # slots of 50 ms
-    times = [t * 10_000_000 for t in range(16, 41)]       # 160 ms ... 400 ms every 10 ms
+    limiter = RateLimiter(20.0)  # slots of 50 ms
+    times = [t * 10_000_000 for t in range(16, 41)]  # 160 ms ... 400 ms every 10 ms
     admitted = [t for t in times if limiter.admit(t)]
     assert admitted == [160_000_000, 200_000_000, 250_000_000, 300_000_000, 350_000_000, 400_000_000]
-    assert limiter.admit(10_000_000)                      # a reset: back to the start
+    assert limiter.admit(10_000_000)  # a reset: back to the start
     assert not limiter.admit(20_000_000)
     assert all(RateLimiter(0.0).admit(t) for t in times)  # 0: everything
     with pytest.raises(ValueError):
@@ -90,7 +93,7 @@ def _stream(n_messages: int, *, per_message: int = 10, whiskers: int = 4, start:
     hall = 2.5 + 0.01 * rng.standard_normal((n_messages * per_message, whiskers, 2)).astype(np.float32)
     for k in range(n_messages):
         first = start + k * per_message
-        yield first, (first + 1) * 1_000_000, hall[k * per_message:(k + 1) * per_message], hall
+        yield first, (first + 1) * 1_000_000, hall[k * per_message : (k + 1) * per_message], hall
 
 
 def test_hall_blocks_of_one_message_are_the_messages_means_at_their_stamps():
@@ -105,7 +108,7 @@ def test_hall_blocks_of_one_message_are_the_messages_means_at_their_stamps():
 
 
 def test_hall_blocks_span_messages_align_on_sample_indices_and_drop_what_is_incomplete():
-    decimator = HallDecimator(hall_block_samples(25.0, 0.001))       # 40 samples
+    decimator = HallDecimator(hall_block_samples(25.0, 0.001))  # 40 samples
     blocks = []
     # Joins at sample 30: block 0 (0..39) is incomplete and dropped; 40..79 and 80..119 come out.
     for first, stamp, part, hall in _stream(9, start=30):
@@ -118,27 +121,41 @@ def test_hall_blocks_span_messages_align_on_sample_indices_and_drop_what_is_inco
     for first, stamp, part, _ in _stream(12):
         if first == 50:
             continue
-        got += [b.first_sample_index for b in decimator.add(part, first_sample_index=first, stamp_ns=stamp,
-                                                           sample_period_ns=1_000_000)]
+        got += [
+            b.first_sample_index
+            for b in decimator.add(part, first_sample_index=first, stamp_ns=stamp, sample_period_ns=1_000_000)
+        ]
     assert got == [0, 80]
 
 
-@pytest.mark.parametrize(('names', 'frame'), [(['r0w0', 'r0w1', 'r0w2', 'r0w3'], 'world'), (['w0'], 'w'),
-                                             (['a', 'bb', 'ccc'], 'head_frame')])
+@pytest.mark.parametrize(
+    ('names', 'frame'), [(['r0w0', 'r0w1', 'r0w2', 'r0w3'], 'world'), (['w0'], 'w'), (['a', 'bb', 'ccc'], 'head_frame')]
+)
 def test_deflection_messages_are_read_from_their_bytes(names, frame):
     rng = np.random.default_rng(len(names))
     hall = (2.5 + 0.01 * rng.standard_normal((10, len(names), 2))).astype(np.float32)
-    msg = deflection_message(hall, first_sample_index=12_340, stamp_ns=12 * NS + 341_000_000, sample_period=0.001,
-                             whisker_names=names, frame_id=frame)
+    msg = deflection_message(
+        hall,
+        first_sample_index=12_340,
+        stamp_ns=12 * NS + 341_000_000,
+        sample_period=0.001,
+        whisker_names=names,
+        frame_id=frame,
+    )
     read = DeflectionReader()
-    for _ in range(2):                                   # the second time with the names remembered
+    for _ in range(2):  # the second time with the names remembered
         got = read(serialize_message(msg))
-        assert (got.stamp_ns, got.whisker_names, got.sample_period, got.first_sample_index) == \
-            (12 * NS + 341_000_000, tuple(names), 0.001, 12_340)
+        assert (got.stamp_ns, got.whisker_names, got.sample_period, got.first_sample_index) == (
+            12 * NS + 341_000_000,
+            tuple(names),
+            0.001,
+            12_340,
+        )
         np.testing.assert_array_equal(got.hall, hall)
-    other = deflection_message(hall[:, :1], first_sample_index=0, stamp_ns=1, sample_period=0.002,
-                               whisker_names=['zz'], frame_id=frame)
-    assert read(serialize_message(other)).whisker_names == ('zz',)          # other names: read again
+    other = deflection_message(
+        hall[:, :1], first_sample_index=0, stamp_ns=1, sample_period=0.002, whisker_names=['zz'], frame_id=frame
+    )
+    assert read(serialize_message(other)).whisker_names == ('zz',)  # other names: read again
     with pytest.raises(ValueError):
         read(b'\x00\x01')
     short = WhiskerDeflection(whisker_names=names, num_samples=10)
@@ -170,8 +187,14 @@ def test_the_hall_json_names_every_whisker_at_the_blocks_stamp():
 def _sim_markers(rig: str = 'g1', stamp_ns: int = 3 * NS + 5):
     sim = WhiskerSimulator(rig=rig)
     contacts = np.array([[0.01, 0.02, 0.03], [0.04, 0.05, 0.06]])
-    msg = marker_array(sim.whisker_polylines(), [True] + [False] * (len(sim.whisker_names) - 1), contacts,
-                       sim.scene_markers(), stamp_ns=stamp_ns, frame_id='world')
+    msg = marker_array(
+        sim.whisker_polylines(),
+        [True] + [False] * (len(sim.whisker_names) - 1),
+        contacts,
+        sim.scene_markers(),
+        stamp_ns=stamp_ns,
+        frame_id='world',
+    )
     return sim, msg
 
 
@@ -180,14 +203,22 @@ def test_the_sims_markers_become_entities_of_the_whole_scene():
     update = SceneConverter().update(msg.markers)
     assert update.delete_all and update.stamp_ns == 3 * NS + 5 and update.deletions == ()
     entities = {e.id: e for e in update.entities}
-    assert set(entities) == {'whiskers/0', 'whiskers/1', 'whiskers/2', 'whiskers/3', 'contacts/0',
-                             'head/0', 'object_base/1', 'object_surface/2'}
+    assert set(entities) == {
+        'whiskers/0',
+        'whiskers/1',
+        'whiskers/2',
+        'whiskers/3',
+        'contacts/0',
+        'head/0',
+        'object_base/1',
+        'object_surface/2',
+    }
     assert {e.frame_id for e in update.entities} == {'world'}
     assert {e.stamp_ns for e in update.entities} == {update.stamp_ns}
     (line,) = entities['whiskers/0'].primitives
     assert line.kind == 'line_strip' and line.size[0] == pytest.approx(0.001)
     np.testing.assert_allclose(line.points, sim.whisker_polylines()[0])
-    assert line.color != entities['whiskers/1'].primitives[0].color                 # touching: orange
+    assert line.color != entities['whiskers/1'].primitives[0].color  # touching: orange
     spheres = entities['contacts/0'].primitives
     assert [p.kind for p in spheres] == ['sphere', 'sphere']
     np.testing.assert_allclose([p.position for p in spheres], [[0.01, 0.02, 0.03], [0.04, 0.05, 0.06]])
@@ -215,9 +246,16 @@ def _marker(action: int, *, ns: str = 'm', id_: int = 0, type_: int = Marker.CUB
 def test_marker_actions_follow_rviz():
     converter = SceneConverter()
     # Markers before a DELETEALL are gone with it; DELETE removes one id; arrows are skipped.
-    update = converter.update([_marker(Marker.ADD, id_=1), _marker(Marker.DELETEALL), _marker(Marker.ADD, id_=2),
-                               _marker(Marker.ADD, id_=3), _marker(Marker.DELETE, id_=3),
-                               _marker(Marker.ADD, id_=4, type_=Marker.ARROW)])
+    update = converter.update(
+        [
+            _marker(Marker.ADD, id_=1),
+            _marker(Marker.DELETEALL),
+            _marker(Marker.ADD, id_=2),
+            _marker(Marker.ADD, id_=3),
+            _marker(Marker.DELETE, id_=3),
+            _marker(Marker.ADD, id_=4, type_=Marker.ARROW),
+        ]
+    )
     assert update.delete_all and [e.id for e in update.entities] == ['m/2'] and update.deletions == ('m/3',)
     assert converter.skipped == {Marker.ARROW: 1}
     assert converter.update([]) is None
@@ -226,7 +264,7 @@ def test_marker_actions_follow_rviz():
 def test_list_markers_are_placed_by_the_markers_pose():
     m = _marker(Marker.ADD, type_=Marker.SPHERE_LIST)
     m.pose.position.x = 1.0
-    m.pose.orientation.z, m.pose.orientation.w = math.sin(math.pi / 4), math.cos(math.pi / 4)   # 90 deg about z
+    m.pose.orientation.z, m.pose.orientation.w = math.sin(math.pi / 4), math.cos(math.pi / 4)  # 90 deg about z
     m.points = [Point(x=1.0, y=0.0, z=0.0)]
     m.scale.x = m.scale.y = m.scale.z = 0.01
     (p,) = SceneConverter().update([m]).entities[0].primitives
@@ -295,9 +333,15 @@ def test_every_plotted_path_names_a_field_of_its_message():
     from whisker_bringup.viewer import HALL_SCHEMA
     from whisker_interfaces.msg import Percept, Posterior
 
-    types = {'/perception/percept': Percept, '/perception/posterior': Posterior, '/arm/pose': PoseStamped,
-             '/xy_stage/state': StageState, '/sim/ground_truth': GroundTruth, '/mi/contact': ContactEvent,
-             '/whiskers/deflection': WhiskerDeflection}
+    types = {
+        '/perception/percept': Percept,
+        '/perception/posterior': Posterior,
+        '/arm/pose': PoseStamped,
+        '/xy_stage/state': StageState,
+        '/sim/ground_truth': GroundTruth,
+        '/mi/contact': ContactEvent,
+        '/whiskers/deflection': WhiskerDeflection,
+    }
     hall_fields = set(HALL_SCHEMA['properties']['whiskers']['additionalProperties']['properties'])
     whiskers = {*viewer_layouts.G1_WHISKERS, viewer_layouts.STAGE_WHISKER}
     for name, make in viewer_layouts.LAYOUTS.items():

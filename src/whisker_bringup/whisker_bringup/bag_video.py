@@ -63,12 +63,17 @@ class BagScene:
     object_name: str
     rows: int
     segments: int
-    variability: dict[str, Any] | None = None      # the simulator's draws (custom data), None: nominal
+    variability: dict[str, Any] | None = None  # the simulator's draws (custom data), None: nominal
 
     def describe(self) -> str:
-        robot = 'nominal robot' if self.variability is None else (
-            f'{self.variability.get("profile", "?")} robot {self.variability.get("robot_seed", "?")}, '
-            f'session {self.variability.get("session_seed", "?")}')
+        robot = (
+            'nominal robot'
+            if self.variability is None
+            else (
+                f'{self.variability.get("profile", "?")} robot {self.variability.get("robot_seed", "?")}, '
+                f'session {self.variability.get("session_seed", "?")}'
+            )
+        )
         return f'{self.rig} rig, {self.object_name}, {self.rows} row(s) x {self.segments} segments, {robot}'
 
 
@@ -137,10 +142,12 @@ def _first(bag: Any, topic: str | None, decoders: _Decoders) -> Any:
 def _joint_layout(names: list[str]) -> tuple[str | None, int, int]:
     """(rig guessed from the joints or None, rows, segments) of a joint-state name list."""
     rig = 'stage' if 'stage_x' in names else ('g1' if any(n.endswith('_protraction') for n in names) else None)
-    rows = 1 + max((int(n[1:n.index('w')]) for n in names if n.startswith('r') and 'w' in n
-                    and n[1:n.index('w')].isdigit()), default=0)
+    rows = 1 + max(
+        (int(n[1 : n.index('w')]) for n in names if n.startswith('r') and 'w' in n and n[1 : n.index('w')].isdigit()),
+        default=0,
+    )
     first = 'r0w0' if rig != 'stage' else 'w0'
-    beams = [n for n in names if n.startswith(f'{first}_s') and n.endswith('_x')]   # one per segment
+    beams = [n for n in names if n.startswith(f'{first}_s') and n.endswith('_x')]  # one per segment
     return rig, rows, len(beams)
 
 
@@ -151,8 +158,10 @@ def bag_scene(bag_path: str | Path, *, object_name: str | None = None) -> BagSce
         custom = dict(bag.metadata.custom_data)
         joints_topic = _topic(bag, JOINT_STATES)
         if joints_topic is None:
-            raise BagError(f'{bag.path}: no {JOINT_STATES} topic: the run cannot be rendered '
-                           '(record it with the simulator\'s joint states)')
+            raise BagError(
+                f'{bag.path}: no {JOINT_STATES} topic: the run cannot be rendered '
+                "(record it with the simulator's joint states)"
+            )
         joints = _first(bag, joints_topic, decoders)
         if joints is None:
             raise BagError(f'{bag.path}: {joints_topic} holds no message')
@@ -165,12 +174,17 @@ def bag_scene(bag_path: str | Path, *, object_name: str | None = None) -> BagSce
             raise BagError(f'{bag_path}: custom data variability is not JSON: {exc}') from exc
     names = list(joints.name)
     joint_rig, rows, segments = _joint_layout(names)
-    rig = (truth.rig if truth is not None and truth.rig else None) or custom.get('rig') or \
-        (variability or {}).get('rig') or joint_rig
+    rig = (
+        (truth.rig if truth is not None and truth.rig else None)
+        or custom.get('rig')
+        or (variability or {}).get('rig')
+        or joint_rig
+    )
     if rig not in ('g1', 'stage'):
         raise BagError(f'{bag_path}: cannot tell the rig (no ground truth, custom data or known joints)')
-    obj = object_name or (truth.object_name if truth is not None and truth.object_name else None) \
-        or custom.get('object')
+    obj = (
+        object_name or (truth.object_name if truth is not None and truth.object_name else None) or custom.get('object')
+    )
     if obj is None:
         from whisker_sim.config import load_robot_config
 
@@ -180,8 +194,9 @@ def bag_scene(bag_path: str | Path, *, object_name: str | None = None) -> BagSce
         variability = None
     if segments < 2:
         raise BagError(f'{bag_path}: {JOINT_STATES} names no whisker segment joints of the {rig} rig')
-    return BagScene(rig=rig, object_name=str(obj), rows=rows if rig == 'g1' else 1, segments=segments,
-                    variability=variability)
+    return BagScene(
+        rig=rig, object_name=str(obj), rows=rows if rig == 'g1' else 1, segments=segments, variability=variability
+    )
 
 
 def _is_ideal(draws: dict[str, Any]) -> bool:
@@ -199,9 +214,12 @@ def model_variation(draws: dict[str, Any]) -> Any:
         return WhiskerDraw(**{k: tuple(v) if isinstance(v, list) else v for k, v in entry.items() if k in known})
 
     session = draws['session']
-    return ModelVariation(whiskers=tuple(whisker(w) for w in draws['robot']),
-                          object_offset=tuple(session['object_offset']), object_yaw=float(session['object_yaw']),
-                          mounting_offset=tuple(session['mounting_offset']))
+    return ModelVariation(
+        whiskers=tuple(whisker(w) for w in draws['robot']),
+        object_offset=tuple(session['object_offset']),
+        object_yaw=float(session['object_yaw']),
+        mounting_offset=tuple(session['mounting_offset']),
+    )
 
 
 def build_scene(scene: BagScene) -> tuple[Any, Any, Any]:
@@ -211,8 +229,9 @@ def build_scene(scene: BagScene) -> tuple[Any, Any, Any]:
     from whisker_sim.model_builder import build_model
 
     variation = None if scene.variability is None else model_variation(scene.variability)
-    built = build_model(rig=scene.rig, object_name=scene.object_name, rows=scene.rows, segments=scene.segments,
-                        variation=variation)
+    built = build_model(
+        rig=scene.rig, object_name=scene.object_name, rows=scene.rows, segments=scene.segments, variation=variation
+    )
     model = mujoco.MjModel.from_xml_string(built.xml)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
@@ -239,7 +258,7 @@ def _draw_caption(frame: np.ndarray, text: str) -> np.ndarray:
     size = max(10, frame.shape[0] // 24)
     try:
         font: Any = ImageFont.load_default(size=size)
-    except TypeError:                       # pragma: no cover - Pillow without FreeType
+    except TypeError:  # pragma: no cover - Pillow without FreeType
         font = ImageFont.load_default()
     band = size + 8
     draw.rectangle([0, frame.shape[0] - band, frame.shape[1], frame.shape[0]], fill=(20, 20, 24))
@@ -255,10 +274,23 @@ def default_output(bag_path: str | Path) -> Path:
     return path.parent / f'{path.name}.mp4'
 
 
-def render_bag(bag_path: str | Path, *, output: str | Path | None = None, fps: float = 15.0, width: int = 640,
-               height: int = 360, camera: str | None = None, stills: int = 4, start_s: float = 0.0,
-               duration_s: float | None = None, object_name: str | None = None, captions: bool = True,
-               whisker_scale: float = 3.0, multisamples: int = 0, progress: Progress | None = None) -> RenderResult:
+def render_bag(
+    bag_path: str | Path,
+    *,
+    output: str | Path | None = None,
+    fps: float = 15.0,
+    width: int = 640,
+    height: int = 360,
+    camera: str | None = None,
+    stills: int = 4,
+    start_s: float = 0.0,
+    duration_s: float | None = None,
+    object_name: str | None = None,
+    captions: bool = True,
+    whisker_scale: float = 3.0,
+    multisamples: int = 0,
+    progress: Progress | None = None,
+) -> RenderResult:
     """Render a recorded run to a video (see the module docstring); returns what was written.
 
     ``start_s`` and ``duration_s`` [s of sim time] cut a part, from the bag's first joint state;
@@ -277,8 +309,9 @@ def render_bag(bag_path: str | Path, *, output: str | Path | None = None, fps: f
     built, model, data = build_scene(scene)
     import mujoco
 
-    joint_index = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j): int(model.jnt_qposadr[j])
-                   for j in range(model.njnt)}
+    joint_index = {
+        mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j): int(model.jnt_qposadr[j]) for j in range(model.njnt)
+    }
     head_mocap = -1
     if built.head_body is not None:
         head_mocap = int(model.body_mocapid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, built.head_body)])
@@ -299,8 +332,10 @@ def render_bag(bag_path: str | Path, *, output: str | Path | None = None, fps: f
         step = NS_PER_S / fps
         total = 0 if t_end < t0 else int((t_end - t0) // step) + 1
         if total == 0:
-            raise ValueError(f'{bag.path}: nothing to render from {start_s} s (the joint states span '
-                             f'{(times[-1] - times[0]) / NS_PER_S:.2f} s, {count} messages)')
+            raise ValueError(
+                f'{bag.path}: nothing to render from {start_s} s (the joint states span '
+                f'{(times[-1] - times[0]) / NS_PER_S:.2f} s, {count} messages)'
+            )
         keep = set(np.linspace(0, total - 1, min(stills, total)).round().astype(int).tolist()) if stills else set()
         stills_dir = out.parent / f'{out.stem}_frames'
         latest: dict[str, tuple[Any, str, bytes]] = {}
@@ -309,9 +344,18 @@ def render_bag(bag_path: str | Path, *, output: str | Path | None = None, fps: f
         qpos_addr = np.zeros(0, dtype=np.intp)
         columns = np.zeros(0, dtype=np.intp)
         frame_index = 0
-        with rendering.SceneRenderer(model, data, width=width, height=height, camera=camera,
-                                     whisker_scale=whisker_scale, multisamples=multisamples) as renderer, \
-                rendering.VideoWriter(out, fps=fps) as video:
+        with (
+            rendering.SceneRenderer(
+                model,
+                data,
+                width=width,
+                height=height,
+                camera=camera,
+                whisker_scale=whisker_scale,
+                multisamples=multisamples,
+            ) as renderer,
+            rendering.VideoWriter(out, fps=fps) as video,
+        ):
             messages = _raw_messages(bag, topics)
             pending = next(messages, None)
             while frame_index < total:
@@ -330,8 +374,10 @@ def render_bag(bag_path: str | Path, *, output: str | Path | None = None, fps: f
                         joint_names = names
                         pairs = [(i, joint_index[n]) for i, n in enumerate(names) if n in joint_index]
                         if not pairs:
-                            raise BagError(f'{bag.path}: no joint of {joints_topic} is in the rebuilt '
-                                           f'{scene.rig} model (names {names[:3]}...)')
+                            raise BagError(
+                                f'{bag.path}: no joint of {joints_topic} is in the rebuilt '
+                                f'{scene.rig} model (names {names[:3]}...)'
+                            )
                         columns = np.array([i for i, _ in pairs], dtype=np.intp)
                         qpos_addr = np.array([a for _, a in pairs], dtype=np.intp)
                     data.qpos[qpos_addr] = np.asarray(msg.position, dtype=float)[columns]
@@ -341,13 +387,19 @@ def render_bag(bag_path: str | Path, *, output: str | Path | None = None, fps: f
                 renderer.update_kinematics()
                 frame = renderer.render()
                 if captions:
-                    shown = percept[1] if percept is not None and \
-                        t_frame - percept[0] <= PERCEPT_SHOWN_S * NS_PER_S else None
+                    shown = (
+                        percept[1]
+                        if percept is not None and t_frame - percept[0] <= PERCEPT_SHOWN_S * NS_PER_S
+                        else None
+                    )
                     frame = _draw_caption(frame, _caption((t_frame - times[0]) / NS_PER_S, scene, shown))
                 video.append(frame)
                 if frame_index in keep:
-                    result.stills.append(rendering.write_png(
-                        stills_dir / f'{out.stem}_t{(t_frame - times[0]) / NS_PER_S:07.2f}s.png', frame))
+                    result.stills.append(
+                        rendering.write_png(
+                            stills_dir / f'{out.stem}_t{(t_frame - times[0]) / NS_PER_S:07.2f}s.png', frame
+                        )
+                    )
                 frame_index += 1
                 if progress is not None:
                     progress(frame_index, total)
@@ -379,12 +431,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--fps', type=float, default=15.0, help='frames per second of sim time (15)')
     parser.add_argument('--width', type=int, default=640)
     parser.add_argument('--height', type=int, default=360)
-    parser.add_argument('--camera', default=None,
-                        help='camera of the rig (g1_side, g1_overview, g1_whiskers, stage_overview, stage_top)')
+    parser.add_argument(
+        '--camera',
+        default=None,
+        help='camera of the rig (g1_side, g1_overview, g1_whiskers, stage_overview, stage_top)',
+    )
     parser.add_argument('--start', type=float, default=0.0, help='[s] from the first joint state')
     parser.add_argument('--duration', type=float, default=None, help='[s] of sim time (default: to the end)')
     parser.add_argument('--stills', type=int, default=4, help='PNG frames to write beside the video (4)')
-    parser.add_argument('--object', dest='object_name', default=None, help='object of the scene (default: the bag\'s)')
+    parser.add_argument('--object', dest='object_name', default=None, help="object of the scene (default: the bag's)")
     parser.add_argument('--no-captions', action='store_true', help='no time/percept caption')
     parser.add_argument('--multisamples', type=int, default=0, help='anti-aliasing samples per pixel (0)')
     args = parser.parse_args(argv)
@@ -393,16 +448,28 @@ def main(argv: list[str] | None = None) -> int:
         print(f'render_bag: no video: {why}', file=sys.stderr)
         return 1
     try:
-        result = render_bag(args.bag, output=args.output, fps=args.fps, width=args.width, height=args.height,
-                            camera=args.camera, stills=args.stills, start_s=args.start,
-                            duration_s=args.duration, object_name=args.object_name,
-                            captions=not args.no_captions, multisamples=args.multisamples,
-                            progress=print_progress())
+        result = render_bag(
+            args.bag,
+            output=args.output,
+            fps=args.fps,
+            width=args.width,
+            height=args.height,
+            camera=args.camera,
+            stills=args.stills,
+            start_s=args.start,
+            duration_s=args.duration,
+            object_name=args.object_name,
+            captions=not args.no_captions,
+            multisamples=args.multisamples,
+            progress=print_progress(),
+        )
     except (BagError, ValueError) as exc:
         print(f'render_bag: {exc}', file=sys.stderr)
         return 2 if isinstance(exc, ValueError) else 1
-    print(f'[render_bag] {result.video}: {result.frames} frames, {result.sim_seconds:.1f} s of sim time, '
-          f'rendered in {result.wall_seconds:.1f} s ({result.scene.describe() if result.scene else ""})')
+    print(
+        f'[render_bag] {result.video}: {result.frames} frames, {result.sim_seconds:.1f} s of sim time, '
+        f'rendered in {result.wall_seconds:.1f} s ({result.scene.describe() if result.scene else ""})'
+    )
     for still in result.stills:
         print(f'[render_bag] still {still}')
     return 0

@@ -56,11 +56,16 @@ def summarise(summary: dict) -> list[str]:
         placed = [abs(p['position_mm'] - p['true_position_mm']) for p in scored if 'true_position_mm' in p]
         if placed:
             lines.append(f'mean position error {sum(placed) / len(placed):.1f} mm of the class centre')
-        continuous = [abs(p['position_mean_mm'] - p['true_position_mm']) for p in scored
-                      if 'true_position_mm' in p and p.get('position_mean_mm') is not None]
+        continuous = [
+            abs(p['position_mean_mm'] - p['true_position_mm'])
+            for p in scored
+            if 'true_position_mm' in p and p.get('position_mean_mm') is not None
+        ]
         if continuous:
-            lines.append(f'mean position error {sum(continuous) / len(continuous):.1f} mm of the continuous '
-                         'estimate (posterior mean)')
+            lines.append(
+                f'mean position error {sum(continuous) / len(continuous):.1f} mm of the continuous '
+                'estimate (posterior mean)'
+            )
         whisks = sum(p['whisks_used'] for p in decided) / len(decided)
         lines.append(f'mean reaction time {whisks:.1f} whisks')
     return lines
@@ -69,22 +74,26 @@ def summarise(summary: dict) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--object', default='hemicylinder_50', help='object under the sweep')
-    parser.add_argument('--rtf', type=float, default=None,
-                        help='real-time factor (<= 0: as fast as possible; default: config/demo.yaml)')
+    parser.add_argument(
+        '--rtf',
+        type=float,
+        default=None,
+        help='real-time factor (<= 0: as fast as possible; default: config/demo.yaml)',
+    )
     parser.add_argument('--model', type=Path, default=None, help='histogram model file (.npz)')
     parser.add_argument('--threshold', type=float, default=None, help='free-response posterior threshold')
     parser.add_argument('--out', type=Path, default=None, help='bag directory to create')
     parser.add_argument('--timeout', type=float, default=170.0, help='wall-clock limit of the run [s]')
     parser.add_argument('--no-video', action='store_true', help='do not render the run as a video')
-    parser.add_argument('--video-fps', type=float, default=VIDEO_FPS,
-                        help=f'video frames per second of sim time ({VIDEO_FPS:g})')
+    parser.add_argument(
+        '--video-fps', type=float, default=VIDEO_FPS, help=f'video frames per second of sim time ({VIDEO_FPS:g})'
+    )
     args = parser.parse_args(argv)
 
     root = repository_root()
     model = (args.model or reference_model_path()).resolve()
     if not model.is_file():
-        print(f'demo: model file not found: {model} (train one with `experiment lepora2012`)',
-              file=sys.stderr)
+        print(f'demo: model file not found: {model} (train one with `experiment lepora2012`)', file=sys.stderr)
         return 2
     stamp = dt.datetime.now(dt.timezone.utc).strftime('%Y%m%d-%H%M%S')
     bag = (args.out or root / 'bags' / 'demo' / f'demo_{stamp}').resolve()
@@ -99,8 +108,10 @@ def main(argv: list[str] | None = None) -> int:
     overrides = {
         'sim': {'object': args.object, **({} if args.rtf is None else {'real_time_factor': args.rtf})},
         'decision': decision,
-        'recorder': {'output': str(bag),
-                     'custom_data': json.dumps({'job': 'demo', 'object': args.object, 'model': str(model)})},
+        'recorder': {
+            'output': str(bag),
+            'custom_data': json.dumps({'job': 'demo', 'object': args.object, 'model': str(model)}),
+        },
         'sweep': {'summary_path': str(summary_path)},
     }
     print(f'[demo] G1 head sweeping over {args.object}, whisking at 2 Hz; model {model.name}', flush=True)
@@ -113,8 +124,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f'[demo] the sweep did not finish within {args.timeout:.0f} s of wall time', file=sys.stderr)
         return 1
     if not summary_path.is_file():
-        print(f'[demo] the sweep node wrote no summary ({summary_path}); see the node logs above',
-              file=sys.stderr)
+        print(f'[demo] the sweep node wrote no summary ({summary_path}); see the node logs above', file=sys.stderr)
         return 1
     summary = json.loads(summary_path.read_text())
     print('[demo] ---------------------------------------------------------------')
@@ -147,16 +157,21 @@ def render_video(bag: Path, *, fps: float) -> int:
     if not ok:
         print(f'[demo] no video: {why}')
         return 0
-    print(f'[demo] rendering the video ({fps:g} frames per simulated second, {VIDEO_SIZE[0]}x{VIDEO_SIZE[1]}) ...',
-          flush=True)
+    print(
+        f'[demo] rendering the video ({fps:g} frames per simulated second, {VIDEO_SIZE[0]}x{VIDEO_SIZE[1]}) ...',
+        flush=True,
+    )
     try:
-        result = bag_video.render_bag(bag, fps=fps, width=VIDEO_SIZE[0], height=VIDEO_SIZE[1],
-                                      progress=bag_video.print_progress('[demo] video'))
+        result = bag_video.render_bag(
+            bag, fps=fps, width=VIDEO_SIZE[0], height=VIDEO_SIZE[1], progress=bag_video.print_progress('[demo] video')
+        )
     except (BagError, RuntimeError, ValueError) as exc:
         print(f'[demo] the video could not be rendered: {exc}', file=sys.stderr)
         return 1
-    print(f'[demo] video:    {result.video} ({result.frames} frames of {result.sim_seconds:.0f} s, '
-          f'rendered in {result.wall_seconds:.0f} s)')
+    print(
+        f'[demo] video:    {result.video} ({result.frames} frames of {result.sim_seconds:.0f} s, '
+        f'rendered in {result.wall_seconds:.0f} s)'
+    )
     if result.stills:
         print(f'[demo] stills:   {result.stills[0].parent}/ ({len(result.stills)} PNG)')
     return 0

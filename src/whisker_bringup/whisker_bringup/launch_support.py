@@ -38,8 +38,10 @@ def generate_graph_launch_description(graph_name: str):
     for spec in with_viewer(graph).nodes:
         is_viewer = spec == VIEWER_NODE and VIEWER_NODE not in graph.nodes
         # One of each pair runs: with or without the user's extra parameters file.
-        for condition_, parameters in ((condition('==', is_viewer), [str(graph.params_file)]),
-                                       (condition('!=', is_viewer), [str(graph.params_file), extra_params])):
+        for condition_, parameters in (
+            (condition('==', is_viewer), [str(graph.params_file)]),
+            (condition('!=', is_viewer), [str(graph.params_file), extra_params]),
+        ):
             nodes.append(
                 Node(
                     package=spec.package,
@@ -52,11 +54,17 @@ def generate_graph_launch_description(graph_name: str):
                     condition=condition_,
                 )
             )
-    return LaunchDescription([
-        DeclareLaunchArgument('params_file', default_value='',
-                              description='extra parameters file applied after the graph\'s own'),
-        DeclareLaunchArgument('namespace', default_value='', description='namespace for every node'),
-        DeclareLaunchArgument('viewer', default_value='false',
-                              description='true: also the Foxglove viewer bridge (ws://127.0.0.1:8765)'),
-        GroupAction([PushRosNamespace(LaunchConfiguration('namespace')), *nodes]),
-    ])
+    return LaunchDescription(
+        [
+            DeclareLaunchArgument(
+                'params_file', default_value='', description="extra parameters file applied after the graph's own"
+            ),
+            DeclareLaunchArgument('namespace', default_value='', description='namespace for every node'),
+            DeclareLaunchArgument(
+                'viewer',
+                default_value='false',
+                description='true: also the Foxglove viewer bridge (ws://127.0.0.1:8765)',
+            ),
+            GroupAction([PushRosNamespace(LaunchConfiguration('namespace')), *nodes]),
+        ]
+    )

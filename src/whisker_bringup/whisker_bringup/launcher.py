@@ -64,8 +64,13 @@ def param_argument(key: str, value: Any) -> str:
 def node_command(
     spec: NodeSpec, params_files: Sequence[Path], overrides: dict[str, Any], extra_ros_args: Sequence[str]
 ) -> list[str]:
-    cmd = [str(executable_path(spec.package, spec.executable)), *spec.arguments, '--ros-args',
-           '-r', f'__node:={spec.name}']
+    cmd = [
+        str(executable_path(spec.package, spec.executable)),
+        *spec.arguments,
+        '--ros-args',
+        '-r',
+        f'__node:={spec.name}',
+    ]
     for path in params_files:
         cmd += ['--params-file', str(path)]
     for key, value in overrides.items():
@@ -80,8 +85,14 @@ class RunningNode:
         self.spec = spec
         self.cmd = cmd
         self.process = subprocess.Popen(
-            cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-            env=child_environment(), start_new_session=True, text=True, bufsize=1,
+            cmd,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            env=child_environment(),
+            start_new_session=True,
+            text=True,
+            bufsize=1,
         )
         self.lines: list[str] = []
         self._thread = threading.Thread(target=self._pump, args=(out, lock), daemon=True)
@@ -123,7 +134,7 @@ class Launcher:
         viewer: bool = False,
     ) -> None:
         self.graph = load_graph(graph) if isinstance(graph, str) else graph
-        if viewer:                       # the Foxglove viewer bridge beside the graph's nodes
+        if viewer:  # the Foxglove viewer bridge beside the graph's nodes
             self.graph = with_viewer(self.graph)
         self.params_files = [self.graph.params_file, *params_files]
         self.overrides = overrides or {}
@@ -205,24 +216,40 @@ class Launcher:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    end_with_launcher()              # started by a harness: end with it, stopping the graph
+    end_with_launcher()  # started by a harness: end with it, stopping the graph
     parser = argparse.ArgumentParser(description='Start a node graph of config/graphs.yaml as processes.')
     parser.add_argument('graph', help=f'graph name ({", ".join(available_graphs())})')
-    parser.add_argument('--params-file', action='append', type=Path, default=[],
-                        help='extra parameters file(s), applied after the graph\'s own')
-    parser.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
-                        help='override one parameter of one node')
+    parser.add_argument(
+        '--params-file',
+        action='append',
+        type=Path,
+        default=[],
+        help="extra parameters file(s), applied after the graph's own",
+    )
+    parser.add_argument(
+        '--set', action='append', default=[], metavar='NODE.PARAM=VALUE', help='override one parameter of one node'
+    )
     parser.add_argument('--duration', type=float, default=None, help='stop after this many wall seconds')
-    parser.add_argument('--only', action='append', default=None, metavar='NODE',
-                        help='start only these nodes of the graph')
-    parser.add_argument('--viewer', action='store_true',
-                        help='also start the Foxglove viewer bridge (viewer_bridge, ws://127.0.0.1:8765)')
+    parser.add_argument(
+        '--only', action='append', default=None, metavar='NODE', help='start only these nodes of the graph'
+    )
+    parser.add_argument(
+        '--viewer',
+        action='store_true',
+        help='also start the Foxglove viewer bridge (viewer_bridge, ws://127.0.0.1:8765)',
+    )
     args, ros_args = parser.parse_known_args(argv)
     if ros_args and ros_args[0] == '--ros-args':
         ros_args = ros_args[1:]
     try:
-        launcher = Launcher(args.graph, params_files=args.params_file, overrides=parse_overrides(args.set),
-                            ros_args=ros_args, only=args.only, viewer=args.viewer)
+        launcher = Launcher(
+            args.graph,
+            params_files=args.params_file,
+            overrides=parse_overrides(args.set),
+            ros_args=ros_args,
+            only=args.only,
+            viewer=args.viewer,
+        )
     except (KeyError, ValueError, FileNotFoundError) as exc:
         print(f'launcher: {exc}', file=sys.stderr)
         return 2
@@ -236,8 +263,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     code = 0
     with launcher:
-        launcher._say(f'started {len(launcher.nodes)} nodes of graph {launcher.graph.name!r}: '
-                      + ', '.join(n.spec.name for n in launcher.nodes))
+        launcher._say(
+            f'started {len(launcher.nodes)} nodes of graph {launcher.graph.name!r}: '
+            + ', '.join(n.spec.name for n in launcher.nodes)
+        )
         deadline = None if args.duration is None else time.monotonic() + args.duration
         while not stop.is_set():
             remaining = None if deadline is None else max(0.0, deadline - time.monotonic())

@@ -56,8 +56,7 @@ class PlayerConfigError(ConfigurationError):
 class PlaybackClock:
     """Maps wall (monotonic) time to bag time at a rate; pausable. ROS-free and thread-safe."""
 
-    def __init__(self, bag_time_ns: int, *, rate: float, paused: bool = False,
-                 monotonic: Any = time.monotonic) -> None:
+    def __init__(self, bag_time_ns: int, *, rate: float, paused: bool = False, monotonic: Any = time.monotonic) -> None:
         self._rate = rate
         self._now = monotonic
         self._lock = threading.Lock()
@@ -112,8 +111,7 @@ class Player(ManagedNode):
         p = declare_parameters(self, PACKAGE, 'player')
         path = bag_path or p['bag']
         if not path:
-            raise PlayerConfigError(
-                'no bag given: pass the bag directory as the first argument or -p bag:=<dir>')
+            raise PlayerConfigError('no bag given: pass the bag directory as the first argument or -p bag:=<dir>')
         try:
             self.bag = open_bag(path)
         except (BagError, FileNotFoundError, ValueError) as exc:
@@ -122,8 +120,10 @@ class Player(ManagedNode):
         selects = TopicSelection.from_parameters(names, p['regex'], p['exclude_regex'], include_hidden=True)
         self.topics = [t for t in self.bag.metadata.topics if selects(t.name)]
         if not self.topics:
-            raise PlayerConfigError(f'{self.bag.path}: no recorded topic matches {selects.describe()} '
-                                    f'(recorded: {[t.name for t in self.bag.metadata.topics]})')
+            raise PlayerConfigError(
+                f'{self.bag.path}: no recorded topic matches {selects.describe()} '
+                f'(recorded: {[t.name for t in self.bag.metadata.topics]})'
+            )
         self._rate = float(p['rate'])
         self._loop = bool(p['loop'])
         self._offset_ns = int(float(p['start_offset_s']) * 1e9)
@@ -144,8 +144,10 @@ class Player(ManagedNode):
             try:
                 msg_type = message_class(topic.type)
             except (ImportError, ValueError) as exc:
-                raise PlayerConfigError(f'player: cannot load the type {topic.type} of {topic.name}: {exc} '
-                                        '(exclude the topic with exclude_regex)') from None
+                raise PlayerConfigError(
+                    f'player: cannot load the type {topic.type} of {topic.name}: {exc} '
+                    '(exclude the topic with exclude_regex)'
+                ) from None
             self._replay_pubs[topic.name] = self.create_publisher(msg_type, topic.name, qos)
         self._clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, CLOCK) if self._make_clock else None
         self._last_clock = -1
@@ -166,13 +168,13 @@ class Player(ManagedNode):
             f'playing {self.bag.path} ({self.bag.metadata.message_count} messages, '
             f'{self.bag.metadata.duration_ns / 1e9:.3f} s): {[t.name for t in self.topics]} '
             f'at rate {self._rate}'
-            f'{", looping" if self._loop else ""}{", paused" if self.clock.paused else ""}')
+            f'{", looping" if self._loop else ""}{", paused" if self.clock.paused else ""}'
+        )
 
     def _other_clock_publishers(self) -> list:
         """The /clock publishers of other nodes (this node's own publisher excluded)."""
         own = (self.get_name(), self.get_namespace())
-        return [e for e in self.get_publishers_info_by_topic(CLOCK_TOPIC)
-                if (e.node_name, e.node_namespace) != own]
+        return [e for e in self.get_publishers_info_by_topic(CLOCK_TOPIC) if (e.node_name, e.node_namespace) != own]
 
     def _watch_other_clock(self) -> None:
         """During playback: stop (exit code 2) as soon as another node publishes /clock."""
@@ -180,9 +182,11 @@ class Player(ManagedNode):
         if others and not self.exit_request.is_set:
             nodes = sorted({f'{e.node_namespace.rstrip("/")}/{e.node_name}' for e in others})
             self.stop()
-            self.request_exit(EXIT_CONFIGURATION,
-                              f'another node publishes {CLOCK_TOPIC} ({", ".join(nodes)}) during replay: stopped '
-                              '(the simulator must not run during replay; allow_other_clock:=true to play anyway)')
+            self.request_exit(
+                EXIT_CONFIGURATION,
+                f'another node publishes {CLOCK_TOPIC} ({", ".join(nodes)}) during replay: stopped '
+                '(the simulator must not run during replay; allow_other_clock:=true to play anyway)',
+            )
 
     def _refuse_other_clock(self, check_s: float) -> None:
         deadline = time.monotonic() + check_s
@@ -195,11 +199,18 @@ class Player(ManagedNode):
                     time.sleep(0.1)
                     others = self._other_clock_publishers() or others
                     unnamed = any(e.node_name.startswith('_NODE_') for e in others)
-                nodes = sorted({'a node not yet named' if e.node_name.startswith('_NODE_')
-                                else f'{e.node_namespace.rstrip("/")}/{e.node_name}' for e in others})
+                nodes = sorted(
+                    {
+                        'a node not yet named'
+                        if e.node_name.startswith('_NODE_')
+                        else f'{e.node_namespace.rstrip("/")}/{e.node_name}'
+                        for e in others
+                    }
+                )
                 raise PlayerConfigError(
                     f'another node publishes {CLOCK_TOPIC} ({", ".join(nodes)}): stop it (the simulator must '
-                    f'not run during replay) or set allow_other_clock:=true')
+                    f'not run during replay) or set allow_other_clock:=true'
+                )
             if time.monotonic() >= deadline:
                 return
             time.sleep(0.1)
@@ -281,9 +292,14 @@ class Player(ManagedNode):
             if self._stop.is_set():
                 return
             unacked = self._wait_for_acknowledgements()
-            self.get_logger().info(f'played {self.published} messages in {time.monotonic() - started:.3f} s'
-                                   + (f'; not acknowledged by every subscriber within {self._ack_timeout:g} s: '
-                                      f'{unacked}' if unacked else ''))
+            self.get_logger().info(
+                f'played {self.published} messages in {time.monotonic() - started:.3f} s'
+                + (
+                    f'; not acknowledged by every subscriber within {self._ack_timeout:g} s: {unacked}'
+                    if unacked
+                    else ''
+                )
+            )
             if self.exit_when_done:
                 self.request_exit(reason='the bag has been played')
         except Exception as exc:  # noqa: BLE001 - ends the run with exit code 1

@@ -84,7 +84,8 @@ class Recorder(ManagedNode):
         names = [expand_topic_name(n, self.get_name(), self.get_namespace()) for n in p['topics'] if n]
         try:
             self.selects = TopicSelection.from_parameters(
-                names, p['regex'], p['exclude_regex'], include_hidden=bool(p['include_hidden_topics']))
+                names, p['regex'], p['exclude_regex'], include_hidden=bool(p['include_hidden_topics'])
+            )
         except ValueError as exc:
             raise RecorderConfigError(str(exc)) from exc
         custom = parse_custom_data(p['custom_data'])
@@ -122,7 +123,8 @@ class Recorder(ManagedNode):
                 self.create_subscription(SessionVariability, p['variability_topic'], self._on_variability, LATCHED)
             self.get_logger().info(
                 f'recording {self.selects.describe()} to {self.bag_path}'
-                f'{" in sim time" if self._sim_time else ""}{" (paused)" if self._paused else ""}')
+                f'{" in sim time" if self._sim_time else ""}{" (paused)" if self._paused else ""}'
+            )
             self._discover()
         except BaseException:
             self.close()
@@ -153,12 +155,15 @@ class Recorder(ManagedNode):
         reliable = all(q['reliability'] == 'reliable' for q in offered)
         latched = all(q['durability'] == 'transient_local' for q in offered)
         qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST, depth=SENSOR_STREAM_DEPTH,
+            history=HistoryPolicy.KEEP_LAST,
+            depth=SENSOR_STREAM_DEPTH,
             reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
         )
         topic_id = self._writer.add_topic(
-            topic, type_name, offered_qos_profiles=offered,
+            topic,
+            type_name,
+            offered_qos_profiles=offered,
             type_description_hash=next(iter(hashes)) if len(hashes) == 1 else None,
         )
         callback = self._make_callback(topic_id)
@@ -242,13 +247,25 @@ class Recorder(ManagedNode):
         if w.failed:
             level, message = ERROR, f'stopped: {w.error}'
         elif free is not None and free < 64 * 2**20:
-            level, message = WARN, f'{free / 2**20:.1f} MiB free on the bag\'s disk'
+            level, message = WARN, f"{free / 2**20:.1f} MiB free on the bag's disk"
         else:
             level, message = OK, 'paused' if self._paused else 'recording'
-        return [Report('recorder: bag', level, message, {
-            'bag': str(self.bag_path), 'topics': len(self._recorded), 'messages_written': w.messages_written,
-            'messages_dropped': w.messages_dropped, 'lag_s': self._lag_s,
-            'free_bytes': -1 if free is None else free, 'held_before_clock': len(self._pending)})]
+        return [
+            Report(
+                'recorder: bag',
+                level,
+                message,
+                {
+                    'bag': str(self.bag_path),
+                    'topics': len(self._recorded),
+                    'messages_written': w.messages_written,
+                    'messages_dropped': w.messages_dropped,
+                    'lag_s': self._lag_s,
+                    'free_bytes': -1 if free is None else free,
+                    'held_before_clock': len(self._pending),
+                },
+            )
+        ]
 
     def _on_variability(self, msg: SessionVariability) -> None:
         """Store the session's draws as custom data (the latest wins; written to the bag at once)."""
@@ -261,7 +278,8 @@ class Recorder(ManagedNode):
             return
         self.get_logger().info(
             f'custom_data {VARIABILITY_KEY}: profile {msg.profile!r}, rig {msg.rig!r}, robot seed {msg.robot_seed}, '
-            f'session seed {msg.session_seed} ({len(msg.draws_json)} characters of draws)')
+            f'session seed {msg.session_seed} ({len(msg.draws_json)} characters of draws)'
+        )
 
     def _on_flush_timer(self) -> None:
         if self._closed:
@@ -309,8 +327,11 @@ class Recorder(ManagedNode):
         except DiskFullError as exc:
             self.get_logger().error(str(exc))
             return
-        print(f'[recorder] closed {self.bag_path}: {meta.message_count} messages on '
-              f'{len(meta.topics)} topics in {len(meta.files)} file(s)', flush=True)
+        print(
+            f'[recorder] closed {self.bag_path}: {meta.message_count} messages on '
+            f'{len(meta.topics)} topics in {len(meta.files)} file(s)',
+            flush=True,
+        )
 
 
 def main(args: list[str] | None = None) -> int:

@@ -34,11 +34,16 @@ def describe_percept(msg: Percept, truth: GroundTruth | None, displacement: floa
     if msg.is_null:
         text = f'percept #{msg.decision_index}: null decision after {msg.whisks_used} whisks'
     else:
-        where = (f'position {msg.position_mean * 1e3:.1f} +/- {msg.position_std * 1e3:.1f} mm'
-                 if math.isfinite(msg.position_mean) else f'position {msg.position * 1e3:.1f} mm')
+        where = (
+            f'position {msg.position_mean * 1e3:.1f} +/- {msg.position_std * 1e3:.1f} mm'
+            if math.isfinite(msg.position_mean)
+            else f'position {msg.position * 1e3:.1f} mm'
+        )
         shape_p = f', p(shape)={msg.shape_probability:.2f}' if math.isfinite(msg.shape_probability) else ''
-        text = (f'percept #{msg.decision_index}: shape {msg.shape_diameter * 1e3:.0f} mm{shape_p}, '
-                f'{where}, p={msg.probability:.2f}, {msg.whisks_used} whisks')
+        text = (
+            f'percept #{msg.decision_index}: shape {msg.shape_diameter * 1e3:.0f} mm{shape_p}, '
+            f'{where}, p={msg.probability:.2f}, {msg.whisks_used} whisks'
+        )
     if truth is not None:
         text += f'  (truth: {truth.object_diameter * 1e3:.0f} mm'
         text += f', position {displacement * 1e3:.1f} mm)' if displacement is not None else ')'
@@ -106,7 +111,8 @@ class SweepNode(ManagedNode):
             self.sweep_started_at = self.now_s()
             self.get_logger().info(
                 f'at the start of the sweep; sweeping {np.linalg.norm(self.end_point - self.start_point) * 1e3:.0f}'
-                f' mm at {self.sweep_speed * 1e3:.1f} mm/s')
+                f' mm at {self.sweep_speed * 1e3:.1f} mm/s'
+            )
             self.command(self.end_point, self.sweep_speed)
         elif self.phase == 'sweep' and np.linalg.norm(here - self.end_point) < self.tolerance:
             self.phase = 'linger'
@@ -122,13 +128,16 @@ class SweepNode(ManagedNode):
         displacement = self.displacement()
         self.get_logger().info(describe_percept(msg, self.truth, displacement))
         entry = {
-            'decision_index': msg.decision_index, 'is_null': msg.is_null, 'class_name': msg.class_name,
+            'decision_index': msg.decision_index,
+            'is_null': msg.is_null,
+            'class_name': msg.class_name,
             'shape_diameter_mm': None if msg.is_null else round(msg.shape_diameter * 1e3, 3),
             'position_mm': None if msg.is_null else round(msg.position * 1e3, 3),
             'probability': None if msg.is_null or math.isnan(msg.probability) else msg.probability,
             'whisks_used': msg.whisks_used,
             # the continuous estimate (posterior mean and spread of the position) and the shape marginal
-            'position_mean_mm': _mm(msg.position_mean), 'position_std_mm': _mm(msg.position_std),
+            'position_mean_mm': _mm(msg.position_mean),
+            'position_std_mm': _mm(msg.position_std),
             'shape_probability': None if not math.isfinite(msg.shape_probability) else msg.shape_probability,
             'method': msg.method,
         }
@@ -144,8 +153,11 @@ class SweepNode(ManagedNode):
         if self.finished:
             return
         self.finished = True
-        summary = {'percepts': self.percepts, 'decisions': len(self.percepts),
-                   'null_decisions': sum(p['is_null'] for p in self.percepts)}
+        summary = {
+            'percepts': self.percepts,
+            'decisions': len(self.percepts),
+            'null_decisions': sum(p['is_null'] for p in self.percepts),
+        }
         if self.summary_path:
             Path(self.summary_path).parent.mkdir(parents=True, exist_ok=True)
             Path(self.summary_path).write_text(json.dumps(summary, indent=2))

@@ -45,8 +45,11 @@ HALL_SCHEMA: dict[str, Any] = {
     'title': 'whisker Hall output, decimated for viewing',
     'type': 'object',
     'properties': {
-        'timestamp': {'type': 'object', 'description': 'simulation time of the first sample of the block',
-                      'properties': {'sec': {'type': 'integer'}, 'nsec': {'type': 'integer'}}},
+        'timestamp': {
+            'type': 'object',
+            'description': 'simulation time of the first sample of the block',
+            'properties': {'sec': {'type': 'integer'}, 'nsec': {'type': 'integer'}},
+        },
         'first_sample_index': {'type': 'integer', 'description': 'index of the first 1 kHz sample of the block'},
         'samples': {'type': 'integer', 'description': 'samples in the block'},
         'whiskers': {
@@ -54,8 +57,7 @@ HALL_SCHEMA: dict[str, Any] = {
             'description': 'per whisker name: block mean and envelope of the Hall output [V]',
             'additionalProperties': {
                 'type': 'object',
-                'properties': {key: {'type': 'number'} for key in
-                               ('x', 'y', 'x_min', 'x_max', 'y_min', 'y_max')},
+                'properties': {key: {'type': 'number'} for key in ('x', 'y', 'x_min', 'x_max', 'y_min', 'y_max')},
             },
         },
     },
@@ -96,10 +98,10 @@ def stamp_leads(definition: str) -> bool:
     """
     for line in definition.splitlines():
         if line.startswith('=' * 10):
-            break                                               # the dependencies' texts
+            break  # the dependencies' texts
         parts = line.split('#', 1)[0].split(None, 1)
         if len(parts) < 2 or _CONSTANT.match(parts[1]):
-            continue                                            # empty, a comment or a constant
+            continue  # empty, a comment or a constant
         return parts[0] in _STAMP_TYPES
     return False
 
@@ -124,7 +126,7 @@ class RateLimiter:
         if self.period_ns == 0:
             return True
         if self._last is not None and t_ns < self._last:
-            self._next = None                               # time went back: start again
+            self._next = None  # time went back: start again
         if self._next is not None and t_ns < self._next:
             return False
         self._last = t_ns
@@ -184,29 +186,39 @@ class HallDecimator:
         self._low: np.ndarray | None = None
         self._high: np.ndarray | None = None
 
-    def add(self, hall: np.ndarray, *, first_sample_index: int, stamp_ns: int,
-            sample_period_ns: int) -> list[HallBlock]:
+    def add(
+        self, hall: np.ndarray, *, first_sample_index: int, stamp_ns: int, sample_period_ns: int
+    ) -> list[HallBlock]:
         """Take one message's samples ``hall`` (n, W, 2), the first of index ``first_sample_index``
         stamped ``stamp_ns``; the blocks completed by them."""
         hall = np.asarray(hall, dtype=np.float64)
         n = int(hall.shape[0])
         if n == 0:
             return []
-        if self._next_index is not None and (first_sample_index != self._next_index
-                                             or (self._sum is not None and self._sum.shape != hall.shape[1:])):
+        if self._next_index is not None and (
+            first_sample_index != self._next_index or (self._sum is not None and self._sum.shape != hall.shape[1:])
+        ):
             self._drop()
         self._next_index = first_sample_index + n
-        if n == self.block and first_sample_index % n == 0:       # one message, one whole block
+        if n == self.block and first_sample_index % n == 0:  # one message, one whole block
             self._drop()
-            return [HallBlock(stamp_ns=stamp_ns, first_sample_index=first_sample_index, samples=n,
-                              mean=hall.mean(axis=0), low=hall.min(axis=0), high=hall.max(axis=0))]
+            return [
+                HallBlock(
+                    stamp_ns=stamp_ns,
+                    first_sample_index=first_sample_index,
+                    samples=n,
+                    mean=hall.mean(axis=0),
+                    low=hall.min(axis=0),
+                    high=hall.max(axis=0),
+                )
+            ]
         out = []
         i = 0
         while i < n:
             index = first_sample_index + i
             block_id, offset = divmod(index, self.block)
             take = min(n - i, self.block - offset)
-            part = hall[i:i + take]
+            part = hall[i : i + take]
             if offset == 0:
                 self._start(block_id, stamp_ns + i * sample_period_ns, part)
             elif self._id == block_id and self._count == offset:
@@ -215,11 +227,18 @@ class HallDecimator:
                 np.maximum(self._high, part.max(axis=0), out=self._high)
                 self._count += take
             else:
-                self._drop()                         # joined mid-block: wait for the next one
+                self._drop()  # joined mid-block: wait for the next one
             if self._id == block_id and self._count == self.block:
-                out.append(HallBlock(stamp_ns=self._stamp, first_sample_index=block_id * self.block,
-                                     samples=self.block, mean=self._sum / self.block,
-                                     low=self._low.copy(), high=self._high.copy()))
+                out.append(
+                    HallBlock(
+                        stamp_ns=self._stamp,
+                        first_sample_index=block_id * self.block,
+                        samples=self.block,
+                        mean=self._sum / self.block,
+                        low=self._low.copy(),
+                        high=self._high.copy(),
+                    )
+                )
                 self._drop()
             i += take
         return out
@@ -239,8 +258,10 @@ _HALL_FIELDS = ('x', 'y', 'x_min', 'x_max', 'y_min', 'y_max')
 @lru_cache(maxsize=16)
 def _hall_template(whisker_names: tuple[str, ...]) -> str:
     """The %-template of :func:`hall_json` for these whiskers (names escaped once)."""
-    whiskers = ','.join(json.dumps(name).replace('%', '%%') + ':{' + ','.join(f'"{k}":%.7g' for k in _HALL_FIELDS) + '}'
-                        for name in whisker_names)
+    whiskers = ','.join(
+        json.dumps(name).replace('%', '%%') + ':{' + ','.join(f'"{k}":%.7g' for k in _HALL_FIELDS) + '}'
+        for name in whisker_names
+    )
     return '{"timestamp":{"sec":%d,"nsec":%d},"first_sample_index":%d,"samples":%d,"whiskers":{' + whiskers + '}}'
 
 
@@ -252,17 +273,30 @@ def hall_json(block: HallBlock, whisker_names: Sequence[str]) -> str:
     every contact transient. Formatted from a template: it is built hundreds of times a second."""
     sec, nsec = divmod(int(block.stamp_ns), NS_PER_S)
     # Per whisker: mean x, mean y, low x, high x, low y, high y (the template's order).
-    rows = [(m[0], m[1], lo[0], hi[0], lo[1], hi[1])
-            for m, lo, hi in zip(block.mean.tolist(), block.low.tolist(), block.high.tolist())]
+    rows = [
+        (m[0], m[1], lo[0], hi[0], lo[1], hi[1])
+        for m, lo, hi in zip(block.mean.tolist(), block.low.tolist(), block.high.tolist())
+    ]
     values = [v for row in rows for v in row]
     if all(map(math.isfinite, values)):
-        return _hall_template(tuple(whisker_names)) % (sec, nsec, int(block.first_sample_index), int(block.samples),
-                                                       *values)
-    return json.dumps({                                      # JSON has no NaN: null
-        'timestamp': {'sec': sec, 'nsec': nsec}, 'first_sample_index': int(block.first_sample_index),
-        'samples': int(block.samples),
-        'whiskers': {str(name): {k: (v if math.isfinite(v) else None) for k, v in zip(_HALL_FIELDS, row)}
-                     for name, row in zip(whisker_names, rows)}})
+        return _hall_template(tuple(whisker_names)) % (
+            sec,
+            nsec,
+            int(block.first_sample_index),
+            int(block.samples),
+            *values,
+        )
+    return json.dumps(
+        {  # JSON has no NaN: null
+            'timestamp': {'sec': sec, 'nsec': nsec},
+            'first_sample_index': int(block.first_sample_index),
+            'samples': int(block.samples),
+            'whiskers': {
+                str(name): {k: (v if math.isfinite(v) else None) for k, v in zip(_HALL_FIELDS, row)}
+                for name, row in zip(whisker_names, rows)
+            },
+        }
+    )
 
 
 @dataclass(frozen=True)
@@ -301,9 +335,9 @@ class DeflectionReader:
             raise ValueError(f'not a WhiskerDeflection: {len(view)} bytes')
         order = '<' if view[1] & 1 else '>'
         sec, nanosec, frame_len = struct.unpack_from(order + 'iII', view, 4)
-        start = _pad(16 + frame_len, 4)                      # whisker_names: count, then the strings
+        start = _pad(16 + frame_len, 4)  # whisker_names: count, then the strings
         key = self._names_key
-        if key is not None and key[0] == start and view[start:start + len(key[1])] == key[1]:
+        if key is not None and key[0] == start and view[start : start + len(key[1])] == key[1]:
             pos = start + len(key[1])
         else:
             (count,) = struct.unpack_from(order + 'I', view, start)
@@ -311,7 +345,7 @@ class DeflectionReader:
             for _ in range(count):
                 pos = _pad(pos, 4)
                 (length,) = struct.unpack_from(order + 'I', view, pos)
-                names.append(bytes(view[pos + 4:pos + 4 + length]).rstrip(b'\0').decode())
+                names.append(bytes(view[pos + 4 : pos + 4 + length]).rstrip(b'\0').decode())
                 pos += 4 + length
             self._names, self._names_key = tuple(names), (start, bytes(view[start:pos]))
         pos = _pad(pos, 8)
@@ -325,13 +359,19 @@ class DeflectionReader:
         (count_y,) = struct.unpack_from(order + 'I', view, pos)
         y = np.frombuffer(view, dtype=dtype, count=count_y, offset=pos + 4)
         if count_x != n * w or count_y != n * w:
-            raise ValueError(f'WhiskerDeflection with {n} samples of {w} whiskers has {count_x} x '
-                             f'and {count_y} y values')
+            raise ValueError(
+                f'WhiskerDeflection with {n} samples of {w} whiskers has {count_x} x and {count_y} y values'
+            )
         hall = np.empty((n, w, 2), dtype=np.float32)
         hall[:, :, 0] = x.reshape(n, w)
         hall[:, :, 1] = y.reshape(n, w)
-        return DeflectionSamples(stamp_ns=sec * NS_PER_S + nanosec, whisker_names=self._names, sample_period=period,
-                                 first_sample_index=first, hall=hall)
+        return DeflectionSamples(
+            stamp_ns=sec * NS_PER_S + nanosec,
+            whisker_names=self._names,
+            sample_period=period,
+            first_sample_index=first,
+            hall=hall,
+        )
 
 
 # ----------------------------------------------------------------------------- the scene
@@ -387,7 +427,7 @@ class MarkerLike(Protocol):
 
 
 Vec3 = tuple[float, float, float]
-Quat = tuple[float, float, float, float]          # x, y, z, w
+Quat = tuple[float, float, float, float]  # x, y, z, w
 Rgba = tuple[float, float, float, float]
 
 
@@ -448,9 +488,7 @@ def rotate(q: Quat, v: Vec3) -> Vec3:
     x, y, z, w = q
     # t = 2 q_vec x v; v' = v + w t + q_vec x t
     tx, ty, tz = 2.0 * (y * v[2] - z * v[1]), 2.0 * (z * v[0] - x * v[2]), 2.0 * (x * v[1] - y * v[0])
-    return (v[0] + w * tx + (y * tz - z * ty),
-            v[1] + w * ty + (z * tx - x * tz),
-            v[2] + w * tz + (x * ty - y * tx))
+    return (v[0] + w * tx + (y * tz - z * ty), v[1] + w * ty + (z * tx - x * tz), v[2] + w * tz + (x * ty - y * tx))
 
 
 _SHAPES = {CUBE: 'cube', SPHERE: 'sphere', CYLINDER: 'cylinder'}
@@ -524,12 +562,18 @@ class SceneConverter:
             if primitives is None:
                 self.skipped[marker.type] = self.skipped.get(marker.type, 0) + 1
                 continue
-            entities[key] = Entity(id=key, frame_id=marker.header.frame_id, stamp_ns=stamp,
-                                   frame_locked=bool(marker.frame_locked), primitives=primitives)
+            entities[key] = Entity(
+                id=key,
+                frame_id=marker.header.frame_id,
+                stamp_ns=stamp,
+                frame_locked=bool(marker.frame_locked),
+                primitives=primitives,
+            )
         if newest is None:
             return None
-        return SceneUpdateData(stamp_ns=newest, entities=tuple(entities.values()),
-                               deletions=tuple(deletions), delete_all=delete_all)
+        return SceneUpdateData(
+            stamp_ns=newest, entities=tuple(entities.values()), deletions=tuple(deletions), delete_all=delete_all
+        )
 
 
 def foxglove_scene_update(update: SceneUpdateData) -> Any:
@@ -541,9 +585,10 @@ def foxglove_scene_update(update: SceneUpdateData) -> Any:
         return fm.Timestamp(sec, nsec)
 
     def pose(p: Primitive) -> Any:
-        return fm.Pose(position=fm.Vector3(x=p.position[0], y=p.position[1], z=p.position[2]),
-                       orientation=fm.Quaternion(x=p.orientation[0], y=p.orientation[1],
-                                                 z=p.orientation[2], w=p.orientation[3]))
+        return fm.Pose(
+            position=fm.Vector3(x=p.position[0], y=p.position[1], z=p.position[2]),
+            orientation=fm.Quaternion(x=p.orientation[0], y=p.orientation[1], z=p.orientation[2], w=p.orientation[3]),
+        )
 
     def colour(c: Rgba) -> Any:
         return fm.Color(r=c[0], g=c[1], b=c[2], a=c[3])
@@ -553,8 +598,14 @@ def foxglove_scene_update(update: SceneUpdateData) -> Any:
 
     entities = []
     for entity in update.entities:
-        prims: dict[str, list[Any]] = {'cubes': [], 'spheres': [], 'cylinders': [], 'lines': [],
-                                       'triangles': [], 'texts': []}
+        prims: dict[str, list[Any]] = {
+            'cubes': [],
+            'spheres': [],
+            'cylinders': [],
+            'lines': [],
+            'triangles': [],
+            'texts': [],
+        }
         for p in entity.primitives:
             size = fm.Vector3(x=p.size[0], y=p.size[1], z=p.size[2])
             if p.kind == 'cube':
@@ -562,30 +613,63 @@ def foxglove_scene_update(update: SceneUpdateData) -> Any:
             elif p.kind == 'sphere':
                 prims['spheres'].append(fm.SpherePrimitive(pose=pose(p), size=size, color=colour(p.color)))
             elif p.kind == 'cylinder':
-                prims['cylinders'].append(fm.CylinderPrimitive(pose=pose(p), size=size, bottom_scale=1.0,
-                                                               top_scale=1.0, color=colour(p.color)))
+                prims['cylinders'].append(
+                    fm.CylinderPrimitive(
+                        pose=pose(p), size=size, bottom_scale=1.0, top_scale=1.0, color=colour(p.color)
+                    )
+                )
             elif p.kind in ('line_strip', 'line_list'):
                 line_types = fm.LinePrimitiveLineType
                 kind = line_types.LineStrip if p.kind == 'line_strip' else line_types.LineList
-                prims['lines'].append(fm.LinePrimitive(
-                    type=kind, pose=pose(p), thickness=p.size[0], scale_invariant=False, points=points(p),
-                    color=colour(p.color), colors=[colour(c) for c in p.colors] or None))
+                prims['lines'].append(
+                    fm.LinePrimitive(
+                        type=kind,
+                        pose=pose(p),
+                        thickness=p.size[0],
+                        scale_invariant=False,
+                        points=points(p),
+                        color=colour(p.color),
+                        colors=[colour(c) for c in p.colors] or None,
+                    )
+                )
             elif p.kind == 'triangles':
-                prims['triangles'].append(fm.TriangleListPrimitive(
-                    pose=pose(p), points=points(p), color=colour(p.color),
-                    colors=[colour(c) for c in p.colors] or None))
+                prims['triangles'].append(
+                    fm.TriangleListPrimitive(
+                        pose=pose(p),
+                        points=points(p),
+                        color=colour(p.color),
+                        colors=[colour(c) for c in p.colors] or None,
+                    )
+                )
             elif p.kind == 'text':
-                prims['texts'].append(fm.TextPrimitive(pose=pose(p), billboard=True, font_size=p.size[2],
-                                                       scale_invariant=False, color=colour(p.color), text=p.text))
-        entities.append(fm.SceneEntity(timestamp=timestamp(entity.stamp_ns), frame_id=entity.frame_id,
-                                       id=entity.id, frame_locked=entity.frame_locked, **prims))
+                prims['texts'].append(
+                    fm.TextPrimitive(
+                        pose=pose(p),
+                        billboard=True,
+                        font_size=p.size[2],
+                        scale_invariant=False,
+                        color=colour(p.color),
+                        text=p.text,
+                    )
+                )
+        entities.append(
+            fm.SceneEntity(
+                timestamp=timestamp(entity.stamp_ns),
+                frame_id=entity.frame_id,
+                id=entity.id,
+                frame_locked=entity.frame_locked,
+                **prims,
+            )
+        )
     deletions = []
     if update.delete_all:
-        deletions.append(fm.SceneEntityDeletion(timestamp=timestamp(update.stamp_ns),
-                                                type=fm.SceneEntityDeletionType.All))
-    deletions += [fm.SceneEntityDeletion(timestamp=timestamp(update.stamp_ns),
-                                         type=fm.SceneEntityDeletionType.MatchingId, id=key)
-                  for key in update.deletions]
+        deletions.append(
+            fm.SceneEntityDeletion(timestamp=timestamp(update.stamp_ns), type=fm.SceneEntityDeletionType.All)
+        )
+    deletions += [
+        fm.SceneEntityDeletion(timestamp=timestamp(update.stamp_ns), type=fm.SceneEntityDeletionType.MatchingId, id=key)
+        for key in update.deletions
+    ]
     return fm.SceneUpdate(deletions=deletions, entities=entities)
 
 
@@ -604,8 +688,9 @@ def start_server(*, host: str, port: int, name: str, time_capability: bool = Tru
     if not 0 <= int(port) <= 65535:
         raise ViewerConfigError(f'port {port} is out of range: must be 0 (any free port) or 1..65535')
     try:
-        return foxglove.start_server(name=name, host=host, port=int(port),
-                                     capabilities=[Capability.Time] if time_capability else [])
+        return foxglove.start_server(
+            name=name, host=host, port=int(port), capabilities=[Capability.Time] if time_capability else []
+        )
     except (RuntimeError, OSError, OverflowError) as exc:
         raise ViewerConfigError(server_error_message(host, int(port), exc)) from None
 
@@ -614,8 +699,10 @@ def server_error_message(host: str, port: int, exc: BaseException) -> str:
     """One sentence for a failure to listen on ``host:port``."""
     text = str(exc).removeprefix('FoxgloveError: ').strip()
     if 'in use' in text.lower() or 'os error 98' in text:
-        return (f'cannot serve on {host}:{port}: the port is in use (another viewer_bridge or Foxglove '
-                f'server?); stop it or choose another port (-p port:=N)')
+        return (
+            f'cannot serve on {host}:{port}: the port is in use (another viewer_bridge or Foxglove '
+            f'server?); stop it or choose another port (-p port:=N)'
+        )
     if 'os error 99' in text or 'cannot assign' in text.lower():
         return f'cannot serve on {host}:{port}: {host} is not an address of this machine'
     return f'cannot serve on {host}:{port}: {text}'

@@ -105,7 +105,7 @@ class ViewerBridgeNode(ManagedNode):
         p = declare_parameters(self, PACKAGE, 'viewer_bridge')
         self._deflection_rate = float(p['deflection_rate'])
         self._state_rate = float(p['state_rate'])
-        self._wanted: dict[str, bool] = {}          # resolved forwarded topic -> rate-limited
+        self._wanted: dict[str, bool] = {}  # resolved forwarded topic -> rate-limited
         for name in topic_list(list(p['topics'])):
             self._wanted[self.resolve_topic_name(name)] = False
         for name in topic_list(list(p['state_topics'])):
@@ -124,24 +124,46 @@ class ViewerBridgeNode(ManagedNode):
         except ViewerConfigError as exc:
             raise ConfigurationError(str(exc)) from None
         # The subscriptions' node: never spun (see the module docstring); names come resolved.
-        self._taker = rclpy.create_node(f'_{self.get_name()}_taker', namespace=self.get_namespace(),
-                                        context=self.context, use_global_arguments=False, enable_rosout=False,
-                                        start_parameter_services=False)
+        self._taker = rclpy.create_node(
+            f'_{self.get_name()}_taker',
+            namespace=self.get_namespace(),
+            context=self.context,
+            use_global_arguments=False,
+            enable_rosout=False,
+            start_parameter_services=False,
+        )
         if p['scene_topic']:
             self._scene_channel = SceneUpdateChannel(self.resolve_topic_name('viewer/scene'))
-            self._add_route(Route(self._scene_channel, self.resolve_topic_name(str(p['scene_topic'])), MarkerArray,
-                                  False, lambda: LATCHED, self._on_markers))
+            self._add_route(
+                Route(
+                    self._scene_channel,
+                    self.resolve_topic_name(str(p['scene_topic'])),
+                    MarkerArray,
+                    False,
+                    lambda: LATCHED,
+                    self._on_markers,
+                )
+            )
         if p['deflection_topic']:
             self._hall_channel = foxglove.Channel(self.resolve_topic_name('viewer/hall'), schema=HALL_SCHEMA)
-            self._add_route(Route(self._hall_channel, self.resolve_topic_name(str(p['deflection_topic'])),
-                                  WhiskerDeflection, True, lambda: VIEWER, self._on_deflection))
+            self._add_route(
+                Route(
+                    self._hall_channel,
+                    self.resolve_topic_name(str(p['deflection_topic'])),
+                    WhiskerDeflection,
+                    True,
+                    lambda: VIEWER,
+                    self._on_deflection,
+                )
+            )
         self._takes = 0
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(TAKE_S, self._take, clock=steady)
         self.create_timer(float(p['discovery_period_s']), self._discover, clock=steady)
         self.get_logger().info(
             f'Foxglove WebSocket server on ws://{p["host"]}:{self._server.port} (Foxglove: Open connection '
-            f'-> ws://localhost:{self._server.port}); channels follow the viewers\' subscriptions')
+            f"-> ws://localhost:{self._server.port}); channels follow the viewers' subscriptions"
+        )
 
     # -- channels and subscriptions ---------------------------------------------------------
 
@@ -170,8 +192,16 @@ class ViewerBridgeNode(ManagedNode):
             channel = foxglove.Channel(topic, schema=schema, message_encoding='cdr')
             limiter = RateLimiter(self._state_rate if self._wanted[topic] else 0.0)
             self._limiters.append(limiter)
-            self._add_route(Route(channel, topic, msg_type, True, lambda topic=topic: self._qos_of(topic),
-                                  self._forwarder(channel, limiter, stamp_leads(definition))))
+            self._add_route(
+                Route(
+                    channel,
+                    topic,
+                    msg_type,
+                    True,
+                    lambda topic=topic: self._qos_of(topic),
+                    self._forwarder(channel, limiter, stamp_leads(definition)),
+                )
+            )
 
     def _qos_of(self, topic: str) -> Any:
         """Transient-local where every publisher latches (a viewer then gets the last state), else VIEWER."""
@@ -185,8 +215,9 @@ class ViewerBridgeNode(ManagedNode):
         for route in self._routes.values():
             watched = route.channel.has_sinks()
             if watched and route.subscription is None:
-                route.subscription = self._taker.create_subscription(route.msg_type, route.source, _unused,
-                                                                     route.qos(), raw=route.raw)
+                route.subscription = self._taker.create_subscription(
+                    route.msg_type, route.source, _unused, route.qos(), raw=route.raw
+                )
                 self.get_logger().info(f'a viewer subscribed to {route.channel.topic()}: taking {route.source}')
             elif not watched and route.subscription is not None:
                 self._taker.destroy_subscription(route.subscription)
@@ -225,8 +256,10 @@ class ViewerBridgeNode(ManagedNode):
         """Keep the newest simulation time; a jump back is a new run and a new viewer session."""
         latest = self._latest_ns
         if latest is not None and t_ns < latest - TIME_BACK_NS:
-            self.get_logger().info(f'simulation time went back from {latest * 1e-9:.3f} s to '
-                                   f'{t_ns * 1e-9:.3f} s: new session for the viewers')
+            self.get_logger().info(
+                f'simulation time went back from {latest * 1e-9:.3f} s to '
+                f'{t_ns * 1e-9:.3f} s: new session for the viewers'
+            )
             self._server.clear_session()
             if self._decimator is not None:
                 self._decimator.reset()
@@ -241,8 +274,9 @@ class ViewerBridgeNode(ManagedNode):
     def _on_markers(self, msg: MarkerArray) -> None:
         update = self._scene.update(msg.markers)
         for kind in self._scene.skipped:
-            self._warn_once(f'marker type {kind}', f'markers of type {kind} have no Foxglove counterpart here; '
-                                                   'not shown')
+            self._warn_once(
+                f'marker type {kind}', f'markers of type {kind} have no Foxglove counterpart here; not shown'
+            )
         if update is None:
             return
         self._saw(update.stamp_ns)
@@ -263,8 +297,12 @@ class ViewerBridgeNode(ManagedNode):
                 self._warn_once('sample_period', f'{msg.sample_period!r} s sample period: {exc}')
                 return
             self._decimator, self._decimator_key = HallDecimator(block), key
-        for block in self._decimator.add(msg.hall, first_sample_index=msg.first_sample_index, stamp_ns=msg.stamp_ns,
-                                         sample_period_ns=round(msg.sample_period * 1e9)):
+        for block in self._decimator.add(
+            msg.hall,
+            first_sample_index=msg.first_sample_index,
+            stamp_ns=msg.stamp_ns,
+            sample_period_ns=round(msg.sample_period * 1e9),
+        ):
             self._hall_channel.log(hall_json(block, msg.whisker_names), log_time=block.stamp_ns)
 
     def _forwarder(self, channel: Any, limiter: RateLimiter, stamped: bool) -> Callable[[bytes], None]:

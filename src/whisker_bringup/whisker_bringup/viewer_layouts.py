@@ -34,39 +34,81 @@ SCENE = '/viewer/scene'
 HALL = '/viewer/hall'
 
 
-def three_d(topics: dict[str, dict[str, Any]], *, target: tuple[float, float, float], distance: float,
-            phi: float = 55.0, theta: float = 40.0) -> dict[str, Any]:
+def three_d(
+    topics: dict[str, dict[str, Any]],
+    *,
+    target: tuple[float, float, float],
+    distance: float,
+    phi: float = 55.0,
+    theta: float = 40.0,
+) -> dict[str, Any]:
     """A 3D panel in the ``world`` frame looking at ``target`` [m] from ``distance`` [m]."""
     return {
-        'cameraState': {'perspective': True, 'distance': distance, 'phi': phi, 'thetaOffset': theta,
-                        'targetOffset': list(target), 'target': [0, 0, 0], 'targetOrientation': [0, 0, 0, 1],
-                        'fovy': 45, 'near': 0.001, 'far': 50},
+        'cameraState': {
+            'perspective': True,
+            'distance': distance,
+            'phi': phi,
+            'thetaOffset': theta,
+            'targetOffset': list(target),
+            'target': [0, 0, 0],
+            'targetOrientation': [0, 0, 0, 1],
+            'fovy': 45,
+            'near': 0.001,
+            'far': 50,
+        },
         'followMode': 'follow-none',
         'followTf': 'world',
         'scene': {'enableStats': False, 'transforms': {'visible': False}},
         'transforms': {},
         'topics': {topic: {'visible': True, **settings} for topic, settings in topics.items()},
-        'layers': {'grid': {'visible': True, 'frameLocked': True, 'label': 'Grid (1 cm)', 'instanceId': 'grid',
-                            'layerId': 'foxglove.Grid', 'frameId': 'world', 'size': 0.4, 'divisions': 40,
-                            'lineWidth': 1, 'color': '#248eff40', 'position': [0, 0, 0], 'rotation': [0, 0, 0],
-                            'order': 1}},
-        'publish': {'type': 'point', 'poseTopic': '/move_base_simple/goal', 'pointTopic': '/clicked_point',
-                    'poseEstimateTopic': '/initialpose', 'poseEstimateXDeviation': 0.5,
-                    'poseEstimateYDeviation': 0.5, 'poseEstimateThetaDeviation': 0.26179939},
+        'layers': {
+            'grid': {
+                'visible': True,
+                'frameLocked': True,
+                'label': 'Grid (1 cm)',
+                'instanceId': 'grid',
+                'layerId': 'foxglove.Grid',
+                'frameId': 'world',
+                'size': 0.4,
+                'divisions': 40,
+                'lineWidth': 1,
+                'color': '#248eff40',
+                'position': [0, 0, 0],
+                'rotation': [0, 0, 0],
+                'order': 1,
+            }
+        },
+        'publish': {
+            'type': 'point',
+            'poseTopic': '/move_base_simple/goal',
+            'pointTopic': '/clicked_point',
+            'poseEstimateTopic': '/initialpose',
+            'poseEstimateXDeviation': 0.5,
+            'poseEstimateYDeviation': 0.5,
+            'poseEstimateThetaDeviation': 0.26179939,
+        },
         'imageMode': {},
     }
 
 
-def plot(title: str, series: list[tuple[str, str]], *, x_axis: str = 'timestamp',
-         window_s: float | None = 10.0) -> dict[str, Any]:
+def plot(
+    title: str, series: list[tuple[str, str]], *, x_axis: str = 'timestamp', window_s: float | None = 10.0
+) -> dict[str, Any]:
     """A Plot panel of ``(message path, label)`` series against log time (the simulation time)
     or, with ``x_axis='index'``, the newest message's array against its index."""
     config: dict[str, Any] = {
         'title': title,
-        'paths': [{'value': path, 'label': label, 'enabled': True, 'timestampMethod': 'receiveTime'}
-                  for path, label in series],
-        'showXAxisLabels': True, 'showYAxisLabels': True, 'showLegend': True, 'legendDisplay': 'floating',
-        'showPlotValuesInLegend': False, 'isSynced': True, 'xAxisVal': x_axis, 'sidebarDimension': 240,
+        'paths': [
+            {'value': path, 'label': label, 'enabled': True, 'timestampMethod': 'receiveTime'} for path, label in series
+        ],
+        'showXAxisLabels': True,
+        'showYAxisLabels': True,
+        'showLegend': True,
+        'legendDisplay': 'floating',
+        'showPlotValuesInLegend': False,
+        'isSynced': True,
+        'xAxisVal': x_axis,
+        'sidebarDimension': 240,
     }
     if window_s is not None and x_axis == 'timestamp':
         config['followingViewWidth'] = window_s
@@ -75,8 +117,14 @@ def plot(title: str, series: list[tuple[str, str]], *, x_axis: str = 'timestamp'
 
 def raw(topic_path: str) -> dict[str, Any]:
     """A Raw Messages panel of the newest message on ``topic_path``."""
-    return {'topicPath': topic_path, 'diffTopicPath': '', 'diffMethod': 'custom', 'diffEnabled': False,
-            'showFullMessageForDiff': False, 'expansion': 'all'}
+    return {
+        'topicPath': topic_path,
+        'diffTopicPath': '',
+        'diffMethod': 'custom',
+        'diffEnabled': False,
+        'showFullMessageForDiff': False,
+        'expansion': 'all',
+    }
 
 
 def split(direction: str, first: Any, second: Any, percent: float = 50.0) -> dict[str, Any]:
@@ -85,13 +133,19 @@ def split(direction: str, first: Any, second: Any, percent: float = 50.0) -> dic
 
 def layout_file(panels: dict[str, dict[str, Any]], tree: Any) -> dict[str, Any]:
     """A Foxglove layout file: every panel's configuration by id, and the panel tree."""
+
     def ids(node: Any) -> set[str]:
         return {node} if isinstance(node, str) else ids(node['first']) | ids(node['second'])
 
     if ids(tree) != set(panels):
         raise ValueError(f'layout tree {sorted(ids(tree))} and panels {sorted(panels)} differ')
-    return {'configById': panels, 'globalVariables': {}, 'userNodes': {}, 'playbackConfig': {'speed': 1.0},
-            'layout': tree}
+    return {
+        'configById': panels,
+        'globalVariables': {},
+        'userNodes': {},
+        'playbackConfig': {'speed': 1.0},
+        'layout': tree,
+    }
 
 
 def live_demo() -> dict[str, Any]:
@@ -99,18 +153,32 @@ def live_demo() -> dict[str, Any]:
         '3D!scene': three_d({SCENE: {}}, target=(-0.11, 0.0, 0.1), distance=0.45),
         'Plot!hall_x': plot('Hall x [V] (block mean)', [(f'{HALL}.whiskers.{w}.x', f'{w} x') for w in G1_WHISKERS]),
         'Plot!hall_y': plot('Hall y [V] (block mean)', [(f'{HALL}.whiskers.{w}.y', f'{w} y') for w in G1_WHISKERS]),
-        'Plot!posterior': plot('Posterior over percept classes (class index)',
-                               [('/perception/posterior.probabilities', 'posterior')], x_axis='index'),
-        'Plot!percept': plot('Percepts', [('/perception/percept.position_mean', 'position [m]'),
-                                          ('/perception/percept.shape_probability', 'shape probability')],
-                             window_s=60.0),
+        'Plot!posterior': plot(
+            'Posterior over percept classes (class index)',
+            [('/perception/posterior.probabilities', 'posterior')],
+            x_axis='index',
+        ),
+        'Plot!percept': plot(
+            'Percepts',
+            [
+                ('/perception/percept.position_mean', 'position [m]'),
+                ('/perception/percept.shape_probability', 'shape probability'),
+            ],
+            window_s=60.0,
+        ),
         'RawMessages!percept': raw('/perception/percept'),
     }
-    tree = split('row', '3D!scene',
-                 split('column', split('column', 'Plot!hall_x', 'Plot!hall_y'),
-                       split('row', split('column', 'Plot!posterior', 'Plot!percept'), 'RawMessages!percept',
-                             60.0), 55.0),
-                 55.0)
+    tree = split(
+        'row',
+        '3D!scene',
+        split(
+            'column',
+            split('column', 'Plot!hall_x', 'Plot!hall_y'),
+            split('row', split('column', 'Plot!posterior', 'Plot!percept'), 'RawMessages!percept', 60.0),
+            55.0,
+        ),
+        55.0,
+    )
     return layout_file(panels, tree)
 
 
@@ -118,22 +186,44 @@ def live_stage() -> dict[str, Any]:
     w = STAGE_WHISKER
     panels = {
         '3D!scene': three_d({SCENE: {}}, target=(-0.02, 0.1, 0.06), distance=0.35, phi=40.0, theta=-30.0),
-        'Plot!hall': plot(f'Hall {w} [V]: block mean and envelope',
-                          [(f'{HALL}.whiskers.{w}.x', 'x'), (f'{HALL}.whiskers.{w}.x_min', 'x min'),
-                           (f'{HALL}.whiskers.{w}.x_max', 'x max'), (f'{HALL}.whiskers.{w}.y', 'y'),
-                           (f'{HALL}.whiskers.{w}.y_min', 'y min'), (f'{HALL}.whiskers.{w}.y_max', 'y max')]),
-        'Plot!stage': plot('Stage and pole [m]', [('/xy_stage/state.x', 'stage x'), ('/xy_stage/state.y', 'stage y'),
-                                                  ('/sim/ground_truth.pole_radial_distance', 'radial distance')],
-                           window_s=30.0),
-        'Plot!contact': plot('Contacts (mi/contact) [V]', [('/mi/contact.magnitude', 'onset magnitude'),
-                                                           ('/mi/contact.peak_magnitude', 'peak')], window_s=30.0),
+        'Plot!hall': plot(
+            f'Hall {w} [V]: block mean and envelope',
+            [
+                (f'{HALL}.whiskers.{w}.x', 'x'),
+                (f'{HALL}.whiskers.{w}.x_min', 'x min'),
+                (f'{HALL}.whiskers.{w}.x_max', 'x max'),
+                (f'{HALL}.whiskers.{w}.y', 'y'),
+                (f'{HALL}.whiskers.{w}.y_min', 'y min'),
+                (f'{HALL}.whiskers.{w}.y_max', 'y max'),
+            ],
+        ),
+        'Plot!stage': plot(
+            'Stage and pole [m]',
+            [
+                ('/xy_stage/state.x', 'stage x'),
+                ('/xy_stage/state.y', 'stage y'),
+                ('/sim/ground_truth.pole_radial_distance', 'radial distance'),
+            ],
+            window_s=30.0,
+        ),
+        'Plot!contact': plot(
+            'Contacts (mi/contact) [V]',
+            [('/mi/contact.magnitude', 'onset magnitude'), ('/mi/contact.peak_magnitude', 'peak')],
+            window_s=30.0,
+        ),
         'RawMessages!contact_percept': raw('/perception/contact_percept'),
     }
-    tree = split('row', '3D!scene',
-                 split('column', 'Plot!hall',
-                       split('column', 'Plot!stage', split('row', 'Plot!contact', 'RawMessages!contact_percept')),
-                       45.0),
-                 50.0)
+    tree = split(
+        'row',
+        '3D!scene',
+        split(
+            'column',
+            'Plot!hall',
+            split('column', 'Plot!stage', split('row', 'Plot!contact', 'RawMessages!contact_percept')),
+            45.0,
+        ),
+        50.0,
+    )
     return layout_file(panels, tree)
 
 
@@ -141,21 +231,35 @@ def bag() -> dict[str, Any]:
     # WhiskerDeflection arrays are sample-major: hall_x[w] is whisker w's first sample of a message.
     panels = {
         '3D!scene': three_d({'/whiskers/markers': {}}, target=(-0.11, 0.0, 0.1), distance=0.45),
-        'Plot!hall_x': plot('Hall x [V] (first sample of each message)',
-                            [(f'/whiskers/deflection.hall_x[{i}]', f'{w} x') for i, w in enumerate(G1_WHISKERS)]),
-        'Plot!hall_y': plot('Hall y [V] (first sample of each message)',
-                            [(f'/whiskers/deflection.hall_y[{i}]', f'{w} y') for i, w in enumerate(G1_WHISKERS)]),
-        'Plot!head': plot('Head position [m]', [('/arm/pose.pose.position.x', 'x'), ('/arm/pose.pose.position.z', 'z')],
-                          window_s=None),
-        'Plot!posterior': plot('Posterior over percept classes (class index)',
-                               [('/perception/posterior.probabilities', 'posterior')], x_axis='index'),
+        'Plot!hall_x': plot(
+            'Hall x [V] (first sample of each message)',
+            [(f'/whiskers/deflection.hall_x[{i}]', f'{w} x') for i, w in enumerate(G1_WHISKERS)],
+        ),
+        'Plot!hall_y': plot(
+            'Hall y [V] (first sample of each message)',
+            [(f'/whiskers/deflection.hall_y[{i}]', f'{w} y') for i, w in enumerate(G1_WHISKERS)],
+        ),
+        'Plot!head': plot(
+            'Head position [m]', [('/arm/pose.pose.position.x', 'x'), ('/arm/pose.pose.position.z', 'z')], window_s=None
+        ),
+        'Plot!posterior': plot(
+            'Posterior over percept classes (class index)',
+            [('/perception/posterior.probabilities', 'posterior')],
+            x_axis='index',
+        ),
         'RawMessages!percept': raw('/perception/percept'),
     }
-    tree = split('row', '3D!scene',
-                 split('column', split('column', 'Plot!hall_x', 'Plot!hall_y'),
-                       split('row', split('column', 'Plot!head', 'Plot!posterior'), 'RawMessages!percept', 60.0),
-                       55.0),
-                 45.0)
+    tree = split(
+        'row',
+        '3D!scene',
+        split(
+            'column',
+            split('column', 'Plot!hall_x', 'Plot!hall_y'),
+            split('row', split('column', 'Plot!head', 'Plot!posterior'), 'RawMessages!percept', 60.0),
+            55.0,
+        ),
+        45.0,
+    )
     return layout_file(panels, tree)
 
 
@@ -174,8 +278,13 @@ def source_directory() -> Path:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('directory', nargs='?', type=Path, default=None,
-                        help='where to write the files (default: the package\'s config/foxglove)')
+    parser.add_argument(
+        'directory',
+        nargs='?',
+        type=Path,
+        default=None,
+        help="where to write the files (default: the package's config/foxglove)",
+    )
     parser.add_argument('--check', action='store_true', help='compare instead of writing; exit 1 on a difference')
     args = parser.parse_args(argv)
     directory = args.directory or source_directory()

@@ -16,7 +16,7 @@ from whisker_common.launcher_link import LAUNCHER_PID_VARIABLE, child_environmen
 
 linux_only = pytest.mark.skipif(not sys.platform.startswith('linux'), reason='PR_SET_PDEATHSIG is Linux')
 
-CHILD = '''
+CHILD = """
 import os, signal, sys, time
 from whisker_common.launcher_link import LAUNCHER_PID_VARIABLE, end_with_launcher
 armed = end_with_launcher()
@@ -25,7 +25,7 @@ signal.signal(signal.SIGTERM, lambda *_: (open(sys.argv[1], 'w').write('SIGTERM'
 kept = LAUNCHER_PID_VARIABLE in os.environ
 print('armed' if armed and not kept else f'armed={armed} kept={kept}', flush=True)
 time.sleep(120)
-'''
+"""
 
 
 def _wait_for(path: Path, seconds: float = 20.0) -> str:
@@ -54,7 +54,8 @@ def test_child_gets_sigterm_when_its_launcher_is_killed(tmp_path):
     child_script, launcher_script = tmp_path / 'child.py', tmp_path / 'launcher.py'
     child_script.write_text(CHILD)
     terminated, child_pid_file = tmp_path / 'terminated', tmp_path / 'child.pid'
-    launcher_script.write_text(textwrap.dedent(f'''
+    launcher_script.write_text(
+        textwrap.dedent(f"""
         import subprocess, sys, time
         from whisker_common.launcher_link import child_environment
         child = subprocess.Popen([sys.executable, {str(child_script)!r}, {str(terminated)!r}],
@@ -62,13 +63,14 @@ def test_child_gets_sigterm_when_its_launcher_is_killed(tmp_path):
         line = child.stdout.readline().strip()
         open({str(child_pid_file)!r}, 'w').write(f'{{child.pid}} {{line}}')
         time.sleep(120)
-    '''))
+    """)
+    )
     launcher = subprocess.Popen([sys.executable, str(launcher_script)], env=dict(os.environ))
     try:
         child_pid, state = _wait_for(child_pid_file).split()
         assert state == 'armed'
         assert not terminated.exists()
-        launcher.kill()                                     # no chance to clean up
+        launcher.kill()  # no chance to clean up
         launcher.wait(timeout=10)
         assert _wait_for(terminated) == 'SIGTERM'
     finally:
@@ -78,4 +80,3 @@ def test_child_gets_sigterm_when_its_launcher_is_killed(tmp_path):
                 os.kill(int(child_pid_file.read_text().split()[0]), signal.SIGKILL)
             except ProcessLookupError:
                 pass
-

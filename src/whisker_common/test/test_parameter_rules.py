@@ -18,7 +18,7 @@ NODES = {
 
 @pytest.mark.parametrize(('package', 'node'), [(p, n) for p, nodes in NODES.items() for n in nodes])
 def test_every_default_has_a_rule_it_obeys(package, node):
-    rules = load_rules(package, node)             # raises on a missing/extra rule or a broken default
+    rules = load_rules(package, node)  # raises on a missing/extra rule or a broken default
     assert rules and all(r.description for r in rules.values())
     assert validate_values(rules, {}) == {name: r.default for name, r in rules.items()}
 
@@ -29,11 +29,14 @@ def rule(default, **kwargs) -> ParameterRule:
 
 def test_numbers_are_finite_and_in_range_with_an_optional_zero():
     r = rule(0.0, low=1e-5, high=1e-3, allow_zero=True, unit='s')
-    assert r.validate(0) == 0.0 and isinstance(r.validate(0), float)        # an integer for a float
+    assert r.validate(0) == 0.0 and isinstance(r.validate(0), float)  # an integer for a float
     assert r.validate(2e-4) == 2e-4
     for bad in (math.nan, math.inf, -1.0, 0.01, 'x', True):
-        with pytest.raises(ParameterError, match=r"n: parameter 'p' = .* is not allowed: must be a finite number "
-                                                 r'in \[1e-05, 0.001\] or 0 \[s\]'):
+        with pytest.raises(
+            ParameterError,
+            match=r"n: parameter 'p' = .* is not allowed: must be a finite number "
+            r'in \[1e-05, 0.001\] or 0 \[s\]',
+        ):
             r.validate(bad)
 
 

@@ -46,8 +46,14 @@ def _text(value: object) -> str:
 class DiagnosticsPublisher:
     """Publishes a node's reports on ``/diagnostics`` every ``period`` seconds (0: never)."""
 
-    def __init__(self, node: Node, report: Callable[[], list[Report]], *, period: float,
-                 stamp_ns: Callable[[], int] | None = None) -> None:
+    def __init__(
+        self,
+        node: Node,
+        report: Callable[[], list[Report]],
+        *,
+        period: float,
+        stamp_ns: Callable[[], int] | None = None,
+    ) -> None:
         self._node = node
         self._report = report
         self._stamp_ns = stamp_ns or (lambda: node.get_clock().now().nanoseconds)
@@ -61,7 +67,13 @@ class DiagnosticsPublisher:
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(self._stamp_ns(), 1_000_000_000)
         hardware = self._node.get_fully_qualified_name()
         for r in self._report():
-            msg.status.append(DiagnosticStatus(
-                level=r.level, name=r.name, message=r.message, hardware_id=hardware,
-                values=[KeyValue(key=k, value=_text(v)) for k, v in r.values.items()]))
+            msg.status.append(
+                DiagnosticStatus(
+                    level=r.level,
+                    name=r.name,
+                    message=r.message,
+                    hardware_id=hardware,
+                    values=[KeyValue(key=k, value=_text(v)) for k, v in r.values.items()],
+                )
+            )
         self._pub.publish(msg)

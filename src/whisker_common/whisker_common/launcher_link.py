@@ -49,6 +49,6 @@ def end_with_launcher() -> bool:
     libc = ctypes.CDLL(None, use_errno=True)
     if libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0) != 0:
         return False
-    if os.getppid() != launcher_pid:           # it died before the request was in place
+    if os.getppid() != launcher_pid:  # it died before the request was in place
         os.kill(os.getpid(), signal.SIGTERM)
     return True

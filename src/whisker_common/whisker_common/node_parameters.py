@@ -36,8 +36,9 @@ OnSet = Callable[[dict[str, Any]], str | None]
 
 def descriptor_of(rule: ParameterRule) -> ParameterDescriptor:
     """The ROS descriptor of a rule."""
-    descriptor = ParameterDescriptor(name=rule.name, description=rule.describe(), read_only=rule.read_only,
-                                     dynamic_typing=False)
+    descriptor = ParameterDescriptor(
+        name=rule.name, description=rule.describe(), read_only=rule.read_only, dynamic_typing=False
+    )
     constraints = [f'{rule.allowed()}']
     if rule.note:
         constraints.append(rule.note)
@@ -50,8 +51,7 @@ def descriptor_of(rule: ParameterRule) -> ParameterDescriptor:
     return descriptor
 
 
-def declare_parameters(node: Node, package: str, node_key: str, *,
-                       on_set: OnSet | None = None) -> dict[str, Any]:
+def declare_parameters(node: Node, package: str, node_key: str, *, on_set: OnSet | None = None) -> dict[str, Any]:
     """Declare every parameter of ``node_key`` on ``node``; their values.
 
     ``node_key`` is the node's section in the package's files (its default name: a node renamed

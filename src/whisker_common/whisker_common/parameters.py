@@ -137,8 +137,11 @@ class ParameterRule:
             return value
         if self.kind == 'float' and isinstance(value, int) and not isinstance(value, bool):
             return float(value)
-        if self.kind == 'list[float]' and isinstance(value, (list, tuple)) and all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+        if (
+            self.kind == 'list[float]'
+            and isinstance(value, (list, tuple))
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+        ):
             return [float(v) for v in value]
         return value
 
@@ -195,18 +198,27 @@ class ParameterRule:
 def _rule(node: str, name: str, default: Any, spec: Mapping[str, Any], source: str) -> ParameterRule:
     unknown = set(spec) - _RULE_KEYS
     if unknown:
-        raise ValueError(f'{source}: {node}.{name}: unknown rule keys {sorted(unknown)} '
-                         f'(allowed: {sorted(_RULE_KEYS)})')
+        raise ValueError(
+            f'{source}: {node}.{name}: unknown rule keys {sorted(unknown)} (allowed: {sorted(_RULE_KEYS)})'
+        )
     if 'description' not in spec:
         raise ValueError(f'{source}: {node}.{name}: a rule needs a description')
     low = high = None
     if 'range' in spec:
         low, high = (None if v is None else float(v) for v in spec['range'])
     return ParameterRule(
-        node=node, name=name, default=default, description=str(spec['description']).strip(),
-        unit=str(spec.get('unit', '')), low=low, high=high, choices=tuple(spec.get('choices', ())),
-        read_only=bool(spec.get('read_only', False)), length=spec.get('length'),
-        allow_zero=bool(spec.get('allow_zero', False)), note=str(spec.get('note', '')).strip(),
+        node=node,
+        name=name,
+        default=default,
+        description=str(spec['description']).strip(),
+        unit=str(spec.get('unit', '')),
+        low=low,
+        high=high,
+        choices=tuple(spec.get('choices', ())),
+        read_only=bool(spec.get('read_only', False)),
+        length=spec.get('length'),
+        allow_zero=bool(spec.get('allow_zero', False)),
+        note=str(spec.get('note', '')).strip(),
     )
 
 

@@ -39,8 +39,17 @@ from rclpy.signals import SignalHandlerOptions
 
 from whisker_common.launcher_link import end_with_launcher
 
-__all__ = ['EXIT_CONFIGURATION', 'EXIT_FAILURE', 'EXIT_OK', 'ConfigurationError', 'FatalError', 'ManagedNode',
-           'ShutdownRequest', 'run_node', 'one_line']
+__all__ = [
+    'EXIT_CONFIGURATION',
+    'EXIT_FAILURE',
+    'EXIT_OK',
+    'ConfigurationError',
+    'FatalError',
+    'ManagedNode',
+    'ShutdownRequest',
+    'run_node',
+    'one_line',
+]
 
 EXIT_OK = 0
 EXIT_FAILURE = 1
@@ -127,20 +136,26 @@ class _SignalPolicy:
         if len(self.received) == 1 and not self.cleaning_up:
             self._request.set(EXIT_OK, f'{name} received')
         elif len(self.received) == 2:
-            print(f'[{self._name}] {name} during shutdown: ignored until the cleanup is done', file=sys.stderr,
-                  flush=True)
+            print(
+                f'[{self._name}] {name} during shutdown: ignored until the cleanup is done', file=sys.stderr, flush=True
+            )
 
 
 def _configuration_line(name: str, exc: BaseException) -> None:
     """``[name] error: <message>`` on stderr (the message's own leading ``name:`` dropped)."""
     text = one_line(str(exc))
     if text.startswith(f'{name}: '):
-        text = text[len(name) + 2:]
+        text = text[len(name) + 2 :]
     print(f'[{name}] error: {text}', file=sys.stderr, flush=True)
 
 
-def run_node(make_node: Callable[[], Node], *, name: str, args: list[str] | None = None,
-             executor: Callable[[], Executor] = SingleThreadedExecutor) -> int:
+def run_node(
+    make_node: Callable[[], Node],
+    *,
+    name: str,
+    args: list[str] | None = None,
+    executor: Callable[[], Executor] = SingleThreadedExecutor,
+) -> int:
     """Build the node with ``make_node``, spin it until the run ends; the exit code.
 
     ``name`` labels messages printed before the node exists. ``executor`` makes the executor

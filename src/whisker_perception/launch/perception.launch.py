@@ -1,6 +1,6 @@
 """Start the decision and template_classifier nodes with use_sim_time.
 
-    ros2 launch whisker_perception perception.launch.py model_path:=model.npz template_path:=templates.npz
+ros2 launch whisker_perception perception.launch.py model_path:=model.npz template_path:=templates.npz
 """
 
 from launch import LaunchDescription
@@ -19,16 +19,24 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument('threshold', default_value='0.9'),
     ]
     decision = Node(
-        package='whisker_perception', executable='decision', name='decision', output='screen',
-        parameters=[defaults, {
-            'use_sim_time': True,
-            'model_path': LaunchConfiguration('model_path'),
-            'paradigm': LaunchConfiguration('paradigm'),
-            'threshold': LaunchConfiguration('threshold'),
-        }],
+        package='whisker_perception',
+        executable='decision',
+        name='decision',
+        output='screen',
+        parameters=[
+            defaults,
+            {
+                'use_sim_time': True,
+                'model_path': LaunchConfiguration('model_path'),
+                'paradigm': LaunchConfiguration('paradigm'),
+                'threshold': LaunchConfiguration('threshold'),
+            },
+        ],
     )
     classifier = Node(
-        package='whisker_perception', executable='template_classifier', name='template_classifier',
+        package='whisker_perception',
+        executable='template_classifier',
+        name='template_classifier',
         output='screen',
         parameters=[defaults, {'use_sim_time': True, 'template_path': LaunchConfiguration('template_path')}],
     )

@@ -43,12 +43,15 @@ def test_free_response_threshold_deadline_forced_and_unforced():
     assert no_deadline.check([0.3, 0.7], 10_000) is None
 
 
-@pytest.mark.parametrize('kwargs, message', [
-    ({'paradigm': 'guess'}, 'paradigm must be one of'),
-    ({'threshold': 1.0}, r'threshold must be in \[0, 1\)'),
-    ({'interrogation_whisks': 0}, 'interrogation_whisks must be >= 1'),
-    ({'deadline_whisks': -1}, 'deadline_whisks must be >= 0'),
-])
+@pytest.mark.parametrize(
+    'kwargs, message',
+    [
+        ({'paradigm': 'guess'}, 'paradigm must be one of'),
+        ({'threshold': 1.0}, r'threshold must be in \[0, 1\)'),
+        ({'interrogation_whisks': 0}, 'interrogation_whisks must be >= 1'),
+        ({'deadline_whisks': -1}, 'deadline_whisks must be >= 0'),
+    ],
+)
 def test_invalid_rules_are_rejected_with_reason(kwargs, message):
     with pytest.raises(ValueError, match=message):
         StoppingRule(**kwargs)

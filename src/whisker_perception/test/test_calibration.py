@@ -74,8 +74,9 @@ def test_smoothing_keeps_each_distribution_and_spills_into_the_out_of_range_bins
 def test_cross_session_bandwidth_generalises_to_new_sessions(seed):
     rng = np.random.default_rng(seed)
     whisks, cls, sess, sweep = sessions(rng, [-0.002, 0.0, 0.002])
-    opts = dict(session=sess, sweep=sweep, displacement=np.zeros(len(whisks)), classes=TABLE, whisker_names=['w0'],
-                axes=(0,))
+    opts = dict(
+        session=sess, sweep=sweep, displacement=np.zeros(len(whisks)), classes=TABLE, whisker_names=['w0'], axes=(0,)
+    )
     cal = calibrate(whisks, cls, **opts)
     assert cal.method == 'cross-session' and cal.folds == 3
     assert cal.bandwidth >= 0.002  # the 1 mV histograms of other sessions do not carry over
@@ -93,8 +94,16 @@ def test_cross_session_bandwidth_generalises_to_new_sessions(seed):
 def test_one_session_falls_back_to_the_default_bandwidth_and_a_within_session_temperature():
     rng = np.random.default_rng(0)
     whisks, cls = session(rng, 0.0)
-    cal = calibrate(whisks, cls, session=np.zeros(len(whisks)), sweep=cls, displacement=np.zeros(len(whisks)),
-                    classes=TABLE, whisker_names=['w0'], axes=(0,))
+    cal = calibrate(
+        whisks,
+        cls,
+        session=np.zeros(len(whisks)),
+        sweep=cls,
+        displacement=np.zeros(len(whisks)),
+        classes=TABLE,
+        whisker_names=['w0'],
+        axes=(0,),
+    )
     assert cal.method == 'within-session' and cal.bandwidth == DEFAULT_BANDWIDTH and cal.folds == 2
     assert 0 < cal.temperature <= 1
     assert within_session_folds(np.array([0, 0, 1, 0, 1, 1, 0])).tolist() == [0, 0, 0, 1, 1, 1, 1]
@@ -146,8 +155,9 @@ def test_reliability_table_and_diagram(tmp_path):
 def _model():
     rng = np.random.default_rng(0)
     whisks, cls = session(rng, 0.0, per_class=3)
-    return HistogramModel.fit(whisks, cls, classes=TABLE, whisker_names=['w0'], axes=(0,),
-                              position_axis=(-2.0, 0.0, 0.0)), whisks
+    return HistogramModel.fit(
+        whisks, cls, classes=TABLE, whisker_names=['w0'], axes=(0,), position_axis=(-2.0, 0.0, 0.0)
+    ), whisks
 
 
 def test_format_2_stores_bandwidth_temperature_and_position_axis(tmp_path):
@@ -166,18 +176,34 @@ def test_format_2_stores_bandwidth_temperature_and_position_axis(tmp_path):
 
 
 def _fields(m):
-    return dict(classes=m.classes, whisker_names=m.whisker_names, axes=m.axes, bin_width=m.bin_width, bin_lo=m.bin_lo,
-                prob=m.prob, smoothing=m.smoothing, metadata=m.metadata)
+    return dict(
+        classes=m.classes,
+        whisker_names=m.whisker_names,
+        axes=m.axes,
+        bin_width=m.bin_width,
+        bin_lo=m.bin_lo,
+        prob=m.prob,
+        smoothing=m.smoothing,
+        metadata=m.metadata,
+    )
 
 
 def test_format_1_model_files_still_load(tmp_path):
     model, whisks = _model()
-    header = {'format': 'whisker_perception.histogram_model/1', 'classes': model.classes.to_dict(),
-              'class_names': model.classes.names, 'whisker_names': ['w0'], 'axes': [0], 'bin_width': 0.001,
-              'smoothing': model.smoothing, 'metadata': {'position_bin': 0.005}}
+    header = {
+        'format': 'whisker_perception.histogram_model/1',
+        'classes': model.classes.to_dict(),
+        'class_names': model.classes.names,
+        'whisker_names': ['w0'],
+        'axes': [0],
+        'bin_width': 0.001,
+        'smoothing': model.smoothing,
+        'metadata': {'position_bin': 0.005},
+    }
     path = tmp_path / 'old.npz'
-    np.savez_compressed(path, header=np.array(json.dumps(header)), bin_lo=model.bin_lo,
-                        prob=model.prob.astype(np.float32))
+    np.savez_compressed(
+        path, header=np.array(json.dumps(header)), bin_lo=model.bin_lo, prob=model.prob.astype(np.float32)
+    )
     old = HistogramModel.load(path)
     assert (old.bandwidth, old.temperature, old.position_axis) == (0.0, None, None)
     np.testing.assert_allclose(old.log_likelihood(whisks[0]), model.log_likelihood(whisks[0]), rtol=1e-6)

@@ -17,8 +17,14 @@ def whisk(mv_values):
 def fitted(smoothing=1e-3):
     # class 0: whisks [1,1,2,2] and [1,1,1,1] -> per-whisk P(1)=.5,.1 ... mean P(1)=0.75, P(2)=0.25
     # class 1: whisk [3,3,3,2] -> P(3)=0.75, P(2)=0.25
-    return HistogramModel.fit([whisk([1, 1, 2, 2]), whisk([1, 1, 1, 1]), whisk([3, 3, 3, 2])], [0, 0, 1],
-                              classes=TABLE, whisker_names=['w0'], axes=(0,), smoothing=smoothing)
+    return HistogramModel.fit(
+        [whisk([1, 1, 2, 2]), whisk([1, 1, 1, 1]), whisk([3, 3, 3, 2])],
+        [0, 0, 1],
+        classes=TABLE,
+        whisker_names=['w0'],
+        axes=(0,),
+        smoothing=smoothing,
+    )
 
 
 def test_class_histograms_are_means_of_per_whisk_histograms_with_smoothing():

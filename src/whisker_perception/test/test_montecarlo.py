@@ -22,11 +22,14 @@ def test_class_table_and_sequence_draws():
     assert np.mean(true == 0) == pytest.approx(0.5, abs=0.05)
 
 
-@pytest.mark.parametrize('rule', [
-    StoppingRule(paradigm='interrogation', interrogation_whisks=4),
-    StoppingRule(paradigm='free_response', threshold=0.5, deadline_whisks=6, forced=False),
-    StoppingRule(paradigm='free_response', threshold=0.7, deadline_whisks=6, forced=True),
-])
+@pytest.mark.parametrize(
+    'rule',
+    [
+        StoppingRule(paradigm='interrogation', interrogation_whisks=4),
+        StoppingRule(paradigm='free_response', threshold=0.5, deadline_whisks=6, forced=False),
+        StoppingRule(paradigm='free_response', threshold=0.7, deadline_whisks=6, forced=True),
+    ],
+)
 def test_vectorised_decisions_equal_the_per_sequence_loop(rule):
     rng = np.random.default_rng(3)
     ll, truth = loglik_classes(6, 10, separation=0.5, rng=rng)
@@ -41,8 +44,12 @@ def test_vectorised_decisions_equal_the_per_sequence_loop(rule):
 
 def test_errors_are_distances_between_class_centres_in_mm():
     classes = ClassTable(('s30', 's50'), (0.03, 0.05), (0.0025, 0.0075, 0.0125))
-    dec = mc.Decisions(true_class=np.array([0, 0, 4, 5]), decided=np.array([0, 5, NULL_CLASS, 1]),
-                       whisks=np.array([1, 2, 3, 4]), probability=np.ones(4))
+    dec = mc.Decisions(
+        true_class=np.array([0, 0, 4, 5]),
+        decided=np.array([0, 5, NULL_CLASS, 1]),
+        whisks=np.array([1, 2, 3, 4]),
+        probability=np.ones(4),
+    )
     shape_err, pos_err = mc.errors_mm(dec, classes)
     np.testing.assert_allclose(shape_err[[0, 1, 3]], [0, 20, 20])
     np.testing.assert_allclose(pos_err[[0, 1, 3]], [0, 10, 5])
@@ -61,8 +68,16 @@ def test_synthetic_classes_error_falls_with_whisks_and_threshold_unforced_beats_
     rng = np.random.default_rng(0)
     classes = ClassTable(('a', 'b', 'c'), (0.03, 0.05, 0.07), tuple(0.0025 + 0.005 * i for i in range(8)))
     ll, truth = loglik_classes(len(classes), 20, separation=0.6, rng=rng)
-    res = mc.evaluate_suite(ll, truth, classes, sequences_per_point=1500, max_whisks=20,
-                            thresholds=(0.2, 0.5, 0.8), forced_max_whisks=60, seed=1)
+    res = mc.evaluate_suite(
+        ll,
+        truth,
+        classes,
+        sequences_per_point=1500,
+        max_whisks=20,
+        thresholds=(0.2, 0.5, 0.8),
+        forced_max_whisks=60,
+        seed=1,
+    )
     inter = res['interrogation']['without_replacement']
     err = [p['position_error_mm'] + p['shape_error_mm'] for p in inter]
     assert err[0] > 2 * err[9] and err[9] > err[19]  # falls with whisks
@@ -77,4 +92,4 @@ def test_synthetic_classes_error_falls_with_whisks_and_threshold_unforced_beats_
     assert unforced[2]['null_rate'] > unforced[0]['null_rate']
     assert all(p['null_rate'] == 0 for p in forced)
     assert [p['mean_reaction_whisks'] for p in unforced] == sorted(p['mean_reaction_whisks'] for p in unforced)
-    assert "null_by_class" not in res  # 0.6 is not among the thresholds
+    assert 'null_by_class' not in res  # 0.6 is not among the thresholds

@@ -35,8 +35,11 @@ def test_tracking_model_is_calibrated_across_the_sessions_and_saved_as_format_2(
     assert [s['bandwidth'] for s in cal['scores']] == [0.0, 0.0005, 0.001, 0.002, 0.004, 0.008]
     assert model.position_axis == pytest.approx((1.0, 0.0, 0.0))  # the synthetic head moves along +x
     back = HistogramModel.load(bags['dir'] / 'tracking.npz')
-    assert (back.bandwidth, back.temperature, back.position_axis) == (model.bandwidth, model.temperature,
-                                                                       model.position_axis)
+    assert (back.bandwidth, back.temperature, back.position_axis) == (
+        model.bandwidth,
+        model.temperature,
+        model.position_axis,
+    )
     assert len(back.metadata['sessions']) == 2 and back.metadata['method'] == 'tracking'
     json.dumps(back.metadata)
     # the paper's model of the same bags and classes: no bandwidth, no temperature, the same histograms
@@ -74,8 +77,9 @@ def test_tracking_stream_reports_the_continuous_position_within_a_class_width(ba
 
 def test_online_perception_moves_by_the_head_displacement_on_the_position_axis(bags):
     model = bags['model']
-    online = OnlinePerception(model, StoppingRule(paradigm='interrogation', interrogation_whisks=100),
-                              method='tracking', motion_noise=0.0)
+    online = OnlinePerception(
+        model, StoppingRule(paradigm='interrogation', interrogation_whisks=100), method='tracking', motion_noise=0.0
+    )
     assert online.axis_source == 'model'
     assert online.displacement(None) == 0.0
     assert online.displacement([0.1, 0.0, 0.0]) == 0.0  # first position seen
@@ -84,8 +88,12 @@ def test_online_perception_moves_by_the_head_displacement_on_the_position_axis(b
     assert src == 'model' and vec.tolist() == [1.0, 0.0, 0.0]
     vec, src = position_axis(model, [0.0, 2.0, 0.0])
     assert src == 'parameter' and vec.tolist() == [0.0, 1.0, 0.0]
-    old = HistogramModel(**{k: getattr(model, k) for k in ('classes', 'whisker_names', 'axes', 'bin_width', 'bin_lo',
-                                                           'prob', 'smoothing', 'metadata')})
+    old = HistogramModel(
+        **{
+            k: getattr(model, k)
+            for k in ('classes', 'whisker_names', 'axes', 'bin_width', 'bin_lo', 'prob', 'smoothing', 'metadata')
+        }
+    )
     vec, src = position_axis(old)
     assert tuple(vec) == DEFAULT_POSITION_AXIS and src.startswith('default')
     with pytest.raises(ValueError, match='method'):
@@ -130,8 +138,12 @@ def test_evaluate_protocols_tool_writes_every_protocol_with_its_reliability(bags
 
     out = bags['dir'] / 'protocols'
     model = bags['dir'] / 'tracking.npz'
-    assert cli.evaluate_protocols_main([str(model), str(bags['test']), '-o', str(out), '--sequences', '300',
-                                        '--deadline', '6']) == 0
+    assert (
+        cli.evaluate_protocols_main(
+            [str(model), str(bags['test']), '-o', str(out), '--sequences', '300', '--deadline', '6']
+        )
+        == 0
+    )
     printed = capsys.readouterr().out
     summary = json.loads((out / 'protocols.json').read_text())
     assert set(summary['protocols']) == {'stationary', 'recorded_order', 'aligned', 'off_centre'}

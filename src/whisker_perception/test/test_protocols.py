@@ -15,17 +15,20 @@ N_POS = 12
 TEMPER = 1.0
 
 
-def sweeps(*, speed: float = 0.0005, noise: float = 0.012, seed: int = 0, repeats: int = 2,
-           untrained: tuple[float, ...] = ()) -> protocols.TestWhisks:
+def sweeps(
+    *, speed: float = 0.0005, noise: float = 0.012, seed: int = 0, repeats: int = 2, untrained: tuple[float, ...] = ()
+) -> protocols.TestWhisks:
     """One sweep per shape and repeat over the whole position range, ``speed`` [m] per whisk;
     each class scores a whisk by the Gaussian log-density around its centre's features. Sweeps of
     the ``untrained`` diameters follow (shape -1)."""
     rng = np.random.default_rng(seed)
     span = N_POS * STEP
-    classes = ClassTable(tuple(f'd{round(d * 1000)}' for d in DIAMETERS), DIAMETERS,
-                         tuple((np.arange(N_POS) + 0.5) * STEP))
-    means = contact_features(np.repeat(DIAMETERS, N_POS), np.tile(classes.positions, len(DIAMETERS)),
-                             n_whiskers=8, span=span)
+    classes = ClassTable(
+        tuple(f'd{round(d * 1000)}' for d in DIAMETERS), DIAMETERS, tuple((np.arange(N_POS) + 0.5) * STEP)
+    )
+    means = contact_features(
+        np.repeat(DIAMETERS, N_POS), np.tile(classes.positions, len(DIAMETERS)), n_whiskers=8, span=span
+    )
     ll, shape, disp, sweep, diam = [], [], [], [], []
     pos = np.arange(0.0, span - 1e-9, speed)
     runs = [(s, d) for _ in range(repeats) for s, d in enumerate(DIAMETERS)] + [(-1, d) for d in untrained]
@@ -36,8 +39,15 @@ def sweeps(*, speed: float = 0.0005, noise: float = 0.012, seed: int = 0, repeat
         disp.append(pos)
         sweep += [k] * pos.size
         diam += [d] * pos.size
-    return protocols.TestWhisks(log_lik=np.concatenate(ll), shape=np.array(shape), displacement=np.concatenate(disp),
-                                sweep=np.array(sweep), classes=classes, position_bin=STEP, diameter=np.array(diam))
+    return protocols.TestWhisks(
+        log_lik=np.concatenate(ll),
+        shape=np.array(shape),
+        displacement=np.concatenate(disp),
+        sweep=np.array(sweep),
+        classes=classes,
+        position_bin=STEP,
+        diameter=np.array(diam),
+    )
 
 
 RULE = StoppingRule(threshold=0.9, deadline_whisks=10)
@@ -50,13 +60,13 @@ def test_tracking_holds_its_shape_accuracy_in_recorded_order_and_off_centre():
     assert st['decided'] > 0.5 and st['shape_accuracy'] > 0.8, st
     assert rec['shape_accuracy'] >= st['shape_accuracy'] - 0.10, (rec, st)
     assert off['shape_error_mm'] <= 1.5 * al['shape_error_mm'] + 0.5, (off, al)
-    assert rec['position_error_mm'] < STEP * 1e3, rec          # continuous, within a class width
+    assert rec['position_error_mm'] < STEP * 1e3, rec  # continuous, within a class width
     for r in res.values():
         assert r['reliability']['n'] == round(r['decided'] * r['sequences'])
 
 
 def test_the_stationary_method_loses_the_shape_when_the_head_moves_and_tracking_does_not():
-    data = sweeps(speed=0.002)          # 2 mm per whisk: a 10-whisk window crosses 4 classes
+    data = sweeps(speed=0.002)  # 2 mm per whisk: a 10-whisk window crosses 4 classes
     rule = StoppingRule(threshold=0.9, deadline_whisks=10, forced=True)
     track = protocols.run_protocols(data, rule, method='tracking', protocols=['recorded_order'])['recorded_order']
     paper = protocols.run_protocols(data, rule, method='lepora2012', protocols=['recorded_order'])['recorded_order']
@@ -68,8 +78,12 @@ def test_nulls_at_the_deadline_unless_forced_and_reproducible_draws():
     data = sweeps()
     strict = StoppingRule(threshold=0.999999, deadline_whisks=2)
     r = protocols.run_protocols(data, strict, n_sequences=500, protocols=['stationary'])['stationary']
-    forced = protocols.run_protocols(data, StoppingRule(threshold=0.999999, deadline_whisks=2, forced=True),
-                                     n_sequences=500, protocols=['stationary'])['stationary']
+    forced = protocols.run_protocols(
+        data,
+        StoppingRule(threshold=0.999999, deadline_whisks=2, forced=True),
+        n_sequences=500,
+        protocols=['stationary'],
+    )['stationary']
     assert r['decided'] < forced['decided'] == 1.0
     again = protocols.run_protocols(data, strict, n_sequences=500, protocols=['stationary'])['stationary']
     assert again == r
@@ -78,15 +92,16 @@ def test_nulls_at_the_deadline_unless_forced_and_reproducible_draws():
 def test_aligned_places_sit_on_class_centres_and_off_centre_ones_on_boundaries():
     data = sweeps()
     for offset, where in ((0.0, 0.5), (0.5, 0.0)):
-        seqs = protocols.stationary_sequences(data, n_whisks=5, n_sequences=400, rng=np.random.default_rng(0),
-                                              offset=offset, window=0.001)
+        seqs = protocols.stationary_sequences(
+            data, n_whisks=5, n_sequences=400, rng=np.random.default_rng(0), offset=offset, window=0.001
+        )
         frac = (data.displacement[seqs.rows] / STEP) % 1.0
         dist = np.minimum(np.abs(frac - where), 1.0 - np.abs(frac - where))
-        assert dist.max() <= 0.1 + 1e-9                       # within 0.5 mm of the place (0.1 class)
+        assert dist.max() <= 0.1 + 1e-9  # within 0.5 mm of the place (0.1 class)
         assert np.all(np.ptp(data.displacement[seqs.rows], axis=1) <= 0.001 + 1e-12)
         assert not seqs.moving and np.all(seqs.shifts == 0)
     paper = protocols.stationary_sequences(data, n_whisks=5, n_sequences=400, rng=np.random.default_rng(0))
-    assert np.all(np.ptp(np.floor(data.displacement[paper.rows] / STEP), axis=1) == 0)   # one class each
+    assert np.all(np.ptp(np.floor(data.displacement[paper.rows] / STEP), axis=1) == 0)  # one class each
 
 
 def test_bad_rules_and_protocols_are_refused():
@@ -104,7 +119,7 @@ def test_between_shapes_name_a_trained_neighbour_and_keep_the_other_protocols_to
     res = protocols.run_protocols(data, RULE, n_sequences=1000, seed=1)
     between = res['between_shapes']
     assert between['decided'] > 0.3 and between['neighbour_rate'] > 0.8, between
-    assert 4.0 <= between['shape_error_mm'] <= 7.0, between      # 5 mm from either neighbour
+    assert 4.0 <= between['shape_error_mm'] <= 7.0, between  # 5 mm from either neighbour
     assert between['shape_accuracy'] is None
     plain = protocols.run_protocols(sweeps(), RULE, n_sequences=1000, seed=1)
     assert 'between_shapes' not in plain

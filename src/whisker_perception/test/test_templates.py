@@ -93,7 +93,7 @@ def test_baseline_window_ends_before_the_slow_rise_that_precedes_the_onset():
     v[:, 0] += np.where((k >= 500) & (k <= 1000), (k - 500) * 1e-3, 0.0)
     trial, peak_ns = tp.extract_trial(times, v, onset_ns=650_000_000)
     assert peak_ns == 1_000_000_000
-    assert trial[325, 0] == pytest.approx(0.5)          # window [250, 350) ms: the true rest
+    assert trial[325, 0] == pytest.approx(0.5)  # window [250, 350) ms: the true rest
     # A window just before the onset takes the rise as rest: median of 0.050..0.149 V = 0.0995 V.
     near, _ = tp.extract_trial(times, v, onset_ns=650_000_000, baseline_gap_s=0.0)
     assert near[325, 0] == pytest.approx(0.5 - 0.0995)
@@ -105,7 +105,7 @@ def test_record_trials_cut_records_as_the_node_cuts_the_stream():
     from types import SimpleNamespace
 
     hall = np.full((2000, 2), 2.5)
-    hall[900:1100, 0] += np.sin(np.linspace(0, np.pi, 200)) * 0.3   # peak 0.3 V at sample ~999
+    hall[900:1100, 0] += np.sin(np.linspace(0, np.pi, 200)) * 0.3  # peak 0.3 V at sample ~999
     rec = SimpleNamespace(hall=hall, onset_index=920, sample_period=0.001, speed=0.1, radial_distance=0.12)
     none = SimpleNamespace(hall=hall, onset_index=-1, sample_period=0.001, speed=0.1, radial_distance=0.12)
     trials, speeds, radii = training.record_trials([rec, none])
@@ -126,7 +126,7 @@ def _smooth_set(speed_levels, radius_levels, shape):
 
 def _affine(s, r):
     k = np.linspace(-1.0, 1.0, 41)[:, None]
-    return np.hstack([s * k + r * k ** 2, r * np.ones_like(k) + s * np.sin(3 * k)])
+    return np.hstack([s * k + r * k**2, r * np.ones_like(k) + s * np.sin(3 * k)])
 
 
 def test_interpolation_recovers_contacts_between_templates_of_a_linear_map():
@@ -143,7 +143,8 @@ def test_interpolation_recovers_contacts_between_templates_of_a_linear_map():
 def test_interpolation_beats_the_nearest_template_on_a_curved_map():
     def curved(s, r):
         k = np.linspace(0.0, 1.0, 61)[:, None]
-        return np.hstack([np.exp(-((k - 4 * r) / (0.2 + s)) ** 2), 0.5 * np.tanh(5 * s * k) / (r * 10)])
+        return np.hstack([np.exp(-(((k - 4 * r) / (0.2 + s)) ** 2)), 0.5 * np.tanh(5 * s * k) / (r * 10)])
+
     ts = _smooth_set(np.linspace(0.05, 0.2, 6), np.linspace(0.08, 0.18, 11), curved)
     rng = np.random.default_rng(0)
     truth = np.c_[rng.uniform(0.05, 0.2, 200), rng.uniform(0.08, 0.18, 200)]
@@ -158,11 +159,11 @@ def test_interpolation_beats_the_nearest_template_on_a_curved_map():
 
 def test_interpolation_stays_within_the_winners_neighbours_and_the_grid():
     ts = _smooth_set(np.array([0.05, 0.10]), np.array([0.08, 0.10, 0.12]), _affine)
-    far = np.array([_affine(0.5, 0.3), _affine(-0.4, -0.2)])      # far outside the grid
+    far = np.array([_affine(0.5, 0.3), _affine(-0.4, -0.2)])  # far outside the grid
     speed, radius = ts.interpolate(far)
     assert np.all((speed >= 0.05) & (speed <= 0.10)) and np.all((radius >= 0.08) & (radius <= 0.12))
     one = tp.TemplateSet(ts.templates[:3], speed_levels=[0.05], radius_levels=[0.08, 0.10, 0.12], name='1x3')
     s, r = one.interpolate(np.array([_affine(0.05, 0.09)]))
     assert s.tolist() == [0.05] and r[0] == pytest.approx(0.09, abs=1e-9)
-    with pytest.raises(ValueError, match="estimator must be one of"):
+    with pytest.raises(ValueError, match='estimator must be one of'):
         ts.estimate(far, estimator='median')

@@ -20,8 +20,11 @@ from whisker_perception.tracking import (
 
 STEP = 0.005
 DIAMETERS = (0.03, 0.04, 0.05, 0.06, 0.07, 0.08)
-TABLE = ClassTable(shape_names=tuple(f'h{round(d * 1000)}' for d in DIAMETERS), shape_diameters=DIAMETERS,
-                   positions=tuple((g + 0.5) * STEP for g in range(20)))
+TABLE = ClassTable(
+    shape_names=tuple(f'h{round(d * 1000)}' for d in DIAMETERS),
+    shape_diameters=DIAMETERS,
+    positions=tuple((g + 0.5) * STEP for g in range(20)),
+)
 
 
 @pytest.mark.parametrize('shift', [0.0, 0.05, 0.3, 1.0, -1.7, 2.5])
@@ -37,7 +40,7 @@ def test_transfer_kernel_conserves_probability_and_moves_the_mean_by_the_fractio
     f = shift - math.floor(shift)
     assert mean == pytest.approx(20 + shift, abs=1e-9)
     # the interpolation's own spread f (1 - f) counts towards the motion noise
-    assert var == pytest.approx(max(sigma ** 2, f * (1 - f)), rel=3e-3, abs=1e-9)
+    assert var == pytest.approx(max(sigma**2, f * (1 - f)), rel=3e-3, abs=1e-9)
 
 
 def test_spread_taps_carry_the_variance_exactly_where_a_sampled_gaussian_is_too_narrow():
@@ -45,7 +48,7 @@ def test_spread_taps_carry_the_variance_exactly_where_a_sampled_gaussian_is_too_
         w = spread_taps(v)
         t = np.arange(w.size) - w.size // 2
         assert w.sum() == pytest.approx(1.0) and w @ t == pytest.approx(0.0, abs=1e-12)
-        assert w @ t ** 2 == pytest.approx(v, rel=3e-3)
+        assert w @ t**2 == pytest.approx(v, rel=3e-3)
 
 
 def test_mass_beyond_the_ends_leaks_into_the_end_class_or_is_renormalised():
@@ -91,9 +94,16 @@ def test_without_motion_the_filter_is_the_papers_stationary_update():
 
 
 def _moving(speed, *, seed=0, n_sequences=400, n_whisks=10):
-    return synthetic.moving_sequences(diameters=DIAMETERS, n_positions=20, position_step=STEP,
-                                      n_sequences=n_sequences, n_whisks=n_whisks, speed=speed, noise=0.012,
-                                      rng=np.random.default_rng(seed))
+    return synthetic.moving_sequences(
+        diameters=DIAMETERS,
+        n_positions=20,
+        position_step=STEP,
+        n_sequences=n_sequences,
+        n_whisks=n_whisks,
+        speed=speed,
+        noise=0.012,
+        rng=np.random.default_rng(seed),
+    )
 
 
 def _shape_accuracy(log_post, truth_shape):
@@ -108,8 +118,9 @@ def test_tracking_keeps_shape_accuracy_while_the_head_moves_and_the_stationary_f
     acc = {}
     for name, data in (('still', still), ('moving', moving)):
         tracked = filter_sequences(data['loglik'], data['rows'], data['shifts'], n_shapes=6, sigma_bins=sigma)
-        stationary = filter_sequences(data['loglik'], data['rows'], np.zeros_like(data['shifts']), n_shapes=6,
-                                      sigma_bins=0.0)
+        stationary = filter_sequences(
+            data['loglik'], data['rows'], np.zeros_like(data['shifts']), n_shapes=6, sigma_bins=0.0
+        )
         acc[name] = (_shape_accuracy(tracked, data['shape']), _shape_accuracy(stationary, data['shape']))
         single = _shape_accuracy(tracked[:, :1], data['shape'])
         assert single < 0.6  # one whisk is far from enough
@@ -151,7 +162,7 @@ def test_estimate_picks_the_shape_marginal_and_reports_the_position_spread():
     centres = np.asarray(TABLE.positions)
     mean = 0.4 * centres[4] + 0.2 * centres[9:12].sum()
     assert est.position_mean == pytest.approx(mean)
-    var = 0.4 * (centres[4] - mean) ** 2 + 0.2 * ((centres[9:12] - mean) ** 2).sum() + STEP ** 2 / 12
+    var = 0.4 * (centres[4] - mean) ** 2 + 0.2 * ((centres[9:12] - mean) ** 2).sum() + STEP**2 / 12
     assert est.position_std == pytest.approx(math.sqrt(var))
 
 

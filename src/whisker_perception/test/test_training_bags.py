@@ -34,26 +34,42 @@ def test_train_and_evaluate_from_bags(bags, tmp_path):
     assert model.classes.names == [f'd{d}_p{p:02d}' for d in (30, 50) for p in range(4)]
     assert model.metadata['train_whisks_per_class'] == [20] * 8
     assert model.classes.positions == pytest.approx((0.0025, 0.0075, 0.0125, 0.0175))
-    res = training.evaluate_model(tmp_path / 'model.npz', [bags[1]], out_dir=tmp_path / 'eval',
-                                  sequences_per_point=300, thresholds=(0.3, 0.6, 0.9), forced_max_whisks=40,
-                                  progress=False)
+    res = training.evaluate_model(
+        tmp_path / 'model.npz',
+        [bags[1]],
+        out_dir=tmp_path / 'eval',
+        sequences_per_point=300,
+        thresholds=(0.3, 0.6, 0.9),
+        forced_max_whisks=40,
+        progress=False,
+    )
     assert res['test_whisks'] == 160
     inter = res['interrogation']['without_replacement']
     assert inter[0]['class_accuracy'] < inter[-1]['class_accuracy']
     assert json.loads((tmp_path / 'eval' / 'results.json').read_text())['test_whisks'] == 160
-    for name in ('errors_vs_whisks.png', 'errors_vs_threshold.png', 'errors_vs_reaction_time.png',
-                 'reaction_times.png', 'null_rate_vs_threshold.png', 'null_by_position.png',
-                 'interrogation.csv', 'free_response.csv', 'null_by_class.csv'):
+    for name in (
+        'errors_vs_whisks.png',
+        'errors_vs_threshold.png',
+        'errors_vs_reaction_time.png',
+        'reaction_times.png',
+        'null_rate_vs_threshold.png',
+        'null_by_position.png',
+        'interrogation.csv',
+        'free_response.csv',
+        'null_by_class.csv',
+    ):
         assert (tmp_path / 'eval' / name).stat().st_size > 100
-    decisions = training.stream_decisions(model, bags[1], StoppingRule(paradigm='interrogation',
-                                                                       interrogation_whisks=10))
+    decisions = training.stream_decisions(
+        model, bags[1], StoppingRule(paradigm='interrogation', interrogation_whisks=10)
+    )
     assert len(decisions) == 16 and all(d['whisks'] == 10 for d in decisions)
     assert (decisions[0]['first_cycle'], decisions[0]['last_cycle']) == (0, 9)
 
 
 def test_bag_without_ground_truth_is_rejected(tmp_path):
-    recs = [r for r in synthetic.sweep_records(diameter=0.03, object_name='x', n_whisks=2)
-            if r[0] != bagio.GROUND_TRUTH]
+    recs = [
+        r for r in synthetic.sweep_records(diameter=0.03, object_name='x', n_whisks=2) if r[0] != bagio.GROUND_TRUTH
+    ]
     bagio.write_bag(tmp_path / 'nogt', recs)
     with pytest.raises(ValueError, match='no sim/ground_truth messages'):
         training.train_model([tmp_path / 'nogt'], progress=False)

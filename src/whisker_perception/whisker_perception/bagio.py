@@ -43,8 +43,10 @@ def interface_msg_dir() -> Path:
         d = Path(prefix, 'share', 'whisker_interfaces', 'msg')
         if prefix and d.is_dir() and any(d.glob('*.msg')):
             return d
-    raise FileNotFoundError('whisker_interfaces .msg files not found under any AMENT_PREFIX_PATH prefix '
-                            '(source env.sh / the workspace setup first)')
+    raise FileNotFoundError(
+        'whisker_interfaces .msg files not found under any AMENT_PREFIX_PATH prefix '
+        '(source env.sh / the workspace setup first)'
+    )
 
 
 @lru_cache(maxsize=1)
@@ -128,11 +130,16 @@ def read_bag(path: str | Path, *, topics: Sequence[str] = (DEFLECTION, CYCLE, GR
             elif kind == GROUND_TRUTH:
                 truth.append(msg)
             elif kind == CONTACT:
-                data.contacts.append({
-                    'kind': int(msg.kind), 'stamp_ns': time_ns(msg.header.stamp), 'onset_ns': time_ns(msg.onset),
-                    'peak_ns': time_ns(msg.peak_time), 'whisker_index': int(msg.whisker_index),
-                    'whisker_name': str(msg.whisker_name),
-                })
+                data.contacts.append(
+                    {
+                        'kind': int(msg.kind),
+                        'stamp_ns': time_ns(msg.header.stamp),
+                        'onset_ns': time_ns(msg.onset),
+                        'peak_ns': time_ns(msg.peak_time),
+                        'whisker_index': int(msg.whisker_index),
+                        'whisker_name': str(msg.whisker_name),
+                    }
+                )
             elif kind == JOINT_STATES:
                 data.joint_names = data.joint_names or tuple(msg.name)
                 joints.append((time_ns(msg.header.stamp), np.asarray(msg.position, dtype=np.float64)))
@@ -181,42 +188,86 @@ def _point(xyz: Sequence[float]) -> Any:
     return typestore().types['geometry_msgs/msg/Point'](x=float(xyz[0]), y=float(xyz[1]), z=float(xyz[2]))
 
 
-def deflection_msg(t_ns: int, whisker_names: Sequence[str], sample_period: float, values: np.ndarray,
-                   first_sample_index: int) -> Any:
+def deflection_msg(
+    t_ns: int, whisker_names: Sequence[str], sample_period: float, values: np.ndarray, first_sample_index: int
+) -> Any:
     """A WhiskerDeflection carrying ``values`` ``(samples, whiskers, 2)``, sample-major."""
     values = np.asarray(values, dtype=np.float32)
     return typestore().types[MSG_TYPES[DEFLECTION]](
-        header=_header(t_ns, 'head'), whisker_names=list(whisker_names), sample_period=float(sample_period),
-        num_samples=int(values.shape[0]), first_sample_index=int(first_sample_index),
-        hall_x=np.ascontiguousarray(values[:, :, 0]).ravel(), hall_y=np.ascontiguousarray(values[:, :, 1]).ravel(),
+        header=_header(t_ns, 'head'),
+        whisker_names=list(whisker_names),
+        sample_period=float(sample_period),
+        num_samples=int(values.shape[0]),
+        first_sample_index=int(first_sample_index),
+        hall_x=np.ascontiguousarray(values[:, :, 0]).ravel(),
+        hall_y=np.ascontiguousarray(values[:, :, 1]).ravel(),
     )
 
 
 def cycle_msg(t_ns: int, event: int, index: int, start_ns: int, end_ns: int, *, frequency: float) -> Any:
     mid = (start_ns + end_ns) // 2
     return typestore().types[MSG_TYPES[CYCLE]](
-        header=_header(t_ns), event=event, index=index, cycle_start=_time(start_ns), retraction_start=_time(mid),
-        cycle_end=_time(end_ns), frequency=float(frequency), amplitude=0.5, setpoint=0.0, contact_terminated=False,
+        header=_header(t_ns),
+        event=event,
+        index=index,
+        cycle_start=_time(start_ns),
+        retraction_start=_time(mid),
+        cycle_end=_time(end_ns),
+        frequency=float(frequency),
+        amplitude=0.5,
+        setpoint=0.0,
+        contact_terminated=False,
     )
 
 
-def truth_msg(t_ns: int, *, rig: str, object_name: str, object_index: int, object_diameter: float,
-              head_in_object: Sequence[float] = (0, 0, 0), pole_position: Sequence[float] = (0, 0, 0),
-              pole_radial_distance: float = 0.0, whisker_names: Sequence[str] = ()) -> Any:
+def truth_msg(
+    t_ns: int,
+    *,
+    rig: str,
+    object_name: str,
+    object_index: int,
+    object_diameter: float,
+    head_in_object: Sequence[float] = (0, 0, 0),
+    pole_position: Sequence[float] = (0, 0, 0),
+    pole_radial_distance: float = 0.0,
+    whisker_names: Sequence[str] = (),
+) -> Any:
     return typestore().types[MSG_TYPES[GROUND_TRUTH]](
-        header=_header(t_ns, 'world'), rig=rig, object_name=object_name, object_index=object_index,
-        object_diameter=float(object_diameter), head_in_object=_point(head_in_object),
-        pole_position=_point(pole_position), pole_radial_distance=float(pole_radial_distance),
-        whisker_names=list(whisker_names), in_contact=np.zeros(len(whisker_names), dtype=bool),
+        header=_header(t_ns, 'world'),
+        rig=rig,
+        object_name=object_name,
+        object_index=object_index,
+        object_diameter=float(object_diameter),
+        head_in_object=_point(head_in_object),
+        pole_position=_point(pole_position),
+        pole_radial_distance=float(pole_radial_distance),
+        whisker_names=list(whisker_names),
+        in_contact=np.zeros(len(whisker_names), dtype=bool),
     )
 
 
-def contact_msg(t_ns: int, *, kind: int, whisker_name: str, whisker_index: int, onset_ns: int,
-                magnitude: float, threshold: float, peak_magnitude: float, peak_ns: int) -> Any:
+def contact_msg(
+    t_ns: int,
+    *,
+    kind: int,
+    whisker_name: str,
+    whisker_index: int,
+    onset_ns: int,
+    magnitude: float,
+    threshold: float,
+    peak_magnitude: float,
+    peak_ns: int,
+) -> Any:
     return typestore().types[MSG_TYPES[CONTACT]](
-        header=_header(t_ns), kind=kind, whisker_name=whisker_name, whisker_index=whisker_index,
-        onset=_time(onset_ns), magnitude=float(magnitude), threshold=float(threshold),
-        peak_magnitude=float(peak_magnitude), peak_time=_time(peak_ns),
+        header=_header(t_ns),
+        kind=kind,
+        whisker_name=whisker_name,
+        whisker_index=whisker_index,
+        onset=_time(onset_ns),
+        magnitude=float(magnitude),
+        threshold=float(threshold),
+        peak_magnitude=float(peak_magnitude),
+        peak_time=_time(peak_ns),
     )
 
 

@@ -107,8 +107,9 @@ def fit_temperature(
     target = truth[rows]
 
     def loss(log_tau: float) -> float:
-        post = filter_sequences(math.exp(log_tau) * summed, rows, shifts, n_shapes=n_shapes,
-                                sigma_bins=sigma_bins, boundary=boundary)
+        post = filter_sequences(
+            math.exp(log_tau) * summed, rows, shifts, n_shapes=n_shapes, sigma_bins=sigma_bins, boundary=boundary
+        )
         return log_loss(post, target)
 
     xs = np.linspace(math.log(lo), math.log(hi), grid)
@@ -154,7 +155,7 @@ def within_session_folds(class_index: np.ndarray) -> np.ndarray:
     fold = np.zeros(class_index.size, dtype=np.int64)
     for c in np.unique(class_index):
         idx = np.flatnonzero(class_index == c)
-        fold[idx[idx.size // 2:]] = 1
+        fold[idx[idx.size // 2 :]] = 1
     return fold
 
 
@@ -213,23 +214,41 @@ def calibrate(
             lik = TemperedLikelihood(model, bandwidth=bw, temperature=None)
             summed[b, held] = [lik.summed_from_counts(u, c) for u, c in counts]
     runs = _runs([sweep, fold])
-    rows, shifts = recorded_windows(runs, disp, length=min(horizon, int(np.bincount(runs).max())),
-                                    stride=stride, step=step)
+    rows, shifts = recorded_windows(
+        runs, disp, length=min(horizon, int(np.bincount(runs).max())), stride=stride, step=step
+    )
     n_ref = float(np.median(n_values))
     bounds = (1e-2 / n_ref, 1.0)
     scores = []
     for b, bw in enumerate(cands):
-        tau, loss = fit_temperature(summed[b], class_index, rows, shifts, n_shapes=classes.n_shapes,
-                                    sigma_bins=motion_noise / step, bounds=bounds, boundary=boundary)
+        tau, loss = fit_temperature(
+            summed[b],
+            class_index,
+            rows,
+            shifts,
+            n_shapes=classes.n_shapes,
+            sigma_bins=motion_noise / step,
+            bounds=bounds,
+            boundary=boundary,
+        )
         scores.append({'bandwidth': float(bw), 'temperature': tau, 'log_loss': loss})
     best = min(scores, key=lambda s: s['log_loss'])
-    return Calibration(bandwidth=best['bandwidth'], temperature=best['temperature'], log_loss=best['log_loss'],
-                       method=method, folds=int(np.unique(fold).size), horizon=int(rows.shape[1]),
-                       stride=int(stride), motion_noise=float(motion_noise), scores=scores)
+    return Calibration(
+        bandwidth=best['bandwidth'],
+        temperature=best['temperature'],
+        log_loss=best['log_loss'],
+        method=method,
+        folds=int(np.unique(fold).size),
+        horizon=int(rows.shape[1]),
+        stride=int(stride),
+        motion_noise=float(motion_noise),
+        scores=scores,
+    )
 
 
-def reliability_table(confidence: Sequence[float], correct: Sequence[bool], *, bins: int = 10,
-                      min_count: int = 50) -> dict:
+def reliability_table(
+    confidence: Sequence[float], correct: Sequence[bool], *, bins: int = 10, min_count: int = 50
+) -> dict:
     """Predicted probability of the chosen class vs how often it was right, in equal-width bins.
 
     Returns ``edges`` (bins + 1), per bin ``count``, ``mean_confidence`` and ``accuracy``

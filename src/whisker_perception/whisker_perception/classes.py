@@ -60,10 +60,7 @@ class ClassTable:
 
     @property
     def names(self) -> list[str]:
-        return [
-            class_name(self.shape_diameters[s], p)
-            for s, p in zip(self.shape_index, self.position_index)
-        ]
+        return [class_name(self.shape_diameters[s], p) for s, p in zip(self.shape_index, self.position_index)]
 
     @property
     def centre_diameters(self) -> np.ndarray:

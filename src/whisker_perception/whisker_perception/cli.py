@@ -32,16 +32,28 @@ def train_main(argv: list[str] | None = None) -> int:
     ap.add_argument('--smoothing', type=float, default=1e-3, help='uniform mixture weight for empty bins')
     ap.add_argument('--position-bin', type=float, default=0.005, help='[m] width of a position group')
     ap.add_argument('--positions', type=int, default=None, help='number of position groups (default: auto)')
-    ap.add_argument('--protraction-joint', default=None,
-                    help='joint of whiskers/joint_states to segment whisks by when a bag has no whisk/cycle')
+    ap.add_argument(
+        '--protraction-joint',
+        default=None,
+        help='joint of whiskers/joint_states to segment whisks by when a bag has no whisk/cycle',
+    )
     a = ap.parse_args(argv)
 
     def go() -> None:
-        m = training.train_model(a.bags, out=a.out, axes=[{'x': 0, 'y': 1}[c] for c in a.axes],
-                                 bin_width=a.bin_width, smoothing=a.smoothing, position_bin=a.position_bin,
-                                 n_positions=a.positions, protraction_joint=a.protraction_joint)
-        print(f'{a.out}: {m.n_classes} classes ({m.classes.n_shapes} shapes x {m.classes.n_positions} positions), '
-              f'{m.metadata["train_whisks"]} training whisks')
+        m = training.train_model(
+            a.bags,
+            out=a.out,
+            axes=[{'x': 0, 'y': 1}[c] for c in a.axes],
+            bin_width=a.bin_width,
+            smoothing=a.smoothing,
+            position_bin=a.position_bin,
+            n_positions=a.positions,
+            protraction_joint=a.protraction_joint,
+        )
+        print(
+            f'{a.out}: {m.n_classes} classes ({m.classes.n_shapes} shapes x {m.classes.n_positions} positions), '
+            f'{m.metadata["train_whisks"]} training whisks'
+        )
 
     return _run(go)
 
@@ -59,48 +71,84 @@ def evaluate_main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
 
     def go() -> None:
-        r = training.evaluate_model(a.model, a.bags, out_dir=a.out_dir, seed=a.seed, sequences_per_point=a.sequences,
-                                    max_whisks=a.max_whisks, forced_max_whisks=a.forced_max_whisks,
-                                    protraction_joint=a.protraction_joint)
+        r = training.evaluate_model(
+            a.model,
+            a.bags,
+            out_dir=a.out_dir,
+            seed=a.seed,
+            sequences_per_point=a.sequences,
+            max_whisks=a.max_whisks,
+            forced_max_whisks=a.forced_max_whisks,
+            protraction_joint=a.protraction_joint,
+        )
         best = r['interrogation']['without_replacement'][-1]
-        print(json.dumps({'test_whisks': r['test_whisks'], f'interrogation_{best["whisks"]}_whisks': best,
-                          'files': r['files']}, indent=1))
+        print(
+            json.dumps(
+                {'test_whisks': r['test_whisks'], f'interrogation_{best["whisks"]}_whisks': best, 'files': r['files']},
+                indent=1,
+            )
+        )
 
     return _run(go)
 
 
 def train_tracking_main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog='train_tracking', description='Train the tracking method\'s model: '
-                                 'histograms of every session, bandwidth and temperature chosen across sessions.')
-    ap.add_argument('--session', action='append', nargs='+', required=True, metavar='BAG',
-                    help='the training bags of one recording session (repeat for each session)')
+    ap = argparse.ArgumentParser(
+        prog='train_tracking',
+        description="Train the tracking method's model: "
+        'histograms of every session, bandwidth and temperature chosen across sessions.',
+    )
+    ap.add_argument(
+        '--session',
+        action='append',
+        nargs='+',
+        required=True,
+        metavar='BAG',
+        help='the training bags of one recording session (repeat for each session)',
+    )
     ap.add_argument('-o', '--out', required=True, help='model file to write (.npz)')
     ap.add_argument('--axes', default='xy', choices=['x', 'y', 'xy'], help='Hall axes used as channels')
     ap.add_argument('--bin-width', type=float, default=0.001, help='[V] histogram bin width (1 mV)')
     ap.add_argument('--smoothing', type=float, default=1e-3, help='uniform mixture weight for empty bins')
-    ap.add_argument('--position-bin', type=float, default=training.TRACKING_POSITION_BIN,
-                    help="[m] width of a position class (2.5 mm: half the paper's groups, so a head between "
-                         'two of them is still near a trained one)')
+    ap.add_argument(
+        '--position-bin',
+        type=float,
+        default=training.TRACKING_POSITION_BIN,
+        help="[m] width of a position class (2.5 mm: half the paper's groups, so a head between "
+        'two of them is still near a trained one)',
+    )
     ap.add_argument('--positions', type=int, default=None, help='number of position groups (default: auto)')
     ap.add_argument('--motion-noise', type=float, default=0.0005, help='[m] per whisk, as the node uses it')
     ap.add_argument('--protraction-joint', default=None)
     a = ap.parse_args(argv)
 
     def go() -> None:
-        m = training.train_tracking_model(a.session, out=a.out, axes=[{'x': 0, 'y': 1}[c] for c in a.axes],
-                                          bin_width=a.bin_width, smoothing=a.smoothing, position_bin=a.position_bin,
-                                          n_positions=a.positions, motion_noise=a.motion_noise,
-                                          protraction_joint=a.protraction_joint)
+        m = training.train_tracking_model(
+            a.session,
+            out=a.out,
+            axes=[{'x': 0, 'y': 1}[c] for c in a.axes],
+            bin_width=a.bin_width,
+            smoothing=a.smoothing,
+            position_bin=a.position_bin,
+            n_positions=a.positions,
+            motion_noise=a.motion_noise,
+            protraction_joint=a.protraction_joint,
+        )
         cal = m.metadata['calibration']
-        print(f'{a.out}: {m.n_classes} classes, {len(a.session)} session(s), {cal["method"]}: bandwidth '
-              f'{m.bandwidth * 1e3:g} mV, temperature {m.temperature:.4g}, held-out log loss {cal["log_loss"]:.3f}')
+        print(
+            f'{a.out}: {m.n_classes} classes, {len(a.session)} session(s), {cal["method"]}: bandwidth '
+            f'{m.bandwidth * 1e3:g} mV, temperature {m.temperature:.4g}, held-out log loss {cal["log_loss"]:.3f}'
+        )
 
     return _run(go)
 
 
 def evaluate_tracking_main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog='evaluate_tracking', description='The online decisions on test bags in '
-                                 'recorded order against the truth, with a reliability diagram.')
+    ap = argparse.ArgumentParser(
+        prog='evaluate_tracking',
+        description='The online decisions on test bags in '
+        'recorded order against the truth, with a reliability diagram.',
+    )
     ap.add_argument('model', help='model file written by train or train_tracking')
     ap.add_argument('bags', nargs='+', help='rosbag2 bag directories (test runs)')
     ap.add_argument('-o', '--out-dir', required=True)
@@ -114,19 +162,24 @@ def evaluate_tracking_main(argv: list[str] | None = None) -> int:
     def go() -> None:
         from whisker_perception.stopping import StoppingRule
 
-        rule = StoppingRule(paradigm='free_response', threshold=a.threshold, deadline_whisks=a.deadline,
-                            forced=a.forced)
-        r = training.evaluate_tracking(a.model, a.bags, out_dir=a.out_dir, rule=rule, method=a.method,
-                                       motion_noise=a.motion_noise)
+        rule = StoppingRule(
+            paradigm='free_response', threshold=a.threshold, deadline_whisks=a.deadline, forced=a.forced
+        )
+        r = training.evaluate_tracking(
+            a.model, a.bags, out_dir=a.out_dir, rule=rule, method=a.method, motion_noise=a.motion_noise
+        )
         print(json.dumps({k: v for k, v in r.items() if k != 'reliability'}, indent=1))
 
     return _run(go)
 
 
 def evaluate_protocols_main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog='evaluate_protocols', description='The online method on test bags under '
-                                 "the evaluation protocols: the paper's stationary draws, recorded-order sweeps and "
-                                 'half-class off-centre groups, with a reliability diagram each.')
+    ap = argparse.ArgumentParser(
+        prog='evaluate_protocols',
+        description='The online method on test bags under '
+        "the evaluation protocols: the paper's stationary draws, recorded-order sweeps and "
+        'half-class off-centre groups, with a reliability diagram each.',
+    )
     ap.add_argument('model', help='model file written by train or train_tracking')
     ap.add_argument('bags', nargs='+', help='rosbag2 bag directories (test runs, sessions not trained on)')
     ap.add_argument('-o', '--out-dir', required=True)
@@ -142,18 +195,28 @@ def evaluate_protocols_main(argv: list[str] | None = None) -> int:
     def go() -> None:
         from whisker_perception.stopping import StoppingRule
 
-        rule = StoppingRule(paradigm='free_response', threshold=a.threshold, deadline_whisks=a.deadline,
-                            forced=a.forced)
-        r = training.evaluate_protocols(a.model, a.bags, out_dir=a.out_dir, rule=rule, method=a.method,
-                                        motion_noise=a.motion_noise, sequences=a.sequences, seed=a.seed)
+        rule = StoppingRule(
+            paradigm='free_response', threshold=a.threshold, deadline_whisks=a.deadline, forced=a.forced
+        )
+        r = training.evaluate_protocols(
+            a.model,
+            a.bags,
+            out_dir=a.out_dir,
+            rule=rule,
+            method=a.method,
+            motion_noise=a.motion_noise,
+            sequences=a.sequences,
+            seed=a.seed,
+        )
         print(training.protocols_table(r))
 
     return _run(go)
 
 
 def train_templates_main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog='train_templates', description='Build Evans 2010 template sets from bags '
-                                 'or stage-rig trial records.')
+    ap = argparse.ArgumentParser(
+        prog='train_templates', description='Build Evans 2010 template sets from bags or stage-rig trial records.'
+    )
     ap.add_argument('bags', nargs='+', help='rosbag2 bag directories and/or trial-record files (.npz, run_trials)')
     ap.add_argument('-o', '--out', required=True, help='template file to write (.npz)')
     ap.add_argument('--speeds', type=int, default=None, help='speed levels (default: all; 13 or 7 reduced)')
@@ -165,29 +228,56 @@ def train_templates_main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
 
     def go() -> None:
-        ts = training.train_templates(a.bags, out=a.out, n_speeds=a.speeds, n_radii=a.radii, em=a.em, alpha=a.alpha,
-                                      epochs=a.epochs, seed=a.seed)
+        ts = training.train_templates(
+            a.bags, out=a.out, n_speeds=a.speeds, n_radii=a.radii, em=a.em, alpha=a.alpha, epochs=a.epochs, seed=a.seed
+        )
         print(f'{a.out}: template set {ts.name} from {ts.metadata["train_trials"]} trials')
 
     return _run(go)
 
 
 def evaluate_templates_main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog='evaluate_templates', description='Score a template set on test bags '
-                                 'or stage-rig trial records.')
+    ap = argparse.ArgumentParser(
+        prog='evaluate_templates', description='Score a template set on test bags or stage-rig trial records.'
+    )
     ap.add_argument('templates', help='template file written by train_templates')
     ap.add_argument('bags', nargs='+', help='rosbag2 bag directories and/or trial-record files (.npz, run_trials)')
     ap.add_argument('-o', '--out-dir', required=True)
     ap.add_argument('--speed-tol', type=float, default=0.05, help='[m/s] (50 mm/s)')
     ap.add_argument('--radius-tol', type=float, default=0.010, help='[m] (10 mm)')
-    ap.add_argument('--estimator', default='nearest', choices=['nearest', 'interpolated'],
-                    help="the winning template's values (the paper's) or refined between templates")
+    ap.add_argument(
+        '--estimator',
+        default='nearest',
+        choices=['nearest', 'interpolated'],
+        help="the winning template's values (the paper's) or refined between templates",
+    )
     a = ap.parse_args(argv)
 
     def go() -> None:
-        r = training.evaluate_templates(a.templates, a.bags, out_dir=a.out_dir, speed_tol=a.speed_tol,
-                                        radius_tol=a.radius_tol, estimator=a.estimator)
-        print(json.dumps({k: r[k] for k in ('template_set', 'estimator', 'n_trials', 'score', 'mean_speed_error',
-                                            'mean_radius_error', 'files')}, indent=1))
+        r = training.evaluate_templates(
+            a.templates,
+            a.bags,
+            out_dir=a.out_dir,
+            speed_tol=a.speed_tol,
+            radius_tol=a.radius_tol,
+            estimator=a.estimator,
+        )
+        print(
+            json.dumps(
+                {
+                    k: r[k]
+                    for k in (
+                        'template_set',
+                        'estimator',
+                        'n_trials',
+                        'score',
+                        'mean_speed_error',
+                        'mean_radius_error',
+                        'files',
+                    )
+                },
+                indent=1,
+            )
+        )
 
     return _run(go)

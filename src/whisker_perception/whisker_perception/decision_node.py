@@ -48,9 +48,8 @@ def make_perception(model: HistogramModel, rule: StoppingRule, params: dict) -> 
     """The online core for the ``method``, ``motion_noise`` and ``position_axis`` parameters (ValueError if bad)."""
     axis = list(params['position_axis'])
     if len(axis) != 3:
-        raise ValueError(f'position_axis must be [x, y, z] (all 0: the model\'s), got {axis}')
-    return OnlinePerception(model, rule, method=params['method'], motion_noise=float(params['motion_noise']),
-                            axis=axis)
+        raise ValueError(f"position_axis must be [x, y, z] (all 0: the model's), got {axis}")
+    return OnlinePerception(model, rule, method=params['method'], motion_noise=float(params['motion_noise']), axis=axis)
 
 
 class DecisionNode(ManagedNode):
@@ -86,10 +85,15 @@ class DecisionNode(ManagedNode):
         p = self.perception
         if p.method != 'tracking':
             return f'method {p.method}'
-        temp = 'eq. 5 mean (no temperature in the model)' if p.likelihood.temperature is None \
+        temp = (
+            'eq. 5 mean (no temperature in the model)'
+            if p.likelihood.temperature is None
             else f'temperature {p.likelihood.temperature:.3g}'
-        return (f'method tracking: bandwidth {p.likelihood.bandwidth * 1e3:.2f} mV, {temp}, motion noise '
-                f'{p.motion_noise * 1e3:.2f} mm, position axis {np.round(p.axis, 3).tolist()} ({p.axis_source})')
+        )
+        return (
+            f'method tracking: bandwidth {p.likelihood.bandwidth * 1e3:.2f} mV, {temp}, motion noise '
+            f'{p.motion_noise * 1e3:.2f} mm, position axis {np.round(p.axis, 3).tolist()} ({p.axis_source})'
+        )
 
     # ------------------------------------------------------------------ parameters
     def _on_set_parameters(self, proposed: dict) -> str | None:
@@ -98,7 +102,7 @@ class DecisionNode(ManagedNode):
         method_values = {k: proposed.get(k, self.method_params[k]) for k in METHOD_PARAMS}
         model = None
         if 'model_path' in proposed:
-            model = load_model(proposed['model_path'])          # ValueError: rejected with its reason
+            model = load_model(proposed['model_path'])  # ValueError: rejected with its reason
             if self.buffer.whisker_names is not None:
                 model.check_whiskers(self.buffer.whisker_names, source=f'model {proposed["model_path"]}')
         rule = StoppingRule(**values)

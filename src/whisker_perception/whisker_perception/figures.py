@@ -34,8 +34,10 @@ def lepora_figures(res: dict, classes: ClassTable, out: Path) -> list[Path]:
     files.append(_save(fig, out / 'errors_vs_whisks.png'))
 
     colours = {'forced': 'k', 'unforced': 'r'}
-    for xkey, xlabel, name in (('threshold', 'probability threshold', 'errors_vs_threshold.png'),
-                               ('mean_reaction_whisks', 'mean reaction time (whisks)', 'errors_vs_reaction_time.png')):
+    for xkey, xlabel, name in (
+        ('threshold', 'probability threshold', 'errors_vs_threshold.png'),
+        ('mean_reaction_whisks', 'mean reaction time (whisks)', 'errors_vs_reaction_time.png'),
+    ):
         fig, axs = plt.subplots(1, 2, figsize=(9, 3.5))
         for key, pts in res['free_response'].items():
             x = [p[xkey] for p in pts]
@@ -54,8 +56,9 @@ def lepora_figures(res: dict, classes: ClassTable, out: Path) -> list[Path]:
     axs[0].set(xlabel='reaction time (whisks)', ylabel='decisions', title='unforced reaction times')
     axs[0].legend()
     for key, pts in res['free_response'].items():
-        axs[1].plot([p['threshold'] for p in pts], [p['mean_reaction_whisks'] for p in pts], 'o-',
-                    color=colours[key], label=key)
+        axs[1].plot(
+            [p['threshold'] for p in pts], [p['mean_reaction_whisks'] for p in pts], 'o-', color=colours[key], label=key
+        )
     axs[1].set(xlabel='probability threshold', ylabel='mean reaction time (whisks)')
     axs[1].legend()
     files.append(_save(fig, out / 'reaction_times.png'))
@@ -71,18 +74,36 @@ def lepora_figures(res: dict, classes: ClassTable, out: Path) -> list[Path]:
         grid = rate.reshape(classes.n_shapes, classes.n_positions)
         fig, ax = plt.subplots(figsize=(7, 3))
         pos = np.asarray(classes.positions) * 1000
-        im = ax.imshow(grid, cmap='gray_r', vmin=0, vmax=1, aspect='auto', origin='lower',
-                       extent=(pos[0] - 2.5, pos[-1] + 2.5, -0.5, classes.n_shapes - 0.5))
+        im = ax.imshow(
+            grid,
+            cmap='gray_r',
+            vmin=0,
+            vmax=1,
+            aspect='auto',
+            origin='lower',
+            extent=(pos[0] - 2.5, pos[-1] + 2.5, -0.5, classes.n_shapes - 0.5),
+        )
         ax.set_yticks(range(classes.n_shapes), [f'{d * 1000:.0f}' for d in classes.shape_diameters])
-        ax.set(xlabel='head position (mm)', ylabel='diameter (mm)',
-               title=f'null decisions, p = {res["null_by_class"]["threshold"]:.1f}')
+        ax.set(
+            xlabel='head position (mm)',
+            ylabel='diameter (mm)',
+            title=f'null decisions, p = {res["null_by_class"]["threshold"]:.1f}',
+        )
         fig.colorbar(im, ax=ax, label='null rate')
         files.append(_save(fig, out / 'null_by_position.png'))
     return files
 
 
-def template_figures(speeds: np.ndarray, radii: np.ndarray, pred_speed: np.ndarray, pred_radius: np.ndarray,
-                     by_radius: list[dict], out: Path, *, name: str) -> list[Path]:
+def template_figures(
+    speeds: np.ndarray,
+    radii: np.ndarray,
+    pred_speed: np.ndarray,
+    pred_radius: np.ndarray,
+    by_radius: list[dict],
+    out: Path,
+    *,
+    name: str,
+) -> list[Path]:
     """Fig. 5 (classified speed and radial distance over the input grid) and Fig. 4 (error by radius)."""
     files = []
     s_lv, s_i = np.unique(speeds, return_inverse=True)
@@ -91,8 +112,13 @@ def template_figures(speeds: np.ndarray, radii: np.ndarray, pred_speed: np.ndarr
     for ax, pred, label in zip(axs, (pred_speed * 1000, pred_radius * 1000), ('speed (mm/s)', 'radial distance (mm)')):
         grid = np.full((s_lv.size, r_lv.size), np.nan)
         grid[s_i, r_i] = pred
-        im = ax.imshow(grid, aspect='auto', origin='lower', cmap='gray',
-                       extent=(r_lv[0] * 1000, r_lv[-1] * 1000, s_lv[0] * 1000, s_lv[-1] * 1000))
+        im = ax.imshow(
+            grid,
+            aspect='auto',
+            origin='lower',
+            cmap='gray',
+            extent=(r_lv[0] * 1000, r_lv[-1] * 1000, s_lv[0] * 1000, s_lv[-1] * 1000),
+        )
         ax.set(xlabel='true radial distance (mm)', ylabel='true speed (mm/s)', title=f'classified {label}')
         fig.colorbar(im, ax=ax)
     files.append(_save(fig, out / f'template_map_{name}.png'))
@@ -131,14 +157,29 @@ def reliability_diagram_from_table(table: dict, *, out: str | Path, title: str =
     filled = [i for i, c in enumerate(table['count']) if c]
     fig, (ax, axc) = plt.subplots(2, 1, figsize=(4.5, 5.5), gridspec_kw={'height_ratios': [3, 1]}, sharex=True)
     ax.plot([0, 1], [0, 1], '--', color='0.6', label='calibrated')
-    ax.bar(centres[filled], [table['accuracy'][i] for i in filled], width=np.diff(edges)[filled], alpha=0.35,
-           edgecolor='k', label='accuracy per bin')
-    ax.plot([table['mean_confidence'][i] for i in filled], [table['accuracy'][i] for i in filled], 'o-', color='C3',
-            label='(mean probability, accuracy)')
+    ax.bar(
+        centres[filled],
+        [table['accuracy'][i] for i in filled],
+        width=np.diff(edges)[filled],
+        alpha=0.35,
+        edgecolor='k',
+        label='accuracy per bin',
+    )
+    ax.plot(
+        [table['mean_confidence'][i] for i in filled],
+        [table['accuracy'][i] for i in filled],
+        'o-',
+        color='C3',
+        label='(mean probability, accuracy)',
+    )
     ece = table['ece']
     numbers = f'ECE {ece:.3f}, n = {table["n"]}' if ece is not None else ''
-    ax.set(xlim=(0, 1), ylim=(0, 1), ylabel='observed accuracy',
-           title=(f'{title}\n{numbers}' if title else f'reliability, {numbers}').strip())
+    ax.set(
+        xlim=(0, 1),
+        ylim=(0, 1),
+        ylabel='observed accuracy',
+        title=(f'{title}\n{numbers}' if title else f'reliability, {numbers}').strip(),
+    )
     ax.legend(loc='upper left', fontsize=8)
     axc.bar(centres, table['count'], width=np.diff(edges), edgecolor='k', color='0.7')
     axc.set(xlabel='predicted probability of the decision', ylabel='decisions')

@@ -192,8 +192,13 @@ class HistogramModel:
             raise ValueError(f'{len(empty)} classes have no training whisks: {", ".join(empty[:10])}')
         n_ch = len(whisker_names) * len(axes)
         probe = cls(
-            classes=classes, whisker_names=tuple(whisker_names), axes=axes, bin_width=bin_width,
-            bin_lo=np.zeros(n_ch, np.int64), prob=np.ones((len(classes), n_ch, 3)), smoothing=smoothing,
+            classes=classes,
+            whisker_names=tuple(whisker_names),
+            axes=axes,
+            bin_width=bin_width,
+            bin_lo=np.zeros(n_ch, np.int64),
+            prob=np.ones((len(classes), n_ch, 3)),
+            smoothing=smoothing,
         )
         values = [probe.channel_values(w) for w in whisks]
         ints = [np.rint(v / bin_width).astype(np.int64) for v in values]
@@ -212,8 +217,14 @@ class HistogramModel:
         meta = dict(metadata or {})
         meta.setdefault('train_whisks_per_class', counts.tolist())
         return cls(
-            classes=classes, whisker_names=tuple(whisker_names), axes=axes, bin_width=bin_width,
-            bin_lo=lo, prob=prob, smoothing=smoothing, metadata=meta,
+            classes=classes,
+            whisker_names=tuple(whisker_names),
+            axes=axes,
+            bin_width=bin_width,
+            bin_lo=lo,
+            prob=prob,
+            smoothing=smoothing,
+            metadata=meta,
             position_axis=None if position_axis is None else tuple(position_axis),
         )
 

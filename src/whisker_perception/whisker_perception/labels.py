@@ -57,8 +57,9 @@ def bag_cycles(bag: BagData, *, protraction_joint: str | None = None) -> list[Cy
             f'whiskers/joint_states to segment by (joints in the bag: {list(bag.joint_names)})'
         )
     if protraction_joint not in bag.joint_names:
-        raise ValueError(f'{bag.path}: joint {protraction_joint!r} not in whiskers/joint_states '
-                         f'({list(bag.joint_names)})')
+        raise ValueError(
+            f'{bag.path}: joint {protraction_joint!r} not in whiskers/joint_states ({list(bag.joint_names)})'
+        )
     j = bag.joint_names.index(protraction_joint)
     return cycles_from_protraction(bag.joint_ns, bag.joint_positions[:, j])
 
@@ -94,8 +95,14 @@ def whisks(bag: BagData, *, protraction_joint: str | None = None) -> list[Whisk]
         disp[sel] = (h - h[0]) @ direction
         dirs[sel] = direction
     return [
-        Whisk(c, bag.values[s], names[k], float(bag.object_diameter[gi[k]]), float(disp[k]),
-              tuple(float(v) for v in dirs[k]))
+        Whisk(
+            c,
+            bag.values[s],
+            names[k],
+            float(bag.object_diameter[gi[k]]),
+            float(disp[k]),
+            tuple(float(v) for v in dirs[k]),
+        )
         for k, (c, s) in enumerate(keep)
         if names[k]
     ]

@@ -63,11 +63,11 @@ def smooth_histograms(prob: np.ndarray, *, bandwidth_bins: float) -> np.ndarray:
     n = inner.shape[-1]
     spread = np.zeros(prob.shape[:-1] + (n + 2 * h,))
     for j, w in enumerate(taps):  # tap j moves mass by j - h bins
-        spread[..., j:j + n] += w * inner
+        spread[..., j : j + n] += w * inner
     out = np.empty_like(prob)
-    out[..., 1:-1] = spread[..., h:h + n]
+    out[..., 1:-1] = spread[..., h : h + n]
     out[..., 0] = prob[..., 0] + spread[..., :h].sum(axis=-1)
-    out[..., -1] = prob[..., -1] + spread[..., h + n:].sum(axis=-1)
+    out[..., -1] = prob[..., -1] + spread[..., h + n :].sum(axis=-1)
     return out
 
 
@@ -79,8 +79,9 @@ class TemperedLikelihood:
     and channels, as eq. 5 does.
     """
 
-    def __init__(self, model: HistogramModel, *, bandwidth: float | None = None,
-                 temperature: float | None | str = 'model') -> None:
+    def __init__(
+        self, model: HistogramModel, *, bandwidth: float | None = None, temperature: float | None | str = 'model'
+    ) -> None:
         self.model = model
         self.bandwidth = float(model.bandwidth if bandwidth is None else bandwidth)
         if not (math.isfinite(self.bandwidth) and self.bandwidth >= 0):

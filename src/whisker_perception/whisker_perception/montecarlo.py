@@ -127,11 +127,15 @@ def decide_naive(log_lik: np.ndarray, rows: np.ndarray, rule: StoppingRule, true
     it and as the benchmark's baseline.
     """
     n_seq, n_whisks = rows.shape
-    end_rule = rule if rule.paradigm == 'interrogation' else replace(
-        rule, deadline_whisks=min(rule.deadline_whisks or n_whisks, n_whisks)
+    end_rule = (
+        rule
+        if rule.paradigm == 'interrogation'
+        else replace(rule, deadline_whisks=min(rule.deadline_whisks or n_whisks, n_whisks))
     )
     out = Decisions(
-        true_class=np.asarray(true_class), decided=np.full(n_seq, UNDECIDED), whisks=np.zeros(n_seq, np.int64),
+        true_class=np.asarray(true_class),
+        decided=np.full(n_seq, UNDECIDED),
+        whisks=np.zeros(n_seq, np.int64),
         probability=np.full(n_seq, np.nan),
     )
     sb = bayes.SequentialBayes(log_lik.shape[1])
@@ -165,7 +169,8 @@ def summarise(decisions: Decisions, classes: ClassTable) -> dict[str, float]:
     return {
         'shape_error_mm': float(np.mean(shape_err[ok])) if ok.any() else float('nan'),
         'position_error_mm': float(np.mean(pos_err[ok])) if ok.any() else float('nan'),
-        'class_accuracy': float(np.mean(decisions.decided[ok] == decisions.true_class[ok])) if ok.any()
+        'class_accuracy': float(np.mean(decisions.decided[ok] == decisions.true_class[ok]))
+        if ok.any()
         else float('nan'),
         'mean_reaction_whisks': float(np.mean(decisions.whisks[ok])) if ok.any() else float('nan'),
         'null_rate': float(np.mean(~ok)),
@@ -185,9 +190,7 @@ def run_point(
 ) -> Decisions:
     """Draw ``n_sequences`` fresh sequences and decide them: one data point."""
     table, counts = class_whisk_table(test_class, log_lik.shape[1])
-    true, rows = draw_sequences(
-        table, counts, n_sequences=n_sequences, n_whisks=n_whisks, replace=replace, rng=rng
-    )
+    true, rows = draw_sequences(table, counts, n_sequences=n_sequences, n_whisks=n_whisks, replace=replace, rng=rng)
     return decide(log_lik, rows, rule, true)
 
 
@@ -215,15 +218,22 @@ def evaluate_suite(
     """
     rng = np.random.default_rng(seed)
     n_classes = log_lik.shape[1]
-    result: dict = {'sequences_per_point': sequences_per_point, 'seed': seed, 'max_whisks': max_whisks,
-                    'forced_max_whisks': forced_max_whisks, 'interrogation': {}, 'free_response': {}}
+    result: dict = {
+        'sequences_per_point': sequences_per_point,
+        'seed': seed,
+        'max_whisks': max_whisks,
+        'forced_max_whisks': forced_max_whisks,
+        'interrogation': {},
+        'free_response': {},
+    }
     for repl in (True, False):
         key = 'with_replacement' if repl else 'without_replacement'
         points = []
         for n in range(1, max_whisks + 1):
             rule = StoppingRule(paradigm='interrogation', interrogation_whisks=n)
-            dec = run_point(log_lik, test_class, rule, n_sequences=sequences_per_point, n_whisks=n,
-                            replace=repl, rng=rng)
+            dec = run_point(
+                log_lik, test_class, rule, n_sequences=sequences_per_point, n_whisks=n, replace=repl, rng=rng
+            )
             points.append({'whisks': n, **summarise(dec, classes)})
         result['interrogation'][key] = points
     for forced in (True, False):
@@ -231,10 +241,10 @@ def evaluate_suite(
         points = []
         for p in thresholds:
             n_whisks = forced_max_whisks if forced else max_whisks
-            rule = StoppingRule(paradigm='free_response', threshold=float(p), deadline_whisks=n_whisks,
-                                forced=forced)
-            dec = run_point(log_lik, test_class, rule, n_sequences=sequences_per_point, n_whisks=n_whisks,
-                            replace=forced, rng=rng)
+            rule = StoppingRule(paradigm='free_response', threshold=float(p), deadline_whisks=n_whisks, forced=forced)
+            dec = run_point(
+                log_lik, test_class, rule, n_sequences=sequences_per_point, n_whisks=n_whisks, replace=forced, rng=rng
+            )
             ok = ~dec.is_null
             hist = np.bincount(dec.whisks[ok], minlength=n_whisks + 1)[1:]
             point = {'threshold': float(p), **summarise(dec, classes), 'reaction_histogram': hist.tolist()}
@@ -266,8 +276,15 @@ def sequential_decisions(log_lik_rows: np.ndarray, rule: StoppingRule) -> list[d
         post = sb.update(row)
         choice = rule.check(post, sb.whisks)
         if choice is not None:
-            out.append({'class_index': choice, 'whisks': sb.whisks, 'first': first, 'last': i,
-                        'probability': float(post[choice]) if choice >= 0 else float('nan')})
+            out.append(
+                {
+                    'class_index': choice,
+                    'whisks': sb.whisks,
+                    'first': first,
+                    'last': i,
+                    'probability': float(post[choice]) if choice >= 0 else float('nan'),
+                }
+            )
             sb.reset()
             first = i + 1
     return out

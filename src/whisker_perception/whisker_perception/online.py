@@ -84,8 +84,15 @@ class WhiskResult:
 class OnlinePerception:
     """Integrates whisks into decisions with one method; see the module docstring."""
 
-    def __init__(self, model: HistogramModel, rule: StoppingRule, *, method: str = 'tracking',
-                 motion_noise: float = DEFAULT_MOTION_NOISE, axis=None) -> None:
+    def __init__(
+        self,
+        model: HistogramModel,
+        rule: StoppingRule,
+        *,
+        method: str = 'tracking',
+        motion_noise: float = DEFAULT_MOTION_NOISE,
+        axis=None,
+    ) -> None:
         if method not in METHODS:
             raise ValueError(f'method must be one of {METHODS}, got {method!r}')
         if not (math.isfinite(motion_noise) and motion_noise >= 0):

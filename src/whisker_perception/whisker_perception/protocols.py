@@ -38,7 +38,7 @@ from whisker_perception.stopping import StoppingRule
 from whisker_perception.tracking import filter_sequences, recorded_windows
 
 PROTOCOLS = ('stationary', 'recorded_order', 'aligned', 'off_centre', 'between_shapes')
-WINDOW = 0.001      # [m] width of the places of the aligned and off-centre protocols
+WINDOW = 0.001  # [m] width of the places of the aligned and off-centre protocols
 
 
 @dataclass(frozen=True)
@@ -67,19 +67,24 @@ class TestWhisks:
 
     def subset(self, mask: np.ndarray) -> TestWhisks:
         """The whisks where ``mask`` holds, in their order."""
-        return replace(self, log_lik=self.log_lik[mask], shape=self.shape[mask],
-                       displacement=self.displacement[mask], sweep=self.sweep[mask],
-                       diameter=self.true_diameter()[mask])
+        return replace(
+            self,
+            log_lik=self.log_lik[mask],
+            shape=self.shape[mask],
+            displacement=self.displacement[mask],
+            sweep=self.sweep[mask],
+            diameter=self.true_diameter()[mask],
+        )
 
 
 @dataclass(frozen=True)
 class SequenceSet:
     """Sequences of whisk rows, the head's move before each whisk [bins], and the truth."""
 
-    rows: np.ndarray          # (S, n) int
-    shifts: np.ndarray        # (S, n) [position bins]
-    shape: np.ndarray         # (S,) true shape index
-    moving: bool              # the head moves along the sequence (truth: the deciding whisk's position)
+    rows: np.ndarray  # (S, n) int
+    shifts: np.ndarray  # (S, n) [position bins]
+    shape: np.ndarray  # (S,) true shape index
+    moving: bool  # the head moves along the sequence (truth: the deciding whisk's position)
 
 
 def _groups(data: TestWhisks, offset: float, window: float | None) -> np.ndarray:
@@ -94,8 +99,15 @@ def _groups(data: TestWhisks, offset: float, window: float | None) -> np.ndarray
     return np.where(near, place, -1).astype(np.int64)
 
 
-def stationary_sequences(data: TestWhisks, *, n_whisks: int, n_sequences: int, rng: np.random.Generator,
-                         offset: float = 0.0, window: float | None = None) -> SequenceSet:
+def stationary_sequences(
+    data: TestWhisks,
+    *,
+    n_whisks: int,
+    n_sequences: int,
+    rng: np.random.Generator,
+    offset: float = 0.0,
+    window: float | None = None,
+) -> SequenceSet:
     """Draws within one (shape, position group) each, with replacement, the head still.
 
     Groups as :func:`_groups`: the model's classes (``offset`` 0, ``window`` None), or narrow
@@ -116,8 +128,9 @@ def stationary_sequences(data: TestWhisks, *, n_whisks: int, n_sequences: int, r
 
 def recorded_sequences(data: TestWhisks, *, n_whisks: int, stride: int = 1) -> SequenceSet:
     """Windows of ``n_whisks`` consecutive whisks of each sweep, with their recorded moves."""
-    rows, shifts = recorded_windows(data.sweep, data.displacement, length=n_whisks, stride=stride,
-                                    step=data.position_bin)
+    rows, shifts = recorded_windows(
+        data.sweep, data.displacement, length=n_whisks, stride=stride, step=data.position_bin
+    )
     return SequenceSet(rows=rows, shifts=shifts, shape=data.shape[rows[:, 0]], moving=True)
 
 
@@ -125,17 +138,18 @@ def recorded_sequences(data: TestWhisks, *, n_whisks: int, stride: int = 1) -> S
 class SequenceDecisions:
     """One decision per sequence: at which whisk (-1: null), the shape, its probability, the position."""
 
-    whisk: np.ndarray             # (S,) index of the deciding whisk, -1 for null
-    shape: np.ndarray             # (S,) decided shape index, -1 for null
-    probability: np.ndarray       # (S,) the probability the rule decided on
-    position_mean: np.ndarray     # (S,) [m] continuous position at the decision (NaN for null)
-    true_shape: np.ndarray        # (S,) -1 for a diameter the model was not trained on
-    true_position: np.ndarray     # (S,) [m] the head's position at the decision (see decide_sequences)
-    true_diameter: np.ndarray     # (S,) [m]
+    whisk: np.ndarray  # (S,) index of the deciding whisk, -1 for null
+    shape: np.ndarray  # (S,) decided shape index, -1 for null
+    probability: np.ndarray  # (S,) the probability the rule decided on
+    position_mean: np.ndarray  # (S,) [m] continuous position at the decision (NaN for null)
+    true_shape: np.ndarray  # (S,) -1 for a diameter the model was not trained on
+    true_position: np.ndarray  # (S,) [m] the head's position at the decision (see decide_sequences)
+    true_diameter: np.ndarray  # (S,) [m]
 
 
-def decide_sequences(data: TestWhisks, seqs: SequenceSet, rule: StoppingRule, *, method: str,
-                     motion_noise: float) -> SequenceDecisions:
+def decide_sequences(
+    data: TestWhisks, seqs: SequenceSet, rule: StoppingRule, *, method: str, motion_noise: float
+) -> SequenceDecisions:
     """Run every sequence through ``method``'s filter and stop it by ``rule`` (free response).
 
     ``tracking``: the filter moves the posterior by each recorded shift with ``motion_noise``
@@ -150,8 +164,13 @@ def decide_sequences(data: TestWhisks, seqs: SequenceSet, rule: StoppingRule, *,
         raise ValueError(f'method must be tracking or lepora2012, got {method!r}')
     # Without motion the filter is the paper's stationary update (tracking tests it).
     moving = method == 'tracking'
-    log_post = filter_sequences(data.log_lik, seqs.rows, seqs.shifts if moving else np.zeros(seqs.shifts.shape),
-                                n_shapes=cls.n_shapes, sigma_bins=motion_noise / data.position_bin if moving else 0.0)
+    log_post = filter_sequences(
+        data.log_lik,
+        seqs.rows,
+        seqs.shifts if moving else np.zeros(seqs.shifts.shape),
+        n_shapes=cls.n_shapes,
+        sigma_bins=motion_noise / data.position_bin if moving else 0.0,
+    )
     post = np.exp(log_post).reshape(n_seq, n, cls.n_shapes, cls.n_positions)
     watched = post.sum(axis=3) if method == 'tracking' else post.reshape(n_seq, n, -1)
     best = watched.max(axis=2)
@@ -161,7 +180,7 @@ def decide_sequences(data: TestWhisks, seqs: SequenceSet, rule: StoppingRule, *,
         first = np.where(first < 0, n - 1, first)
     at = np.where(first < 0, n - 1, first)
     idx = np.arange(n_seq)
-    p_at = post[idx, at]                                        # (S, shapes, positions)
+    p_at = post[idx, at]  # (S, shapes, positions)
     shape_marginal = p_at.sum(axis=2)
     if method == 'tracking':
         shape = shape_marginal.argmax(axis=1)
@@ -176,11 +195,16 @@ def decide_sequences(data: TestWhisks, seqs: SequenceSet, rule: StoppingRule, *,
         position = cls.centre_positions[c]
     null = first < 0
     return SequenceDecisions(
-        whisk=first, shape=np.where(null, -1, shape), probability=np.where(null, np.nan, prob),
-        position_mean=np.where(null, np.nan, position), true_shape=seqs.shape,
-        true_position=(data.displacement[seqs.rows[idx, at]] if seqs.moving
-                       else data.displacement[seqs.rows].mean(axis=1)),
-        true_diameter=data.true_diameter()[seqs.rows[:, 0]])
+        whisk=first,
+        shape=np.where(null, -1, shape),
+        probability=np.where(null, np.nan, prob),
+        position_mean=np.where(null, np.nan, position),
+        true_shape=seqs.shape,
+        true_position=(
+            data.displacement[seqs.rows[idx, at]] if seqs.moving else data.displacement[seqs.rows].mean(axis=1)
+        ),
+        true_diameter=data.true_diameter()[seqs.rows[:, 0]],
+    )
 
 
 def summarise(d: SequenceDecisions, classes: ClassTable, *, min_count: int = 50) -> dict:
@@ -189,20 +213,26 @@ def summarise(d: SequenceDecisions, classes: ClassTable, *, min_count: int = 50)
     diam = np.asarray(classes.shape_diameters, dtype=np.float64)
     out: dict = {'sequences': int(d.whisk.size), 'decided': float(named.mean())}
     if not named.any():
-        return {**out, 'shape_accuracy': math.nan, 'shape_error_mm': math.nan, 'position_error_mm': math.nan,
-                'mean_whisks': math.nan, 'reliability': reliability_table([], [], min_count=min_count)}
+        return {
+            **out,
+            'shape_accuracy': math.nan,
+            'shape_error_mm': math.nan,
+            'position_error_mm': math.nan,
+            'mean_whisks': math.nan,
+            'reliability': reliability_table([], [], min_count=min_count),
+        }
     decided = diam[d.shape[named]]
     truth = d.true_diameter[named]
     if np.all(d.true_shape[named] >= 0):
         ok = d.shape[named] == d.true_shape[named]
-    else:           # untrained diameters: right is a trained neighbour (the nearest below or above)
+    else:  # untrained diameters: right is a trained neighbour (the nearest below or above)
         below = np.array([diam[diam <= t].max(initial=-np.inf) for t in truth])
         above = np.array([diam[diam >= t].min(initial=np.inf) for t in truth])
         ok = np.isclose(decided, below) | np.isclose(decided, above)
         out['neighbour_rate'] = float(ok.mean())
     return {
         **out,
-        'shape_accuracy': float(ok.mean()) if np.all(d.true_shape[named] >= 0) else None,   # None: no right shape
+        'shape_accuracy': float(ok.mean()) if np.all(d.true_shape[named] >= 0) else None,  # None: no right shape
         'shape_error_mm': float(np.mean(np.abs(decided - truth)) * 1e3),
         'position_error_mm': float(np.mean(np.abs(d.position_mean[named] - d.true_position[named])) * 1e3),
         'mean_whisks': float(np.mean(d.whisk[named] + 1)),
@@ -210,9 +240,16 @@ def summarise(d: SequenceDecisions, classes: ClassTable, *, min_count: int = 50)
     }
 
 
-def run_protocols(data: TestWhisks, rule: StoppingRule, *, method: str = 'tracking', motion_noise: float = 0.0005,
-                  n_sequences: int = 5000, seed: int = 0, protocols: Sequence[str] = PROTOCOLS
-                  ) -> dict[str, dict]:
+def run_protocols(
+    data: TestWhisks,
+    rule: StoppingRule,
+    *,
+    method: str = 'tracking',
+    motion_noise: float = 0.0005,
+    n_sequences: int = 5000,
+    seed: int = 0,
+    protocols: Sequence[str] = PROTOCOLS,
+) -> dict[str, dict]:
     """Every protocol's :func:`summarise`, sequences as long as the rule's deadline (>= 1 whisk).
 
     ``between_shapes`` runs on the whisks of untrained diameters (``shape`` -1), when there are
@@ -230,10 +267,11 @@ def run_protocols(data: TestWhisks, rule: StoppingRule, *, method: str = 'tracki
     for name in protocols:
         if name == 'between_shapes':
             if not untrained.any():
-                continue            # no recording of an untrained diameter among the test whisks
+                continue  # no recording of an untrained diameter among the test whisks
             seqs = recorded_sequences(between, n_whisks=n)
-            out[name] = summarise(decide_sequences(between, seqs, rule, method=method, motion_noise=motion_noise),
-                                  data.classes)
+            out[name] = summarise(
+                decide_sequences(between, seqs, rule, method=method, motion_noise=motion_noise), data.classes
+            )
             continue
         data_p = trained
         if name == 'recorded_order':
@@ -241,8 +279,14 @@ def run_protocols(data: TestWhisks, rule: StoppingRule, *, method: str = 'tracki
         elif name == 'stationary':
             seqs = stationary_sequences(data_p, n_whisks=n, n_sequences=n_sequences, rng=rng)
         else:
-            seqs = stationary_sequences(data_p, n_whisks=n, n_sequences=n_sequences, rng=rng, window=WINDOW,
-                                        offset=0.5 if name == 'off_centre' else 0.0)
+            seqs = stationary_sequences(
+                data_p,
+                n_whisks=n,
+                n_sequences=n_sequences,
+                rng=rng,
+                window=WINDOW,
+                offset=0.5 if name == 'off_centre' else 0.0,
+            )
         decisions = decide_sequences(data_p, seqs, rule, method=method, motion_noise=motion_noise)
         out[name] = summarise(decisions, data.classes)
     return out

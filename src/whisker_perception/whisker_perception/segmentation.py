@@ -62,9 +62,7 @@ def unpack_samples(hall_x: np.ndarray, hall_y: np.ndarray, num_whiskers: int, nu
             f'WhiskerDeflection: hall_x/hall_y have {hall_x.size}/{hall_y.size} values, expected '
             f'{num_samples} samples x {num_whiskers} whiskers = {expected}'
         )
-    return np.stack(
-        [hall_x.reshape(num_samples, num_whiskers), hall_y.reshape(num_samples, num_whiskers)], axis=2
-    )
+    return np.stack([hall_x.reshape(num_samples, num_whiskers), hall_y.reshape(num_samples, num_whiskers)], axis=2)
 
 
 def segment_by_cycles(times_ns: np.ndarray, cycles: list[Cycle]) -> list[slice]:

@@ -18,8 +18,9 @@ from whisker_perception import bagio
 NS = 1_000_000_000
 
 
-def contact_amplitude(diameter: float, displacement: float, whisker: int, *, n_whiskers: int, span: float,
-                      gain: float) -> float:
+def contact_amplitude(
+    diameter: float, displacement: float, whisker: int, *, n_whiskers: int, span: float, gain: float
+) -> float:
     """[V] Peak deflection of ``whisker`` at head ``displacement`` over an object of ``diameter``."""
     centre = span * (whisker + 0.5) / n_whiskers
     width = span / n_whiskers
@@ -60,8 +61,9 @@ def sweep_records(
     phase = (k % per_whisk) / per_whisk
     disp_whisk = whisk * step
     span = n_whisks * step
-    amp = np.stack([contact_amplitude(diameter, disp_whisk, w, n_whiskers=n_w, span=span, gain=gain)
-                    for w in range(n_w)], axis=1)
+    amp = np.stack(
+        [contact_amplitude(diameter, disp_whisk, w, n_whiskers=n_w, span=span, gain=gain) for w in range(n_w)], axis=1
+    )
     shape = np.sin(np.pi * phase)[:, None] ** 2
     values = np.empty((total, n_w, 2))
     values[:, :, 0] = offset + amp * shape + rng.normal(0.0, noise, (total, n_w))
@@ -73,9 +75,21 @@ def sweep_records(
         chunk = slice(first, min(first + samples_per_message, total))
         t = int(times[first])
         head = (float(k[first] * sample_period / whisk_period * step), 0.0, 0.1)
-        records.append((bagio.GROUND_TRUTH, t, bagio.truth_msg(
-            t, rig='g1', object_name=object_name, object_index=object_index, object_diameter=diameter,
-            head_in_object=head, whisker_names=whisker_names)))
+        records.append(
+            (
+                bagio.GROUND_TRUTH,
+                t,
+                bagio.truth_msg(
+                    t,
+                    rig='g1',
+                    object_name=object_name,
+                    object_index=object_index,
+                    object_diameter=diameter,
+                    head_in_object=head,
+                    whisker_names=whisker_names,
+                ),
+            )
+        )
         msg = bagio.deflection_msg(t, whisker_names, sample_period, values[chunk], first)
         records.append((bagio.DEFLECTION, t, msg))
     for i in range(n_whisks):
@@ -98,8 +112,9 @@ def write_sweep_bag(path, *, shapes: Sequence[tuple[str, float]], seed: int = 0,
     return bagio.write_bag(path, records)
 
 
-def loglik_classes(n_classes: int, whisks_per_class: int, *, separation: float, rng: np.random.Generator,
-                   dims: int = 4) -> tuple[np.ndarray, np.ndarray]:
+def loglik_classes(
+    n_classes: int, whisks_per_class: int, *, separation: float, rng: np.random.Generator, dims: int = 4
+) -> tuple[np.ndarray, np.ndarray]:
     """A per-whisk log-likelihood matrix of Gaussian classes with known separation.
 
     Class means lie on a line ``separation`` standard deviations apart (in each of ``dims``
@@ -114,8 +129,9 @@ def loglik_classes(n_classes: int, whisks_per_class: int, *, separation: float, 
     return -0.5 * d2 - 0.5 * np.log(2 * np.pi), truth
 
 
-def contact_features(diameter: np.ndarray | float, displacement: np.ndarray | float, *, n_whiskers: int,
-                     span: float, gain: float = 0.05) -> np.ndarray:
+def contact_features(
+    diameter: np.ndarray | float, displacement: np.ndarray | float, *, n_whiskers: int, span: float, gain: float = 0.05
+) -> np.ndarray:
     """[V] Peak deflection of every whisker, ``(..., n_whiskers)``, of :func:`contact_amplitude` (vectorised)."""
     d = np.asarray(diameter, dtype=np.float64)[..., None]
     x = np.asarray(displacement, dtype=np.float64)[..., None]
@@ -154,8 +170,9 @@ def moving_sequences(
     if travel >= span:
         raise ValueError(f'{n_whisks} whisks at {speed} m each leave the {span} m range')
     centres = (np.arange(n_positions) + 0.5) * position_step
-    means = contact_features(np.repeat(diam, n_positions), np.tile(centres, diam.size), n_whiskers=n_whiskers,
-                             span=span, gain=gain)
+    means = contact_features(
+        np.repeat(diam, n_positions), np.tile(centres, diam.size), n_whiskers=n_whiskers, span=span, gain=gain
+    )
     shape = rng.integers(0, diam.size, n_sequences)
     x0 = rng.uniform(0.0, span - travel, n_sequences)
     pos = x0[:, None] + speed * np.arange(n_whisks)

@@ -28,8 +28,9 @@ class TemplateClassifierNode(ManagedNode):
         p = declare_parameters(self, 'whisker_perception', 'template_classifier')
         path = p['template_path']
         if not path:
-            raise ConfigurationError("template_classifier: parameter 'template_path' is empty: give the file "
-                                     'written by `train_templates`')
+            raise ConfigurationError(
+                "template_classifier: parameter 'template_path' is empty: give the file written by `train_templates`"
+            )
         try:
             self.templates = templates.TemplateSet.load(path)
         except (FileNotFoundError, ValueError) as exc:
@@ -45,8 +46,10 @@ class TemplateClassifierNode(ManagedNode):
         self.pub = self.create_publisher(ContactPercept, 'perception/contact_percept', COMMAND)
         self.create_subscription(WhiskerDeflection, 'whiskers/deflection', self._on_deflection, SENSOR_STREAM)
         self.create_subscription(ContactEvent, 'mi/contact', self._on_contact, COMMAND)
-        self.get_logger().info(f'templates {path}: set {self.templates.name}, '
-                               f'{len(self.templates.templates)} templates, estimator {self.estimator}')
+        self.get_logger().info(
+            f'templates {path}: set {self.templates.name}, '
+            f'{len(self.templates.templates)} templates, estimator {self.estimator}'
+        )
 
     def _on_deflection(self, msg: WhiskerDeflection) -> None:
         names = tuple(msg.whisker_names)
@@ -90,13 +93,20 @@ class TemplateClassifierNode(ManagedNode):
         names = self.buffer.whisker_names
         w = names.index(self.whisker) if self.whisker else int(ev.whisker_index)
         if not 0 <= w < len(names):
-            self.get_logger().warning(f'contact at {onset * 1e-9:.3f} s names whisker {w}; the stream has '
-                                      f'{len(names)}: not classified')
+            self.get_logger().warning(
+                f'contact at {onset * 1e-9:.3f} s names whisker {w}; the stream has {len(names)}: not classified'
+            )
             return
         try:
-            trial, peak_ns = templates.extract_trial(times, values[:, w], onset, search_s=self.peak_search_s,
-                                                     baseline_s=self.baseline_s, baseline_gap_s=self.baseline_gap_s,
-                                                     half_width=self.templates.half_width)
+            trial, peak_ns = templates.extract_trial(
+                times,
+                values[:, w],
+                onset,
+                search_s=self.peak_search_s,
+                baseline_s=self.baseline_s,
+                baseline_gap_s=self.baseline_gap_s,
+                half_width=self.templates.half_width,
+            )
         except ValueError as exc:
             self.get_logger().warning(f'contact at {onset * 1e-9:.3f} s not classified: {exc}')
             return
@@ -112,8 +122,10 @@ class TemplateClassifierNode(ManagedNode):
         out.sse = float(err[0])
         out.peak_time = time_msg(peak_ns)
         self.pub.publish(out)
-        self.get_logger().info(f'contact at {onset * 1e-9:.3f} s: radial distance {out.radial_distance * 1e3:.1f} mm, '
-                               f'speed {out.speed * 1e3:.1f} mm/s (template {k}, SSE {out.sse:.4g} V^2)')
+        self.get_logger().info(
+            f'contact at {onset * 1e-9:.3f} s: radial distance {out.radial_distance * 1e3:.1f} mm, '
+            f'speed {out.speed * 1e3:.1f} mm/s (template {k}, SSE {out.sse:.4g} V^2)'
+        )
 
 
 def main(args: list[str] | None = None) -> int:

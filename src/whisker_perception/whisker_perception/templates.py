@@ -41,9 +41,9 @@ import numpy as np
 FORMAT = 'whisker_perception.templates/1'
 ESTIMATORS = ('nearest', 'interpolated')
 HALF_WIDTH = 325
-SEARCH_S = 0.5          # [s] peak search window after the onset
-BASELINE_S = 0.1        # [s] baseline (resting output) window ...
-BASELINE_GAP_S = 0.3    # [s] ... ending this long before the onset (see extract_trial)
+SEARCH_S = 0.5  # [s] peak search window after the onset
+BASELINE_S = 0.1  # [s] baseline (resting output) window ...
+BASELINE_GAP_S = 0.3  # [s] ... ending this long before the onset (see extract_trial)
 
 
 def peak_index(values: np.ndarray, start: int = 0, stop: int | None = None) -> int:
@@ -92,11 +92,14 @@ def extract_trial(
     times_ns = np.asarray(times_ns, dtype=np.int64)
     values = np.asarray(values, dtype=np.float64)
     base_end = onset_ns - int(round(baseline_gap_s * 1e9))
-    b0, b1, on, s1 = np.searchsorted(times_ns, [base_end - int(round(baseline_s * 1e9)), base_end, onset_ns,
-                                                onset_ns + int(round(search_s * 1e9))])
+    b0, b1, on, s1 = np.searchsorted(
+        times_ns, [base_end - int(round(baseline_s * 1e9)), base_end, onset_ns, onset_ns + int(round(search_s * 1e9))]
+    )
     if b1 <= b0:
-        raise ValueError(f'no samples in the baseline window ending {baseline_gap_s * 1e3:.0f} ms before '
-                         f'the contact onset at {onset_ns * 1e-9:.3f} s')
+        raise ValueError(
+            f'no samples in the baseline window ending {baseline_gap_s * 1e3:.0f} ms before '
+            f'the contact onset at {onset_ns * 1e-9:.3f} s'
+        )
     dev = values - np.median(values[b0:b1], axis=0)
     pk = peak_index(dev, int(on), int(s1))
     return align_at_peak(dev, pk, half_width=half_width), int(times_ns[pk])
@@ -198,7 +201,7 @@ class TemplateSet:
             steps.append(len(derivatives) - 1)
         delta = np.zeros((len(win), len(derivatives)))
         if derivatives:
-            j = np.stack(derivatives, axis=-1)                       # (N, D, k)
+            j = np.stack(derivatives, axis=-1)  # (N, D, k)
             jtj = np.einsum('ndi,ndj->nij', j, j)
             jtr = np.einsum('ndi,nd->ni', j, residual)
             jtj += np.eye(len(derivatives))[None] * 1e-12 * np.trace(jtj, axis1=1, axis2=2)[:, None, None]
@@ -209,8 +212,9 @@ class TemplateSet:
         radius = self.radius_levels[ri] + (delta[:, steps[1]] if steps[1] is not None else 0.0)
         return speed, radius
 
-    def estimate(self, trials: np.ndarray, *, estimator: str = 'nearest'
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def estimate(
+        self, trials: np.ndarray, *, estimator: str = 'nearest'
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(speeds, radial distances, winning template, its SSE)`` of each trial by ``estimator``
         (:data:`ESTIMATORS`): the winner's grid point, or :meth:`interpolate`'s refinement of it."""
         if estimator not in ESTIMATORS:
@@ -233,8 +237,13 @@ class TemplateSet:
             path = path.with_name(path.name + '.npz')
         path.parent.mkdir(parents=True, exist_ok=True)
         header = {'format': FORMAT, 'name': self.name, 'metadata': self.metadata}
-        np.savez_compressed(path, header=np.array(json.dumps(header)), templates=self.templates,
-                            speed_levels=self.speed_levels, radius_levels=self.radius_levels)
+        np.savez_compressed(
+            path,
+            header=np.array(json.dumps(header)),
+            templates=self.templates,
+            speed_levels=self.speed_levels,
+            radius_levels=self.radius_levels,
+        )
         return path
 
     @classmethod
@@ -254,7 +263,11 @@ class TemplateSet:
 
 
 def build_templates(
-    trials: np.ndarray, speeds: np.ndarray, radii: np.ndarray, *, n_speeds: int | None = None,
+    trials: np.ndarray,
+    speeds: np.ndarray,
+    radii: np.ndarray,
+    *,
+    n_speeds: int | None = None,
     n_radii: int | None = None,
 ) -> TemplateSet:
     """Hand-picked templates: mean training trial of each pair of a (possibly reduced) grid.
@@ -306,12 +319,21 @@ def train_em(
             k = win if win == truth[i] else int(truth[i])
             flat_t[k] = (x + alpha * flat_t[k]) / (1.0 + alpha)
             norms[k] = flat_t[k] @ flat_t[k]
-    return replace(initial, templates=t, name=f'{initial.name}-em',
-                   metadata={**initial.metadata, 'em_alpha': alpha, 'em_epochs': epochs})
+    return replace(
+        initial,
+        templates=t,
+        name=f'{initial.name}-em',
+        metadata={**initial.metadata, 'em_alpha': alpha, 'em_epochs': epochs},
+    )
 
 
 def init_from_examples(
-    trials: np.ndarray, speeds: np.ndarray, radii: np.ndarray, *, n_speeds: int, n_radii: int,
+    trials: np.ndarray,
+    speeds: np.ndarray,
+    radii: np.ndarray,
+    *,
+    n_speeds: int,
+    n_radii: int,
     rng: np.random.Generator,
 ) -> TemplateSet:
     """Starting templates for EM: one random training trial whose label is nearest each grid pair."""
@@ -329,8 +351,13 @@ def init_from_examples(
 
 
 def score(
-    pred_speed: np.ndarray, pred_radius: np.ndarray, true_speed: np.ndarray, true_radius: np.ndarray, *,
-    speed_tol: float = 0.05, radius_tol: float = 0.010,
+    pred_speed: np.ndarray,
+    pred_radius: np.ndarray,
+    true_speed: np.ndarray,
+    true_radius: np.ndarray,
+    *,
+    speed_tol: float = 0.05,
+    radius_tol: float = 0.010,
 ) -> float:
     """Fraction within ``speed_tol`` [m/s] of speed and ``radius_tol`` [m] of radial distance."""
     ok = (np.abs(np.asarray(pred_speed) - true_speed) <= speed_tol + 1e-12) & (
@@ -350,12 +377,24 @@ class Errors:
     mean_radius_error: float | None
 
     @classmethod
-    def of(cls, ps: np.ndarray, pr: np.ndarray, speeds: np.ndarray, radii: np.ndarray, *,
-           speed_tol: float, radius_tol: float) -> Errors:
+    def of(
+        cls,
+        ps: np.ndarray,
+        pr: np.ndarray,
+        speeds: np.ndarray,
+        radii: np.ndarray,
+        *,
+        speed_tol: float,
+        radius_tol: float,
+    ) -> Errors:
         if not len(speeds):
             return cls(0, None, None, None)
-        return cls(int(len(speeds)), score(ps, pr, speeds, radii, speed_tol=speed_tol, radius_tol=radius_tol),
-                   float(np.mean(np.abs(ps - speeds))), float(np.mean(np.abs(pr - radii))))
+        return cls(
+            int(len(speeds)),
+            score(ps, pr, speeds, radii, speed_tol=speed_tol, radius_tol=radius_tol),
+            float(np.mean(np.abs(ps - speeds))),
+            float(np.mean(np.abs(pr - radii))),
+        )
 
 
 @dataclass(frozen=True)
@@ -373,17 +412,42 @@ class SetEvaluation:
 
     def by_radius_rows(self) -> list[dict[str, Any]]:
         """The per-radius errors as table rows (reports, CSV): radial_distance, speed_error, radius_error, score, n."""
-        return [{'radial_distance': r, 'speed_error': e.mean_speed_error, 'radius_error': e.mean_radius_error,
-                 'score': e.score, 'n': e.n} for r, e in self.by_radius.items()]
+        return [
+            {
+                'radial_distance': r,
+                'speed_error': e.mean_speed_error,
+                'radius_error': e.mean_radius_error,
+                'score': e.score,
+                'n': e.n,
+            }
+            for r, e in self.by_radius.items()
+        ]
 
 
-def evaluate_set(ts: TemplateSet, trials: np.ndarray, speeds: np.ndarray, radii: np.ndarray, *,
-                 speed_tol: float, radius_tol: float, estimator: str = 'nearest') -> SetEvaluation:
+def evaluate_set(
+    ts: TemplateSet,
+    trials: np.ndarray,
+    speeds: np.ndarray,
+    radii: np.ndarray,
+    *,
+    speed_tol: float,
+    radius_tol: float,
+    estimator: str = 'nearest',
+) -> SetEvaluation:
     """Classify ``trials`` with ``ts`` (``estimator``: nearest or interpolated) and score them against
     the true ``speeds`` [m/s] and ``radii`` [m]: what every template evaluation of the stack reports."""
     ps, pr, win, err = ts.estimate(trials, estimator=estimator)
     tol = dict(speed_tol=speed_tol, radius_tol=radius_tol)
-    by_radius = {float(r): Errors.of(ps[radii == r], pr[radii == r], speeds[radii == r], radii[radii == r], **tol)
-                 for r in np.unique(radii)}
-    return SetEvaluation(estimator=estimator, speed=ps, radius=pr, winner=win, sse=err,
-                         errors=Errors.of(ps, pr, speeds, radii, **tol), by_radius=by_radius)
+    by_radius = {
+        float(r): Errors.of(ps[radii == r], pr[radii == r], speeds[radii == r], radii[radii == r], **tol)
+        for r in np.unique(radii)
+    }
+    return SetEvaluation(
+        estimator=estimator,
+        speed=ps,
+        radius=pr,
+        winner=win,
+        sse=err,
+        errors=Errors.of(ps, pr, speeds, radii, **tol),
+        by_radius=by_radius,
+    )

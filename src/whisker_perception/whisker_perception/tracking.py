@@ -84,8 +84,9 @@ def spread_taps(variance: float) -> np.ndarray:
     return gaussian_taps(math.sqrt(variance))
 
 
-def transfer_matrices(shift_bins: np.ndarray | float, *, sigma_bins: float, n_positions: int,
-                      boundary: str = 'clamp') -> np.ndarray:
+def transfer_matrices(
+    shift_bins: np.ndarray | float, *, sigma_bins: float, n_positions: int, boundary: str = 'clamp'
+) -> np.ndarray:
     """Transition matrices ``M[..., i, j]`` = P(position j after | position i before), ``(..., P, P)``.
 
     One matrix per shift (in position bins; any real number). Rows sum to 1 with ``'clamp'``,
@@ -102,7 +103,7 @@ def transfer_matrices(shift_bins: np.ndarray | float, *, sigma_bins: float, n_po
     base = np.floor(flat)
     frac = flat - base
     # Gaussian after the interpolation: the interpolation's variance f (1 - f) counts towards sigma^2.
-    extra = np.maximum(sigma_bins ** 2 - frac * (1.0 - frac), 0.0)
+    extra = np.maximum(sigma_bins**2 - frac * (1.0 - frac), 0.0)
     h = max(1, math.ceil(4.0 * sigma_bins)) if sigma_bins > 0 else 0
     offsets = np.arange(-h, h + 2)  # relative to floor(s): the Gaussian's reach plus the interpolation's +1
     weights = np.zeros((flat.size, offsets.size))
@@ -110,15 +111,15 @@ def transfer_matrices(shift_bins: np.ndarray | float, *, sigma_bins: float, n_po
         g = spread_taps(v)
         gh = g.size // 2
         lo = h - gh  # index in offsets of Gaussian tap -gh
-        weights[m, lo:lo + g.size] += (1.0 - f) * g
-        weights[m, lo + 1:lo + 1 + g.size] += f * g
+        weights[m, lo : lo + g.size] += (1.0 - f) * g
+        weights[m, lo + 1 : lo + 1 + g.size] += f * g
     P = int(n_positions)
     out = np.zeros((flat.size, P, P))
     n_idx = np.repeat(np.arange(flat.size)[:, None], P, axis=1)
     s_idx = np.repeat(np.arange(P)[None, :], flat.size, axis=0)
     for k, off in enumerate(offsets):
         tgt = s_idx + base[:, None].astype(np.int64) + off
-        w = np.broadcast_to(weights[:, k:k + 1], tgt.shape)
+        w = np.broadcast_to(weights[:, k : k + 1], tgt.shape)
         if boundary == 'clamp':
             np.add.at(out, (n_idx, s_idx, np.clip(tgt, 0, P - 1)), w)
         else:
@@ -177,10 +178,16 @@ def estimate(posterior: np.ndarray, classes: ClassTable, *, step: float | None =
     pos_p = post.sum(axis=0)
     centres = np.asarray(classes.positions, dtype=np.float64)
     mean = float(pos_p @ centres)
-    var = float(pos_p @ (centres - mean) ** 2) + step ** 2 / 12.0
-    return Estimate(class_index=classes.index(s, p), probability=float(post[s, p]), shape_index=s,
-                    shape_probability=float(shape_p[s]), position_index=p, position_mean=mean,
-                    position_std=math.sqrt(max(var, 0.0)))
+    var = float(pos_p @ (centres - mean) ** 2) + step**2 / 12.0
+    return Estimate(
+        class_index=classes.index(s, p),
+        probability=float(post[s, p]),
+        shape_index=s,
+        shape_probability=float(shape_p[s]),
+        position_index=p,
+        position_mean=mean,
+        position_std=math.sqrt(max(var, 0.0)),
+    )
 
 
 class TrackingFilter:
@@ -191,8 +198,14 @@ class TrackingFilter:
     moves a uniform posterior).
     """
 
-    def __init__(self, classes: ClassTable, *, motion_noise: float = DEFAULT_MOTION_NOISE,
-                 boundary: str = 'clamp', step: float | None = None) -> None:
+    def __init__(
+        self,
+        classes: ClassTable,
+        *,
+        motion_noise: float = DEFAULT_MOTION_NOISE,
+        boundary: str = 'clamp',
+        step: float | None = None,
+    ) -> None:
         if not (math.isfinite(motion_noise) and motion_noise >= 0):
             raise ValueError(f'motion_noise must be >= 0 m, got {motion_noise}')
         if boundary not in BOUNDARIES:
@@ -215,8 +228,12 @@ class TrackingFilter:
         """Move the posterior by ``displacement`` [m] (positive: towards higher positions)."""
         if not math.isfinite(displacement):
             raise ValueError(f'displacement must be finite, got {displacement}')
-        m = transfer_matrices(displacement / self.step, sigma_bins=self.motion_noise / self.step,
-                              n_positions=self.classes.n_positions, boundary=self.boundary)
+        m = transfer_matrices(
+            displacement / self.step,
+            sigma_bins=self.motion_noise / self.step,
+            n_positions=self.classes.n_positions,
+            boundary=self.boundary,
+        )
         self.log_posterior = predict(self.log_posterior, m, n_shapes=self.classes.n_shapes)
         return self.posterior
 
@@ -237,8 +254,15 @@ class TrackingFilter:
         return estimate(self.posterior, self.classes, step=self.step)
 
 
-def filter_sequences(log_lik: np.ndarray, rows: np.ndarray, shifts: np.ndarray, *, n_shapes: int,
-                     sigma_bins: float, boundary: str = 'clamp') -> np.ndarray:
+def filter_sequences(
+    log_lik: np.ndarray,
+    rows: np.ndarray,
+    shifts: np.ndarray,
+    *,
+    n_shapes: int,
+    sigma_bins: float,
+    boundary: str = 'clamp',
+) -> np.ndarray:
     """Run many sequences through the filter at once: log posteriors after each whisk ``(S, n, C)``.
 
     ``log_lik (N, C)`` per-whisk log-likelihoods (already tempered), ``rows (S, n)`` the whisks
@@ -264,8 +288,14 @@ def filter_sequences(log_lik: np.ndarray, rows: np.ndarray, shifts: np.ndarray, 
     return out
 
 
-def recorded_windows(sweep: Sequence[int] | np.ndarray, displacement: Sequence[float] | np.ndarray, *,
-                     length: int, stride: int, step: float) -> tuple[np.ndarray, np.ndarray]:
+def recorded_windows(
+    sweep: Sequence[int] | np.ndarray,
+    displacement: Sequence[float] | np.ndarray,
+    *,
+    length: int,
+    stride: int,
+    step: float,
+) -> tuple[np.ndarray, np.ndarray]:
     """Windows of ``length`` consecutive whisks of one sweep, as the online filter sees them.
 
     ``sweep (N,)`` labels each whisk's sweep (whisks of a sweep consecutive, in recorded order),
@@ -282,7 +312,7 @@ def recorded_windows(sweep: Sequence[int] | np.ndarray, displacement: Sequence[f
         if idx.size and np.any(np.diff(idx) != 1):
             raise ValueError(f'whisks of sweep {s} are not consecutive')
         for start in range(0, idx.size - length + 1, stride):
-            rows.append(idx[start:start + length])
+            rows.append(idx[start : start + length])
     if not rows:
         raise ValueError(f'no sweep has {length} whisks')
     rows = np.array(rows)

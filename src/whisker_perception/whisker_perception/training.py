@@ -81,7 +81,10 @@ class TrainingSet:
 
 
 def training_set(
-    read: list, *, position_bin: float, n_positions: int | None,
+    read: list,
+    *,
+    position_bin: float,
+    n_positions: int | None,
 ) -> TrainingSet:
     """Classes and labelled whisks of bags read by ``_bag_whisks`` (the labelling rule of :func:`train_model`)."""
     shapes: dict[float, str] = {}
@@ -93,13 +96,17 @@ def training_set(
         per_sweep = []
         for _, ws in read:
             for name in {w.object_name for w in ws}:
-                per_sweep.append(labels.auto_n_positions(
-                    labels.position_group([w.displacement for w in ws if w.object_name == name], position_bin)))
+                per_sweep.append(
+                    labels.auto_n_positions(
+                        labels.position_group([w.displacement for w in ws if w.object_name == name], position_bin)
+                    )
+                )
         n_positions = min(per_sweep)
     if n_positions < 1:
         raise ValueError('the training sweeps cover no complete position group')
     table = ClassTable(
-        shape_names=tuple(shapes[d] for d in diameters), shape_diameters=tuple(diameters),
+        shape_names=tuple(shapes[d] for d in diameters),
+        shape_diameters=tuple(diameters),
         positions=tuple((g + 0.5) * position_bin for g in range(n_positions)),
     )
     samples, cls_idx, sweep, disp, bag_i, dirs = [], [], [], [], [], []
@@ -117,16 +124,21 @@ def training_set(
     mean_dir = np.asarray(dirs, dtype=np.float64).reshape(-1, 3).sum(axis=0)
     norm = float(np.linalg.norm(mean_dir))
     return TrainingSet(
-        table=table, samples=samples, class_index=np.asarray(cls_idx, dtype=np.int64),
-        sweep=np.asarray(sweep, dtype=np.int64), displacement=np.asarray(disp, dtype=np.float64),
+        table=table,
+        samples=samples,
+        class_index=np.asarray(cls_idx, dtype=np.int64),
+        sweep=np.asarray(sweep, dtype=np.int64),
+        displacement=np.asarray(disp, dtype=np.float64),
         bag=np.asarray(bag_i, dtype=np.int64),
         direction=tuple(float(v) for v in mean_dir / norm) if norm > 0 else None,
         whisker_names=tuple(read[0][0].whisker_names),
     )
 
 
-LABEL_RULE = ('shape: sim/ground_truth object at whisk mid-time; position: head displacement along '
-              'the sweep from the first whisk on the object, floor(displacement / position_bin)')
+LABEL_RULE = (
+    'shape: sim/ground_truth object at whisk mid-time; position: head displacement along '
+    'the sweep from the first whisk on the object, floor(displacement / position_bin)'
+)
 
 
 def train_model(
@@ -158,9 +170,17 @@ def train_model(
         'label_rule': LABEL_RULE,
         'train_whisks': len(ts.samples),
     }
-    model = HistogramModel.fit(ts.samples, ts.class_index, classes=ts.table, whisker_names=ts.whisker_names,
-                               axes=axes, bin_width=bin_width, smoothing=smoothing, metadata=meta,
-                               position_axis=ts.direction)
+    model = HistogramModel.fit(
+        ts.samples,
+        ts.class_index,
+        classes=ts.table,
+        whisker_names=ts.whisker_names,
+        axes=axes,
+        bin_width=bin_width,
+        smoothing=smoothing,
+        metadata=meta,
+        position_axis=ts.direction,
+    )
     if out is not None:
         model.save(out)
     return model
@@ -204,10 +224,22 @@ def train_tracking_model(
     read = _bag_whisks(bags, protraction_joint, progress, 'training')
     ts = training_set(read, position_bin=position_bin, n_positions=n_positions)
     cal = calibration.calibrate(
-        ts.samples, ts.class_index, session=session_of_bag[ts.bag], sweep=ts.sweep, displacement=ts.displacement,
-        classes=ts.table, whisker_names=ts.whisker_names, axes=axes, bin_width=bin_width, smoothing=smoothing,
-        bandwidths=bandwidths, default_bandwidth=default_bandwidth, horizon=horizon, stride=stride,
-        motion_noise=motion_noise)
+        ts.samples,
+        ts.class_index,
+        session=session_of_bag[ts.bag],
+        sweep=ts.sweep,
+        displacement=ts.displacement,
+        classes=ts.table,
+        whisker_names=ts.whisker_names,
+        axes=axes,
+        bin_width=bin_width,
+        smoothing=smoothing,
+        bandwidths=bandwidths,
+        default_bandwidth=default_bandwidth,
+        horizon=horizon,
+        stride=stride,
+        motion_noise=motion_noise,
+    )
     meta = {
         'source_bags': [str(Path(b).resolve()) for b in bags],
         'sessions': [[str(Path(b).resolve()) for b in s] for s in sessions],
@@ -219,9 +251,17 @@ def train_tracking_model(
         'method': 'tracking',
         'calibration': cal.to_dict(),
     }
-    model = HistogramModel.fit(ts.samples, ts.class_index, classes=ts.table, whisker_names=ts.whisker_names,
-                               axes=axes, bin_width=bin_width, smoothing=smoothing, metadata=meta,
-                               position_axis=ts.direction)
+    model = HistogramModel.fit(
+        ts.samples,
+        ts.class_index,
+        classes=ts.table,
+        whisker_names=ts.whisker_names,
+        axes=axes,
+        bin_width=bin_width,
+        smoothing=smoothing,
+        metadata=meta,
+        position_axis=ts.direction,
+    )
     model = dataclasses.replace(model, bandwidth=cal.bandwidth, temperature=cal.temperature)
     if out is not None:
         model.save(out)
@@ -246,8 +286,7 @@ def score_test_whisks(
     (:func:`scored_test_whisks`, which scores them).
     """
     model = _as_model(model)
-    data = scored_test_whisks(model, bags, method='lepora2012', protraction_joint=protraction_joint,
-                              progress=progress)
+    data = scored_test_whisks(model, bags, method='lepora2012', protraction_joint=protraction_joint, progress=progress)
     groups = labels.position_group(data.displacement, data.position_bin)
     keep = (data.shape >= 0) & (groups >= 0) & (groups < model.classes.n_positions)
     if not keep.any():
@@ -256,8 +295,14 @@ def score_test_whisks(
 
 
 def stream_decisions(
-    model: HistogramModel | str | Path, bag: str | Path, rule: StoppingRule, *, protraction_joint: str | None = None,
-    method: str = 'lepora2012', motion_noise: float = DEFAULT_MOTION_NOISE, position_axis=None,
+    model: HistogramModel | str | Path,
+    bag: str | Path,
+    rule: StoppingRule,
+    *,
+    protraction_joint: str | None = None,
+    method: str = 'lepora2012',
+    motion_noise: float = DEFAULT_MOTION_NOISE,
+    position_axis=None,
 ) -> list[dict]:
     """Decisions over every whisk of ``bag`` in recorded order, exactly as the decision node makes them.
 
@@ -281,10 +326,19 @@ def stream_decisions(
     for i, ((_, s), head) in enumerate(zip(slices, heads)):
         d = online.whisk(data.values[s], head).decision
         if d is not None:
-            out.append({'class_index': d.class_index, 'whisks': d.whisks, 'first': first, 'last': i,
-                        'probability': d.probability, 'shape_index': d.shape_index,
-                        'shape_probability': d.shape_probability, 'position_mean': d.position_mean,
-                        'position_std': d.position_std})
+            out.append(
+                {
+                    'class_index': d.class_index,
+                    'whisks': d.whisks,
+                    'first': first,
+                    'last': i,
+                    'probability': d.probability,
+                    'shape_index': d.shape_index,
+                    'shape_probability': d.shape_probability,
+                    'position_mean': d.position_mean,
+                    'position_std': d.position_std,
+                }
+            )
             first = i + 1
     for d in out:
         d['first_cycle'] = slices[d['first']][0].index
@@ -335,8 +389,15 @@ def evaluate_tracking(
     diam = np.asarray(model.classes.shape_diameters)
     rows = []
     for bag in test_bags:
-        decisions = stream_decisions(model, bag, rule, protraction_joint=protraction_joint, method=method,
-                                     motion_noise=motion_noise, position_axis=position_axis)
+        decisions = stream_decisions(
+            model,
+            bag,
+            rule,
+            protraction_joint=protraction_joint,
+            method=method,
+            motion_noise=motion_noise,
+            position_axis=position_axis,
+        )
         data = _read(bag, protraction_joint)
         ws = {w.cycle.start_ns: w for w in labels.whisks(data, protraction_joint=protraction_joint)}
         for d in decisions:
@@ -347,32 +408,45 @@ def evaluate_tracking(
             g = int(labels.position_group([w.displacement], bin_)[0])
             null = d['class_index'] < 0
             cls = model.classes
-            rows.append({
-                'bag': str(bag), 'last_cycle': d['last_cycle'], 'whisks': d['whisks'], 'is_null': null,
-                'true_shape': s_true, 'true_position_m': w.displacement,
-                'true_class': cls.index(s_true, g) if 0 <= g < cls.n_positions else -1,
-                'class_index': d['class_index'], 'probability': d['probability'],
-                'shape_index': -1 if null else int(cls.shape_index[d['class_index']]),
-                'position_m': math.nan if null else float(cls.centre_positions[d['class_index']]),
-                'shape_probability': d.get('shape_probability', math.nan),
-                'position_mean_m': d.get('position_mean', math.nan),
-                'position_std_m': d.get('position_std', math.nan),
-            })
+            rows.append(
+                {
+                    'bag': str(bag),
+                    'last_cycle': d['last_cycle'],
+                    'whisks': d['whisks'],
+                    'is_null': null,
+                    'true_shape': s_true,
+                    'true_position_m': w.displacement,
+                    'true_class': cls.index(s_true, g) if 0 <= g < cls.n_positions else -1,
+                    'class_index': d['class_index'],
+                    'probability': d['probability'],
+                    'shape_index': -1 if null else int(cls.shape_index[d['class_index']]),
+                    'position_m': math.nan if null else float(cls.centre_positions[d['class_index']]),
+                    'shape_probability': d.get('shape_probability', math.nan),
+                    'position_mean_m': d.get('position_mean', math.nan),
+                    'position_std_m': d.get('position_std', math.nan),
+                }
+            )
     if not rows:
         raise ValueError('no decision in the test bags')
     named = [r for r in rows if not r['is_null']]
     in_range = [r for r in named if r['true_class'] >= 0]
     res = {
-        'method': method, 'rule': dataclasses.asdict(rule), 'motion_noise': motion_noise,
-        'decisions': len(rows), 'null_rate': 1 - len(named) / len(rows),
+        'method': method,
+        'rule': dataclasses.asdict(rule),
+        'motion_noise': motion_noise,
+        'decisions': len(rows),
+        'null_rate': 1 - len(named) / len(rows),
         'mean_whisks': float(np.mean([r['whisks'] for r in named])) if named else math.nan,
         'shape_accuracy': float(np.mean([r['shape_index'] == r['true_shape'] for r in named])) if named else math.nan,
-        'class_accuracy': float(np.mean([r['class_index'] == r['true_class'] for r in in_range])) if in_range
+        'class_accuracy': float(np.mean([r['class_index'] == r['true_class'] for r in in_range]))
+        if in_range
         else math.nan,
-        'position_mean_abs_error_m': float(np.mean([abs(r['position_mean_m'] - r['true_position_m'])
-                                                    for r in named])) if named else math.nan,
+        'position_mean_abs_error_m': float(np.mean([abs(r['position_mean_m'] - r['true_position_m']) for r in named]))
+        if named
+        else math.nan,
         'class_centre_abs_error_m': float(np.mean([abs(r['position_m'] - r['true_position_m']) for r in named]))
-        if named else math.nan,
+        if named
+        else math.nan,
     }
     # Reliability of what the rule decided on: the shape marginal (tracking) or the class (lepora2012).
     if method == 'tracking':
@@ -386,8 +460,7 @@ def evaluate_tracking(
     if figures and conf:
         from whisker_perception import figures as figs
 
-        res['reliability'] = figs.reliability_diagram(conf, ok, out=out / 'reliability.png',
-                                                      title=f'{method}: {what}')
+        res['reliability'] = figs.reliability_diagram(conf, ok, out=out / 'reliability.png', title=f'{method}: {what}')
     else:
         res['reliability'] = calibration.reliability_table(conf, ok)
     res['reliability_of'] = what
@@ -396,8 +469,14 @@ def evaluate_tracking(
     return res
 
 
-def scored_test_whisks(model: HistogramModel | str | Path, bags: Sequence[str | Path], *,
-                       method: str = 'tracking', protraction_joint: str | None = None, progress: bool = True):
+def scored_test_whisks(
+    model: HistogramModel | str | Path,
+    bags: Sequence[str | Path],
+    *,
+    method: str = 'tracking',
+    protraction_joint: str | None = None,
+    progress: bool = True,
+):
     """The whisks of test bags scored once for ``method`` (:class:`whisker_perception.protocols.TestWhisks`):
     tempered smoothed log-likelihoods (tracking) or eq. 5 (lepora2012), true shape (the model's
     diameter within 0.5 mm; -1 for an object between the trained diameters, whose whisks serve
@@ -426,9 +505,15 @@ def scored_test_whisks(model: HistogramModel | str | Path, bags: Sequence[str | 
             true_d.append(w.diameter)
     if not any(s >= 0 for s in shape):
         raise ValueError('no test whisk is of a shape of the model')
-    return TestWhisks(log_lik=np.array(ll), shape=np.array(shape, dtype=np.int64), displacement=np.array(disp),
-                      sweep=np.array(sweep, dtype=np.int64), classes=model.classes,
-                      position_bin=float(model.metadata.get('position_bin', 0.005)), diameter=np.array(true_d))
+    return TestWhisks(
+        log_lik=np.array(ll),
+        shape=np.array(shape, dtype=np.int64),
+        displacement=np.array(disp),
+        sweep=np.array(sweep, dtype=np.int64),
+        classes=model.classes,
+        position_bin=float(model.metadata.get('position_bin', 0.005)),
+        diameter=np.array(true_d),
+    )
 
 
 def evaluate_protocols(
@@ -453,10 +538,10 @@ def evaluate_protocols(
     model = _as_model(model)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    data = scored_test_whisks(model, test_bags, method=method, protraction_joint=protraction_joint,
-                              progress=progress)
-    res = protocols.run_protocols(data, rule, method=method, motion_noise=motion_noise, n_sequences=sequences,
-                                  seed=seed)
+    data = scored_test_whisks(model, test_bags, method=method, protraction_joint=protraction_joint, progress=progress)
+    res = protocols.run_protocols(
+        data, rule, method=method, motion_noise=motion_noise, n_sequences=sequences, seed=seed
+    )
     if figures:
         from whisker_perception import figures as figs
 
@@ -466,8 +551,14 @@ def evaluate_protocols(
                 png = out / f'reliability_{name}.png'
                 figs.reliability_diagram_from_table(ok_rate, out=png, title=f'{method}, {name.replace("_", " ")}')
                 r['reliability']['png'] = str(png)
-    summary = {'method': method, 'rule': dataclasses.asdict(rule), 'motion_noise': motion_noise,
-               'test_bags': [str(b) for b in test_bags], 'whisks': int(len(data.shape)), 'protocols': res}
+    summary = {
+        'method': method,
+        'rule': dataclasses.asdict(rule),
+        'motion_noise': motion_noise,
+        'test_bags': [str(b) for b in test_bags],
+        'whisks': int(len(data.shape)),
+        'protocols': res,
+    }
     (out / 'protocols.json').write_text(json.dumps(summary, indent=1))
     (out / 'protocols.md').write_text(protocols_table(summary))
     return summary
@@ -477,18 +568,25 @@ def protocols_table(summary: dict) -> str:
     """A Markdown table of :func:`evaluate_protocols`' numbers."""
     rule = summary['rule']
     forced = ' (forced)' if rule['forced'] else ''
-    lines = [f"{summary['method']}, free response at threshold {rule['threshold']:g}, deadline "
-             f"{rule['deadline_whisks']} whisks{forced}, {summary['whisks']} test whisks\n",
-             '| protocol | sequences | decided | shape accuracy | shape error (mm) | position error (mm) | '
-             'mean whisks | max calibration gap (deciles with >= 50) |',
-             '|---|---|---|---|---|---|---|---|']
+    lines = [
+        f'{summary["method"]}, free response at threshold {rule["threshold"]:g}, deadline '
+        f'{rule["deadline_whisks"]} whisks{forced}, {summary["whisks"]} test whisks\n',
+        '| protocol | sequences | decided | shape accuracy | shape error (mm) | position error (mm) | '
+        'mean whisks | max calibration gap (deciles with >= 50) |',
+        '|---|---|---|---|---|---|---|---|',
+    ]
     for name, r in summary['protocols'].items():
         gap = r['reliability'].get('mce_populated')
-        acc = (f"{r['shape_accuracy']:.2f}" if 'neighbour_rate' not in r
-               else f"{r['neighbour_rate']:.2f} name a trained neighbour")
-        lines.append(f"| {name.replace('_', ' ')} | {r['sequences']} | {r['decided']:.2f} | {acc} | "
-                     f"{r['shape_error_mm']:.2f} | {r['position_error_mm']:.2f} | {r['mean_whisks']:.1f} | "
-                     f"{'n/a' if gap is None else f'{gap:.2f}'} |")
+        acc = (
+            f'{r["shape_accuracy"]:.2f}'
+            if 'neighbour_rate' not in r
+            else f'{r["neighbour_rate"]:.2f} name a trained neighbour'
+        )
+        lines.append(
+            f'| {name.replace("_", " ")} | {r["sequences"]} | {r["decided"]:.2f} | {acc} | '
+            f'{r["shape_error_mm"]:.2f} | {r["position_error_mm"]:.2f} | {r["mean_whisks"]:.1f} | '
+            f'{"n/a" if gap is None else f"{gap:.2f}"} |'
+        )
     return '\n'.join(lines) + '\n'
 
 
@@ -524,15 +622,27 @@ def evaluate_model(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     ll, truth = score_test_whisks(model, test_bags, protraction_joint=protraction_joint, progress=progress)
-    res = montecarlo.evaluate_suite(ll, truth, model.classes, sequences_per_point=sequences_per_point,
-                                    max_whisks=max_whisks, thresholds=thresholds,
-                                    forced_max_whisks=forced_max_whisks, seed=seed)
+    res = montecarlo.evaluate_suite(
+        ll,
+        truth,
+        model.classes,
+        sequences_per_point=sequences_per_point,
+        max_whisks=max_whisks,
+        thresholds=thresholds,
+        forced_max_whisks=forced_max_whisks,
+        seed=seed,
+    )
     res['test_bags'] = [str(Path(b).resolve()) for b in test_bags]
     res['test_whisks'] = len(truth)
     res['class_names'] = model.classes.names
     res['model_metadata'] = model.metadata
-    files = [out / 'results.json', out / 'interrogation.csv', out / 'free_response.csv',
-             out / 'reaction_times.csv', out / 'null_by_class.csv']
+    files = [
+        out / 'results.json',
+        out / 'interrogation.csv',
+        out / 'free_response.csv',
+        out / 'reaction_times.csv',
+        out / 'null_by_class.csv',
+    ]
     _write_csv(files[1], [{'sampling': k, **p} for k, pts in res['interrogation'].items() for p in pts])
     _write_csv(files[2], [{'choice': k, **p} for k, pts in res['free_response'].items() for p in pts])
     with files[3].open('w', newline='') as f:
@@ -546,8 +656,9 @@ def evaluate_model(
         w = csv.writer(f)
         w.writerow(['class', 'shape_diameter_m', 'position_m', 'null_rate'])
         rates = res.get('null_by_class', {}).get('rate', [None] * len(model.classes))
-        for name, d, p, r in zip(model.classes.names, model.classes.centre_diameters,
-                                 model.classes.centre_positions, rates):
+        for name, d, p, r in zip(
+            model.classes.names, model.classes.centre_diameters, model.classes.centre_positions, rates
+        ):
             w.writerow([name, d, p, '' if r is None else r])
     if figures:
         from whisker_perception import figures as figs
@@ -560,9 +671,14 @@ def evaluate_model(
 
 # --------------------------------------------------------------------------------- templates
 def contact_trials(
-    bags: Sequence[str | Path], *, search_s: float = templates.SEARCH_S, baseline_s: float = templates.BASELINE_S,
-    baseline_gap_s: float = templates.BASELINE_GAP_S, half_width: int = templates.HALF_WIDTH,
-    speed_window_s: float = 0.05, progress: bool = True,
+    bags: Sequence[str | Path],
+    *,
+    search_s: float = templates.SEARCH_S,
+    baseline_s: float = templates.BASELINE_S,
+    baseline_gap_s: float = templates.BASELINE_GAP_S,
+    half_width: int = templates.HALF_WIDTH,
+    speed_window_s: float = 0.05,
+    progress: bool = True,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Aligned trials of every contact onset in the bags with their labels ``(trials, speeds, radii)``.
 
@@ -577,9 +693,15 @@ def contact_trials(
             if c['kind'] != KIND_ONSET:
                 continue
             try:
-                trial, _ = templates.extract_trial(data.times_ns, data.values[:, c['whisker_index']], c['onset_ns'],
-                                                   search_s=search_s, baseline_s=baseline_s,
-                                                   baseline_gap_s=baseline_gap_s, half_width=half_width)
+                trial, _ = templates.extract_trial(
+                    data.times_ns,
+                    data.values[:, c['whisker_index']],
+                    c['onset_ns'],
+                    search_s=search_s,
+                    baseline_s=baseline_s,
+                    baseline_gap_s=baseline_gap_s,
+                    half_width=half_width,
+                )
             except ValueError:
                 continue  # contact too close to the start or end of the recording
             i1, i0 = labels.truth_at(data, np.array([c['onset_ns'], c['onset_ns'] - int(speed_window_s * 1e9)]))
@@ -590,13 +712,20 @@ def contact_trials(
             radii.append(float(data.pole_radial_distance[i1]))
     if not trials:
         raise ValueError('no complete contact trial in the bags')
-    return (np.array(trials), labels.cluster_levels(np.array(speeds), 0.002),
-            labels.cluster_levels(np.array(radii), 0.0005))
+    return (
+        np.array(trials),
+        labels.cluster_levels(np.array(speeds), 0.002),
+        labels.cluster_levels(np.array(radii), 0.0005),
+    )
 
 
 def record_trials(
-    records: Sequence[Any], *, search_s: float = templates.SEARCH_S, baseline_s: float = templates.BASELINE_S,
-    baseline_gap_s: float = templates.BASELINE_GAP_S, half_width: int = templates.HALF_WIDTH,
+    records: Sequence[Any],
+    *,
+    search_s: float = templates.SEARCH_S,
+    baseline_s: float = templates.BASELINE_S,
+    baseline_gap_s: float = templates.BASELINE_GAP_S,
+    half_width: int = templates.HALF_WIDTH,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Aligned trials ``(trials, speeds, radii)`` of stage-rig trial records (``xy_stage.trial.TrialRecord``).
 
@@ -605,14 +734,19 @@ def record_trials(
     mirrored. Labels are the records' grid values. Records without a detected contact, or whose
     peak lacks the full window, are skipped (:func:`indexed_record_trials` says which were kept).
     """
-    trials, speeds, radii, _ = indexed_record_trials(records, search_s=search_s, baseline_s=baseline_s,
-                                                     baseline_gap_s=baseline_gap_s, half_width=half_width)
+    trials, speeds, radii, _ = indexed_record_trials(
+        records, search_s=search_s, baseline_s=baseline_s, baseline_gap_s=baseline_gap_s, half_width=half_width
+    )
     return trials, speeds, radii
 
 
 def indexed_record_trials(
-    records: Sequence[Any], *, search_s: float = templates.SEARCH_S, baseline_s: float = templates.BASELINE_S,
-    baseline_gap_s: float = templates.BASELINE_GAP_S, half_width: int = templates.HALF_WIDTH,
+    records: Sequence[Any],
+    *,
+    search_s: float = templates.SEARCH_S,
+    baseline_s: float = templates.BASELINE_S,
+    baseline_gap_s: float = templates.BASELINE_GAP_S,
+    half_width: int = templates.HALF_WIDTH,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`record_trials` plus the index in ``records`` of each kept trial: ``(trials, speeds, radii, index)``.
 
@@ -628,9 +762,15 @@ def indexed_record_trials(
         period_ns = round(float(rec.sample_period) * 1e9)
         times = np.arange(len(rec.hall), dtype=np.int64) * period_ns
         try:
-            trial, _ = templates.extract_trial(times, rec.hall, int(rec.onset_index) * period_ns, search_s=search_s,
-                                               baseline_s=baseline_s, baseline_gap_s=baseline_gap_s,
-                                               half_width=half_width)
+            trial, _ = templates.extract_trial(
+                times,
+                rec.hall,
+                int(rec.onset_index) * period_ns,
+                search_s=search_s,
+                baseline_s=baseline_s,
+                baseline_gap_s=baseline_gap_s,
+                half_width=half_width,
+            )
         except ValueError as err:
             incomplete.append(f'{float(rec.radial_distance) * 1e3:.0f} mm at {float(rec.speed) * 1e3:.0f} mm/s: {err}')
             continue
@@ -640,14 +780,19 @@ def indexed_record_trials(
         index.append(i)
     if not trials:
         detail = '; '.join(incomplete[:3]) + (' ...' if len(incomplete) > 3 else '')
-        raise ValueError(f'no trial record with a detected contact and a complete window around its peak '
-                         f'({len(records)} records: {no_contact} without a contact, {len(incomplete)} with an '
-                         f'incomplete window{": " + detail if detail else ""})')
+        raise ValueError(
+            f'no trial record with a detected contact and a complete window around its peak '
+            f'({len(records)} records: {no_contact} without a contact, {len(incomplete)} with an '
+            f'incomplete window{": " + detail if detail else ""})'
+        )
     return np.array(trials), np.array(speeds), np.array(radii), np.array(index, dtype=np.intp)
 
 
 def labelled_trials(
-    sources: Sequence[str | Path], *, half_width: int = templates.HALF_WIDTH, progress: bool = True,
+    sources: Sequence[str | Path],
+    *,
+    half_width: int = templates.HALF_WIDTH,
+    progress: bool = True,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Aligned, labelled contact trials from bag directories and/or trial-record files (``.npz``).
 
@@ -683,29 +828,53 @@ def _is_record_file(path: str | Path) -> bool:
 
 
 def train_templates(
-    bags: Sequence[str | Path], *, out: str | Path | None = None, n_speeds: int | None = None,
-    n_radii: int | None = None, em: bool = False, alpha: float = 9.0, epochs: int = 1, seed: int = 0,
+    bags: Sequence[str | Path],
+    *,
+    out: str | Path | None = None,
+    n_speeds: int | None = None,
+    n_radii: int | None = None,
+    em: bool = False,
+    alpha: float = 9.0,
+    epochs: int = 1,
+    seed: int = 0,
     progress: bool = True,
 ) -> templates.TemplateSet:
     """Template set from training bags or trial-record files: hand-picked (mean per grid pair) or EM."""
     trials, speeds, radii = labelled_trials(bags, progress=progress)
     if em:
         rng = np.random.default_rng(seed)
-        init = templates.init_from_examples(trials, speeds, radii, n_speeds=n_speeds or np.unique(speeds).size,
-                                            n_radii=n_radii or np.unique(radii).size, rng=rng)
+        init = templates.init_from_examples(
+            trials,
+            speeds,
+            radii,
+            n_speeds=n_speeds or np.unique(speeds).size,
+            n_radii=n_radii or np.unique(radii).size,
+            rng=rng,
+        )
         ts = templates.train_em(init, trials, speeds, radii, alpha=alpha, epochs=epochs, rng=rng)
     else:
         ts = templates.build_templates(trials, speeds, radii, n_speeds=n_speeds, n_radii=n_radii)
-    ts.metadata.update({'source_bags': [str(Path(b).resolve()) for b in bags], 'train_trials': len(trials),
-                        'created': dt.datetime.now(dt.UTC).isoformat(timespec='seconds')})
+    ts.metadata.update(
+        {
+            'source_bags': [str(Path(b).resolve()) for b in bags],
+            'train_trials': len(trials),
+            'created': dt.datetime.now(dt.UTC).isoformat(timespec='seconds'),
+        }
+    )
     if out is not None:
         ts.save(out)
     return ts
 
 
 def evaluate_templates(
-    template_set: templates.TemplateSet | str | Path, test_bags: Sequence[str | Path], *, out_dir: str | Path,
-    speed_tol: float = 0.05, radius_tol: float = 0.010, figures: bool = True, progress: bool = True,
+    template_set: templates.TemplateSet | str | Path,
+    test_bags: Sequence[str | Path],
+    *,
+    out_dir: str | Path,
+    speed_tol: float = 0.05,
+    radius_tol: float = 0.010,
+    figures: bool = True,
+    progress: bool = True,
     estimator: str = 'nearest',
 ) -> dict:
     """Classify every test contact (bags or trial-record files); score, per-trial CSV, error by radius, figures.
@@ -715,19 +884,29 @@ def evaluate_templates(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     trials, speeds, radii = labelled_trials(test_bags, half_width=ts.half_width, progress=progress)
-    ev = templates.evaluate_set(ts, trials, speeds, radii, speed_tol=speed_tol, radius_tol=radius_tol,
-                                estimator=estimator)
+    ev = templates.evaluate_set(
+        ts, trials, speeds, radii, speed_tol=speed_tol, radius_tol=radius_tol, estimator=estimator
+    )
     ps, pr, err = ev.speed, ev.radius, ev.sse
     res: dict[str, Any] = {
-        'template_set': ts.name, 'estimator': estimator, 'n_trials': len(trials), 'score': ev.errors.score,
-        'speed_tol': speed_tol, 'radius_tol': radius_tol,
-        'mean_speed_error': ev.errors.mean_speed_error, 'mean_radius_error': ev.errors.mean_radius_error,
+        'template_set': ts.name,
+        'estimator': estimator,
+        'n_trials': len(trials),
+        'score': ev.errors.score,
+        'speed_tol': speed_tol,
+        'radius_tol': radius_tol,
+        'mean_speed_error': ev.errors.mean_speed_error,
+        'mean_radius_error': ev.errors.mean_radius_error,
     }
     by_r = ev.by_radius_rows()
     res['by_radial_distance'] = by_r
-    _write_csv(out / 'template_trials.csv', [
-        {'true_speed': s, 'true_radial_distance': r, 'speed': a, 'radial_distance': b, 'sse': e}
-        for s, r, a, b, e in zip(speeds, radii, ps, pr, err)])
+    _write_csv(
+        out / 'template_trials.csv',
+        [
+            {'true_speed': s, 'true_radial_distance': r, 'speed': a, 'radial_distance': b, 'sse': e}
+            for s, r, a, b, e in zip(speeds, radii, ps, pr, err)
+        ],
+    )
     _write_csv(out / 'template_error_by_radius.csv', by_r)
     files = [out / 'template_results.json', out / 'template_trials.csv', out / 'template_error_by_radius.csv']
     if figures:

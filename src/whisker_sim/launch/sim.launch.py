@@ -24,27 +24,33 @@ def generate_launch_description() -> LaunchDescription:
     defaults = os.path.join(get_package_share_directory('whisker_sim'), 'config', 'defaults.yaml')
     params_file = LaunchConfiguration('params_file')
     args = [
-        DeclareLaunchArgument('params_file', default_value=defaults,
-                              description='parameters file for sim and whisk_generator'),
+        DeclareLaunchArgument(
+            'params_file', default_value=defaults, description='parameters file for sim and whisk_generator'
+        ),
         DeclareLaunchArgument('rig', default_value='g1', description="'g1' or 'stage'"),
         DeclareLaunchArgument('object', default_value='', description="object name; '' = the rig's default"),
-        DeclareLaunchArgument('real_time_factor', default_value='1.0',
-                              description='simulated s per wall s; <= 0 = as fast as possible'),
+        DeclareLaunchArgument(
+            'real_time_factor', default_value='1.0', description='simulated s per wall s; <= 0 = as fast as possible'
+        ),
         DeclareLaunchArgument('whisk', default_value='true', description='start the whisk generator'),
-        DeclareLaunchArgument('whisk_mode', default_value='open_loop',
-                              description="'open_loop' or 'contact_modulated'"),
+        DeclareLaunchArgument(
+            'whisk_mode', default_value='open_loop', description="'open_loop' or 'contact_modulated'"
+        ),
     ]
     sim = Node(
         package='whisker_sim',
         executable='sim',
         name='sim',
         output='screen',
-        parameters=[params_file, {
-            'rig': LaunchConfiguration('rig'),
-            'object': LaunchConfiguration('object'),
-            'real_time_factor': ParameterValue(LaunchConfiguration('real_time_factor'), value_type=float),
-            'use_sim_time': False,
-        }],
+        parameters=[
+            params_file,
+            {
+                'rig': LaunchConfiguration('rig'),
+                'object': LaunchConfiguration('object'),
+                'real_time_factor': ParameterValue(LaunchConfiguration('real_time_factor'), value_type=float),
+                'use_sim_time': False,
+            },
+        ],
     )
     whisk_generator = Node(
         package='whisker_sim',

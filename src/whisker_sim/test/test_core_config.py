@@ -19,9 +19,18 @@ CONFIG = load_robot_config()
 
 
 def test_default_config_lists_the_papers_objects():
-    assert object_names(CONFIG, 'g1') == ['hemicylinder_30', 'hemicylinder_40', 'hemicylinder_50',
-                                          'hemicylinder_60', 'hemicylinder_70', 'hemicylinder_80',
-                                          'hemicylinder_45', 'hemicylinder_55', 'hemicylinder_65', 'none']
+    assert object_names(CONFIG, 'g1') == [
+        'hemicylinder_30',
+        'hemicylinder_40',
+        'hemicylinder_50',
+        'hemicylinder_60',
+        'hemicylinder_70',
+        'hemicylinder_80',
+        'hemicylinder_45',
+        'hemicylinder_55',
+        'hemicylinder_65',
+        'none',
+    ]
     assert object_names(CONFIG, 'stage') == ['pole', 'none']
     assert CONFIG['g1_rig']['whisker']['lengths'] == [0.05, 0.08, 0.115, 0.16]
 
@@ -53,7 +62,7 @@ def test_unknown_object_names_it():
 
 def test_bad_value_names_file_and_key(tmp_path):
     data = copy.deepcopy({k: v for k, v in CONFIG.items() if k != '_source'})
-    data['g1_rig']['whisker']['youngs_modulus'] = '2.5e9'      # YAML 1.1 reads this as a string
+    data['g1_rig']['whisker']['youngs_modulus'] = '2.5e9'  # YAML 1.1 reads this as a string
     path = tmp_path / 'robot.yaml'
     path.write_text(yaml.safe_dump(data))
     expected = rf'{path}: g1_rig\.whisker\.youngs_modulus: must be a finite number'
@@ -67,7 +76,7 @@ def test_missing_key_and_inconsistent_values():
     with pytest.raises(ConfigError, match=r'stage_rig\.stage\.max_speed: missing'):
         validate_robot_config(data)
     with pytest.raises(ConfigError, match='simulation.timestep'):
-        with_overrides(CONFIG, {'simulation.timestep': 0.0003})      # does not divide 1 ms
+        with_overrides(CONFIG, {'simulation.timestep': 0.0003})  # does not divide 1 ms
     with pytest.raises(ConfigError, match='tip_radius'):
         with_overrides(CONFIG, {'g1_rig.whisker.tip_radius': 0.001})
     with pytest.raises(ConfigError, match='unknown key'):

@@ -7,8 +7,15 @@ from whisker_sim.hall import HallSensorModel
 
 
 def _model(**overrides):
-    params = dict(gain=[40.0, 20.0], offset=[2.5, 2.4], coupling=[[1.0, 0.05], [0.1, 1.0]], noise_std=0.0,
-                  quantisation=0.001, rails=[0.0, 5.0], seed=3)
+    params = dict(
+        gain=[40.0, 20.0],
+        offset=[2.5, 2.4],
+        coupling=[[1.0, 0.05], [0.1, 1.0]],
+        noise_std=0.0,
+        quantisation=0.001,
+        rails=[0.0, 5.0],
+        seed=3,
+    )
     params.update(overrides)
     return HallSensorModel(**params)
 
@@ -24,7 +31,7 @@ def test_linear_map_with_cross_axis_coupling():
 
 def test_quantisation_step_is_one_millivolt():
     hall = _model(coupling=[[1.0, 0.0], [0.0, 1.0]])
-    theta = np.linspace(0.0, 0.001, 4001)            # 0 .. 40 mV in x, finer than the step
+    theta = np.linspace(0.0, 0.001, 4001)  # 0 .. 40 mV in x, finer than the step
     volts = hall(np.stack([theta, np.zeros_like(theta)], axis=1))[:, 0]
     steps = np.unique(np.round(np.diff(volts), 9))
     assert set(steps) == {0.0, 0.001}
@@ -47,7 +54,7 @@ def test_noise_is_seeded_and_has_the_configured_spread():
     assert np.array_equal(a, b)
     assert not np.array_equal(a, c)
     # std of noise plus uniform quantisation error: sqrt(0.002^2 + 0.001^2 / 12)
-    assert a[..., 0].std() == pytest.approx(np.sqrt(0.002 ** 2 + 0.001 ** 2 / 12), rel=0.03)
+    assert a[..., 0].std() == pytest.approx(np.sqrt(0.002**2 + 0.001**2 / 12), rel=0.03)
     assert a[..., 0].mean() == pytest.approx(2.5, abs=1e-4)
 
 
@@ -64,9 +71,10 @@ def test_inverse_recovers_the_deflection():
     assert hall.deflection_of(hall.ideal(theta)) == pytest.approx(theta)
 
 
-@pytest.mark.parametrize('bad, message', [(dict(quantisation=0.0), 'quantisation'),
-                                          (dict(noise_std=-1.0), 'noise_std'),
-                                          (dict(rails=[5.0, 0.0]), 'rails')])
+@pytest.mark.parametrize(
+    'bad, message',
+    [(dict(quantisation=0.0), 'quantisation'), (dict(noise_std=-1.0), 'noise_std'), (dict(rails=[5.0, 0.0]), 'rails')],
+)
 def test_bad_parameters_are_rejected(bad, message):
     with pytest.raises(ValueError, match=message):
         _model(**bad)

@@ -47,9 +47,9 @@ def test_resting_tips_sit_at_the_papers_radial_distances(g1):
     radial = tips[:, 0] - head[0]
     assert radial == pytest.approx(CONFIG['g1_rig']['head']['tip_radial_distances'], abs=0.002)
     depth = CONFIG['g1_rig']['head']['tip_plane_depth']
-    assert tips[:, 2] == pytest.approx(head[2] - depth, abs=0.002)       # gravity sags them a little
+    assert tips[:, 2] == pytest.approx(head[2] - depth, abs=0.002)  # gravity sags them a little
     _, angles = g1_module_geometry(CONFIG)
-    assert np.all((angles > 0.3) & (angles < 1.0))                       # all pointing out and down
+    assert np.all((angles > 0.3) & (angles < 1.0))  # all pointing out and down
 
 
 def test_six_rows_are_radially_symmetric():
@@ -96,9 +96,9 @@ def test_arm_motion_respects_speed_and_acceleration_limits():
     assert np.allclose(tracker.position, [0.1, 0.0, 0.0])
     assert max(speeds) == pytest.approx(0.25)
     changes = np.abs(np.diff(speeds))
-    assert changes[:-1].max() <= 1.0 * 0.001 + 1e-12       # acceleration limit on every step
-    assert changes[-1] <= 2.0 * 0.001 + 1e-12              # but the landing one (a residual speed)
-    assert steps * 0.001 == pytest.approx(0.1 / 0.25 + 0.25 / 1.0, abs=0.005)   # trapezoid time
+    assert changes[:-1].max() <= 1.0 * 0.001 + 1e-12  # acceleration limit on every step
+    assert changes[-1] <= 2.0 * 0.001 + 1e-12  # but the landing one (a residual speed)
+    assert steps * 0.001 == pytest.approx(0.1 / 0.25 + 0.25 / 1.0, abs=0.005)  # trapezoid time
 
 
 def test_arm_and_whisk_command_errors(g1):
@@ -112,11 +112,11 @@ def test_arm_and_whisk_command_errors(g1):
         g1.set_whisk_angle(math.nan)
     with pytest.raises(ValueError, match='XY stage'):
         g1.set_stage_setpoint(0.0, 0.1)
-    g1.set_whisk_angle(5.0)                                  # clipped to the servo range
+    g1.set_whisk_angle(5.0)  # clipped to the servo range
     assert g1.whisk_target[0] == CONFIG['g1_rig']['whisking']['angle_range'][1]
     g1.set_whisk_angle([0.1, 0.2, 0.3, 0.4])
     assert g1.whisk_target == pytest.approx([0.1, 0.2, 0.3, 0.4])
-    g1.step_samples(100)                                     # the servo targets get there at the motors' pace
+    g1.step_samples(100)  # the servo targets get there at the motors' pace
     assert g1.data.ctrl[:4] == pytest.approx([0.1, 0.2, 0.3, 0.4])
 
 
@@ -139,14 +139,14 @@ def test_same_seed_same_data_and_different_seed_different_noise(g1):
     c = g1.step_samples(300, whisk_angles=angles)
     assert np.array_equal(a, b)
     assert not np.array_equal(a, c)
-    assert np.abs(a - c).max() < 10 * NOISE                  # only the noise differs
+    assert np.abs(a - c).max() < 10 * NOISE  # only the noise differs
 
 
 def test_stage_pole_contact_versus_pole_beyond_the_tip():
     sim = WhiskerSimulator(CONFIG, rig='stage', seed=2)
     noise = CONFIG['stage_rig']['hall']['noise_std']
     results = {}
-    for radial in (0.12, 0.20):                              # the whisker is 185 mm long
+    for radial in (0.12, 0.20):  # the whisker is 185 mm long
         sim.reset()
         sim.set_stage_setpoint(-0.03, radial)
         baseline = sim.step_samples(300)[:, 0, 0]
@@ -169,7 +169,7 @@ def test_stage_follows_setpoint_velocity_and_stops():
     assert sim.stage_position[0] == pytest.approx(0.04, abs=2e-4)
     sim.set_stage_setpoint(0.05, 0.3)
     sim.step_samples(300)
-    assert sim.stage_position == pytest.approx([0.05, 0.3], abs=1e-5)    # within repeatability
+    assert sim.stage_position == pytest.approx([0.05, 0.3], abs=1e-5)  # within repeatability
 
 
 def test_stage_setpoints_in_one_batch_are_those_given_sample_by_sample():
@@ -177,12 +177,18 @@ def test_stage_setpoints_in_one_batch_are_those_given_sample_by_sample():
     each setpoint given before its sample: feed-forward, a setpoint at rest, one clipped at the
     range's edge and played past the extrapolation horizon, the trial's repeatability error
     (realistic profile); ``batch_readings`` are the readings after each of those samples."""
-    schedule = [(0, -0.06, 0.15, 0.1, 0.0), (25, -0.0575, 0.15, 0.0, 0.0), (40, -0.0575, 0.16, 0.0, -0.2),
-                (41, -0.0575, 0.1598, 0.0, -0.2), (100, 0.17, 0.2, 0.5, 0.0)]
-    batched, single = (WhiskerSimulator(CONFIG, rig='stage', object_name='none', variability='realistic',
-                                        seed=3) for _ in range(2))
+    schedule = [
+        (0, -0.06, 0.15, 0.1, 0.0),
+        (25, -0.0575, 0.15, 0.0, 0.0),
+        (40, -0.0575, 0.16, 0.0, -0.2),
+        (41, -0.0575, 0.1598, 0.0, -0.2),
+        (100, 0.17, 0.2, 0.5, 0.0),
+    ]
+    batched, single = (
+        WhiskerSimulator(CONFIG, rig='stage', object_name='none', variability='realistic', seed=3) for _ in range(2)
+    )
     assert np.any(batched._stage_error != 0.0)
-    n = 800                                               # the last setpoint expires at sample 600
+    n = 800  # the last setpoint expires at sample 600
     hall = batched.step_samples(n, stage_setpoints=schedule)
     readings = batched.batch_readings()
     given = {k: sp for k, *sp in schedule}
@@ -198,7 +204,7 @@ def test_stage_setpoints_in_one_batch_are_those_given_sample_by_sample():
     assert np.array_equal(readings.base_deflection, np.array(bend))
     assert np.array_equal(readings.stage_position, np.array(stage))
     assert np.array_equal(readings.in_contact, np.array(touching))
-    assert readings.stage_position[:, 0].max() > 0.17      # the clipped setpoint was played
+    assert readings.stage_position[:, 0].max() > 0.17  # the clipped setpoint was played
     assert np.array_equal(batched.data.ctrl, single.data.ctrl) and not batched._stage_ff_active
     assert np.array_equal(batched.step_samples(50), np.array([single.step_sample() for _ in range(50)]))
     assert np.array_equal(batched.data.qpos, single.data.qpos) and batched.time == single.time
@@ -206,7 +212,7 @@ def test_stage_setpoints_in_one_batch_are_those_given_sample_by_sample():
         batched.step_samples(10, stage_setpoints=[(3, 0.0, 0.2, 0.0, 0.0), (3, 0.0, 0.2, 0.0, 0.0)])
     with pytest.raises(ValueError, match='outside the range'):
         batched.step_samples(10, stage_setpoints=[(0, 0.0, 0.2, 0.0, 0.0), (5, 0.3, 0.2, 0.0, 0.0)])
-    assert batched.time == single.time                    # a bad schedule steps nothing
+    assert batched.time == single.time  # a bad schedule steps nothing
 
 
 def test_step_samples_is_bit_identical_to_a_loop_of_mj_step():
@@ -218,11 +224,11 @@ def test_step_samples_is_bit_identical_to_a_loop_of_mj_step():
         sim.data.xfrc_applied[sim.model.nbody - 1, 1] = 1e-4
     expected = []
     for k in range(0, 400, 10):
-        for angle in angles[k:k + 10]:
+        for angle in angles[k : k + 10]:
             looped.data.ctrl[looped._whisk_act] = angle
             mujoco.mj_step(looped.model, looped.data, nstep=looped._substeps)
             expected.append(looped.data.qpos[looped._follicle_qpos].copy())
-    got = np.concatenate([rolled.step_samples(10, whisk_angles=angles[k:k + 10]) for k in range(0, 400, 10)])
+    got = np.concatenate([rolled.step_samples(10, whisk_angles=angles[k : k + 10]) for k in range(0, 400, 10)])
     assert np.array_equal(got, looped.hall(np.array(expected)))
     assert np.array_equal(rolled.data.qpos, looped.data.qpos) and np.array_equal(rolled.data.qvel, looped.data.qvel)
     assert rolled.data.xfrc_applied[rolled.model.nbody - 1, 1] == 1e-4 and rolled.time == pytest.approx(0.4)
@@ -240,23 +246,23 @@ def test_sample_state_inside_a_batch_is_the_state_a_shorter_batch_ends_in(rig):
     coarse, fine = (WhiskerSimulator(CONFIG, rig=rig) for _ in range(2))
     for sim in (coarse, fine):
         if rig == 'g1':
-            sim.set_arm_target([-0.14, 0.01, 0.13], 0.05)     # the head moves during the batches
+            sim.set_arm_target([-0.14, 0.01, 0.13], 0.05)  # the head moves during the batches
         else:
-            sim.set_stage_setpoint(0.03, 0.0, 0.05, 0.0)      # the pole moves during the batches
+            sim.set_stage_setpoint(0.03, 0.0, 0.05, 0.0)  # the pole moves during the batches
     angles = 0.3 * np.sin(np.linspace(0.0, np.pi, 600)) ** 2 if rig == 'g1' else np.full(600, None)
     touching = moved = 0
     for k in range(0, 600, 50):
-        batch = None if rig == 'stage' else angles[k:k + 50]
+        batch = None if rig == 'stage' else angles[k : k + 50]
         coarse.step_samples(50, whisk_angles=batch)
         for j in range(10, 51, 10):
-            fine.step_samples(10, whisk_angles=None if rig == 'stage' else angles[k + j - 10:k + j])
+            fine.step_samples(10, whisk_angles=None if rig == 'stage' else angles[k + j - 10 : k + j])
             _assert_same_state(coarse.sample_state(j), fine.state())
             touching += int(fine.state().in_contact.any())
         _assert_same_state(coarse.sample_state(50), coarse.state())
         moved += int(not np.array_equal(coarse.sample_state(10).joint_positions, coarse.state().joint_positions))
-    assert moved == 12                          # the states inside a batch differ from its end
+    assert moved == 12  # the states inside a batch differ from its end
     if rig == 'g1':
-        assert 5 < touching < 60                # the sweep touches the object part of the time
+        assert 5 < touching < 60  # the sweep touches the object part of the time
     truth = coarse.ground_truth(coarse.sample_state(20))
     assert np.array_equal(truth['in_contact'], coarse.sample_state(20).in_contact)
     with pytest.raises(ValueError, match='1..50'):
@@ -292,8 +298,21 @@ def test_set_scene_switches_rig_and_object_without_a_new_instance():
 
 def test_model_dump_from_the_command_line(tmp_path):
     out = tmp_path / 'model.xml'
-    subprocess.run([sys.executable, '-m', 'whisker_sim.model_builder', '--rig', 'g1', '--object',
-                    'hemicylinder_30', '--out', str(out)], check=True, capture_output=True)
+    subprocess.run(
+        [
+            sys.executable,
+            '-m',
+            'whisker_sim.model_builder',
+            '--rig',
+            'g1',
+            '--object',
+            'hemicylinder_30',
+            '--out',
+            str(out),
+        ],
+        check=True,
+        capture_output=True,
+    )
     model = mujoco.MjModel.from_xml_path(str(out))
     assert model.nu == 4 and model.nmocap == 1
     # Only whiskers collide with objects: no whisker-whisker or whisker-head pairs.

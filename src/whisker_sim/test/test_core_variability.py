@@ -73,7 +73,7 @@ def test_calibrated_magnitudes_scale_with_the_rig_calibration():
 
 
 def test_ideal_profile_reproduces_the_nominal_robot_bit_for_bit():
-    ref = np.load(REFERENCE)      # recorded from the simulator before the variability model existed
+    ref = np.load(REFERENCE)  # recorded from the simulator before the variability model existed
     assert np.array_equal(reference_g1(variability='ideal'), ref['g1'])
     assert np.array_equal(reference_stage(variability='ideal'), ref['stage'])
 
@@ -106,8 +106,12 @@ def test_another_session_redraws_the_session_but_keeps_the_robot():
     assert described['robot_seed'] == 3 and described['session_seed'] == 1
     assert len(described['robot']) == 4 and len(described['session']['hall_offset']) == 4
     # describe() is all it takes to rebuild the session: the seeds and the profile
-    again = Variability.create(described['profile'], rig=described['rig'], robot_seed=described['robot_seed'],
-                               session_seed=described['session_seed'])
+    again = Variability.create(
+        described['profile'],
+        rig=described['rig'],
+        robot_seed=described['robot_seed'],
+        session_seed=described['session_seed'],
+    )
     assert again.describe(4) == described
 
 
@@ -128,7 +132,7 @@ def test_hall_gain_drift_scales_the_peak_deflection_by_its_draw():
     sim = _sim(profile, session_seed=3)
     ideal = _sim('ideal')
     factors = np.array(sim.variability.session.hall_gain_factor[:4])[:, 0]
-    sim.hall.noise_std = ideal.hall.noise_std = 0.0            # compare the signal, not the noise
+    sim.hall.noise_std = ideal.hall.noise_std = 0.0  # compare the signal, not the noise
     sim.hall.quantisation = ideal.hall.quantisation = 1e-9
     for s in (sim, ideal):
         s.set_arm_target([-0.150, 0.0, 0.129], 0.01)
@@ -138,7 +142,7 @@ def test_hall_gain_drift_scales_the_peak_deflection_by_its_draw():
     peak_v = np.max(np.abs(varied[:, :, 0] - 2.5), axis=0)[touched]
     peak_n = np.max(np.abs(nominal[:, :, 0] - 2.5), axis=0)[touched]
     assert peak_v / peak_n == pytest.approx(factors[touched], rel=0.002)
-    assert np.any(np.abs(factors - 1.0) > 0.005)             # the draws are of the stated size
+    assert np.any(np.abs(factors - 1.0) > 0.005)  # the draws are of the stated size
 
 
 def test_hall_offset_drift_moves_the_resting_output_by_its_draw():
@@ -147,7 +151,7 @@ def test_hall_offset_drift_moves_the_resting_output_by_its_draw():
     ideal = _sim('ideal', rig='stage', object_name='none')
     shift = sim.step_samples(2000).mean(axis=0) - ideal.step_samples(2000).mean(axis=0)
     drawn = np.array(sim.variability.session.hall_offset[:1])
-    assert shift == pytest.approx(drawn, abs=1e-4)           # 0.8 mV white noise / sqrt(2000) + ADC
+    assert shift == pytest.approx(drawn, abs=1e-4)  # 0.8 mV white noise / sqrt(2000) + ADC
 
 
 def test_robot_hall_gain_offset_and_coupling_reach_the_sensor_model():
@@ -178,14 +182,33 @@ def _joint_stiffness(sim, joint):
 def test_module_spread_reaches_the_beams():
     nominal = _sim('ideal')
     for key, check in [
-        ('whisker_length', lambda w, s, n: s.built.whiskers[0].chain.spec.length / n.built.whiskers[0].chain.spec.length
-         == pytest.approx(w.length_factor)),
-        ('whisker_diameter', lambda w, s, n: s.built.whiskers[0].chain.spec.base_radius
-         / n.built.whiskers[0].chain.spec.base_radius == pytest.approx(w.diameter_factor)),
-        ('youngs_modulus', lambda w, s, n: _joint_stiffness(s, 'r0w0_s0_x') / _joint_stiffness(n, 'r0w0_s0_x')
-         == pytest.approx(w.youngs_factor)),
-        ('follicle_stiffness', lambda w, s, n: _joint_stiffness(s, 'r0w0_follicle_x')
-         / _joint_stiffness(n, 'r0w0_follicle_x') == pytest.approx(w.follicle_factor)),
+        (
+            'whisker_length',
+            lambda w, s, n: (
+                s.built.whiskers[0].chain.spec.length / n.built.whiskers[0].chain.spec.length
+                == pytest.approx(w.length_factor)
+            ),
+        ),
+        (
+            'whisker_diameter',
+            lambda w, s, n: (
+                s.built.whiskers[0].chain.spec.base_radius / n.built.whiskers[0].chain.spec.base_radius
+                == pytest.approx(w.diameter_factor)
+            ),
+        ),
+        (
+            'youngs_modulus',
+            lambda w, s, n: (
+                _joint_stiffness(s, 'r0w0_s0_x') / _joint_stiffness(n, 'r0w0_s0_x') == pytest.approx(w.youngs_factor)
+            ),
+        ),
+        (
+            'follicle_stiffness',
+            lambda w, s, n: (
+                _joint_stiffness(s, 'r0w0_follicle_x') / _joint_stiffness(n, 'r0w0_follicle_x')
+                == pytest.approx(w.follicle_factor)
+            ),
+        ),
     ]:
         sim = _sim(only('robot', key, 0.05), robot_seed=3)
         draw = sim.variability.robot.whiskers[0]
@@ -194,8 +217,9 @@ def test_module_spread_reaches_the_beams():
 
 def test_rest_curvature_bends_the_unloaded_whisker_as_a_circular_arc():
     kappa = 0.5
-    sim = WhiskerSimulator(rig='stage', object_name='none', variability=only('robot', 'rest_curvature', kappa),
-                           robot_seed=1)
+    sim = WhiskerSimulator(
+        rig='stage', object_name='none', variability=only('robot', 'rest_curvature', kappa), robot_seed=1
+    )
     straight = WhiskerSimulator(rig='stage', object_name='none', variability='ideal')
     for s in (sim, straight):
         s.config = copy.deepcopy(s.config)
@@ -210,7 +234,7 @@ def test_rest_curvature_bends_the_unloaded_whisker_as_a_circular_arc():
         tips.append(s.whisker_polylines()[0][-1])
     length = sim.built.whiskers[0].chain.spec.length
     # tip offset of an arc, measured along local x (world x on the stage rig): about k L^2 / 2
-    assert tips[0][0] - tips[1][0] == pytest.approx(k * length ** 2 / 2.0, rel=0.1)
+    assert tips[0][0] - tips[1][0] == pytest.approx(k * length**2 / 2.0, rel=0.1)
 
 
 def test_object_placement_and_head_mounting_move_the_model():
@@ -225,7 +249,8 @@ def test_object_placement_and_head_mounting_move_the_model():
     mount = _sim(only('session', 'head_mounting', 0.001), session_seed=4)
     module = mujoco.mj_name2id(mount.model, mujoco.mjtObj.mjOBJ_BODY, 'r0w2_module')
     assert mount.model.body_pos[module] - ideal.model.body_pos[module] == pytest.approx(
-        mount.variability.session.mounting_offset)
+        mount.variability.session.mounting_offset
+    )
 
 
 def test_arm_repeatability_offsets_the_true_head_but_not_the_reported_one():
@@ -243,8 +268,9 @@ def test_arm_repeatability_offsets_the_true_head_but_not_the_reported_one():
 
 def test_whisk_jitter_scales_the_cycle_and_shifts_it_in_time():
     sim = _sim(only('trial', 'whisk_amplitude', 0.02))
-    traj = WhiskTrajectory((0, 1, 2, 3), np.array([0, 250_000_000, 500_000_000]),
-                           np.array([[0.0] * 4, [0.5] * 4, [0.0] * 4]))
+    traj = WhiskTrajectory(
+        (0, 1, 2, 3), np.array([0, 250_000_000, 500_000_000]), np.array([[0.0] * 4, [0.5] * 4, [0.0] * 4])
+    )
     state = copy.deepcopy(sim.variability._whisk_rng.bit_generator.state)
     varied = sim.vary_whisk(traj)
     sim.variability._whisk_rng.bit_generator.state = state
@@ -303,10 +329,11 @@ def test_follicle_creep_changes_the_base_bending_by_its_factor():
 
 
 def test_pink_noise_has_its_stated_std_and_a_one_over_f_spectrum():
-    noise = SensorNoise(n_whiskers=1, sample_period=1e-3, pink_std=3e-4, walk_std=0.0, band=(0.05, 500.0),
-                        rng=np.random.default_rng(1))
-    x = noise.sample(2 ** 17)[:, 0, 0]
-    assert x.std() == pytest.approx(3e-4, rel=0.25)      # dominated by the slowest pole over 131 s
+    noise = SensorNoise(
+        n_whiskers=1, sample_period=1e-3, pink_std=3e-4, walk_std=0.0, band=(0.05, 500.0), rng=np.random.default_rng(1)
+    )
+    x = noise.sample(2**17)[:, 0, 0]
+    assert x.std() == pytest.approx(3e-4, rel=0.25)  # dominated by the slowest pole over 131 s
     f = np.fft.rfftfreq(x.size, 1e-3)
     power = np.abs(np.fft.rfft(x)) ** 2
     bands = [(f >= lo) & (f < 2 * lo) for lo in (1.0, 10.0, 100.0)]
@@ -315,16 +342,32 @@ def test_pink_noise_has_its_stated_std_and_a_one_over_f_spectrum():
 
 
 def test_offset_walk_grows_with_the_square_root_of_time():
-    runs = [SensorNoise(n_whiskers=50, sample_period=1e-3, pink_std=0.0, walk_std=1e-5, band=(0.05, 500.0),
-                        rng=np.random.default_rng(i)).sample(4000) for i in range(4)]
+    runs = [
+        SensorNoise(
+            n_whiskers=50,
+            sample_period=1e-3,
+            pink_std=0.0,
+            walk_std=1e-5,
+            band=(0.05, 500.0),
+            rng=np.random.default_rng(i),
+        ).sample(4000)
+        for i in range(4)
+    ]
     end = np.concatenate([r[-1].ravel() for r in runs])
     assert end.std() == pytest.approx(1e-5 * math.sqrt(4.0), rel=0.15)
 
 
 def test_noise_stream_does_not_depend_on_the_batch_size():
     def make():
-        return SensorNoise(n_whiskers=2, sample_period=1e-3, pink_std=1e-3, walk_std=1e-4, band=(0.05, 500.0),
-                           rng=np.random.default_rng(0))
+        return SensorNoise(
+            n_whiskers=2,
+            sample_period=1e-3,
+            pink_std=1e-3,
+            walk_std=1e-4,
+            band=(0.05, 500.0),
+            rng=np.random.default_rng(0),
+        )
+
     whole = make().sample(137)
     b = make()
     cut = np.concatenate([b.sample(10), b.sample(50), b.sample(77)])
@@ -343,19 +386,32 @@ def _write(tmp_path, mutate):
     return path
 
 
-@pytest.mark.parametrize('mutate, expected', [
-    (lambda raw: raw['profiles']['realistic']['session']['hall_offset_drift'].update(value=-0.001),
-     'profiles.realistic.session.hall_offset_drift: must be a finite number >= 0'),
-    (lambda raw: raw['profiles']['realistic']['noise']['pink'].update(value=float('nan')),
-     'profiles.realistic.noise.pink: must be a finite number >= 0'),
-    (lambda raw: raw['profiles']['realistic'].pop('trial'), 'profiles.realistic.trial: missing section'),
-    (lambda raw: raw['profiles']['realistic']['robot'].pop('youngs_modulus'),
-     'profiles.realistic.robot.youngs_modulus: missing'),
-    (lambda raw: raw['profiles']['realistic']['robot']['hall_gain'].update(unit='percent'),
-     "profiles.realistic.robot.hall_gain: unit must be 'relative'"),
-    (lambda raw: raw['profiles']['realistic']['robot']['whisker_length'].update(value=0.5),
-     'profiles.realistic.robot.whisker_length: must be a finite number 0 .. 0.2'),
-])
+@pytest.mark.parametrize(
+    'mutate, expected',
+    [
+        (
+            lambda raw: raw['profiles']['realistic']['session']['hall_offset_drift'].update(value=-0.001),
+            'profiles.realistic.session.hall_offset_drift: must be a finite number >= 0',
+        ),
+        (
+            lambda raw: raw['profiles']['realistic']['noise']['pink'].update(value=float('nan')),
+            'profiles.realistic.noise.pink: must be a finite number >= 0',
+        ),
+        (lambda raw: raw['profiles']['realistic'].pop('trial'), 'profiles.realistic.trial: missing section'),
+        (
+            lambda raw: raw['profiles']['realistic']['robot'].pop('youngs_modulus'),
+            'profiles.realistic.robot.youngs_modulus: missing',
+        ),
+        (
+            lambda raw: raw['profiles']['realistic']['robot']['hall_gain'].update(unit='percent'),
+            "profiles.realistic.robot.hall_gain: unit must be 'relative'",
+        ),
+        (
+            lambda raw: raw['profiles']['realistic']['robot']['whisker_length'].update(value=0.5),
+            'profiles.realistic.robot.whisker_length: must be a finite number 0 .. 0.2',
+        ),
+    ],
+)
 def test_bad_magnitudes_are_refused_in_one_line_naming_the_key(tmp_path, mutate, expected):
     path = _write(tmp_path, mutate)
     with pytest.raises(VariabilityError) as info:
@@ -365,8 +421,11 @@ def test_bad_magnitudes_are_refused_in_one_line_naming_the_key(tmp_path, mutate,
 
 
 def test_unknown_profile_and_bad_seed_are_refused():
-    with pytest.raises(VariabilityError, match=r"unknown variability profile 'realstic': expected one of "
-                                               r"\['ideal', 'realistic'\]"):
+    with pytest.raises(
+        VariabilityError,
+        match=r"unknown variability profile 'realstic': expected one of "
+        r"\['ideal', 'realistic'\]",
+    ):
         WhiskerSimulator(variability='realstic')
     with pytest.raises(VariabilityError, match='seeds must be integers >= 0, got -1'):
         WhiskerSimulator(variability='realistic', session_seed=-1)
@@ -375,12 +434,15 @@ def test_unknown_profile_and_bad_seed_are_refused():
 def test_robot_and_session_draws_have_the_profiles_spread():
     profile = load_profile('realistic')
     draws = [Variability.create(profile, rig='g1', robot_seed=i, session_seed=i) for i in range(60)]
-    v = lambda level, key: profile.value(level, key, 'g1')        # noqa: E731
-    robot = [w for d in draws for w in d.robot.whiskers]           # 60 robots x 24 modules
+    v = lambda level, key: profile.value(level, key, 'g1')  # noqa: E731
+    robot = [w for d in draws for w in d.robot.whiskers]  # 60 robots x 24 modules
     for attr, key, centre in [
-        ('length_factor', 'whisker_length', 1.0), ('diameter_factor', 'whisker_diameter', 1.0),
-        ('youngs_factor', 'youngs_modulus', 1.0), ('rest_curvature', 'rest_curvature', 0.0),
-        ('follicle_factor', 'follicle_stiffness', 1.0), ('magnet_angle', 'magnet_misalignment', 0.0),
+        ('length_factor', 'whisker_length', 1.0),
+        ('diameter_factor', 'whisker_diameter', 1.0),
+        ('youngs_factor', 'youngs_modulus', 1.0),
+        ('rest_curvature', 'rest_curvature', 0.0),
+        ('follicle_factor', 'follicle_stiffness', 1.0),
+        ('magnet_angle', 'magnet_misalignment', 0.0),
     ]:
         values = np.array([getattr(w, attr) for w in robot])
         assert values.std() == pytest.approx(v('robot', key), rel=0.1), key

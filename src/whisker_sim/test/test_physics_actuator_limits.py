@@ -32,16 +32,19 @@ LO, HI = WHISKING['angle_range']
 PERIOD = CONFIG['simulation']['sample_period']
 PERIOD_NS = round(PERIOD * 1e9)
 QUANTUM = CONFIG['g1_rig']['hall']['quantisation']
-WHISK_DEFAULTS = load_defaults('whisker_sim', 'whisk_generator')   # the whisk generator's defaults
+WHISK_DEFAULTS = load_defaults('whisker_sim', 'whisk_generator')  # the whisk generator's defaults
 # The motors without limits: the simulator as it was before them.
-UNLIMITED = with_overrides(CONFIG, {'g1_rig.whisking.max_speed': 1e12,
-                                    'g1_rig.whisking.max_acceleration': 1e18})
+UNLIMITED = with_overrides(CONFIG, {'g1_rig.whisking.max_speed': 1e12, 'g1_rig.whisking.max_acceleration': 1e18})
 
 
 def _step(sim: WhiskerSimulator, angles: np.ndarray, block: int = 10) -> np.ndarray:
     """Hall volts (n, W, 2) of ``angles`` (n,) played in batches of ``block`` samples (as the node)."""
-    return np.concatenate([sim.step_samples(len(angles[i:i + block]), whisk_angles=angles[i:i + block])
-                           for i in range(0, len(angles), block)])
+    return np.concatenate(
+        [
+            sim.step_samples(len(angles[i : i + block]), whisk_angles=angles[i : i + block])
+            for i in range(0, len(angles), block)
+        ]
+    )
 
 
 def _largest_jump(volts: np.ndarray) -> float:
@@ -98,7 +101,7 @@ def _play(limiter: WhiskRateLimiter, commands: np.ndarray, blocks: list[int]) ->
     out, start, k = [], 0, 0
     while start < len(commands):
         size = blocks[k % len(blocks)]
-        out.append(limiter.limit(commands[start:start + size]))
+        out.append(limiter.limit(commands[start : start + size]))
         start += size
         k += 1
     return np.concatenate(out)
@@ -109,16 +112,17 @@ def test_limiter_obeys_speed_and_acceleration_and_lands_on_the_command():
     never changes faster than max_speed or max_acceleration allow, never passes a step's
     target, lands on the command to the bit, and does not depend on how the samples are batched."""
     rng = np.random.default_rng(3)
-    steps = np.repeat(rng.uniform(LO, HI, size=(12, 3)), 150, axis=0)       # a new step every 150 ms
+    steps = np.repeat(rng.uniform(LO, HI, size=(12, 3)), 150, axis=0)  # a new step every 150 ms
     swing = np.concatenate([np.full((20, 3), HI), np.full((300, 3), LO)])
-    jumpy = rng.uniform(LO, HI, size=(400, 3))                              # a new target every sample
+    jumpy = rng.uniform(LO, HI, size=(400, 3))  # a new target every sample
     commands = np.concatenate([swing, steps, jumpy, np.zeros((200, 3))])
     outputs = []
     for blocks in ([1], [10], [50], [7, 1, 23]):
-        limiter = WhiskRateLimiter(3, max_speed=MAX_SPEED, max_acceleration=MAX_ACCELERATION, period=PERIOD,
-                                   initial_angle=HI)
+        limiter = WhiskRateLimiter(
+            3, max_speed=MAX_SPEED, max_acceleration=MAX_ACCELERATION, period=PERIOD, initial_angle=HI
+        )
         outputs.append(_play(limiter, commands, blocks))
-        assert limiter.at_rest_on(np.zeros(3))                 # the final hold is reached and held
+        assert limiter.at_rest_on(np.zeros(3))  # the final hold is reached and held
     for out in outputs[1:]:
         assert np.array_equal(out, outputs[0])
     out = outputs[0]
@@ -127,11 +131,11 @@ def test_limiter_obeys_speed_and_acceleration_and_lands_on_the_command():
     acceleration = np.diff(np.concatenate([np.zeros((1, 3)), speed]), axis=0) / PERIOD
     assert np.abs(speed).max() <= MAX_SPEED * (1 + 1e-9)
     assert np.abs(acceleration).max() <= MAX_ACCELERATION * (1 + 1e-9)
-    assert np.abs(speed).max() == pytest.approx(MAX_SPEED)    # the limits are used, not undercut
+    assert np.abs(speed).max() == pytest.approx(MAX_SPEED)  # the limits are used, not undercut
     # The step responses: monotonic from the start to each step's target (no overshoot), on it at the end.
     for k in range(12):
         first = len(swing) + 150 * k
-        segment = out[first:first + 150]
+        segment = out[first : first + 150]
         target = commands[first]
         start = out[first - 1]
         travelled = (segment - start) * np.sign(target - start)
@@ -146,7 +150,7 @@ def test_limiter_passes_a_command_within_the_limits_unchanged():
     commands = np.repeat((0.25 * np.sin(2.0 * np.pi * 2.0 * t))[:, None], 4, axis=1)
     limiter = WhiskRateLimiter(4, max_speed=MAX_SPEED, max_acceleration=MAX_ACCELERATION, period=PERIOD)
     for start in range(0, 2000, 10):
-        batch = commands[start:start + 10]
+        batch = commands[start : start + 10]
         assert limiter.limit(batch) is batch
     assert limiter.limited_samples == 0
     with pytest.raises(ValueError, match='max_speed'):
@@ -160,7 +164,7 @@ def test_servo_targets_of_a_held_command_follow_at_the_motor_limits():
     sim.set_whisk_angle(HI)
     assert np.array_equal(sim.whisk_target, np.full(4, HI))
     sim.step_samples(1)
-    first = MAX_ACCELERATION * PERIOD ** 2              # one sample of full acceleration from rest
+    first = MAX_ACCELERATION * PERIOD**2  # one sample of full acceleration from rest
     assert sim.data.ctrl[sim._whisk_act] == pytest.approx(first)
     samples = math.ceil(HI / (MAX_SPEED * PERIOD) + MAX_SPEED / MAX_ACCELERATION / PERIOD) + 2
     sim.step_samples(samples)
@@ -184,11 +188,11 @@ def test_fast_in_range_swing_stays_stable(ramp_ms, normal_whisking_jump):
     volts = _step(sim, np.concatenate([_press(), _swing(ramp_ms)]))
     assert sim.take_physics_warnings() == []
     assert np.all(np.isfinite(volts)) and np.all(np.isfinite(sim.data.qpos)) and np.all(np.isfinite(sim.data.qvel))
-    assert sim.whisk_limited_samples > 0                  # the limits did the work
-    assert _largest_jump(volts) <= normal_whisking_jump + QUANTUM     # (+ a Hall ADC step: rounding)
+    assert sim.whisk_limited_samples > 0  # the limits did the work
+    assert _largest_jump(volts) <= normal_whisking_jump + QUANTUM  # (+ a Hall ADC step: rounding)
     assert normal_whisking_jump < 1.0
     protraction = [sim.joint_names.index(f'{w}_protraction') for w in sim.whisker_names]
-    assert sim.joint_positions()[protraction] == pytest.approx(LO, abs=0.01)   # and it got there
+    assert sim.joint_positions()[protraction] == pytest.approx(LO, abs=0.01)  # and it got there
 
 
 def test_unlimited_motors_destabilise_the_physics_and_the_warning_is_reported(tmp_path, monkeypatch, caplog):
@@ -197,7 +201,7 @@ def test_unlimited_motors_destabilise_the_physics_and_the_warning_is_reported(tm
     ``whisker_sim.physics`` logger, and no MUJOCO_LOG.TXT appears in the working directory."""
     monkeypatch.chdir(tmp_path)
     sim = WhiskerSimulator(UNLIMITED)
-    assert sim.take_physics_warnings() == []              # the reset's settling was fine
+    assert sim.take_physics_warnings() == []  # the reset's settling was fine
     press = _press()
     _step(sim, press)
     assert sim.take_physics_warnings() == []
@@ -208,10 +212,10 @@ def test_unlimited_motors_destabilise_the_physics_and_the_warning_is_reported(tm
     bad = [w for w in warnings if w.name == 'mjWARN_BADQACC']
     assert bad and bad[0].count >= 1 and 0 <= bad[0].info < sim.model.nv
     swing_start = len(press) * PERIOD
-    assert swing_start < bad[0].time <= swing_start + 0.05   # the batch of the swing (or the next few)
+    assert swing_start < bad[0].time <= swing_start + 0.05  # the batch of the swing (or the next few)
     assert 'QACC' in bad[0].text and 'mjWARN_BADQACC' in str(bad[0])
-    assert sim.take_physics_warnings() == []              # taken: the list starts afresh
-    assert _largest_jump(volts) >= 2.0                    # what the limits prevent
+    assert sim.take_physics_warnings() == []  # taken: the list starts afresh
+    assert _largest_jump(volts) >= 2.0  # what the limits prevent
     assert any(r.name == LOGGER_NAME and 'QACC' in r.getMessage() for r in caplog.records)
     assert not (tmp_path / 'MUJOCO_LOG.TXT').exists()
     assert sim.whisk_limited_samples == 0
@@ -232,7 +236,7 @@ def test_physics_log_sink_receives_mujoco_messages(tmp_path, monkeypatch):
 
         set_physics_log_sink(broken)
         sim.reset()
-        _step(sim, np.concatenate([_press(), _swing(1)]))     # the sink raises: stepping goes on
+        _step(sim, np.concatenate([_press(), _swing(1)]))  # the sink raises: stepping goes on
         assert any(w.name == 'mjWARN_BADQACC' for w in sim.take_physics_warnings())
     finally:
         set_physics_log_sink(previous)
@@ -252,26 +256,42 @@ def test_warnings_of_a_rebuilt_scene_start_from_zero():
 
 
 # -- the default whisk patterns pass unchanged -------------------------------------------------
-def _default_pattern_run(config: dict, mode: str, variability: str, seconds: float
-                         ) -> tuple[WhiskerSimulator, np.ndarray, np.ndarray, int]:
+def _default_pattern_run(
+    config: dict, mode: str, variability: str, seconds: float
+) -> tuple[WhiskerSimulator, np.ndarray, np.ndarray, int]:
     """Whisk the default whisk_generator pattern in ``mode`` for ``seconds`` as the node graph
     does: each trajectory parsed and jittered by the robot's motors (``vary_whisk``) when the
     pattern sends it; in contact_modulated mode a contact onset ends the protraction at the
     sample it is seen (one-sample batches). Returns the simulator, the commanded angles (n, W),
     the Hall volts (n, W, 2) and how many protractions a contact ended."""
     p = WHISK_DEFAULTS
-    params = WhiskParameters(frequency=float(p['frequency']), amplitude=float(p['amplitude']),
-                             setpoint=float(p['setpoint']), protraction_fraction=float(p['protraction_fraction']))
-    pattern = WhiskPattern(params, mode=mode, point_period_ns=round(float(p['trajectory_point_period']) * 1e9),
-                           start_delay_ns=round(float(p['start_delay']) * 1e9))
+    params = WhiskParameters(
+        frequency=float(p['frequency']),
+        amplitude=float(p['amplitude']),
+        setpoint=float(p['setpoint']),
+        protraction_fraction=float(p['protraction_fraction']),
+    )
+    pattern = WhiskPattern(
+        params,
+        mode=mode,
+        point_period_ns=round(float(p['trajectory_point_period']) * 1e9),
+        start_delay_ns=round(float(p['start_delay']) * 1e9),
+    )
     sim = WhiskerSimulator(config, variability=variability, robot_seed=2, session_seed=5, seed=7)
     command = WhiskCommand(len(sim.whisker_names))
     block = 1 if mode == 'contact_modulated' else 10
 
     def send(trajectories, now: int) -> None:
         for traj in trajectories:
-            parsed = parse_trajectory([WHOLE_ROW_JOINT], sim.whisker_names, traj.stamp_ns, traj.offsets_ns.tolist(),
-                                      traj.angles[:, None].tolist(), now_ns=now, angle_limits=(LO, HI))
+            parsed = parse_trajectory(
+                [WHOLE_ROW_JOINT],
+                sim.whisker_names,
+                traj.stamp_ns,
+                traj.offsets_ns.tolist(),
+                traj.angles[:, None].tolist(),
+                now_ns=now,
+                angle_limits=(LO, HI),
+            )
             command.apply(sim.vary_whisk(parsed), now)
 
     angles, volts = [], []
@@ -305,7 +325,7 @@ def test_default_whisk_patterns_are_never_limited(mode, variability):
     assert np.array_equal(volts, free_volts)
     assert np.array_equal(limited.data.qpos, free.data.qpos) and np.array_equal(limited.data.qvel, free.data.qvel)
     assert limited.take_physics_warnings() == []
-    assert ended >= (3 if mode == 'contact_modulated' else 0)   # contacts did end protractions
+    assert ended >= (3 if mode == 'contact_modulated' else 0)  # contacts did end protractions
     # Margin: the pattern uses a fraction of the limits.
     speed = np.diff(np.concatenate([np.zeros((1, commanded.shape[1])), commanded]), axis=0) / PERIOD
     acceleration = np.diff(np.concatenate([np.zeros((1, speed.shape[1])), speed]), axis=0) / PERIOD

@@ -21,7 +21,7 @@ from whisker_sim.validation import (
 
 CONFIG = load_robot_config()
 G1_LONGEST = dict(length=0.160, base_radius=0.00075, tip_radius=0.000125)
-TIP_DEFLECTION = 0.002   # m: small against the length (linear regime)
+TIP_DEFLECTION = 0.002  # m: small against the length (linear regime)
 
 
 @pytest.mark.parametrize('variant', [{}, G1_LONGEST], ids=['stage_whisker', 'g1_160mm'])
@@ -32,7 +32,7 @@ def test_static_tip_deflection_of_tapered_cantilever_matches_integral(variant):
     force = TIP_DEFLECTION / compliance
     displacement, base = static_response(sim, [force, 0.0, 0.0])
     assert displacement[0] == pytest.approx(force * compliance, rel=0.05)
-    assert np.allclose(base, 0.0)                      # rigid follicle: the magnet stays put
+    assert np.allclose(base, 0.0)  # rigid follicle: the magnet stays put
 
 
 @pytest.mark.parametrize('variant', [{}, G1_LONGEST], ids=['stage_whisker', 'g1_160mm'])
@@ -41,15 +41,22 @@ def test_follicle_compliance_adds_to_beam_and_sets_base_angle(variant):
     spec = spec_of(sim)
     force = TIP_DEFLECTION / tip_compliance_integral(spec)
     displacement, base = static_response(sim, [force, 0.0, 0.0])
-    expected = force * (tip_compliance_integral(spec) + spec.length ** 2 / spec.follicle_stiffness)
+    expected = force * (tip_compliance_integral(spec) + spec.length**2 / spec.follicle_stiffness)
     assert displacement[0] == pytest.approx(expected, rel=0.05)
     assert base[0] == pytest.approx(force * spec.length / spec.follicle_stiffness, rel=0.02)
     assert abs(base[1]) < 1e-6 * abs(base[0])
 
 
 def test_chain_compliance_is_second_order_in_segments():
-    spec = BeamSpec(length=0.16, base_radius=0.00075, tip_radius=0.000125, youngs_modulus=2.5e9,
-                    density=1150.0, damping_ratio=0.05, follicle_stiffness=None)
+    spec = BeamSpec(
+        length=0.16,
+        base_radius=0.00075,
+        tip_radius=0.000125,
+        youngs_modulus=2.5e9,
+        density=1150.0,
+        damping_ratio=0.05,
+        follicle_stiffness=None,
+    )
     exact = tip_compliance_integral(spec)
     errors = []
     for n in (10, 20):
@@ -57,7 +64,7 @@ def test_chain_compliance_is_second_order_in_segments():
         discrete = np.sum((spec.length - chain.joint_positions) ** 2 / chain.joint_stiffness)
         errors.append(abs(discrete / exact - 1.0))
     assert errors[0] < 0.01
-    assert errors[1] < errors[0] / 3.0                 # halving h: error / 4 (second order)
+    assert errors[1] < errors[0] / 3.0  # halving h: error / 4 (second order)
 
 
 def test_uniform_beam_first_frequency_and_damping_ratio():
@@ -68,7 +75,7 @@ def test_uniform_beam_first_frequency_and_damping_ratio():
     force = TIP_DEFLECTION / tip_compliance_integral(spec)
     signal = free_vibration(sim, [force, 0.0, 0.0], preload=1.5, record=1.5)
     damped, measured_zeta = frequency_and_damping(signal, sim.sample_period)
-    undamped = damped / np.sqrt(1.0 - measured_zeta ** 2)
+    undamped = damped / np.sqrt(1.0 - measured_zeta**2)
     assert undamped == pytest.approx(uniform_cantilever_frequency(spec), rel=0.05)
     assert measured_zeta == pytest.approx(zeta, rel=0.2)
     # The planar eigen-analysis of the chain (used to set the damping) agrees as well.
@@ -82,7 +89,7 @@ def test_tapered_whisker_frequency_matches_chain_eigenanalysis():
     signal = free_vibration(sim, [force, 0.0, 0.0], preload=1.5, record=1.5)
     damped, zeta = frequency_and_damping(signal, sim.sample_period)
     omega1 = natural_frequencies(sim.built.whiskers[0].chain)[0]
-    assert damped / np.sqrt(1.0 - zeta ** 2) == pytest.approx(omega1 / (2 * np.pi), rel=0.03)
+    assert damped / np.sqrt(1.0 - zeta**2) == pytest.approx(omega1 / (2 * np.pi), rel=0.03)
     assert zeta == pytest.approx(CONFIG['stage_rig']['whisker']['damping_ratio'], rel=0.2)
 
 

@@ -41,7 +41,7 @@ def test_pressed_whiskers_give_smooth_bumps_within_the_rails(g1, dx):
         if bump > 0.15:
             pressed += 1
             assert chatter < 0.04 * bump, (w, bump, chatter)
-    assert pressed >= 1                      # every position has at least one whisker on the object
+    assert pressed >= 1  # every position has at least one whisker on the object
 
 
 def test_deeper_press_gives_a_larger_smooth_bump(g1):
@@ -56,7 +56,7 @@ def test_deeper_press_gives_a_larger_smooth_bump(g1):
             row.append(bump)
         bumps.append(row)
     bumps = np.array(bumps)
-    assert np.all(np.diff(bumps, axis=0) > 0.02), bumps          # strictly growing with depth
+    assert np.all(np.diff(bumps, axis=0) > 0.02), bumps  # strictly growing with depth
     # About linear in depth (small deflections): 12 mm more press at least doubles the 160 mm bump.
     assert bumps[-1, 1] > 2.0 * bumps[0, 1]
 
@@ -73,8 +73,8 @@ def test_fast_retraction_leaves_the_whisker_on_its_side_of_the_pole(stage):
     assert out['onset'] >= 0 and not out['slipped']
     radius = CONFIG['stage_rig']['pole']['radius']
     assert out['max_penetration'] < 0.25 * radius
-    assert abs(out['deflection'][-1, 0]) < 1e-3                 # back at rest, not hooked
-    assert out['deflection'][:, 0].max() > 0.02                  # it was pushed (+x)
+    assert abs(out['deflection'][-1, 0]) < 1e-3  # back at rest, not hooked
+    assert out['deflection'][:, 0].max() > 0.02  # it was pushed (+x)
 
 
 @pytest.mark.parametrize('radial_distance', [0.080, 0.120, 0.150])

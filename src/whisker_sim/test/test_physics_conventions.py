@@ -47,14 +47,14 @@ def test_g1_whisker_push_along_follicle_axes(axis):
     # G1: follicle-frame +x is the retraction direction, +y = +z x (+x); a push along either
     # gives a positive change of that Hall axis.
     sim = WhiskerSimulator(with_overrides(CONFIG, QUIET), rig='g1', object_name='none')
-    direction = sim.built.whiskers[3].axes[axis]     # the head body is not rotated
+    direction = sim.built.whiskers[3].axes[axis]  # the head body is not rotated
     before = sim.step_samples(50).mean(axis=0)
     for _ in range(8):
         set_tip_force(sim, 1e-3 * direction, whisker=3)
         volts = sim.step_samples(50)
     change = volts[-1] - before
     assert change[3, axis] > 0.05
-    assert np.all(np.abs(change[:3]) < 0.005)    # the other whiskers feel nothing
+    assert np.all(np.abs(change[:3]) < 0.005)  # the other whiskers feel nothing
 
 
 def test_g1_protraction_against_object_gives_positive_hall_x():
@@ -64,4 +64,4 @@ def test_g1_protraction_against_object_gives_positive_hall_x():
     contacted = sim.in_contact()
     assert contacted.any()
     peak = volts[:, :, 0].max(axis=0) - rest[:, 0]
-    assert np.all(peak[contacted] > 0.05)          # bent backward by the object: Hall x up
+    assert np.all(peak[contacted] > 0.05)  # bent backward by the object: Hall x up

@@ -14,9 +14,9 @@ BLOCK = 500
 def _healthy(sim):
     assert np.all(np.isfinite(sim.data.qpos)) and np.all(np.isfinite(sim.data.qvel))
     whisker_dofs = np.abs(sim.joint_positions()[[not n.startswith('stage') for n in sim.joint_names]])
-    assert whisker_dofs.max() < 1.5                       # no joint folded over
+    assert whisker_dofs.max() < 1.5  # no joint folded over
     assert np.abs(sim.data.qvel).max() < 1e3
-    assert sim.take_physics_warnings() == []              # MuJoCo raised no warning in any physics call
+    assert sim.take_physics_warnings() == []  # MuJoCo raised no warning in any physics call
 
 
 @pytest.mark.slow
@@ -50,8 +50,8 @@ def test_stage_trials_for_a_minute():
         sim.set_stage_setpoint(-side * 0.03, radial)
         sim.step_samples(400)
         sim.set_stage_setpoint(-side * 0.03, radial, side * speed, 0.0)
-        sim.step_samples(500)                       # into the whisker, then 'latency' past contact
+        sim.step_samples(500)  # into the whisker, then 'latency' past contact
         sim.set_stage_setpoint(-side * 0.03, radial, -side * stage['max_speed'], 0.0)
-        sim.step_samples(300)                       # full-speed retraction
+        sim.step_samples(300)  # full-speed retraction
         elapsed += 1.2
         _healthy(sim)

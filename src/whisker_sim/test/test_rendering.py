@@ -40,9 +40,17 @@ def test_backend_is_chosen_and_the_reason_is_one_line():
     assert isinstance(ok, bool) and why and '\n' not in why
     # A fresh process: importing the module before mujoco chooses a headless backend (where GL works).
     env = {k: v for k, v in os.environ.items() if k not in ('MUJOCO_GL', 'PYOPENGL_PLATFORM', 'DISPLAY')}
-    chosen = subprocess.run([sys.executable, '-c', 'import os, whisker_sim.rendering as r; '
-                             'print(r.choose_gl_backend(), os.environ.get("PYOPENGL_PLATFORM"))'],
-                            env=env, capture_output=True, text=True, timeout=60).stdout.split()
+    chosen = subprocess.run(
+        [
+            sys.executable,
+            '-c',
+            'import os, whisker_sim.rendering as r; print(r.choose_gl_backend(), os.environ.get("PYOPENGL_PLATFORM"))',
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    ).stdout.split()
     if GL_OK:
         assert chosen[0] in ('egl', 'osmesa') and chosen[1] == chosen[0]
 
@@ -78,10 +86,10 @@ def test_a_retracted_whisk_looks_different_from_a_protracted_one(g1):
         for angle in (-0.4, 0.4):
             g1.reset()
             g1.set_whisk_angle(angle)
-            g1.step_samples(250)               # the servos reach the angle within 0.1 s
+            g1.step_samples(250)  # the servos reach the angle within 0.1 s
             frames[angle] = renderer.render().astype(float)
         again = renderer.render().astype(float)
-    assert np.abs(again - frames[0.4]).mean() == 0.0            # one state, one picture
+    assert np.abs(again - frames[0.4]).mean() == 0.0  # one state, one picture
     difference = np.abs(frames[0.4] - frames[-0.4]).mean()
     assert difference > MIN_WHISK_DIFFERENCE, difference
 
@@ -101,12 +109,14 @@ def test_the_stage_rig_and_a_thicker_whisker(tmp_path):
 @needs_gl
 def test_video_writer_writes_an_mp4_and_a_gif(tmp_path, g1):
     g1.reset()
-    with rendering.SceneRenderer.for_simulator(g1, width=161, height=91) as renderer, \
-            rendering.VideoWriter(tmp_path / 'clip.mp4', fps=10) as video, \
-            rendering.VideoWriter(tmp_path / 'clip.gif', fps=10) as gif:
+    with (
+        rendering.SceneRenderer.for_simulator(g1, width=161, height=91) as renderer,
+        rendering.VideoWriter(tmp_path / 'clip.mp4', fps=10) as video,
+        rendering.VideoWriter(tmp_path / 'clip.gif', fps=10) as gif,
+    ):
         for _ in range(5):
             g1.step_samples(20)
-            frame = renderer.render()            # odd size: padded for H.264
+            frame = renderer.render()  # odd size: padded for H.264
             video.append(frame)
             gif.append(frame)
         with pytest.raises(ValueError, match='differs'):

@@ -13,8 +13,9 @@ LIMITS = (-1.0, 1.0)
 
 
 def parse(joints, offsets_ms, positions, *, stamp_ns=1000 * MS, now_ns=1000 * MS):
-    return parse_trajectory(joints, NAMES, stamp_ns, [o * MS for o in offsets_ms], positions,
-                            now_ns=now_ns, angle_limits=LIMITS)
+    return parse_trajectory(
+        joints, NAMES, stamp_ns, [o * MS for o in offsets_ms], positions, now_ns=now_ns, angle_limits=LIMITS
+    )
 
 
 def test_parse_whole_row_and_per_whisker():
@@ -32,18 +33,21 @@ def test_zero_stamp_means_now():
     assert list(traj.times_ns) == [57 * MS]
 
 
-@pytest.mark.parametrize('joints, offsets, positions, reason', [
-    (['whisk', 'r0w0_whisk'], [0], [[0.0, 0.0]], 'cannot be combined'),
-    (['r0w9_whisk'], [0], [[0.0]], "unknown joint.*r0w9_whisk"),
-    (['arm_x'], [0], [[0.0]], 'unknown joint'),
-    (['whisk', 'whisk'], [0], [[0.0, 0.0]], 'duplicate'),
-    ([], [0], [[]], 'no joint'),
-    (['whisk'], [], [], 'no trajectory points'),
-    (['whisk'], [0, 0], [[0.0], [0.1]], 'increase strictly: point 1'),
-    (['whisk'], [0], [[0.0, 0.1]], 'point 0 has 2 positions for 1 joints'),
-    (['whisk'], [0, 10], [[0.0], [float('nan')]], 'point 1 has a non-finite'),
-    (['whisk'], [0], [[1.5]], r'outside the whisk range \[-1, 1\]'),
-])
+@pytest.mark.parametrize(
+    'joints, offsets, positions, reason',
+    [
+        (['whisk', 'r0w0_whisk'], [0], [[0.0, 0.0]], 'cannot be combined'),
+        (['r0w9_whisk'], [0], [[0.0]], 'unknown joint.*r0w9_whisk'),
+        (['arm_x'], [0], [[0.0]], 'unknown joint'),
+        (['whisk', 'whisk'], [0], [[0.0, 0.0]], 'duplicate'),
+        ([], [0], [[]], 'no joint'),
+        (['whisk'], [], [], 'no trajectory points'),
+        (['whisk'], [0, 0], [[0.0], [0.1]], 'increase strictly: point 1'),
+        (['whisk'], [0], [[0.0, 0.1]], 'point 0 has 2 positions for 1 joints'),
+        (['whisk'], [0, 10], [[0.0], [float('nan')]], 'point 1 has a non-finite'),
+        (['whisk'], [0], [[1.5]], r'outside the whisk range \[-1, 1\]'),
+    ],
+)
 def test_parse_rejects_with_reason(joints, offsets, positions, reason):
     with pytest.raises(ValueError, match=reason):
         parse(joints, offsets, positions)
@@ -93,8 +97,7 @@ def test_per_whisker_trajectories_are_independent():
 
 def test_prune_keeps_the_command():
     cmd = WhiskCommand(3)
-    cmd.apply(parse(['whisk'], list(range(0, 1000, 10)), [[0.001 * i] for i in range(100)],
-                    stamp_ns=0, now_ns=0), 0)
+    cmd.apply(parse(['whisk'], list(range(0, 1000, 10)), [[0.001 * i] for i in range(100)], stamp_ns=0, now_ns=0), 0)
     t = np.arange(505, 1200, 7) * MS
     before = cmd.angles(t)
     cmd.prune(505 * MS)

@@ -18,8 +18,14 @@ def test_time_round_trip():
 
 def test_deflection_message_is_sample_major_and_round_trips():
     hall = np.arange(3 * 4 * 2, dtype=float).reshape(3, 4, 2) * 0.001 + 2.5
-    msg = messages.deflection_message(hall, first_sample_index=40, stamp_ns=41_000_000, sample_period=0.001,
-                                      whisker_names=['a', 'b', 'c', 'd'], frame_id='head')
+    msg = messages.deflection_message(
+        hall,
+        first_sample_index=40,
+        stamp_ns=41_000_000,
+        sample_period=0.001,
+        whisker_names=['a', 'b', 'c', 'd'],
+        frame_id='head',
+    )
     assert msg.num_samples == 3 and msg.first_sample_index == 40
     assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (0, 41_000_000)
     # Sample s of whisker w at flat index s * W + w: sample 2, whisker 1, x axis = hall[2, 1, 0].
@@ -37,9 +43,16 @@ def test_joint_state_and_pose():
 
 
 def test_ground_truth_message():
-    truth = {'rig': 'g1', 'object_name': 'hemicylinder_50', 'object_index': 2, 'object_diameter': 0.05,
-                 'head_in_object': np.array([0.01, 0.0, 0.13]), 'pole_position': np.zeros(3),
-                 'pole_radial_distance': float('nan'), 'in_contact': np.array([True, False])}
+    truth = {
+        'rig': 'g1',
+        'object_name': 'hemicylinder_50',
+        'object_index': 2,
+        'object_diameter': 0.05,
+        'head_in_object': np.array([0.01, 0.0, 0.13]),
+        'pole_position': np.zeros(3),
+        'pole_radial_distance': float('nan'),
+        'in_contact': np.array([True, False]),
+    }
     msg = messages.ground_truth_message(truth, ['r0w0', 'r0w1'], stamp_ns=1, frame_id='world')
     assert msg.object_index == 2 and msg.head_in_object.z == pytest.approx(0.13)
     assert msg.in_contact == [True, False] and msg.whisker_names == ['r0w0', 'r0w1']
@@ -47,20 +60,32 @@ def test_ground_truth_message():
 
 def test_marker_array():
     lines = [np.array([[0, 0, 0], [0.01, 0, 0], [0.02, 0.001, 0]]), np.array([[0, 0.03, 0], [0.01, 0.03, 0]])]
-    scene = [{'name': 'object_surface', 'shape': 'cylinder', 'position': (0, 0, 0.05),
-              'orientation': (0.8, 0.6, 0.0, 0.0), 'size': (0.05, 0.05, 0.15)},
-             {'name': 'head', 'shape': 'box', 'position': (0, 0, 0.2), 'size': (0.1, 0.1, 0.1)}]
-    out = messages.marker_array(lines, [False, True], np.array([[0.02, 0.001, 0.0]]), scene, stamp_ns=0,
-                                frame_id='world')
+    scene = [
+        {
+            'name': 'object_surface',
+            'shape': 'cylinder',
+            'position': (0, 0, 0.05),
+            'orientation': (0.8, 0.6, 0.0, 0.0),
+            'size': (0.05, 0.05, 0.15),
+        },
+        {'name': 'head', 'shape': 'box', 'position': (0, 0, 0.2), 'size': (0.1, 0.1, 0.1)},
+    ]
+    out = messages.marker_array(
+        lines, [False, True], np.array([[0.02, 0.001, 0.0]]), scene, stamp_ns=0, frame_id='world'
+    )
     assert out.markers[0].action == Marker.DELETEALL
     kinds = [(m.ns, m.type) for m in out.markers[1:]]
-    assert kinds == [('whiskers', Marker.LINE_STRIP), ('whiskers', Marker.LINE_STRIP),
-                     ('contacts', Marker.SPHERE_LIST), ('object_surface', Marker.CYLINDER),
-                     ('head', Marker.CUBE)]
+    assert kinds == [
+        ('whiskers', Marker.LINE_STRIP),
+        ('whiskers', Marker.LINE_STRIP),
+        ('contacts', Marker.SPHERE_LIST),
+        ('object_surface', Marker.CYLINDER),
+        ('head', Marker.CUBE),
+    ]
     assert len(out.markers[1].points) == 3 and out.markers[1].points[2].y == pytest.approx(0.001)
     assert out.markers[2].color == messages.TOUCHING_COLOUR
     assert out.markers[4].scale.z == pytest.approx(0.15)
-    q = out.markers[4].pose.orientation                     # (w, x, y, z) in, ROS (x, y, z, w) out
+    q = out.markers[4].pose.orientation  # (w, x, y, z) in, ROS (x, y, z, w) out
     assert (q.x, q.y, q.z, q.w) == pytest.approx((0.6, 0.0, 0.0, 0.8))
     assert out.markers[5].pose.orientation.w == 1.0
     assert out.markers[5].color == messages.ROBOT_COLOUR and out.markers[4].color == messages.OBJECT_COLOUR

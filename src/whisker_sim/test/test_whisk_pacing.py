@@ -20,7 +20,7 @@ def test_real_time_factor_one_and_two():
     pacer = RealTimePacer(1.0, clock=clock)
     clock.now += 0.004
     assert pacer.delay(0.010) == pytest.approx(0.006)
-    pacer.real_time_factor = 2.0          # re-anchors at the last simulated time (0.010 s)
+    pacer.real_time_factor = 2.0  # re-anchors at the last simulated time (0.010 s)
     assert pacer.delay(0.030) == pytest.approx(0.010)
 
 
@@ -36,7 +36,7 @@ def test_falling_behind_reanchors_instead_of_bursting():
     clock = FakeClock()
     pacer = RealTimePacer(1.0, max_lag_s=0.25, clock=clock)
     clock.now += 0.2
-    assert pacer.delay(0.1) == 0.0        # 0.1 s behind: within the allowed lag, no sleep
+    assert pacer.delay(0.1) == 0.0  # 0.1 s behind: within the allowed lag, no sleep
     clock.now += 1.0
-    assert pacer.delay(0.2) == 0.0        # 1.0 s behind: re-anchored here
+    assert pacer.delay(0.2) == 0.0  # 1.0 s behind: re-anchored here
     assert pacer.delay(0.25) == pytest.approx(0.05)

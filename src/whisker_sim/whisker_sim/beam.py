@@ -66,8 +66,8 @@ class Body:
     start: float
     end: float
     mass: float
-    com: float            # centre of mass, distance from the base
-    inertia_perp: float   # about an axis through the COM perpendicular to the shaft
+    com: float  # centre of mass, distance from the base
+    inertia_perp: float  # about an axis through the COM perpendicular to the shaft
     inertia_axial: float
     mean_radius: float
 
@@ -78,9 +78,9 @@ class Chain:
 
     spec: BeamSpec
     segments: int
-    joint_positions: np.ndarray   # (N,) beam spring positions x_j
-    joint_stiffness: np.ndarray   # (N,) k_j [N m/rad]
-    bodies: tuple[Body, ...]      # stub [0, x_0] then the N moving segments
+    joint_positions: np.ndarray  # (N,) beam spring positions x_j
+    joint_stiffness: np.ndarray  # (N,) k_j [N m/rad]
+    bodies: tuple[Body, ...]  # stub [0, x_0] then the N moving segments
 
     @property
     def element_length(self) -> float:
@@ -96,21 +96,27 @@ def discretise(spec: BeamSpec, segments: int) -> Chain:
     stiffness = spec.youngs_modulus * spec.second_moment(joints) / h
     edges = np.concatenate(([0.0], joints, [spec.length]))
     bodies = tuple(_frustum_body(spec, a, b) for a, b in zip(edges[:-1], edges[1:]))
-    return Chain(spec=spec, segments=segments, joint_positions=joints, joint_stiffness=stiffness,
-                 bodies=bodies)
+    return Chain(spec=spec, segments=segments, joint_positions=joints, joint_stiffness=stiffness, bodies=bodies)
 
 
 def _frustum_body(spec: BeamSpec, a: float, b: float) -> Body:
     x = a + (b - a) * (_GAUSS_X + 1.0) / 2.0
     w = _GAUSS_W * (b - a) / 2.0
     r = spec.radius(x)
-    lin = spec.density * math.pi * r ** 2            # mass per unit length
+    lin = spec.density * math.pi * r**2  # mass per unit length
     mass = float(w @ lin)
     com = float(w @ (lin * x)) / mass
-    inertia_perp = float(w @ (lin * ((x - com) ** 2 + r ** 2 / 4.0)))
-    inertia_axial = float(w @ (lin * r ** 2 / 2.0))
-    return Body(start=float(a), end=float(b), mass=mass, com=com, inertia_perp=inertia_perp,
-                inertia_axial=inertia_axial, mean_radius=float(spec.radius((a + b) / 2.0)))
+    inertia_perp = float(w @ (lin * ((x - com) ** 2 + r**2 / 4.0)))
+    inertia_axial = float(w @ (lin * r**2 / 2.0))
+    return Body(
+        start=float(a),
+        end=float(b),
+        mass=mass,
+        com=com,
+        inertia_perp=inertia_perp,
+        inertia_axial=inertia_axial,
+        mean_radius=float(spec.radius((a + b) / 2.0)),
+    )
 
 
 def planar_matrices(chain: Chain) -> tuple[np.ndarray, np.ndarray]:
@@ -123,7 +129,7 @@ def planar_matrices(chain: Chain) -> tuple[np.ndarray, np.ndarray]:
     positions = list(chain.joint_positions)
     stiffness = list(chain.joint_stiffness)
     if chain.spec.follicle_stiffness is None:
-        bodies = bodies[1:]                         # the stub is fixed to the rigid follicle
+        bodies = bodies[1:]  # the stub is fixed to the rigid follicle
     else:
         positions = [0.0] + positions
         stiffness = [chain.spec.follicle_stiffness] + stiffness
@@ -132,12 +138,12 @@ def planar_matrices(chain: Chain) -> tuple[np.ndarray, np.ndarray]:
     com = np.array([b.com for b in bodies])
     inertia = np.array([b.inertia_perp for b in bodies])
     p = np.array(positions)
-    lever = com[None, :] - p[:, None]               # (joint, body)
-    moved = np.arange(n)[None, :] >= np.arange(n)[:, None]   # body b moved by joint i iff b >= i
+    lever = com[None, :] - p[:, None]  # (joint, body)
+    moved = np.arange(n)[None, :] >= np.arange(n)[:, None]  # body b moved by joint i iff b >= i
     lever = np.where(moved, lever, 0.0)
     m_mat = (lever * mass) @ lever.T
     idx = np.arange(n)
-    inertia_below = np.cumsum(inertia[::-1])[::-1]   # sum of J_b over b >= i
+    inertia_below = np.cumsum(inertia[::-1])[::-1]  # sum of J_b over b >= i
     m_mat += inertia_below[np.maximum.outer(idx, idx)]
     return m_mat, np.diag(stiffness)
 
@@ -186,7 +192,8 @@ def uniform_cantilever_frequency(spec: BeamSpec) -> float:
     ``f_1 = (1.875^2 / 2 pi) sqrt(E I / (rho A L^4))``.
     """
     r = spec.base_radius
-    area = math.pi * r ** 2
-    second = math.pi * r ** 4 / 4.0
-    return (UNIFORM_CANTILEVER_BETA1 ** 2 / (2.0 * math.pi)) * math.sqrt(
-        spec.youngs_modulus * second / (spec.density * area * spec.length ** 4))
+    area = math.pi * r**2
+    second = math.pi * r**4 / 4.0
+    return (UNIFORM_CANTILEVER_BETA1**2 / (2.0 * math.pi)) * math.sqrt(
+        spec.youngs_modulus * second / (spec.density * area * spec.length**4)
+    )

@@ -32,8 +32,9 @@ def whisk_waypoints(seconds: float) -> tuple[np.ndarray, np.ndarray]:
     return times, angles
 
 
-def sample_angles(waypoints: tuple[np.ndarray, np.ndarray], first: int, n: int,
-                  sample_period_ns: int = 1_000_000) -> np.ndarray:
+def sample_angles(
+    waypoints: tuple[np.ndarray, np.ndarray], first: int, n: int, sample_period_ns: int = 1_000_000
+) -> np.ndarray:
     """Commanded angle of samples ``first .. first + n - 1``: the way-points interpolated linearly
     at each sample's start (what the sim node's whisk command gives)."""
     times, angles = waypoints
@@ -51,8 +52,11 @@ class RawLoop:
     ``sample_period / timestep`` physics steps. No sensor reading, no Hall model: the ceiling
     any wrapper can reach."""
 
-    def __init__(self, segments: int | None = None, waypoints: tuple[np.ndarray, np.ndarray] | None = None,
-                 ) -> None:
+    def __init__(
+        self,
+        segments: int | None = None,
+        waypoints: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> None:
         self.sim = WhiskerSimulator(segments=segments)
         if self.sim.model.nu != len(self.sim.whisker_names):
             raise ValueError('the raw loop expects the default G1 model: one whisk servo per whisker')
@@ -78,8 +82,9 @@ class RawLoop:
 class CoreLoop:
     """``WhiskerSimulator.step_samples`` in blocks of ``block`` samples (Hall output included)."""
 
-    def __init__(self, segments: int | None = None, waypoints: tuple[np.ndarray, np.ndarray] | None = None,
-                 *, block: int = 10) -> None:
+    def __init__(
+        self, segments: int | None = None, waypoints: tuple[np.ndarray, np.ndarray] | None = None, *, block: int = 10
+    ) -> None:
         self.sim = WhiskerSimulator(segments=segments)
         self.waypoints = waypoints if waypoints is not None else whisk_waypoints(60.0)
         self.block = block
@@ -92,7 +97,7 @@ class CoreLoop:
         angles = sample_angles(self.waypoints, first, samples, self._period_ns)
         wall, cpu = time.perf_counter(), time.thread_time()
         for start in range(0, samples, self.block):
-            sim.step_samples(min(self.block, samples - start), whisk_angles=angles[start:start + self.block])
+            sim.step_samples(min(self.block, samples - start), whisk_angles=angles[start : start + self.block])
         return time.perf_counter() - wall, time.thread_time() - cpu
 
 

@@ -137,8 +137,14 @@ def validate_robot_config(data: Any, *, source: str = '<config>') -> None:
         r = v.vector(f'{st}.{axis}', 2)
         if r[0] >= r[1]:
             v.fail(f'{st}.{axis}', 'must be [low, high] with low < high')
-    for key in ('max_speed', 'max_acceleration', 'repeatability', 'carriage_mass', 'servo_frequency',
-                'extrapolation_horizon'):
+    for key in (
+        'max_speed',
+        'max_acceleration',
+        'repeatability',
+        'carriage_mass',
+        'servo_frequency',
+        'extrapolation_horizon',
+    ):
         v.positive(f'{st}.{key}')
     home = v.vector(f'{st}.home', 2)
     rx, ry = v.get(f'{st}.range_x'), v.get(f'{st}.range_y')
@@ -253,10 +259,16 @@ class _Validator:
 
     def matrix(self, key: str, rows: int, cols: int) -> list[list[float]]:
         value = self.get(key)
-        ok = isinstance(value, list) and len(value) == rows and all(
-            isinstance(row, list) and len(row) == cols
-            and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in row)
-            for row in value)
+        ok = (
+            isinstance(value, list)
+            and len(value) == rows
+            and all(
+                isinstance(row, list)
+                and len(row) == cols
+                and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in row)
+                for row in value
+            )
+        )
         if not ok:
             self.fail(key, f'must be a {rows}x{cols} list of numbers, got {value!r}')
         return value

@@ -27,14 +27,26 @@ import numpy as np
 class HallSensorModel:
     """Convert base deflections of shape (..., 2) to quantised, saturated Hall voltages."""
 
-    def __init__(self, *, gain: Any, offset: Any, coupling: Any, noise_std: float, quantisation: float,
-                 rails: Any, seed: int | None = 0, extra_noise: Any = None) -> None:
+    def __init__(
+        self,
+        *,
+        gain: Any,
+        offset: Any,
+        coupling: Any,
+        noise_std: float,
+        quantisation: float,
+        rails: Any,
+        seed: int | None = 0,
+        extra_noise: Any = None,
+    ) -> None:
         self.gain = np.asarray(gain, dtype=float)
         self.offset = np.asarray(offset, dtype=float)
         self.coupling = np.asarray(coupling, dtype=float)
         if self.gain.shape[-1:] != (2,) or self.offset.shape[-1:] != (2,) or self.coupling.shape[-2:] != (2, 2):
-            raise ValueError('gain and offset must be (2,) or (W, 2), coupling (2, 2) or (W, 2, 2); got '
-                             f'{self.gain.shape}, {self.offset.shape}, {self.coupling.shape}')
+            raise ValueError(
+                'gain and offset must be (2,) or (W, 2), coupling (2, 2) or (W, 2, 2); got '
+                f'{self.gain.shape}, {self.offset.shape}, {self.coupling.shape}'
+            )
         self.extra_noise = extra_noise
         self.noise_std = float(noise_std)
         self.quantisation = float(quantisation)
@@ -53,9 +65,15 @@ class HallSensorModel:
     @classmethod
     def from_config(cls, hall: dict[str, Any], *, seed: int | None = 0) -> HallSensorModel:
         """Build from a ``<rig>.hall`` section of robot.yaml."""
-        return cls(gain=hall['gain'], offset=hall['offset'], coupling=hall['coupling'],
-                   noise_std=hall['noise_std'], quantisation=hall['quantisation'], rails=hall['rails'],
-                   seed=seed)
+        return cls(
+            gain=hall['gain'],
+            offset=hall['offset'],
+            coupling=hall['coupling'],
+            noise_std=hall['noise_std'],
+            quantisation=hall['quantisation'],
+            rails=hall['rails'],
+            seed=seed,
+        )
 
     def reseed(self, seed: int | None) -> None:
         """Restart the noise stream from ``seed``."""

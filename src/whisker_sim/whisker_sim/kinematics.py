@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-_ARRIVED = 1e-12      # [m] closer than this to the target counts as there
+_ARRIVED = 1e-12  # [m] closer than this to the target counts as there
 
 
 class LimitedAccelerationTracker:
@@ -40,8 +40,7 @@ class LimitedAccelerationTracker:
     def moving(self) -> bool:
         """Whether a step would change the position (not at rest on the target)."""
         p, v, t = self.position, self.velocity, self.target
-        return not (v[0] == 0.0 and v[1] == 0.0 and v[2] == 0.0
-                    and p[0] == t[0] and p[1] == t[1] and p[2] == t[2])
+        return not (v[0] == 0.0 and v[1] == 0.0 and v[2] == 0.0 and p[0] == t[0] and p[1] == t[1] and p[2] == t[2])
 
     def set_target(self, target: np.ndarray, speed: float) -> None:
         """Head for ``target`` at up to ``speed`` [m/s]."""

@@ -55,9 +55,9 @@ def deflection_message(
     frame_id: str,
 ) -> WhiskerDeflection:
     """WhiskerDeflection of ``hall`` (n, W, 2) volts: sample-major flat arrays, stamp of the first sample."""
-    return DeflectionMessages(whisker_names=whisker_names, sample_period=sample_period,
-                              frame_id=frame_id)(hall, first_sample_index=first_sample_index,
-                                                 stamp_ns=stamp_ns)
+    return DeflectionMessages(whisker_names=whisker_names, sample_period=sample_period, frame_id=frame_id)(
+        hall, first_sample_index=first_sample_index, stamp_ns=stamp_ns
+    )
 
 
 class DeflectionMessages:
@@ -115,8 +115,9 @@ class ClockMessages:
         return self.message
 
 
-def joint_state_message(names: Sequence[str], positions: np.ndarray, velocities: np.ndarray,
-                        *, stamp_ns: int) -> JointState:
+def joint_state_message(
+    names: Sequence[str], positions: np.ndarray, velocities: np.ndarray, *, stamp_ns: int
+) -> JointState:
     return JointStateMessages(names)(positions, velocities, stamp_ns=stamp_ns)
 
 
@@ -135,8 +136,9 @@ class JointStateMessages:
         return msg
 
 
-def pose_message(position: Sequence[float], *, stamp_ns: int, frame_id: str,
-                 orientation: Sequence[float] = (0.0, 0.0, 0.0, 1.0)) -> PoseStamped:
+def pose_message(
+    position: Sequence[float], *, stamp_ns: int, frame_id: str, orientation: Sequence[float] = (0.0, 0.0, 0.0, 1.0)
+) -> PoseStamped:
     """PoseStamped at ``position`` (x, y[, z]); ``orientation`` as a quaternion (x, y, z, w)."""
     return PoseMessages(frame_id)(position, stamp_ns=stamp_ns, orientation=orientation)
 
@@ -148,8 +150,9 @@ class PoseMessages:
         self.message = PoseStamped()
         self.message.header.frame_id = frame_id
 
-    def __call__(self, position: Sequence[float], *, stamp_ns: int,
-                 orientation: Sequence[float] = (0.0, 0.0, 0.0, 1.0)) -> PoseStamped:
+    def __call__(
+        self, position: Sequence[float], *, stamp_ns: int, orientation: Sequence[float] = (0.0, 0.0, 0.0, 1.0)
+    ) -> PoseStamped:
         msg = self.message
         set_time(msg.header.stamp, stamp_ns)
         _set_point(msg.pose.position, position)
@@ -165,8 +168,9 @@ def _set_point(point: Point, xyz: Sequence[float]) -> None:
     point.z = values[2] if len(values) > 2 else 0.0
 
 
-def ground_truth_message(truth: Mapping[str, Any], whisker_names: Sequence[str], *, stamp_ns: int,
-                         frame_id: str) -> GroundTruth:
+def ground_truth_message(
+    truth: Mapping[str, Any], whisker_names: Sequence[str], *, stamp_ns: int, frame_id: str
+) -> GroundTruth:
     """GroundTruth from the dict of ``WhiskerSimulator.ground_truth()``."""
     return GroundTruthMessages(whisker_names, frame_id=frame_id)(truth, stamp_ns=stamp_ns)
 
@@ -251,7 +255,8 @@ def marker_array(
     stale markers behind in RViz or Foxglove.
     """
     return MarkerArrayMessages(frame_id=frame_id, line_width=line_width)(
-        polylines, in_contact, contact_points, scene, stamp_ns=stamp_ns)
+        polylines, in_contact, contact_points, scene, stamp_ns=stamp_ns
+    )
 
 
 class MarkerArrayMessages:
@@ -266,15 +271,23 @@ class MarkerArrayMessages:
         self._header = Header(frame_id=frame_id)
         self.message = MarkerArray()
 
-    def __call__(self, polylines: Sequence[np.ndarray], in_contact: Sequence[bool],
-                 contact_points: np.ndarray, scene: Sequence[Mapping[str, Any]], *,
-                 stamp_ns: int) -> MarkerArray:
+    def __call__(
+        self,
+        polylines: Sequence[np.ndarray],
+        in_contact: Sequence[bool],
+        contact_points: np.ndarray,
+        scene: Sequence[Mapping[str, Any]],
+        *,
+        stamp_ns: int,
+    ) -> MarkerArray:
         lines = [np.asarray(line, dtype=float).reshape(-1, 3) for line in polylines]
-        layout = (tuple(len(line) for line in lines),
-                  tuple((str(item.get('name', 'scene')), item['shape']) for item in scene))
+        layout = (
+            tuple(len(line) for line in lines),
+            tuple((str(item.get('name', 'scene')), item['shape']) for item in scene),
+        )
         if layout != self._layout:
             self._build(layout)
-        set_time(self._header.stamp, stamp_ns)          # shared by every marker
+        set_time(self._header.stamp, stamp_ns)  # shared by every marker
         for m, points, line, touching in zip(self._strips, self._strip_points, lines, in_contact):
             m.color = TOUCHING_COLOUR if touching else WHISKER_COLOUR
             for point, (x, y, z) in zip(points, line.tolist()):
@@ -293,8 +306,7 @@ class MarkerArrayMessages:
         line_lengths, shapes = layout
         for i, (_, shape) in enumerate(shapes):
             if shape not in _SHAPES:
-                raise ValueError(f'scene marker {i}: unknown shape {shape!r} '
-                                 f'(expected one of {sorted(_SHAPES)})')
+                raise ValueError(f'scene marker {i}: unknown shape {shape!r} (expected one of {sorted(_SHAPES)})')
         header = self._header
         markers = [Marker(header=header, action=Marker.DELETEALL)]
         self._strips, self._strip_points = [], []
@@ -330,8 +342,11 @@ def trajectory_message(traj: Trajectory) -> JointTrajectory:
     points = []
     for offset, angle, rate in zip(traj.offsets_ns.tolist(), traj.angles.tolist(), traj.rates.tolist()):
         sec, nanosec = divmod(offset, NS_PER_S)
-        points.append(JointTrajectoryPoint(positions=[angle], velocities=[rate],
-                                           time_from_start=Duration(sec=sec, nanosec=nanosec)))
+        points.append(
+            JointTrajectoryPoint(
+                positions=[angle], velocities=[rate], time_from_start=Duration(sec=sec, nanosec=nanosec)
+            )
+        )
     msg.points = points
     return msg
 

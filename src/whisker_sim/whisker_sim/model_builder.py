@@ -69,15 +69,15 @@ class WhiskerInfo:
 
     name: str
     chain: Chain
-    beta: float                       # stiffness-proportional damping factor [s]
-    base_position: np.ndarray         # follicle origin in the head (g1) or world (stage) frame
-    axes: np.ndarray                  # (3, 3) rows: local x, y, z (shaft) in that frame
-    protraction_joint: str | None     # None on the stage rig
-    follicle_joints: tuple[str, str] | None   # None with a rigid follicle
+    beta: float  # stiffness-proportional damping factor [s]
+    base_position: np.ndarray  # follicle origin in the head (g1) or world (stage) frame
+    axes: np.ndarray  # (3, 3) rows: local x, y, z (shaft) in that frame
+    protraction_joint: str | None  # None on the stage rig
+    follicle_joints: tuple[str, str] | None  # None with a rigid follicle
     beam_joints: list[tuple[str, str]] = field(default_factory=list)
-    segment_bodies: list[str] = field(default_factory=list)   # follicle body, then segments
+    segment_bodies: list[str] = field(default_factory=list)  # follicle body, then segments
     geoms: list[str] = field(default_factory=list)
-    contact_sensor: str = ''          # MuJoCo contact sensor: number of contacts of the whisker
+    contact_sensor: str = ''  # MuJoCo contact sensor: number of contacts of the whisker
 
 
 @dataclass
@@ -86,8 +86,8 @@ class ObjectInfo:
 
     name: str
     index: int
-    diameter: float                   # hemi-cylinder diameter or pole diameter; nan for none
-    origin: np.ndarray                # hemi-cylinder: axis centre on the table; pole: see stage
+    diameter: float  # hemi-cylinder diameter or pole diameter; nan for none
+    origin: np.ndarray  # hemi-cylinder: axis centre on the table; pole: see stage
     top_height: float
     geoms: list[str] = field(default_factory=list)
 
@@ -110,7 +110,7 @@ class BuiltModel:
     stage_velocity_actuators: tuple[str, str] | None = None
     pole_body: str | None = None
     scene_shapes: list[dict[str, Any]] = field(default_factory=list)
-    cameras: list[str] = field(default_factory=list)      # named cameras, the rig's default first
+    cameras: list[str] = field(default_factory=list)  # named cameras, the rig's default first
 
 
 def _fmt(values: Any) -> str:
@@ -128,8 +128,9 @@ def look_at(target: Any, *, distance: float, azimuth: float, elevation: float) -
     target (azimuth ``az`` about world z from +x, elevation ``el`` above the horizontal, both in
     radians, ``|el| < pi/2``); its image's right is horizontal and its up points skyward.
     """
-    direction = np.array([math.cos(elevation) * math.cos(azimuth), math.cos(elevation) * math.sin(azimuth),
-                          math.sin(elevation)])
+    direction = np.array(
+        [math.cos(elevation) * math.cos(azimuth), math.cos(elevation) * math.sin(azimuth), math.sin(elevation)]
+    )
     forward = -direction
     right = np.cross(forward, [0.0, 0.0, 1.0])
     right /= np.linalg.norm(right)
@@ -137,11 +138,20 @@ def look_at(target: Any, *, distance: float, azimuth: float, elevation: float) -
     return np.asarray(target, float) + distance * direction, np.concatenate([right, up])
 
 
-def _camera(parent: ET.Element, name: str, target: Any, *, distance: float, azimuth_deg: float,
-            elevation_deg: float, fovy: float = 45.0) -> None:
+def _camera(
+    parent: ET.Element,
+    name: str,
+    target: Any,
+    *,
+    distance: float,
+    azimuth_deg: float,
+    elevation_deg: float,
+    fovy: float = 45.0,
+) -> None:
     """Add a fixed camera ``name`` under ``parent`` looking at ``target`` (see :func:`look_at`)."""
-    pos, xyaxes = look_at(target, distance=distance, azimuth=math.radians(azimuth_deg),
-                          elevation=math.radians(elevation_deg))
+    pos, xyaxes = look_at(
+        target, distance=distance, azimuth=math.radians(azimuth_deg), elevation=math.radians(elevation_deg)
+    )
     _sub(parent, 'camera', name=name, pos=pos, xyaxes=xyaxes, fovy=fovy)
 
 
@@ -149,10 +159,15 @@ def beam_spec(config: dict[str, Any], rig: str, length: float) -> BeamSpec:
     """The BeamSpec of a whisker of ``length`` on ``rig`` from the config."""
     section = config['g1_rig' if rig == 'g1' else 'stage_rig']
     w, f = section['whisker'], section['follicle']
-    return BeamSpec(length=float(length), base_radius=float(w['base_radius']),
-                    tip_radius=float(w['tip_radius']), youngs_modulus=float(w['youngs_modulus']),
-                    density=float(w['density']), damping_ratio=float(w['damping_ratio']),
-                    follicle_stiffness=None if f['rigid'] else float(f['stiffness']))
+    return BeamSpec(
+        length=float(length),
+        base_radius=float(w['base_radius']),
+        tip_radius=float(w['tip_radius']),
+        youngs_modulus=float(w['youngs_modulus']),
+        density=float(w['density']),
+        damping_ratio=float(w['damping_ratio']),
+        follicle_stiffness=None if f['rigid'] else float(f['stiffness']),
+    )
 
 
 def varied_beam(spec: BeamSpec, draw: WhiskerDraw | None) -> BeamSpec:
@@ -160,11 +175,14 @@ def varied_beam(spec: BeamSpec, draw: WhiskerDraw | None) -> BeamSpec:
     if draw is None:
         return spec
     follicle = None if spec.follicle_stiffness is None else spec.follicle_stiffness * draw.follicle_factor
-    return dataclasses.replace(spec, length=spec.length * draw.length_factor,
-                               base_radius=spec.base_radius * draw.diameter_factor,
-                               tip_radius=spec.tip_radius * draw.diameter_factor,
-                               youngs_modulus=spec.youngs_modulus * draw.youngs_factor,
-                               follicle_stiffness=follicle)
+    return dataclasses.replace(
+        spec,
+        length=spec.length * draw.length_factor,
+        base_radius=spec.base_radius * draw.diameter_factor,
+        tip_radius=spec.tip_radius * draw.diameter_factor,
+        youngs_modulus=spec.youngs_modulus * draw.youngs_factor,
+        follicle_stiffness=follicle,
+    )
 
 
 def g1_module_geometry(config: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
@@ -184,11 +202,13 @@ def g1_module_geometry(config: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
     for length, d in zip(lengths, head['tip_radial_distances']):
         tip = np.array([d, -head['tip_plane_depth']])
         w = np.array([rb, 0.0]) - tip
-        b, c = 2.0 * w @ t, w @ w - length ** 2
+        b, c = 2.0 * w @ t, w @ w - length**2
         disc = b * b - 4.0 * c
         if disc < 0:
-            raise ValueError(f'{config.get("_source", "robot config")}: g1_rig: a {length} m whisker cannot '
-                             f'reach its tip point {tip.tolist()} from the head cone')
+            raise ValueError(
+                f'{config.get("_source", "robot config")}: g1_rig: a {length} m whisker cannot '
+                f'reach its tip point {tip.tolist()} from the head cone'
+            )
         s = (-b + math.sqrt(disc)) / 2.0
         base = np.array([rb, 0.0]) + s * t
         direction = tip - base
@@ -198,8 +218,16 @@ def g1_module_geometry(config: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
 
 
 class _Builder:
-    def __init__(self, config: dict[str, Any], rig: str, object_name: str, rows: int, segments: int,
-                 timestep: float, variation: ModelVariation | None = None) -> None:
+    def __init__(
+        self,
+        config: dict[str, Any],
+        rig: str,
+        object_name: str,
+        rows: int,
+        segments: int,
+        timestep: float,
+        variation: ModelVariation | None = None,
+    ) -> None:
         self.config = config
         self.variation = variation
         self.rig = rig
@@ -215,91 +243,200 @@ class _Builder:
         self.integrator_beta = integrator_beta(sim['integrator'], timestep)
         self.root = ET.Element('mujoco', model=f'whisker_{rig}_{object_name}')
         _sub(self.root, 'compiler', angle='radian', autolimits='true')
-        _sub(self.root, 'option', timestep=timestep, integrator=sim['integrator'], cone=sim['cone'],
-             gravity=sim['gravity'])
+        _sub(
+            self.root,
+            'option',
+            timestep=timestep,
+            integrator=sim['integrator'],
+            cone=sim['cone'],
+            gravity=sim['gravity'],
+        )
         visual = _sub(self.root, 'visual')
         _sub(visual, 'global', offwidth=1280, offheight=960)
         _sub(visual, 'headlight', ambient='0.2 0.2 0.2', diffuse='0.35 0.35 0.35', specular='0.1 0.1 0.1')
         self.asset = _sub(self.root, 'asset')
         # Rendering only (whisker_sim.rendering): a sky gradient and a 5 cm checker on the table
         # for scale. Textures, lights and cameras change no physics.
-        _sub(self.asset, 'texture', name='sky', type='skybox', builtin='gradient', rgb1='0.93 0.95 0.98',
-             rgb2='0.62 0.68 0.78', width=256, height=256)
-        _sub(self.asset, 'texture', name='table_grid', type='2d', builtin='checker', rgb1='0.78 0.78 0.80',
-             rgb2='0.70 0.70 0.73', width=256, height=256)
+        _sub(
+            self.asset,
+            'texture',
+            name='sky',
+            type='skybox',
+            builtin='gradient',
+            rgb1='0.93 0.95 0.98',
+            rgb2='0.62 0.68 0.78',
+            width=256,
+            height=256,
+        )
+        _sub(
+            self.asset,
+            'texture',
+            name='table_grid',
+            type='2d',
+            builtin='checker',
+            rgb1='0.78 0.78 0.80',
+            rgb2='0.70 0.70 0.73',
+            width=256,
+            height=256,
+        )
         _sub(self.asset, 'material', name='whisker', rgba='0.15 0.15 0.15 1')
         _sub(self.asset, 'material', name='object', rgba='0.85 0.6 0.2 1')
         _sub(self.asset, 'material', name='head', rgba='0.95 0.85 0.1 1')
-        _sub(self.asset, 'material', name='table', texture='table_grid', texrepeat='20 20', texuniform='true',
-             rgba='1 1 1 1', specular='0.05')
+        _sub(
+            self.asset,
+            'material',
+            name='table',
+            texture='table_grid',
+            texrepeat='20 20',
+            texuniform='true',
+            rgba='1 1 1 1',
+            specular='0.05',
+        )
         contact = sim['contact']
         default = _sub(self.root, 'default')
         wd = _sub(default, 'default', **{'class': 'whisker'})
-        _sub(wd, 'geom', type='capsule', contype=_WHISKER_CONTYPE, conaffinity=0, condim=3,
-             friction=[contact['friction'], 0.005, 0.0001], solref=contact['solref'],
-             solimp=contact['solimp'], margin=contact['margin'], material='whisker', group=1)
+        _sub(
+            wd,
+            'geom',
+            type='capsule',
+            contype=_WHISKER_CONTYPE,
+            conaffinity=0,
+            condim=3,
+            friction=[contact['friction'], 0.005, 0.0001],
+            solref=contact['solref'],
+            solimp=contact['solimp'],
+            margin=contact['margin'],
+            material='whisker',
+            group=1,
+        )
         od = _sub(default, 'default', **{'class': 'object'})
-        _sub(od, 'geom', contype=0, conaffinity=_WHISKER_CONTYPE, condim=3,
-             friction=[contact['friction'], 0.005, 0.0001], solref=contact['solref'],
-             solimp=contact['solimp'], margin=contact['margin'], material='object', group=0)
+        _sub(
+            od,
+            'geom',
+            contype=0,
+            conaffinity=_WHISKER_CONTYPE,
+            condim=3,
+            friction=[contact['friction'], 0.005, 0.0001],
+            solref=contact['solref'],
+            solimp=contact['solimp'],
+            margin=contact['margin'],
+            material='object',
+            group=0,
+        )
         vd = _sub(default, 'default', **{'class': 'visual'})
         _sub(vd, 'geom', contype=0, conaffinity=0, group=2, material='head')
         self.world = _sub(self.root, 'worldbody')
-        _sub(self.world, 'light', name='top', pos='0 0 1.5', dir='0 0 -1', directional='true',
-             diffuse='0.55 0.55 0.55')
-        _sub(self.world, 'light', name='fill', pos='-0.6 -0.8 0.6', dir='0.6 0.8 -0.5', directional='true',
-             castshadow='false', diffuse='0.3 0.3 0.3')
-        _sub(self.world, 'geom', name='table', type='plane', size='1 1 0.01', material='table',
-             **{'class': 'object'})
+        _sub(self.world, 'light', name='top', pos='0 0 1.5', dir='0 0 -1', directional='true', diffuse='0.55 0.55 0.55')
+        _sub(
+            self.world,
+            'light',
+            name='fill',
+            pos='-0.6 -0.8 0.6',
+            dir='0.6 0.8 -0.5',
+            directional='true',
+            castshadow='false',
+            diffuse='0.3 0.3 0.3',
+        )
+        _sub(self.world, 'geom', name='table', type='plane', size='1 1 0.01', material='table', **{'class': 'object'})
         self.actuator = _sub(self.root, 'actuator')
         self.scene_shapes: list[dict[str, Any]] = []
 
     # -- whiskers ------------------------------------------------------------------------
-    def whisker(self, parent: ET.Element, name: str, spec: BeamSpec, *, pos: np.ndarray,
-                axes: np.ndarray, module_mass: float | None, rest_curvature: float = 0.0) -> WhiskerInfo:
+    def whisker(
+        self,
+        parent: ET.Element,
+        name: str,
+        spec: BeamSpec,
+        *,
+        pos: np.ndarray,
+        axes: np.ndarray,
+        module_mass: float | None,
+        rest_curvature: float = 0.0,
+    ) -> WhiskerInfo:
         """Add module (g1) or mount (stage), follicle and chain of one whisker under ``parent``.
 
         ``rest_curvature`` [1/m] bends the unloaded shaft in its x-z plane: each segment's frame
         turns by curvature x segment spacing about local y (the springs rest in that shape).
         """
         chain = discretise(spec, self.segments)
-        if self.integrator_beta > 0.0:     # implicit stiffness: stable at any beta, at least h K of damping
+        if self.integrator_beta > 0.0:  # implicit stiffness: stable at any beta, at least h K of damping
             beta = damping_beta(chain, timestep=self.timestep, min_beta_timesteps=0.0)
             beta = max(beta, self.integrator_beta)
         else:
             beta = damping_beta(chain, timestep=self.timestep, min_beta_timesteps=self.min_beta_timesteps)
         joint_beta = beta - self.integrator_beta
-        info = WhiskerInfo(name=name, chain=chain, beta=beta, base_position=np.asarray(pos, float),
-                           axes=np.asarray(axes, float), protraction_joint=None, follicle_joints=None)
-        mount = _sub(parent, 'body', name=f'{name}_module', pos=pos,
-                     xyaxes=np.concatenate([axes[0], axes[1]]))
+        info = WhiskerInfo(
+            name=name,
+            chain=chain,
+            beta=beta,
+            base_position=np.asarray(pos, float),
+            axes=np.asarray(axes, float),
+            protraction_joint=None,
+            follicle_joints=None,
+        )
+        mount = _sub(parent, 'body', name=f'{name}_module', pos=pos, xyaxes=np.concatenate([axes[0], axes[1]]))
         if module_mass is not None:
-            whisker_inertia = sum(b.mass * b.com ** 2 + b.inertia_perp for b in chain.bodies)
-            module_inertia = module_mass * 0.01 ** 2 / 6.0          # a 1 cm cube
+            whisker_inertia = sum(b.mass * b.com**2 + b.inertia_perp for b in chain.bodies)
+            module_inertia = module_mass * 0.01**2 / 6.0  # a 1 cm cube
             wcfg = self.config['g1_rig']['whisking']
             kp = float(wcfg['kp'])
             drive_inertia = float(wcfg['drive_inertia'])
-            kv = 2.0 * float(wcfg['damping_ratio']) * math.sqrt(
-                kp * (drive_inertia + module_inertia + whisker_inertia))
-            kv = max(kv - self.integrator_beta * kp, 0.0)    # the integrator's own h kp
+            kv = 2.0 * float(wcfg['damping_ratio']) * math.sqrt(kp * (drive_inertia + module_inertia + whisker_inertia))
+            kv = max(kv - self.integrator_beta * kp, 0.0)  # the integrator's own h kp
             info.protraction_joint = f'{name}_protraction'
-            _sub(mount, 'joint', name=info.protraction_joint, type='hinge', axis='0 -1 0',
-                 range=wcfg['angle_range'], armature=drive_inertia, damping=0.0)
+            _sub(
+                mount,
+                'joint',
+                name=info.protraction_joint,
+                type='hinge',
+                axis='0 -1 0',
+                range=wcfg['angle_range'],
+                armature=drive_inertia,
+                damping=0.0,
+            )
             _sub(mount, 'inertial', pos='0 0 -0.005', mass=module_mass, diaginertia=[module_inertia] * 3)
-            _sub(mount, 'geom', name=f'{name}_module_geom', type='cylinder', size='0.004 0.005',
-                 pos='0 0 -0.005', **{'class': 'visual'})
+            _sub(
+                mount,
+                'geom',
+                name=f'{name}_module_geom',
+                type='cylinder',
+                size='0.004 0.005',
+                pos='0 0 -0.005',
+                **{'class': 'visual'},
+            )
             actuator = f'{name}_whisk'
-            _sub(self.actuator, 'position', name=actuator, joint=info.protraction_joint, kp=kp, kv=kv,
-                 ctrlrange=wcfg['angle_range'])
+            _sub(
+                self.actuator,
+                'position',
+                name=actuator,
+                joint=info.protraction_joint,
+                kp=kp,
+                kv=kv,
+                ctrlrange=wcfg['angle_range'],
+            )
             self.protraction_actuators.append(actuator)
         follicle = _sub(mount, 'body', name=f'{name}_follicle')
         if spec.follicle_stiffness is not None:
             k = spec.follicle_stiffness
             info.follicle_joints = (f'{name}_follicle_x', f'{name}_follicle_y')
-            _sub(follicle, 'joint', name=info.follicle_joints[0], type='hinge', axis='0 1 0',
-                 stiffness=k, damping=joint_beta * k)
-            _sub(follicle, 'joint', name=info.follicle_joints[1], type='hinge', axis='-1 0 0',
-                 stiffness=k, damping=joint_beta * k)
+            _sub(
+                follicle,
+                'joint',
+                name=info.follicle_joints[0],
+                type='hinge',
+                axis='0 1 0',
+                stiffness=k,
+                damping=joint_beta * k,
+            )
+            _sub(
+                follicle,
+                'joint',
+                name=info.follicle_joints[1],
+                type='hinge',
+                axis='-1 0 0',
+                stiffness=k,
+                damping=joint_beta * k,
+            )
         body_el = follicle
         info.segment_bodies.append(f'{name}_follicle')
         for index, body in enumerate(chain.bodies):
@@ -308,8 +445,9 @@ class _Builder:
                 parent_start = chain.bodies[index - 1].start
                 spacing = body.start - parent_start
                 if rest_curvature:
-                    body_el = _sub(body_el, 'body', name=seg, pos=[0.0, 0.0, spacing],
-                                   euler=[0.0, rest_curvature * spacing, 0.0])
+                    body_el = _sub(
+                        body_el, 'body', name=seg, pos=[0.0, 0.0, spacing], euler=[0.0, rest_curvature * spacing, 0.0]
+                    )
                 else:
                     body_el = _sub(body_el, 'body', name=seg, pos=[0.0, 0.0, spacing])
                 k = float(chain.joint_stiffness[index - 1])
@@ -322,11 +460,16 @@ class _Builder:
             length = body.end - body.start
             ip = max(body.inertia_perp, self.min_inertia)
             ia = max(body.inertia_axial, self.min_inertia)
-            _sub(body_el, 'inertial', pos=[0.0, 0.0, body.com - body.start], mass=body.mass,
-                 diaginertia=[ip, ip, ia])
+            _sub(body_el, 'inertial', pos=[0.0, 0.0, body.com - body.start], mass=body.mass, diaginertia=[ip, ip, ia])
             geom = f'{name}_g{index}'
-            _sub(body_el, 'geom', name=geom, fromto=[0.0, 0.0, 0.0, 0.0, 0.0, length], size=body.mean_radius,
-                 **{'class': 'whisker'})
+            _sub(
+                body_el,
+                'geom',
+                name=geom,
+                fromto=[0.0, 0.0, 0.0, 0.0, 0.0, length],
+                size=body.mean_radius,
+                **{'class': 'whisker'},
+            )
             info.geoms.append(geom)
         return info
 
@@ -339,13 +482,23 @@ class _Builder:
             raise ValueError(f'rows must be 1..{max_rows} (g1_rig.head.max_rows), got {self.rows}')
         self.protraction_actuators: list[str] = []
         head = _sub(self.world, 'body', name='head', mocap='true', pos=head_cfg['home'])
-        self.asset.append(ET.Element('mesh', name='head_cone', vertex=_fmt(_cone_vertices(
-            head_cfg['bottom_radius'], head_cfg['top_radius'], head_cfg['height']))))
+        self.asset.append(
+            ET.Element(
+                'mesh',
+                name='head_cone',
+                vertex=_fmt(_cone_vertices(head_cfg['bottom_radius'], head_cfg['top_radius'], head_cfg['height'])),
+            )
+        )
         _sub(head, 'geom', name='head_cone', type='mesh', mesh='head_cone', **{'class': 'visual'})
-        self.scene_shapes.append(dict(name='head', shape='cone', body='head',
-                                      size=[head_cfg['bottom_radius'], head_cfg['top_radius'],
-                                            head_cfg['height']]))
-        bases, angles = g1_module_geometry(self.config)     # placed for the nominal lengths
+        self.scene_shapes.append(
+            dict(
+                name='head',
+                shape='cone',
+                body='head',
+                size=[head_cfg['bottom_radius'], head_cfg['top_radius'], head_cfg['height']],
+            )
+        )
+        bases, angles = g1_module_geometry(self.config)  # placed for the nominal lengths
         mounting = np.zeros(3) if self.variation is None else np.asarray(self.variation.mounting_offset)
         whiskers = []
         for row in range(self.rows):
@@ -353,23 +506,42 @@ class _Builder:
             ca, sa = math.cos(alpha), math.sin(alpha)
             rot = np.array([[ca, -sa, 0.0], [sa, ca, 0.0], [0.0, 0.0, 1.0]])
             for k, (length, (bx, bz), phi) in enumerate(zip(g1['whisker']['lengths'], bases, angles)):
-                axes = np.array([[math.sin(phi), 0.0, math.cos(phi)],
-                                 [0.0, -1.0, 0.0],
-                                 [math.cos(phi), 0.0, -math.sin(phi)]]) @ rot.T
+                axes = (
+                    np.array(
+                        [[math.sin(phi), 0.0, math.cos(phi)], [0.0, -1.0, 0.0], [math.cos(phi), 0.0, -math.sin(phi)]]
+                    )
+                    @ rot.T
+                )
                 pos = rot @ np.array([bx, 0.0, bz])
                 draw = None if self.variation is None else self.variation.whisker(row * WHISKERS_PER_ROW + k)
                 if draw is not None:
                     pos = pos + mounting
-                whiskers.append(self.whisker(head, f'r{row}w{k}',
-                                             varied_beam(beam_spec(self.config, 'g1', length), draw),
-                                             pos=pos, axes=axes, module_mass=float(head_cfg['module_mass']),
-                                             rest_curvature=0.0 if draw is None else draw.rest_curvature))
+                whiskers.append(
+                    self.whisker(
+                        head,
+                        f'r{row}w{k}',
+                        varied_beam(beam_spec(self.config, 'g1', length), draw),
+                        pos=pos,
+                        axes=axes,
+                        module_mass=float(head_cfg['module_mass']),
+                        rest_curvature=0.0 if draw is None else draw.rest_curvature,
+                    )
+                )
         obj = self.g1_object()
         self.g1_cameras(head)
-        return BuiltModel(xml='', rig='g1', object=obj, rows=self.rows, segments=self.segments,
-                          timestep=self.timestep, whiskers=whiskers, head_body='head',
-                          protraction_actuators=self.protraction_actuators, scene_shapes=self.scene_shapes,
-                          cameras=list(CAMERAS['g1']))
+        return BuiltModel(
+            xml='',
+            rig='g1',
+            object=obj,
+            rows=self.rows,
+            segments=self.segments,
+            timestep=self.timestep,
+            whiskers=whiskers,
+            head_body='head',
+            protraction_actuators=self.protraction_actuators,
+            scene_shapes=self.scene_shapes,
+            cameras=list(CAMERAS['g1']),
+        )
 
     def g1_cameras(self, head: ET.Element) -> None:
         """The G1 rig's named cameras (see :data:`CAMERAS`), placed from the rig's geometry."""
@@ -381,10 +553,23 @@ class _Builder:
         # From the back of the head 50 mm behind home to the tips 50 mm ahead of it.
         near, far = home[0] - float(head_cfg['top_radius']) - 0.05, home[0] + reach + 0.05
         middle = 0.5 * (near + far)
-        _camera(self.world, 'g1_overview', [home[0] + 0.55 * reach, 0.0, top - 0.005], distance=1.1 * (far - near),
-                azimuth_deg=-55.0, elevation_deg=25.0)
-        _camera(self.world, 'g1_side', [middle, 0.0, 0.5 * (top + home[2])], distance=1.35 * (far - near),
-                azimuth_deg=-90.0, elevation_deg=8.0, fovy=30.0)
+        _camera(
+            self.world,
+            'g1_overview',
+            [home[0] + 0.55 * reach, 0.0, top - 0.005],
+            distance=1.1 * (far - near),
+            azimuth_deg=-55.0,
+            elevation_deg=25.0,
+        )
+        _camera(
+            self.world,
+            'g1_side',
+            [middle, 0.0, 0.5 * (top + home[2])],
+            distance=1.35 * (far - near),
+            azimuth_deg=-90.0,
+            elevation_deg=8.0,
+            fovy=30.0,
+        )
         tips = np.array([0.5 * (float(head_cfg['bottom_radius']) + reach), 0.0, -depth])
         _camera(head, 'g1_whiskers', tips, distance=0.3, azimuth_deg=-75.0, elevation_deg=22.0)
 
@@ -394,31 +579,71 @@ class _Builder:
         x0, y0 = objects['position']
         top = float(objects['top_height'])
         if self.object_name == 'none':
-            return ObjectInfo(name='none', index=-1, diameter=math.nan, origin=np.array([x0, y0, 0.0]),
-                              top_height=math.nan)
+            return ObjectInfo(
+                name='none', index=-1, diameter=math.nan, origin=np.array([x0, y0, 0.0]), top_height=math.nan
+            )
         index = names.index(self.object_name)
         diameter = float(objects['diameters'][index])
         radius = diameter / 2.0
         half_len = float(objects['length']) / 2.0
         if self.variation is None:
             body = _sub(self.world, 'body', name='object', pos=[x0, y0, 0.0])
-        else:       # placed by hand each session: position, height and yaw errors
+        else:  # placed by hand each session: position, height and yaw errors
             dx, dy, dz = self.variation.object_offset
-            body = _sub(self.world, 'body', name='object', pos=[x0 + dx, y0 + dy, dz],
-                        euler=[0.0, 0.0, self.variation.object_yaw])
+            body = _sub(
+                self.world,
+                'body',
+                name='object',
+                pos=[x0 + dx, y0 + dy, dz],
+                euler=[0.0, 0.0, self.variation.object_yaw],
+            )
         base_h = (top - radius) / 2.0
-        _sub(body, 'geom', name='object_base', type='box', pos=[0.0, 0.0, base_h],
-             size=[radius, half_len, base_h], **{'class': 'object'})
-        _sub(body, 'geom', name='object_surface', type='cylinder', pos=[0.0, 0.0, top - radius],
-             xyaxes='1 0 0 0 0 1', size=[radius, half_len], **{'class': 'object'})
-        self.scene_shapes.append(dict(name='object_base', shape='box', body='object',
-                                      pos=[0.0, 0.0, base_h], size=[2 * radius, 2 * half_len, 2 * base_h]))
-        self.scene_shapes.append(dict(name='object_surface', shape='cylinder', body='object',
-                                      pos=[0.0, 0.0, top - radius], axis=[0.0, 1.0, 0.0],
-                                      size=[diameter, diameter, 2 * half_len]))
-        return ObjectInfo(name=self.object_name, index=index, diameter=diameter,
-                          origin=np.array([x0, y0, 0.0]), top_height=top,
-                          geoms=['object_base', 'object_surface'])
+        _sub(
+            body,
+            'geom',
+            name='object_base',
+            type='box',
+            pos=[0.0, 0.0, base_h],
+            size=[radius, half_len, base_h],
+            **{'class': 'object'},
+        )
+        _sub(
+            body,
+            'geom',
+            name='object_surface',
+            type='cylinder',
+            pos=[0.0, 0.0, top - radius],
+            xyaxes='1 0 0 0 0 1',
+            size=[radius, half_len],
+            **{'class': 'object'},
+        )
+        self.scene_shapes.append(
+            dict(
+                name='object_base',
+                shape='box',
+                body='object',
+                pos=[0.0, 0.0, base_h],
+                size=[2 * radius, 2 * half_len, 2 * base_h],
+            )
+        )
+        self.scene_shapes.append(
+            dict(
+                name='object_surface',
+                shape='cylinder',
+                body='object',
+                pos=[0.0, 0.0, top - radius],
+                axis=[0.0, 1.0, 0.0],
+                size=[diameter, diameter, 2 * half_len],
+            )
+        )
+        return ObjectInfo(
+            name=self.object_name,
+            index=index,
+            diameter=diameter,
+            origin=np.array([x0, y0, 0.0]),
+            top_height=top,
+            geoms=['object_base', 'object_surface'],
+        )
 
     def stage(self) -> BuiltModel:
         cfg = self.config['stage_rig']
@@ -429,15 +654,33 @@ class _Builder:
         axes = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
         draw = None if self.variation is None else self.variation.whisker(0)
         mount_pos = follicle_pos if draw is None else follicle_pos + np.asarray(self.variation.mounting_offset)
-        whisker = self.whisker(self.world, 'w0',
-                               varied_beam(beam_spec(self.config, 'stage', cfg['whisker']['length']), draw),
-                               pos=mount_pos, axes=axes, module_mass=None,
-                               rest_curvature=0.0 if draw is None else draw.rest_curvature)
-        _sub(self.world, 'geom', name='follicle_case', type='box', size='0.008 0.012 0.008',
-             pos=follicle_pos - np.array([0.0, 0.013, 0.0]), **{'class': 'visual'})
-        self.scene_shapes.append(dict(name='follicle_case', shape='box', body='world',
-                                      pos=(follicle_pos - np.array([0.0, 0.013, 0.0])).tolist(),
-                                      size=[0.016, 0.024, 0.016]))
+        whisker = self.whisker(
+            self.world,
+            'w0',
+            varied_beam(beam_spec(self.config, 'stage', cfg['whisker']['length']), draw),
+            pos=mount_pos,
+            axes=axes,
+            module_mass=None,
+            rest_curvature=0.0 if draw is None else draw.rest_curvature,
+        )
+        _sub(
+            self.world,
+            'geom',
+            name='follicle_case',
+            type='box',
+            size='0.008 0.012 0.008',
+            pos=follicle_pos - np.array([0.0, 0.013, 0.0]),
+            **{'class': 'visual'},
+        )
+        self.scene_shapes.append(
+            dict(
+                name='follicle_case',
+                shape='box',
+                body='world',
+                pos=(follicle_pos - np.array([0.0, 0.013, 0.0])).tolist(),
+                size=[0.016, 0.024, 0.016],
+            )
+        )
         st = cfg['stage']
         mass = float(st['carriage_mass'])
         omega = 2.0 * math.pi * float(st['servo_frequency'])
@@ -452,31 +695,76 @@ class _Builder:
         if present:
             # The pole as clamped on the carriage this session (x, y placement error).
             px, py = (0.0, 0.0) if self.variation is None else self.variation.object_offset[:2]
-            _sub(by, 'geom', name='pole', type='cylinder', size=[radius, height / 2.0],
-                 pos=[px, py, height / 2.0], **{'class': 'object'})
-            self.scene_shapes.append(dict(name='pole', shape='cylinder', body='pole',
-                                          pos=[px, py, height / 2.0], axis=[0.0, 0.0, 1.0],
-                                          size=[2 * radius, 2 * radius, height]))
+            _sub(
+                by,
+                'geom',
+                name='pole',
+                type='cylinder',
+                size=[radius, height / 2.0],
+                pos=[px, py, height / 2.0],
+                **{'class': 'object'},
+            )
+            self.scene_shapes.append(
+                dict(
+                    name='pole',
+                    shape='cylinder',
+                    body='pole',
+                    pos=[px, py, height / 2.0],
+                    axis=[0.0, 0.0, 1.0],
+                    size=[2 * radius, 2 * radius, height],
+                )
+            )
         for axis, m_eff in (('x', 2.0 * mass), ('y', mass)):
-            _sub(self.actuator, 'position', name=f'stage_{axis}_position', joint=f'stage_{axis}',
-                 kp=m_eff * omega ** 2, ctrlrange=st[f'range_{axis}'])
-            _sub(self.actuator, 'velocity', name=f'stage_{axis}_velocity', joint=f'stage_{axis}',
-                 kv=2.0 * m_eff * omega - self.integrator_beta * m_eff * omega ** 2,   # less h kp
-                 ctrlrange=[-1.5 * st['max_speed'], 1.5 * st['max_speed']])
-        obj = ObjectInfo(name=self.object_name, index=0 if present else -1,
-                         diameter=2.0 * radius if present else math.nan, origin=np.zeros(3),
-                         top_height=height if present else math.nan, geoms=['pole'] if present else [])
+            _sub(
+                self.actuator,
+                'position',
+                name=f'stage_{axis}_position',
+                joint=f'stage_{axis}',
+                kp=m_eff * omega**2,
+                ctrlrange=st[f'range_{axis}'],
+            )
+            _sub(
+                self.actuator,
+                'velocity',
+                name=f'stage_{axis}_velocity',
+                joint=f'stage_{axis}',
+                kv=2.0 * m_eff * omega - self.integrator_beta * m_eff * omega**2,  # less h kp
+                ctrlrange=[-1.5 * st['max_speed'], 1.5 * st['max_speed']],
+            )
+        obj = ObjectInfo(
+            name=self.object_name,
+            index=0 if present else -1,
+            diameter=2.0 * radius if present else math.nan,
+            origin=np.zeros(3),
+            top_height=height if present else math.nan,
+            geoms=['pole'] if present else [],
+        )
         length = float(cfg['whisker']['length'])
         middle = follicle_pos + np.array([0.0, 0.5 * length, -0.01])
         _camera(self.world, 'stage_overview', middle, distance=0.27, azimuth_deg=-140.0, elevation_deg=32.0)
-        _sub(self.world, 'camera', name='stage_top', pos=middle + np.array([0.0, 0.0, 0.5]),
-             xyaxes='1 0 0 0 1 0', fovy=30.0)
-        return BuiltModel(xml='', rig='stage', object=obj, rows=1, segments=self.segments,
-                          timestep=self.timestep,
-                          whiskers=[whisker], stage_joints=('stage_x', 'stage_y'),
-                          stage_position_actuators=('stage_x_position', 'stage_y_position'),
-                          stage_velocity_actuators=('stage_x_velocity', 'stage_y_velocity'),
-                          pole_body='pole', scene_shapes=self.scene_shapes, cameras=list(CAMERAS['stage']))
+        _sub(
+            self.world,
+            'camera',
+            name='stage_top',
+            pos=middle + np.array([0.0, 0.0, 0.5]),
+            xyaxes='1 0 0 0 1 0',
+            fovy=30.0,
+        )
+        return BuiltModel(
+            xml='',
+            rig='stage',
+            object=obj,
+            rows=1,
+            segments=self.segments,
+            timestep=self.timestep,
+            whiskers=[whisker],
+            stage_joints=('stage_x', 'stage_y'),
+            stage_position_actuators=('stage_x_position', 'stage_y_position'),
+            stage_velocity_actuators=('stage_x_velocity', 'stage_y_velocity'),
+            pole_body='pole',
+            scene_shapes=self.scene_shapes,
+            cameras=list(CAMERAS['stage']),
+        )
 
 
 def _cone_vertices(bottom_radius: float, top_radius: float, height: float, sides: int = 32) -> np.ndarray:
@@ -487,9 +775,16 @@ def _cone_vertices(bottom_radius: float, top_radius: float, height: float, sides
     return np.vstack([bottom, top])
 
 
-def build_model(config: dict[str, Any] | None = None, *, rig: str = 'g1', object_name: str | None = None,
-                rows: int = 1, segments: int | None = None, timestep: float | None = None,
-                variation: ModelVariation | None = None) -> BuiltModel:
+def build_model(
+    config: dict[str, Any] | None = None,
+    *,
+    rig: str = 'g1',
+    object_name: str | None = None,
+    rows: int = 1,
+    segments: int | None = None,
+    timestep: float | None = None,
+    variation: ModelVariation | None = None,
+) -> BuiltModel:
     """Generate the MJCF of ``rig`` with ``object_name`` (None: the rig's default object).
 
     ``variation`` (``Variability.model_variation()``) builds one robot and session: each
@@ -503,8 +798,7 @@ def build_model(config: dict[str, Any] | None = None, *, rig: str = 'g1', object
         raise ValueError(f"unknown rig {rig!r}: expected 'g1' or 'stage'")
     names = object_names(config, rig)
     if object_name is None:
-        object_name = (config['g1_rig']['objects']['default'] if rig == 'g1'
-                       else config['stage_rig']['default_object'])
+        object_name = config['g1_rig']['objects']['default'] if rig == 'g1' else config['stage_rig']['default_object']
     if object_name not in names:
         raise ValueError(f'unknown object {object_name!r} for rig {rig!r}: expected one of {names}')
     sim = config['simulation']
@@ -514,8 +808,7 @@ def build_model(config: dict[str, Any] | None = None, *, rig: str = 'g1', object
     timestep = float(sim['timestep'] if timestep is None else timestep)
     ratio = float(sim['sample_period']) / timestep
     if timestep <= 0 or abs(ratio - round(ratio)) > 1e-9:
-        raise ValueError(f'timestep {timestep} must be > 0 and divide the sample period '
-                         f'{sim["sample_period"]}')
+        raise ValueError(f'timestep {timestep} must be > 0 and divide the sample period {sim["sample_period"]}')
     builder = _Builder(config, rig, object_name, int(rows), segments, timestep, variation)
     built = builder.g1() if rig == 'g1' else builder.stage()
     # Per whisker, a contact sensor counting the contacts of its subtree (every contact of a
@@ -542,12 +835,20 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument('--out', help='output MJCF file (default: stdout)')
     args = parser.parse_args(argv)
     config = load_robot_config(args.config)
-    built = build_model(config, rig=args.rig, object_name=args.object_name, rows=args.rows,
-                        segments=args.segments, timestep=args.timestep)
+    built = build_model(
+        config,
+        rig=args.rig,
+        object_name=args.object_name,
+        rows=args.rows,
+        segments=args.segments,
+        timestep=args.timestep,
+    )
     if args.out:
         Path(args.out).write_text(built.xml)
-        print(f'wrote {args.out}: rig {built.rig}, object {built.object.name}, '
-              f'{len(built.whiskers)} whiskers x {built.segments} segments')
+        print(
+            f'wrote {args.out}: rig {built.rig}, object {built.object.name}, '
+            f'{len(built.whiskers)} whiskers x {built.segments} segments'
+        )
     else:
         print(built.xml)
 

@@ -15,8 +15,9 @@ from collections.abc import Callable
 class RealTimePacer:
     """Tells the stepping loop how long to sleep after each batch of simulated time."""
 
-    def __init__(self, real_time_factor: float, *, max_lag_s: float = 0.25,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self, real_time_factor: float, *, max_lag_s: float = 0.25, clock: Callable[[], float] = time.monotonic
+    ) -> None:
         self._clock = clock
         self.max_lag_s = max_lag_s
         self.real_time_factor = real_time_factor

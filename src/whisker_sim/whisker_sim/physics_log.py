@@ -82,7 +82,7 @@ class WarningMonitor:
 
     def bind(self, data: mujoco.MjData) -> None:
         """Watch ``data``'s counters from now on, starting from zero."""
-        self._counts = data.warning.number          # views of mjData's counters
+        self._counts = data.warning.number  # views of mjData's counters
         self._info = data.warning.lastinfo
         self._counts[:] = 0
 
@@ -94,9 +94,15 @@ class WarningMonitor:
             return False
         for index in np.flatnonzero(counts):
             info = int(self._info[index])
-            self._pending.append(PhysicsWarning(
-                name=_WARNING_NAMES[index], count=int(counts[index]), time=float(time), info=info,
-                text=mujoco.mju_warningText(int(index), info)))
+            self._pending.append(
+                PhysicsWarning(
+                    name=_WARNING_NAMES[index],
+                    count=int(counts[index]),
+                    time=float(time),
+                    info=info,
+                    text=mujoco.mju_warningText(int(index), info),
+                )
+            )
         counts[:] = 0
         excess = len(self._pending) - self._max_pending
         if excess > 0:
@@ -140,5 +146,5 @@ def _forward(message: str) -> None:
             _logger.warning('%s', text)
         else:
             sink(text)
-    except Exception:                       # a broken sink must not break the stepping
+    except Exception:  # a broken sink must not break the stepping
         _logger.exception('physics log sink failed on MuJoCo warning: %s', text)

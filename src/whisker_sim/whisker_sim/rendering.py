@@ -42,8 +42,15 @@ if TYPE_CHECKING:
 
     from whisker_sim.simulator import WhiskerSimulator
 
-__all__ = ['SceneRenderer', 'VideoWriter', 'choose_gl_backend', 'default_camera', 'gl_available',
-           'render_frame', 'write_png']
+__all__ = [
+    'SceneRenderer',
+    'VideoWriter',
+    'choose_gl_backend',
+    'default_camera',
+    'gl_available',
+    'render_frame',
+    'write_png',
+]
 
 #: Offscreen GL backends in the order tried, with the shared libraries each one loads.
 _BACKEND_LIBRARIES = {
@@ -112,20 +119,24 @@ def gl_available() -> tuple[bool, str]:
     backend = os.environ.get('MUJOCO_GL', '').strip().lower()
     display = os.environ.get('DISPLAY') or os.environ.get('WAYLAND_DISPLAY')
     if not backend and not display and 'mujoco' not in sys.modules:
-        return False, ('no OpenGL library for offscreen rendering (EGL or OSMesa) and no display: install '
-                       'libegl1, libegl-mesa0 and libgl1-mesa-dri, or libosmesa6')
-    in_use = _backend_in_use()      # imports mujoco: with a display and no MUJOCO_GL, its window backend
+        return False, (
+            'no OpenGL library for offscreen rendering (EGL or OSMesa) and no display: install '
+            'libegl1, libegl-mesa0 and libgl1-mesa-dri, or libosmesa6'
+        )
+    in_use = _backend_in_use()  # imports mujoco: with a display and no MUJOCO_GL, its window backend
     try:
-        with warnings.catch_warnings():      # glfw warns of the missing display before it fails
+        with warnings.catch_warnings():  # glfw warns of the missing display before it fails
             warnings.simplefilter('ignore')
             frame, name = _probe_frame()
-    except Exception as exc:      # noqa: BLE001 - every GL failure becomes the one-line reason
+    except Exception as exc:  # noqa: BLE001 - every GL failure becomes the one-line reason
         text = ' '.join(str(exc).split()) or type(exc).__name__
         hint = ''
         if in_use not in _HEADLESS and not display:
-            hint = (f' (MUJOCO_GL={backend} needs a display' if backend else
-                    ' (mujoco was imported before whisker_sim.rendering with MUJOCO_GL unset and there is no '
-                    'display') + ': set MUJOCO_GL=egl or osmesa)'
+            hint = (
+                f' (MUJOCO_GL={backend} needs a display'
+                if backend
+                else ' (mujoco was imported before whisker_sim.rendering with MUJOCO_GL unset and there is no display'
+            ) + ': set MUJOCO_GL=egl or osmesa)'
         text = text if len(text) <= 120 else text[:117] + '...'
         return False, f'no OpenGL context ({in_use or "default"} backend): {text}{hint}'
     if frame.shape != (8, 8, 3):
@@ -138,7 +149,8 @@ def _probe_frame() -> tuple[np.ndarray, str]:
     import mujoco
 
     model = mujoco.MjModel.from_xml_string(
-        '<mujoco><worldbody><light pos="0 0 1"/><geom type="sphere" size="0.1"/></worldbody></mujoco>')
+        '<mujoco><worldbody><light pos="0 0 1"/><geom type="sphere" size="0.1"/></worldbody></mujoco>'
+    )
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     with mujoco.Renderer(model, 8, 8) as renderer:
@@ -153,7 +165,7 @@ def _gl_renderer_name() -> str:
 
         value = GL.glGetString(GL.GL_RENDERER)
         return value.decode() if isinstance(value, bytes) else str(value or '')
-    except Exception:      # noqa: BLE001 - only a label
+    except Exception:  # noqa: BLE001 - only a label
         return ''
 
 
@@ -183,9 +195,18 @@ class SceneRenderer:
     Use as a context manager or call :meth:`close` (it frees the GL context).
     """
 
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, *, width: int = 640, height: int = 360,
-                 camera: str | None = None, shadows: bool = False, whisker_scale: float = 3.0,
-                 multisamples: int | None = None) -> None:
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        *,
+        width: int = 640,
+        height: int = 360,
+        camera: str | None = None,
+        shadows: bool = False,
+        whisker_scale: float = 3.0,
+        multisamples: int | None = None,
+    ) -> None:
         import mujoco
 
         self.model, self.data = model, data
@@ -195,8 +216,9 @@ class SceneRenderer:
         self._camera = -1
         self.camera = camera or default_camera(model)
         material = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_MATERIAL, 'whisker')
-        self._whisker_geoms = (frozenset(np.flatnonzero(model.geom_matid == material).tolist())
-                               if material >= 0 else frozenset())
+        self._whisker_geoms = (
+            frozenset(np.flatnonzero(model.geom_matid == material).tolist()) if material >= 0 else frozenset()
+        )
         # The sample count is read when the GL context is made: set it for this renderer only.
         samples = int(model.vis.quality.offsamples)
         if multisamples is not None:
@@ -250,7 +272,7 @@ class SceneRenderer:
             for i in range(scene.ngeom):
                 g = scene.geoms[i]
                 if g.objtype == geom_type and g.objid in self._whisker_geoms:
-                    g.size[0] *= self.whisker_scale        # capsule radius (size[2]: half length)
+                    g.size[0] *= self.whisker_scale  # capsule radius (size[2]: half length)
                     g.size[1] *= self.whisker_scale
         return renderer.render()
 
@@ -260,16 +282,25 @@ class SceneRenderer:
     def __enter__(self) -> SceneRenderer:
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         self.close()
 
 
-def render_frame(sim: WhiskerSimulator, *, camera: str | None = None, width: int = 640, height: int = 360,
-                 shadows: bool = False, whisker_scale: float = 3.0) -> np.ndarray:
+def render_frame(
+    sim: WhiskerSimulator,
+    *,
+    camera: str | None = None,
+    width: int = 640,
+    height: int = 360,
+    shadows: bool = False,
+    whisker_scale: float = 3.0,
+) -> np.ndarray:
     """One frame of ``sim`` as it is now (a renderer made and freed for it: for stills)."""
-    with SceneRenderer.for_simulator(sim, camera=camera, width=width, height=height, shadows=shadows,
-                                     whisker_scale=whisker_scale) as renderer:
+    with SceneRenderer.for_simulator(
+        sim, camera=camera, width=width, height=height, shadows=shadows, whisker_scale=whisker_scale
+    ) as renderer:
         return renderer.render()
 
 
@@ -336,9 +367,16 @@ class VideoWriter:
 
                 h, w = frame.shape[:2]
                 self._writer = imageio_ffmpeg.write_frames(
-                    str(self.path), (w + w % 2, h + h % 2), fps=self.fps, codec='libx264', quality=self._quality,
-                    pix_fmt_out='yuv420p', macro_block_size=1, ffmpeg_log_level='error',
-                    output_params=['-movflags', '+faststart'])
+                    str(self.path),
+                    (w + w % 2, h + h % 2),
+                    fps=self.fps,
+                    codec='libx264',
+                    quality=self._quality,
+                    pix_fmt_out='yuv420p',
+                    macro_block_size=1,
+                    ffmpeg_log_level='error',
+                    output_params=['-movflags', '+faststart'],
+                )
                 self._writer.send(None)
             if frame.shape[0] % 2 or frame.shape[1] % 2:
                 frame = np.pad(frame, ((0, frame.shape[0] % 2), (0, frame.shape[1] % 2), (0, 0)), mode='edge')
@@ -358,6 +396,7 @@ class VideoWriter:
     def __enter__(self) -> VideoWriter:
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         self.close()

@@ -67,9 +67,9 @@ from whisker_sim.whisk_command import WhiskCommand, parse_trajectory
 PACKAGE = 'whisker_sim'
 SERVICE_TIMEOUT_S = 30.0
 RIG_FRAMES = {'g1': 'head', 'stage': 'table'}
-PRUNE_SAMPLES = 100     # drop past whisk way-points every 100 samples (it only bounds memory)
-PUBLISH_QUEUE_BATCHES = 4   # batches stepped but not yet published, at most (back-pressure)
-POLL_S = 0.1            # how often blocked threads look whether the node is shutting down
+PRUNE_SAMPLES = 100  # drop past whisk way-points every 100 samples (it only bounds memory)
+PUBLISH_QUEUE_BATCHES = 4  # batches stepped but not yet published, at most (back-pressure)
+POLL_S = 0.1  # how often blocked threads look whether the node is shutting down
 SEED_MAX = messages.UINT32_MAX  # robot and session seeds travel as uint32 (SessionVariability)
 
 # A state topic's message builder factory: (state after a sample, its stamp) -> builder.
@@ -93,9 +93,10 @@ def load_variability(profile: str, variability_file: str) -> VariabilityProfile:
     except VariabilityError as exc:
         raise SimParameterError(f'sim parameter variability_file: {exc}') from exc
     if profile not in names:
-        where = variability_file or 'the package\'s variability.yaml'
+        where = variability_file or "the package's variability.yaml"
         raise SimParameterError(
-            f'sim parameter variability_profile must be one of {names} (profiles of {where}), got {profile!r}')
+            f'sim parameter variability_profile must be one of {names} (profiles of {where}), got {profile!r}'
+        )
     try:
         return load_profile(profile, path)
     except VariabilityError as exc:
@@ -129,8 +130,7 @@ class SimNode(ManagedNode):
         self._pacer = RealTimePacer(p['real_time_factor'])
         self._paused = bool(p['start_paused'])
         self._tasks: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
-        self._outbox: queue.Queue[list[tuple[Any, Callable[[], Any]]]] = queue.Queue(
-            maxsize=PUBLISH_QUEUE_BATCHES)
+        self._outbox: queue.Queue[list[tuple[Any, Callable[[], Any]]]] = queue.Queue(maxsize=PUBLISH_QUEUE_BATCHES)
         self._published = threading.Condition()
         self._batches_queued = 0
         self._stepped: list[tuple[Any, Callable[[], Any]]] | None = None  # not yet handed over
@@ -140,7 +140,7 @@ class SimNode(ManagedNode):
         self._rejected = 0
         self._physics_warnings = 0
         self._last_physics_warning = ''
-        self._rtf_window = (time.monotonic(), 0)        # (wall time, sample index) at the last report
+        self._rtf_window = (time.monotonic(), 0)  # (wall time, sample index) at the last report
 
         self._deflection_pub = self.create_publisher(WhiskerDeflection, 'whiskers/deflection', SENSOR_STREAM)
         self._clock_pub = self.create_publisher(Clock, '/clock', CLOCK)
@@ -160,16 +160,18 @@ class SimNode(ManagedNode):
         self.create_service(SetPause, 'sim/set_pause', self._srv_set_pause)
         self.create_service(Step, 'sim/step', self._srv_step)
         logger = self.get_logger()
-        set_physics_log_sink(lambda text: logger.error(f'MuJoCo: {text}'))   # not MUJOCO_LOG.TXT
-        self._diagnostics = DiagnosticsPublisher(self, self._diagnostic_reports, period=p['diagnostics_period'],
-                                                 stamp_ns=self._now_ns)
+        set_physics_log_sink(lambda text: logger.error(f'MuJoCo: {text}'))  # not MUJOCO_LOG.TXT
+        self._diagnostics = DiagnosticsPublisher(
+            self, self._diagnostic_reports, period=p['diagnostics_period'], stamp_ns=self._now_ns
+        )
 
         self._thread = threading.Thread(target=self._run, name='physics', daemon=True)
         self._publisher_thread = threading.Thread(target=self._run_publisher, name='publisher', daemon=True)
         self.get_logger().info(
             f'{self._scene_summary()}; real_time_factor {self._pacer.real_time_factor:g}, '
             f'{self._spm} samples per message ({self._unthrottled_batch} per physics call when unthrottled)'
-            f'{", paused" if self._paused else ""}')
+            f'{", paused" if self._paused else ""}'
+        )
 
     @staticmethod
     def _make_simulator(p: dict[str, Any]) -> WhiskerSimulator:
@@ -193,7 +195,7 @@ class SimNode(ManagedNode):
                 session_seed=p['session_seed'],
                 variability_file=p['variability_file'] or None,
             )
-        except ValueError as exc:      # the core's message names the value and what is allowed
+        except ValueError as exc:  # the core's message names the value and what is allowed
             raise SimParameterError(f'sim scene parameters (rig, object, rows, segments, timestep): {exc}') from exc
 
     # ----------------------------------------------------------------- lifecycle
@@ -317,16 +319,24 @@ class SimNode(ManagedNode):
             message_first = first + offset
             message_end = min(end, message_first + self._spm)
             end_ns = message_end * period_ns
-            batch.append((self._deflection_pub, partial(
-                self._deflection_msgs, hall[offset:offset + self._spm], first_sample_index=message_first,
-                stamp_ns=(message_first + 1) * period_ns)))
+            batch.append(
+                (
+                    self._deflection_pub,
+                    partial(
+                        self._deflection_msgs,
+                        hall[offset : offset + self._spm],
+                        first_sample_index=message_first,
+                        stamp_ns=(message_first + 1) * period_ns,
+                    ),
+                )
+            )
             batch.append((self._clock_pub, partial(self._clock_msgs, end_ns)))
             due = self._due_state_topics(message_first, message_end)
             if due:
                 state = sim.sample_state(message_end - first)
                 batch.extend((publisher, builder(state, end_ns)) for publisher, builder in due)
         self._collect_markers(batch, end * period_ns)
-        self._stepped = batch       # handed over before the next batch steps, or before a wait
+        self._stepped = batch  # handed over before the next batch steps, or before a wait
         if end // PRUNE_SAMPLES > first // PRUNE_SAMPLES:
             self._whisk.prune(end * period_ns)
 
@@ -339,8 +349,11 @@ class SimNode(ManagedNode):
 
     def _due_state_topics(self, first: int, end: int) -> list[tuple[Any, StateBuilder]]:
         """(publisher, builder factory) of the subscribed state topics due in the samples (first, end]."""
-        return [(publisher, builder) for gate, publisher, builder in self._state_topics
-                if gate.due(first, end) and publisher.get_subscription_count()]
+        return [
+            (publisher, builder)
+            for gate, publisher, builder in self._state_topics
+            if gate.due(first, end) and publisher.get_subscription_count()
+        ]
 
     def _collect_markers(self, batch: list[tuple[Any, Callable[[], Any]]], stamp_ns: int) -> None:
         if self._marker_period <= 0.0:
@@ -350,9 +363,19 @@ class SimNode(ManagedNode):
             self._next_marker = max(self._next_marker + self._marker_period, now)
             if self._marker_pub.get_subscription_count():
                 sim = self._sim
-                batch.append((self._marker_pub, partial(
-                    self._marker_msgs, sim.whisker_polylines(), sim.in_contact(), sim.contact_points(),
-                    sim.scene_markers(), stamp_ns=stamp_ns)))
+                batch.append(
+                    (
+                        self._marker_pub,
+                        partial(
+                            self._marker_msgs,
+                            sim.whisker_polylines(),
+                            sim.in_contact(),
+                            sim.contact_points(),
+                            sim.scene_markers(),
+                            stamp_ns=stamp_ns,
+                        ),
+                    )
+                )
 
     def _batch_samples(self) -> int:
         """Samples of the next batch: one message's worth, ``unthrottled_messages_per_batch`` when unthrottled."""
@@ -371,8 +394,8 @@ class SimNode(ManagedNode):
         self._deflection_frame = RIG_FRAMES.get(sim.rig, self._world_frame)
         # One reused message per topic: constant fields (names, frames, marker shapes) are set once.
         self._deflection_msgs = messages.DeflectionMessages(
-            whisker_names=self._whisker_names, sample_period=self._sample_period,
-            frame_id=self._deflection_frame)
+            whisker_names=self._whisker_names, sample_period=self._sample_period, frame_id=self._deflection_frame
+        )
         self._clock_msgs = messages.ClockMessages()
         self._joint_msgs = messages.JointStateMessages(sim.joint_names)
         self._arm_msgs = messages.PoseMessages(self._world_frame)
@@ -381,20 +404,35 @@ class SimNode(ManagedNode):
         self._marker_msgs = messages.MarkerArrayMessages(frame_id=self._world_frame)
         # (rate gate, publisher, builder factory: (state, stamp) -> message builder with its data bound).
         self._state_topics: list[tuple[_RateGate, Any, StateBuilder]] = [
-            (_RateGate(p['joint_state_rate'], self._sample_period), self._joint_pub,
-             lambda state, stamp_ns: partial(self._joint_msgs, state.joint_positions, state.joint_velocities,
-                                             stamp_ns=stamp_ns)),
-            (_RateGate(p['ground_truth_rate'], self._sample_period), self._truth_pub,
-             lambda state, stamp_ns: partial(self._truth_msgs, sim.ground_truth(state), stamp_ns=stamp_ns)),
+            (
+                _RateGate(p['joint_state_rate'], self._sample_period),
+                self._joint_pub,
+                lambda state, stamp_ns: partial(
+                    self._joint_msgs, state.joint_positions, state.joint_velocities, stamp_ns=stamp_ns
+                ),
+            ),
+            (
+                _RateGate(p['ground_truth_rate'], self._sample_period),
+                self._truth_pub,
+                lambda state, stamp_ns: partial(self._truth_msgs, sim.ground_truth(state), stamp_ns=stamp_ns),
+            ),
         ]
         if sim.rig == 'g1':
-            self._state_topics.append((_RateGate(p['arm_pose_rate'], self._sample_period), self._arm_pub,
-                                       lambda state, stamp_ns: partial(self._arm_msgs, state.head_position,
-                                                                       stamp_ns=stamp_ns)))
+            self._state_topics.append(
+                (
+                    _RateGate(p['arm_pose_rate'], self._sample_period),
+                    self._arm_pub,
+                    lambda state, stamp_ns: partial(self._arm_msgs, state.head_position, stamp_ns=stamp_ns),
+                )
+            )
         else:
-            self._state_topics.append((_RateGate(p['stage_pose_rate'], self._sample_period), self._stage_pub,
-                                       lambda state, stamp_ns: partial(self._stage_msgs, state.stage_position,
-                                                                       stamp_ns=stamp_ns)))
+            self._state_topics.append(
+                (
+                    _RateGate(p['stage_pose_rate'], self._sample_period),
+                    self._stage_pub,
+                    lambda state, stamp_ns: partial(self._stage_msgs, state.stage_position, stamp_ns=stamp_ns),
+                )
+            )
         self._marker_period = 1.0 / p['marker_rate'] if p['marker_rate'] > 0.0 else 0.0
         self._next_marker = time.monotonic()
         self._pacer.anchor(sim.sample_index * self._sample_period)
@@ -406,14 +444,17 @@ class SimNode(ManagedNode):
         Called with everything stepped before published (start, or a service after its drain),
         so the draws precede the first sample they apply to."""
         self._variability_pub.publish(
-            messages.session_variability_message(self._sim.describe_variability(), stamp_ns=self._now_ns()))
+            messages.session_variability_message(self._sim.describe_variability(), stamp_ns=self._now_ns())
+        )
 
     def _scene_summary(self) -> str:
         sim = self._sim
         v = sim.describe_variability()
-        return (f"rig '{sim.rig}', object '{sim.object_name or 'none'}', {self._num_whiskers} whisker(s) "
-                f'{self._whisker_names}, timestep {sim.timestep:g} s, variability {v["profile"]!r} '
-                f'(robot seed {v["robot_seed"]}, session seed {v["session_seed"]})')
+        return (
+            f"rig '{sim.rig}', object '{sim.object_name or 'none'}', {self._num_whiskers} whisker(s) "
+            f'{self._whisker_names}, timestep {sim.timestep:g} s, variability {v["profile"]!r} '
+            f'(robot seed {v["robot_seed"]}, session seed {v["session_seed"]})'
+        )
 
     def _now_ns(self) -> int:
         return self._sim.sample_index * self._sample_period_ns
@@ -452,10 +493,21 @@ class SimNode(ManagedNode):
             level, message = WARN, f'slower than requested (real-time factor {achieved:.2f} of {requested:g})'
         else:
             level, message = OK, 'paused' if self._paused else 'running'
-        return [Report('sim: physics', level, message, {
-            'real_time_factor_requested': requested, 'real_time_factor_achieved': achieved,
-            'sim_time_s': sample * self._sample_period, 'paused': self._paused,
-            'physics_warnings': self._physics_warnings, 'rejected_commands': self._rejected})]
+        return [
+            Report(
+                'sim: physics',
+                level,
+                message,
+                {
+                    'real_time_factor_requested': requested,
+                    'real_time_factor_achieved': achieved,
+                    'sim_time_s': sample * self._sample_period,
+                    'paused': self._paused,
+                    'physics_warnings': self._physics_warnings,
+                    'rejected_commands': self._rejected,
+                },
+            )
+        ]
 
     def _reject(self, topic: str, reason: str) -> None:
         """WARN that a command was rejected; the same reason repeats at most every 2 s."""
@@ -507,16 +559,25 @@ class SimNode(ManagedNode):
                 return
             now = self._now_ns()
             try:
-                traj = parse_trajectory(joints, self._whisker_names, stamp, offsets, positions,
-                                        now_ns=now, angle_limits=self._whisk_limits())
+                traj = parse_trajectory(
+                    joints,
+                    self._whisker_names,
+                    stamp,
+                    offsets,
+                    positions,
+                    now_ns=now,
+                    angle_limits=self._whisk_limits(),
+                )
             except ValueError as exc:
                 self._reject('whisk/trajectory', str(exc))
                 return
-            traj = self._sim.vary_whisk(traj)     # this robot's whisking motors: per-cycle jitter
+            traj = self._sim.vary_whisk(traj)  # this robot's whisking motors: per-cycle jitter
             if not self._whisk.apply(traj, now):
-                self._reject('whisk/trajectory',
-                             f'all points lie in the past (last at {traj.times_ns[-1] * 1e-9:.3f} s, '
-                             f'now {now * 1e-9:.3f} s): holding the last point')
+                self._reject(
+                    'whisk/trajectory',
+                    f'all points lie in the past (last at {traj.times_ns[-1] * 1e-9:.3f} s, '
+                    f'now {now * 1e-9:.3f} s): holding the last point',
+                )
 
         self._submit(apply)
 
@@ -526,8 +587,9 @@ class SimNode(ManagedNode):
     def _srv_set_scene(self, request: SetScene.Request, response: SetScene.Response) -> SetScene.Response:
         def apply() -> str:
             self._drain()
-            self._sim.set_scene(rig=request.rig or None, object_name=request.object_name or None,
-                                rows=request.rows or None)
+            self._sim.set_scene(
+                rig=request.rig or None, object_name=request.object_name or None, rows=request.rows or None
+            )
             self._on_scene_changed()
             return self._scene_summary()
 
@@ -536,14 +598,16 @@ class SimNode(ManagedNode):
     def _srv_reset(self, request: Reset.Request, response: Reset.Response) -> Reset.Response:
         def apply() -> str:
             if request.session_seed > SEED_MAX:
-                raise ValueError(f'sim/reset: session_seed must be <= {SEED_MAX} (negative keeps the '
-                                 f'current session), got {request.session_seed}')
+                raise ValueError(
+                    f'sim/reset: session_seed must be <= {SEED_MAX} (negative keeps the '
+                    f'current session), got {request.session_seed}'
+                )
             self._drain()
             seed = request.seed if request.seed >= 0 else None
             if request.session_seed >= 0:
                 if seed is not None:
-                    self._sim.seed = seed                      # the Hall noise seed the rebuild starts from
-                self._sim.new_session(request.session_seed)   # rebuilds the model and resets
+                    self._sim.seed = seed  # the Hall noise seed the rebuild starts from
+                self._sim.new_session(request.session_seed)  # rebuilds the model and resets
             else:
                 self._sim.reset(seed=seed)
             self._on_scene_changed()
@@ -588,8 +652,10 @@ class SimNode(ManagedNode):
                 self._advance(n)
                 remaining -= n
             self._drain()
-            return (f'advanced {samples} sample(s) = {samples * self._steps_per_sample} physics step(s) '
-                    f'to t = {self._now_ns() * 1e-9:.6f} s')
+            return (
+                f'advanced {samples} sample(s) = {samples * self._steps_per_sample} physics step(s) '
+                f'to t = {self._now_ns() * 1e-9:.6f} s'
+            )
 
         try:
             response.message = self._call(apply)

@@ -66,11 +66,11 @@ class SampleState:
     ``head_position`` is NaN on the stage rig, ``stage_position`` (pole x, y) on the G1 rig.
     """
 
-    joint_positions: np.ndarray       # of ``WhiskerSimulator.joint_names``
+    joint_positions: np.ndarray  # of ``WhiskerSimulator.joint_names``
     joint_velocities: np.ndarray
-    head_position: np.ndarray         # (3,) [m]
-    stage_position: np.ndarray        # (2,) [m]
-    in_contact: np.ndarray            # (W,) bool
+    head_position: np.ndarray  # (3,) [m]
+    stage_position: np.ndarray  # (2,) [m]
+    in_contact: np.ndarray  # (W,) bool
 
 
 @dataclass(frozen=True)
@@ -82,9 +82,9 @@ class BatchReadings:
     records every sample of a batch needs no Python per sample.
     """
 
-    base_deflection: np.ndarray       # (n, W, 2) [rad]
-    stage_position: np.ndarray        # (n, 2) [m], NaN on the G1 rig
-    in_contact: np.ndarray            # (n, W) bool
+    base_deflection: np.ndarray  # (n, W, 2) [rad]
+    stage_position: np.ndarray  # (n, 2) [m], NaN on the G1 rig
+    in_contact: np.ndarray  # (n, W) bool
 
 
 class WhiskerSimulator:
@@ -105,11 +105,21 @@ class WhiskerSimulator:
         variability_file: the variability.yaml to read a profile name from (None: the package's).
     """
 
-    def __init__(self, config: dict[str, Any] | str | Path | None = None, *, rig: str = 'g1',
-                 object_name: str | None = None, rows: int = 1, segments: int | None = None,
-                 timestep: float | None = None, seed: int = 0,
-                 variability: str | VariabilityProfile = 'ideal', robot_seed: int = 0, session_seed: int = 0,
-                 variability_file: str | Path | None = None) -> None:
+    def __init__(
+        self,
+        config: dict[str, Any] | str | Path | None = None,
+        *,
+        rig: str = 'g1',
+        object_name: str | None = None,
+        rows: int = 1,
+        segments: int | None = None,
+        timestep: float | None = None,
+        seed: int = 0,
+        variability: str | VariabilityProfile = 'ideal',
+        robot_seed: int = 0,
+        session_seed: int = 0,
+        variability_file: str | Path | None = None,
+    ) -> None:
         if config is None or isinstance(config, (str, Path)):
             config = load_robot_config(config)
         else:
@@ -120,8 +130,9 @@ class WhiskerSimulator:
         self._timestep = timestep
         self.seed = seed
         self._variability_file = variability_file
-        self.variability = Variability.create(variability, rig=rig, robot_seed=robot_seed,
-                                              session_seed=session_seed, path=variability_file)
+        self.variability = Variability.create(
+            variability, rig=rig, robot_seed=robot_seed, session_seed=session_seed, path=variability_file
+        )
         install_physics_log()
         self._warnings = WarningMonitor()
         self._build(rig, object_name, rows)
@@ -129,13 +140,22 @@ class WhiskerSimulator:
 
     # -- construction ------------------------------------------------------------------------
     def _build(self, rig: str, object_name: str | None, rows: int) -> None:
-        if self.variability.rig != rig:         # the other rig's modules, same robot and session seeds
-            self.variability = Variability.create(self.variability.profile, rig=rig,
-                                                  robot_seed=self.variability.robot.robot_seed,
-                                                  session_seed=self.variability.session.session_seed)
-        built = build_model(self.config, rig=rig, object_name=object_name, rows=rows,
-                            segments=self._segments, timestep=self._timestep,
-                            variation=self.variability.model_variation())
+        if self.variability.rig != rig:  # the other rig's modules, same robot and session seeds
+            self.variability = Variability.create(
+                self.variability.profile,
+                rig=rig,
+                robot_seed=self.variability.robot.robot_seed,
+                session_seed=self.variability.session.session_seed,
+            )
+        built = build_model(
+            self.config,
+            rig=rig,
+            object_name=object_name,
+            rows=rows,
+            segments=self._segments,
+            timestep=self._timestep,
+            variation=self.variability.model_variation(),
+        )
         model = mujoco.MjModel.from_xml_string(built.xml)
         data = mujoco.MjData(model)
         self.built: BuiltModel = built
@@ -161,10 +181,11 @@ class WhiskerSimulator:
             return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
 
         if all(w.follicle_joints is not None for w in built.whiskers):
-            self._follicle_qpos = np.array([[model.jnt_qposadr[jid(j)] for j in w.follicle_joints]
-                                            for w in built.whiskers], dtype=np.intp)
+            self._follicle_qpos = np.array(
+                [[model.jnt_qposadr[jid(j)] for j in w.follicle_joints] for w in built.whiskers], dtype=np.intp
+            )
         else:
-            self._follicle_qpos = None          # rigid follicle: the magnet never moves
+            self._follicle_qpos = None  # rigid follicle: the magnet never moves
         # step_samples hands each batch to mujoco.rollout, which starts from a reset mjData: the
         # full physics state to start from, and per step the controls, the applied forces (kept
         # as they are: tests and users push whiskers through them) and, on the G1 rig, the
@@ -194,31 +215,37 @@ class WhiskerSimulator:
             for g in w.geoms:
                 self._is_whisker_geom[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, g)] = True
         self._contact_columns = np.array(
-            [model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, w.contact_sensor)]
-             for w in built.whiskers], dtype=np.intp)
+            [
+                model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, w.contact_sensor)]
+                for w in built.whiskers
+            ],
+            dtype=np.intp,
+        )
         self._last_batch: tuple[int, np.ndarray, np.ndarray, np.ndarray | None] | None = None
         # Polyline: the element boundaries x = j h (j = 0..N); x = 0 is the follicle origin, x = (j+1) h
         # lies h/2 beyond the spring of segment j (the last one: the tip).
-        self._poly_bodies = np.array([[bid(b) for b in w.segment_bodies] for w in built.whiskers],
-                                     dtype=np.intp)
-        self._poly_offsets = np.array([[0.0] + [w.chain.element_length / 2.0] * self.segments
-                                       for w in built.whiskers])
+        self._poly_bodies = np.array([[bid(b) for b in w.segment_bodies] for w in built.whiskers], dtype=np.intp)
+        self._poly_offsets = np.array([[0.0] + [w.chain.element_length / 2.0] * self.segments for w in built.whiskers])
         if rig == 'g1':
             self._whisk_act = np.array([aid(a) for a in built.protraction_actuators], dtype=np.intp)
             self._whisk_range = tuple(rig_cfg['whisking']['angle_range'])
             # The whisking motors: the servo targets follow the commanded angle (_whisk_hold,
             # held between trajectories) at no more than their speed and acceleration.
             self._whisk_limiter: WhiskRateLimiter | None = WhiskRateLimiter(
-                len(built.whiskers), max_speed=float(rig_cfg['whisking']['max_speed']),
-                max_acceleration=float(rig_cfg['whisking']['max_acceleration']), period=self.sample_period)
+                len(built.whiskers),
+                max_speed=float(rig_cfg['whisking']['max_speed']),
+                max_acceleration=float(rig_cfg['whisking']['max_acceleration']),
+                period=self.sample_period,
+            )
             self._whisk_hold = np.zeros(len(built.whiskers))
             self._head_mocap = int(model.body_mocapid[bid(built.head_body)])
             arm = rig_cfg['arm']
             self._arm_min = np.array(arm['workspace_min'], float)
             self._arm_max = np.array(arm['workspace_max'], float)
             self._arm_speed = float(arm['max_speed'])
-            self._tracker = LimitedAccelerationTracker(rig_cfg['head']['home'],
-                                                       max_acceleration=float(arm['max_acceleration']))
+            self._tracker = LimitedAccelerationTracker(
+                rig_cfg['head']['home'], max_acceleration=float(arm['max_acceleration'])
+            )
         else:
             self._whisk_act = np.zeros(0, dtype=np.intp)
             self._whisk_limiter = None
@@ -235,19 +262,22 @@ class WhiskerSimulator:
             self._stage_hi = np.array([st['range_x'][1], st['range_y'][1]], float)
             self._stage_range = (tuple(self._stage_lo.tolist()), tuple(self._stage_hi.tolist()))
             # A setpoint may lie up to 1e-12 m outside the range (rounding of a profile's end).
-            self._stage_range_checked = (tuple(float(v) for v in self._stage_lo - 1e-12),
-                                         tuple(float(v) for v in self._stage_hi + 1e-12))
+            self._stage_range_checked = (
+                tuple(float(v) for v in self._stage_lo - 1e-12),
+                tuple(float(v) for v in self._stage_hi + 1e-12),
+            )
             self._stage_speed = float(st['max_speed'])
             self._stage_horizon = float(st['extrapolation_horizon'])
             self._pole_body = bid(built.pole_body)
-        self._stage_ff_active = False       # stage rig: a setpoint's feed-forward velocity is playing
+        self._stage_ff_active = False  # stage rig: a setpoint's feed-forward velocity is playing
         self._hall_config = rig_cfg['hall']
         self._n_whiskers = n_w
         self.hall = self._hall_model()
         self._nominal_friction = model.geom_friction.copy()
         # The follicles' stiffness as built (this robot's modules); a stage trial's creep scales it.
-        self._follicle_joints = np.array([jid(j) for w in built.whiskers for j in (w.follicle_joints or ())],
-                                         dtype=np.intp)
+        self._follicle_joints = np.array(
+            [jid(j) for w in built.whiskers for j in (w.follicle_joints or ())], dtype=np.intp
+        )
         self._nominal_follicle_stiffness = model.jnt_stiffness[self._follicle_joints].copy()
         self._arm_error = (np.zeros(3), np.zeros(3), self._tracker.position.copy() if self._tracker else None)
         self._scene_shapes = self._scene_shapes_in_bodies()
@@ -257,10 +287,14 @@ class WhiskerSimulator:
         if self.variability.is_ideal:
             return HallSensorModel.from_config(self._hall_config, seed=self.seed)
         hall = self._hall_config
-        return HallSensorModel(**self.variability.hall_parameters(hall, self._n_whiskers),
-                               noise_std=hall['noise_std'], quantisation=hall['quantisation'], rails=hall['rails'],
-                               seed=self.seed,
-                               extra_noise=self.variability.sensor_noise(self._n_whiskers, self.sample_period))
+        return HallSensorModel(
+            **self.variability.hall_parameters(hall, self._n_whiskers),
+            noise_std=hall['noise_std'],
+            quantisation=hall['quantisation'],
+            rails=hall['rails'],
+            seed=self.seed,
+            extra_noise=self.variability.sensor_noise(self._n_whiskers, self.sample_period),
+        )
 
     # -- state -------------------------------------------------------------------------------
     def reset(self, seed: int | None = None) -> None:
@@ -301,7 +335,7 @@ class WhiskerSimulator:
         steps = int(round(settle / self.timestep))
         if steps:
             mujoco.mj_step(model, data, nstep=steps)
-        self._warnings.check(0.0)              # the settling (and mj_forward) counted at time zero
+        self._warnings.check(0.0)  # the settling (and mj_forward) counted at time zero
         data.time = 0.0
         self.sample_index = 0
         self.hall.reseed(self.seed)
@@ -319,8 +353,7 @@ class WhiskerSimulator:
         nothing changes on the ideal profile."""
         self._stage_error = np.zeros(2)
         if self.variability.is_ideal:
-            return {'friction_factor': 1.0, 'latency_delta': 0.0, 'duty_cycle_phase': 0.0,
-                    'follicle_factor': 1.0}
+            return {'friction_factor': 1.0, 'latency_delta': 0.0, 'duty_cycle_phase': 0.0, 'follicle_factor': 1.0}
         factor = self.variability.friction_factor()
         self.model.geom_friction[:, 0] = self._nominal_friction[:, 0] * factor
         draws = {'friction_factor': factor, 'latency_delta': 0.0, 'duty_cycle_phase': 0.0, 'follicle_factor': 1.0}
@@ -328,8 +361,11 @@ class WhiskerSimulator:
             stage = self.variability.stage_trial()
             self._stage_error = np.asarray(stage.position_error)
             self.model.jnt_stiffness[self._follicle_joints] = self._nominal_follicle_stiffness * stage.follicle_factor
-            draws.update(latency_delta=stage.latency_delta, duty_cycle_phase=stage.duty_cycle_phase,
-                         follicle_factor=stage.follicle_factor)
+            draws.update(
+                latency_delta=stage.latency_delta,
+                duty_cycle_phase=stage.duty_cycle_phase,
+                follicle_factor=stage.follicle_factor,
+            )
         return draws
 
     def new_session(self, session_seed: int) -> None:
@@ -354,8 +390,8 @@ class WhiskerSimulator:
         varied = np.clip(mid + factor * (angles - mid), *self._whisk_range) if self.can_whisk else angles
         times = trajectory.times_ns + int(round(shift * 1e9))
         return WhiskTrajectory(trajectory.whisker_indices, times, varied)
-    def set_scene(self, rig: str | None = None, object_name: str | None = None,
-                  rows: int | None = None) -> None:
+
+    def set_scene(self, rig: str | None = None, object_name: str | None = None, rows: int | None = None) -> None:
         """Rebuild the model with another rig, object or row count (unchanged where None) and reset.
 
         Changing the rig without naming an object selects that rig's default object.
@@ -417,9 +453,14 @@ class WhiskerSimulator:
         """Advance one sample period; return the Hall volts (W, 2)."""
         return self.step_samples(1)[0]
 
-    def step_samples(self, n: int, *, whisk_angles: np.ndarray | None = None,
-                     stage_setpoints: Sequence[Sequence[float]] | None = None,
-                     before_stepping: Callable[[], None] | None = None) -> np.ndarray:
+    def step_samples(
+        self,
+        n: int,
+        *,
+        whisk_angles: np.ndarray | None = None,
+        stage_setpoints: Sequence[Sequence[float]] | None = None,
+        before_stepping: Callable[[], None] | None = None,
+    ) -> np.ndarray:
         """Advance ``n`` sample periods; return Hall volts of shape (n, W, 2).
 
         ``whisk_angles`` (optional, shape (n,) or (n, W)) commands the protraction angle of
@@ -454,8 +495,7 @@ class WhiskerSimulator:
         if whisk_angles is not None:
             if not self.can_whisk:
                 raise ValueError(f'the {self.rig} rig has no whisking actuators')
-            angles = np.broadcast_to(np.asarray(whisk_angles, dtype=float).reshape(n, -1),
-                                     (n, self._n_whiskers))
+            angles = np.broadcast_to(np.asarray(whisk_angles, dtype=float).reshape(n, -1), (n, self._n_whiskers))
             if not np.all(np.isfinite(angles)):
                 raise ValueError('whisk_angles must be finite')
             commanded = np.clip(angles, *self._whisk_range)
@@ -489,28 +529,37 @@ class WhiskerSimulator:
         nstep = n * substeps
         control, states, sensordata = self._batch_buffers(nstep)
         mujoco.mj_getState(model, data, self._control_now, self._control_spec)
-        steps = control[0]                                   # (nstep, ncontrol)
+        steps = control[0]  # (nstep, ncontrol)
         steps[:] = self._control_now
         if ctrl_rows is not None:
-            ctrl = steps[:, self._ctrl_in_control:self._ctrl_in_control + model.nu]
+            ctrl = steps[:, self._ctrl_in_control : self._ctrl_in_control + model.nu]
             ctrl[:, ctrl_columns] = np.repeat(ctrl_rows, substeps, axis=0)
         if mocap_rows is not None:
             column = self._mocap_in_control + 3 * self._head_mocap
-            steps[:, column:column + 3] = np.repeat(mocap_rows, substeps, axis=0)
+            steps[:, column : column + 3] = np.repeat(mocap_rows, substeps, axis=0)
         mujoco.mj_getState(model, data, self._state_now[0], mujoco.mjtState.mjSTATE_FULLPHYSICS)
-        self._warmstart_now[0] = data.qacc_warmstart        # a copy: the rollout resets data first
+        self._warmstart_now[0] = data.qacc_warmstart  # a copy: the rollout resets data first
         if before_stepping is not None:
             before_stepping()
-        self._rollout.rollout([model], [data], self._state_now, control, control_spec=self._control_spec,
-                              nstep=nstep, initial_warmstart=self._warmstart_now, state=states,
-                              sensordata=sensordata, skip_checks=True)
+        self._rollout.rollout(
+            [model],
+            [data],
+            self._state_now,
+            control,
+            control_spec=self._control_spec,
+            nstep=nstep,
+            initial_warmstart=self._warmstart_now,
+            state=states,
+            sensordata=sensordata,
+            skip_checks=True,
+        )
         self.sample_index += n
         self._warnings.check(self.time)
         self._last_batch = (n, states, sensordata, head_rows)
         if self._follicle_qpos is None:
             return self.hall(np.zeros((n, self._n_whiskers, 2)))
         # The state after each sample's last substep; data holds the state after the batch.
-        return self.hall(states[0, substeps - 1::substeps][:, self._qpos_in_state + self._follicle_qpos])
+        return self.hall(states[0, substeps - 1 :: substeps][:, self._qpos_in_state + self._follicle_qpos])
 
     def _arm_error_rows(self, head_rows: np.ndarray) -> np.ndarray:
         """The arm's repeatability error along a move: from the last move's error at the start to
@@ -527,12 +576,14 @@ class WhiskerSimulator:
         """The rollout's control input and state and sensor outputs for ``nstep`` physics steps."""
         buffers = self._rollout_buffers.get(nstep)
         if buffers is None:
-            if len(self._rollout_buffers) >= 8:          # only a few batch lengths recur
+            if len(self._rollout_buffers) >= 8:  # only a few batch lengths recur
                 self._rollout_buffers.clear()
             model = self.model
-            buffers = (np.empty((1, nstep, self._control_now.size)),
-                       np.empty((1, nstep, self._state_now.shape[1])),
-                       np.empty((1, nstep, model.nsensordata)))
+            buffers = (
+                np.empty((1, nstep, self._control_now.size)),
+                np.empty((1, nstep, self._state_now.shape[1])),
+                np.empty((1, nstep, model.nsensordata)),
+            )
             self._rollout_buffers[nstep] = buffers
         return buffers
 
@@ -545,8 +596,9 @@ class WhiskerSimulator:
             self._stage_ff_active = False
         return rows
 
-    def _stage_rows(self, start: int, n: int, position: np.ndarray, velocity: np.ndarray,
-                    set_time: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _stage_rows(
+        self, start: int, n: int, position: np.ndarray, velocity: np.ndarray, set_time: float | np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Stage controls (n, 4) of ``n`` samples from ``start`` samples ahead on, playing the
         setpoint(s) ``position``, ``velocity`` ((2,), or (n, 2) one per sample) given at
         ``set_time`` (or (n,)), and whether each sample is past the extrapolation horizon.
@@ -574,21 +626,22 @@ class WhiskerSimulator:
         starts = [int(sp[0]) for sp in setpoints]
         if starts[0] < 0 or starts[-1] >= n or any(b <= a for a, b in zip(starts, starts[1:])):
             raise ValueError(f'stage_setpoints: sample offsets must increase within 0..{n - 1}, got {starts}')
-        commands = np.array([self._stage_command(*sp[1:5]) for sp in setpoints])   # all checked first
+        commands = np.array([self._stage_command(*sp[1:5]) for sp in setpoints])  # all checked first
         rows = np.empty((n, 4))
         first = starts[0]
         if first:
-            rows[:first] = self._stage_setpoint_rows(first) if self._stage_ff_active \
-                else self.data.ctrl[self._stage_ctrl]
+            rows[:first] = (
+                self._stage_setpoint_rows(first) if self._stage_ff_active else self.data.ctrl[self._stage_ctrl]
+            )
         counts = np.diff(starts + [n])
-        commanded = np.repeat(commands, counts, axis=0)                 # (x, y, vx, vy) of each sample's setpoint
+        commanded = np.repeat(commands, counts, axis=0)  # (x, y, vx, vy) of each sample's setpoint
         position, velocity = commanded[:, :2], commanded[:, 2:]
         set_time = np.repeat(np.array([self.time_after(k) for k in starts]), counts)
         played, expired = self._stage_rows(first, n - first, position, velocity, set_time)
         moving = np.any(velocity != 0.0, axis=1)[:, None]
         rows[first:] = np.where(moving, played, commanded)
         self._command_stage(commands[-1, :2].copy(), commands[-1, 2:].copy(), self.time_after(starts[-1]))
-        if expired[starts[-1] - first:].any():
+        if expired[starts[-1] - first :].any():
             self._stage_ff_active = False
         return rows
 
@@ -621,10 +674,11 @@ class WhiskerSimulator:
         if target.shape != (3,) or not np.all(np.isfinite(target)):
             raise ValueError(f'arm target must be 3 finite numbers, got {target_xyz!r}')
         if np.any(target < self._arm_min) or np.any(target > self._arm_max):
-            raise ValueError(f'arm target {target.tolist()} outside the workspace '
-                             f'{self._arm_min.tolist()} .. {self._arm_max.tolist()}')
-        if not (isinstance(max_speed, (int, float, np.floating)) and math.isfinite(max_speed)
-                and max_speed > 0):
+            raise ValueError(
+                f'arm target {target.tolist()} outside the workspace '
+                f'{self._arm_min.tolist()} .. {self._arm_max.tolist()}'
+            )
+        if not (isinstance(max_speed, (int, float, np.floating)) and math.isfinite(max_speed) and max_speed > 0):
             raise ValueError(f'arm max_speed must be a positive number, got {max_speed!r}')
         if not self.variability.is_ideal:
             previous = self._arm_error_rows(self._tracker.position[None])[0]
@@ -656,13 +710,14 @@ class WhiskerSimulator:
             raise ValueError(f'stage setpoint must be finite, got {[fx, fy, fvx, fvy]}')
         (lo_x, lo_y), (hi_x, hi_y) = self._stage_range_checked
         if fx < lo_x or fy < lo_y or fx > hi_x or fy > hi_y:
-            raise ValueError(f'stage setpoint {[fx, fy]} outside the range '
-                             f'{self._stage_lo.tolist()} .. {self._stage_hi.tolist()}')
+            raise ValueError(
+                f'stage setpoint {[fx, fy]} outside the range {self._stage_lo.tolist()} .. {self._stage_hi.tolist()}'
+            )
         top = self._stage_speed * (1.0 + 1e-6)
         if abs(fvx) > top or abs(fvy) > top:
             raise ValueError(f'stage velocity {[fvx, fvy]} exceeds max_speed {self._stage_speed}')
         ex, ey = self._stage_error.tolist()
-        if ex or ey:                             # this trial's repeatability error
+        if ex or ey:  # this trial's repeatability error
             (lo_x, lo_y), (hi_x, hi_y) = self._stage_range
             fx, fy = min(max(fx + ex, lo_x), hi_x), min(max(fy + ey, lo_y), hi_y)
         return fx, fy, fvx, fvy
@@ -724,9 +779,13 @@ class WhiskerSimulator:
 
     def state(self) -> SampleState:
         """The current state (after the last sample stepped)."""
-        return SampleState(joint_positions=self.joint_positions(), joint_velocities=self.joint_velocities(),
-                           head_position=self.head_position, stage_position=self.stage_position,
-                           in_contact=self.in_contact())
+        return SampleState(
+            joint_positions=self.joint_positions(),
+            joint_velocities=self.joint_velocities(),
+            head_position=self.head_position,
+            stage_position=self.stage_position,
+            in_contact=self.in_contact(),
+        )
 
     def sample_state(self, k: int) -> SampleState:
         """The state after the first ``k`` samples of the last ``step_samples`` batch (1 <= k <= n).
@@ -742,16 +801,20 @@ class WhiskerSimulator:
             raise ValueError(f'sample_state: k must lie in 1..{n} (the last batch), got {k}')
         step = k * self._substeps - 1
         nq, nv = self.model.nq, self.model.nv
-        qpos = states[0, step, self._qpos_in_state:self._qpos_in_state + nq]      # state: time, qpos, qvel, ...
-        qvel = states[0, step, self._qpos_in_state + nq:self._qpos_in_state + nq + nv]
+        qpos = states[0, step, self._qpos_in_state : self._qpos_in_state + nq]  # state: time, qpos, qvel, ...
+        qvel = states[0, step, self._qpos_in_state + nq : self._qpos_in_state + nq + nv]
         if self.rig == 'g1':
             head = mocap_rows[k - 1].copy() if mocap_rows is not None else self.head_position
             stage = np.full(2, math.nan)
         else:
             head, stage = _NAN3.copy(), qpos[self._stage_qpos] - self._stage_error
-        return SampleState(joint_positions=qpos[self._joint_qpos].copy(),
-                           joint_velocities=qvel[self._joint_qvel].copy(), head_position=head, stage_position=stage,
-                           in_contact=self._touching(sensordata[0, step]))
+        return SampleState(
+            joint_positions=qpos[self._joint_qpos].copy(),
+            joint_velocities=qvel[self._joint_qvel].copy(),
+            head_position=head,
+            stage_position=stage,
+            in_contact=self._touching(sensordata[0, step]),
+        )
 
     def batch_readings(self) -> BatchReadings:
         """The base deflection, stage position and contacts after every sample of the last
@@ -759,7 +822,7 @@ class WhiskerSimulator:
         if self._last_batch is None:
             raise ValueError('batch_readings needs a step_samples batch of at least one sample first')
         n, states, sensordata, _ = self._last_batch
-        last = slice(self._substeps - 1, None, self._substeps)     # each sample's last physics step
+        last = slice(self._substeps - 1, None, self._substeps)  # each sample's last physics step
         rows = states[0, last]
         if self._follicle_qpos is None:
             deflection = np.zeros((n, self._n_whiskers, 2))
@@ -778,10 +841,16 @@ class WhiskerSimulator:
         if state is None:
             state = self.state()
         obj = self.built.object
-        truth: dict[str, Any] = dict(rig=self.rig, object_name=obj.name, object_index=obj.index,
-                                     object_diameter=obj.diameter, head_in_object=_NAN3.copy(),
-                                     pole_position=_NAN3.copy(), pole_radial_distance=math.nan,
-                                     in_contact=state.in_contact)
+        truth: dict[str, Any] = dict(
+            rig=self.rig,
+            object_name=obj.name,
+            object_index=obj.index,
+            object_diameter=obj.diameter,
+            head_in_object=_NAN3.copy(),
+            pole_position=_NAN3.copy(),
+            pole_radial_distance=math.nan,
+            in_contact=state.in_contact,
+        )
         if self.rig == 'g1':
             truth['head_in_object'] = state.head_position - obj.origin
         else:
@@ -802,8 +871,8 @@ class WhiskerSimulator:
     def whisker_polylines(self) -> list[np.ndarray]:
         """World points of each whisker at the element boundaries x = j L / N, j = 0..N: (N+1, 3)."""
         xpos, xmat = self.data.xpos, self.data.xmat
-        bodies = self._poly_bodies                              # (W, N+1)
-        axis = xmat[bodies].reshape(*bodies.shape, 3, 3)[..., :, 2]   # local z in world
+        bodies = self._poly_bodies  # (W, N+1)
+        axis = xmat[bodies].reshape(*bodies.shape, 3, 3)[..., :, 2]  # local z in world
         points = xpos[bodies] + axis * self._poly_offsets[:, :, None]
         return list(points)
 
@@ -815,9 +884,15 @@ class WhiskerSimulator:
         for name, body, shape, size, local_pos, local_q in self._scene_shapes:
             out_q = np.zeros(4)
             mujoco.mju_mulQuat(out_q, self.data.xquat[body], local_q)
-            markers.append(dict(name=name, shape=shape,
-                                position=self.data.xpos[body] + self.data.xmat[body].reshape(3, 3) @ local_pos,
-                                orientation=out_q, size=size.copy()))
+            markers.append(
+                dict(
+                    name=name,
+                    shape=shape,
+                    position=self.data.xpos[body] + self.data.xmat[body].reshape(3, 3) @ local_pos,
+                    orientation=out_q,
+                    size=size.copy(),
+                )
+            )
         return markers
 
     def _scene_shapes_in_bodies(self) -> list[tuple[str, int, str, np.ndarray, np.ndarray, np.ndarray]]:
@@ -825,14 +900,29 @@ class WhiskerSimulator:
         shapes = []
         for s in self.built.scene_shapes:
             body = 0 if s['body'] == 'world' else mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, s['body'])
-            if s['shape'] == 'cone':           # head: its enveloping cylinder
+            if s['shape'] == 'cone':  # head: its enveloping cylinder
                 rb, rt, height = s['size']
-                shapes.append((s['name'], body, 'cylinder', np.array([2 * max(rb, rt), 2 * max(rb, rt), height]),
-                               np.array([0.0, 0.0, height / 2.0]), np.array([1.0, 0.0, 0.0, 0.0])))
+                shapes.append(
+                    (
+                        s['name'],
+                        body,
+                        'cylinder',
+                        np.array([2 * max(rb, rt), 2 * max(rb, rt), height]),
+                        np.array([0.0, 0.0, height / 2.0]),
+                        np.array([1.0, 0.0, 0.0, 0.0]),
+                    )
+                )
             else:
-                shapes.append((s['name'], body, s['shape'], np.array(s['size'], float),
-                               np.asarray(s.get('pos', [0.0, 0.0, 0.0]), float),
-                               _quat_z_to(np.asarray(s.get('axis', [0.0, 0.0, 1.0]), float))))
+                shapes.append(
+                    (
+                        s['name'],
+                        body,
+                        s['shape'],
+                        np.array(s['size'], float),
+                        np.asarray(s.get('pos', [0.0, 0.0, 0.0]), float),
+                        _quat_z_to(np.asarray(s.get('axis', [0.0, 0.0, 1.0]), float)),
+                    )
+                )
         return shapes
 
 

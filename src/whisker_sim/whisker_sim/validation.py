@@ -23,19 +23,34 @@ from whisker_sim.model_builder import beam_spec
 from whisker_sim.simulator import WhiskerSimulator
 
 
-def clamped_whisker(config: dict[str, Any], *, length: float | None = None, base_radius: float | None = None,
-                    tip_radius: float | None = None, rigid_follicle: bool = True,
-                    damping_ratio: float | None = None, segments: int | None = None,
-                    seed: int = 0) -> WhiskerSimulator:
+def clamped_whisker(
+    config: dict[str, Any],
+    *,
+    length: float | None = None,
+    base_radius: float | None = None,
+    tip_radius: float | None = None,
+    rigid_follicle: bool = True,
+    damping_ratio: float | None = None,
+    segments: int | None = None,
+    seed: int = 0,
+) -> WhiskerSimulator:
     """A stage-rig simulator with one whisker, no pole and no gravity, variant by overrides."""
-    overrides: dict[str, Any] = {'simulation.gravity': [0.0, 0.0, 0.0], 'simulation.settle_time': 0.0,
-                                 'stage_rig.follicle.rigid': rigid_follicle}
-    for key, value in (('length', length), ('base_radius', base_radius), ('tip_radius', tip_radius),
-                       ('damping_ratio', damping_ratio)):
+    overrides: dict[str, Any] = {
+        'simulation.gravity': [0.0, 0.0, 0.0],
+        'simulation.settle_time': 0.0,
+        'stage_rig.follicle.rigid': rigid_follicle,
+    }
+    for key, value in (
+        ('length', length),
+        ('base_radius', base_radius),
+        ('tip_radius', tip_radius),
+        ('damping_ratio', damping_ratio),
+    ):
         if value is not None:
             overrides[f'stage_rig.whisker.{key}'] = value
-    return WhiskerSimulator(with_overrides(config, overrides), rig='stage', object_name='none',
-                            segments=segments, seed=seed)
+    return WhiskerSimulator(
+        with_overrides(config, overrides), rig='stage', object_name='none', segments=segments, seed=seed
+    )
 
 
 def spec_of(sim: WhiskerSimulator) -> BeamSpec:
@@ -59,8 +74,9 @@ def set_tip_force(sim: WhiskerSimulator, force: np.ndarray, whisker: int = 0) ->
     sim.data.xfrc_applied[body, 3:] = np.cross(arm, force)
 
 
-def static_response(sim: WhiskerSimulator, force: np.ndarray, *, duration: float = 1.0,
-                    refresh: int = 50) -> tuple[np.ndarray, np.ndarray]:
+def static_response(
+    sim: WhiskerSimulator, force: np.ndarray, *, duration: float = 1.0, refresh: int = 50
+) -> tuple[np.ndarray, np.ndarray]:
     """Tip displacement (3,) [m] and base deflection (2,) [rad] at rest under a tip force.
 
     The moment arm of the force is refreshed every ``refresh`` samples as the tip moves.
@@ -86,42 +102,51 @@ def free_vibration(sim: WhiskerSimulator, force: np.ndarray, *, preload: float, 
     return out
 
 
-def frequency_and_damping(signal: np.ndarray, dt: float, *, skip_cycles: int = 1,
-                          cycles: int = 6) -> tuple[float, float]:
+def frequency_and_damping(
+    signal: np.ndarray, dt: float, *, skip_cycles: int = 1, cycles: int = 6
+) -> tuple[float, float]:
     """Damped frequency [Hz] (mean period between upward zero crossings) and damping ratio
     (logarithmic decrement of successive positive peaks) of a decaying oscillation."""
     s = np.asarray(signal, dtype=float)
     up = np.nonzero((s[:-1] < 0.0) & (s[1:] >= 0.0))[0]
     if up.size < skip_cycles + cycles + 2:
         raise ValueError(f'only {up.size} oscillation cycles in the signal')
-    crossings = up + (-s[up]) / (s[up + 1] - s[up])           # linear interpolation
-    crossings = crossings[skip_cycles:skip_cycles + cycles + 1]
+    crossings = up + (-s[up]) / (s[up + 1] - s[up])  # linear interpolation
+    crossings = crossings[skip_cycles : skip_cycles + cycles + 1]
     period = float(np.mean(np.diff(crossings))) * dt
     peaks = []
     for a, b in zip(crossings[:-1], crossings[1:]):
-        segment = s[int(a) + 1:int(b) + 1]
+        segment = s[int(a) + 1 : int(b) + 1]
         k = int(np.argmax(segment))
-        if 0 < k < segment.size - 1:                           # parabolic peak refinement
-            y0, y1, y2 = segment[k - 1:k + 2]
+        if 0 < k < segment.size - 1:  # parabolic peak refinement
+            y0, y1, y2 = segment[k - 1 : k + 2]
             peaks.append(y1 - 0.125 * (y2 - y0) ** 2 / (y2 - 2 * y1 + y0))
         else:
             peaks.append(segment[k])
     decrement = math.log(peaks[0] / peaks[-1]) / (len(peaks) - 1)
-    zeta = decrement / math.sqrt(4.0 * math.pi ** 2 + decrement ** 2)
+    zeta = decrement / math.sqrt(4.0 * math.pi**2 + decrement**2)
     return 1.0 / period, zeta
 
 
 # --------------------------------------------------------------------------- contact experiments
-def raised_cosine_whisk(samples: int, sample_period: float, *, frequency: float = 2.0, amplitude: float = 0.5,
-                        setpoint: float = 0.0) -> np.ndarray:
+def raised_cosine_whisk(
+    samples: int, sample_period: float, *, frequency: float = 2.0, amplitude: float = 0.5, setpoint: float = 0.0
+) -> np.ndarray:
     """Raised-cosine whisk angles [rad] from the retracted angle: ``setpoint - A/2 cos(2 pi f t)``."""
     t = np.arange(samples) * sample_period
     return setpoint - 0.5 * amplitude * np.cos(2.0 * np.pi * frequency * t)
 
 
-def g1_whisk_at(sim: WhiskerSimulator, offset: Any, *, seconds: float = 1.0, frequency: float = 2.0,
-                amplitude: float = 0.5, setpoint: float = 0.0,
-                approach: float = 0.6) -> tuple[np.ndarray, np.ndarray]:
+def g1_whisk_at(
+    sim: WhiskerSimulator,
+    offset: Any,
+    *,
+    seconds: float = 1.0,
+    frequency: float = 2.0,
+    amplitude: float = 0.5,
+    setpoint: float = 0.0,
+    approach: float = 0.6,
+) -> tuple[np.ndarray, np.ndarray]:
     """Whisk the G1 head at ``home + offset`` [m]: Hall volts (n, W, 2) and contact flags (n, W).
 
     The simulator is reset; the head moves to the position (``approach`` s, whiskers held
@@ -129,17 +154,17 @@ def g1_whisk_at(sim: WhiskerSimulator, offset: Any, *, seconds: float = 1.0, fre
     """
     sim.reset()
     home = np.asarray(sim.config['g1_rig']['head']['home'], dtype=float)
-    sim.set_arm_target((home + np.asarray(offset, dtype=float)).tolist(),
-                       float(sim.config['g1_rig']['arm']['max_speed']))
+    sim.set_arm_target(
+        (home + np.asarray(offset, dtype=float)).tolist(), float(sim.config['g1_rig']['arm']['max_speed'])
+    )
     hold = int(round(approach / sim.sample_period))
     sim.step_samples(hold, whisk_angles=np.full(hold, setpoint - 0.5 * amplitude))
     n = int(round(seconds / sim.sample_period))
-    angles = raised_cosine_whisk(n, sim.sample_period, frequency=frequency, amplitude=amplitude,
-                                 setpoint=setpoint)
+    angles = raised_cosine_whisk(n, sim.sample_period, frequency=frequency, amplitude=amplitude, setpoint=setpoint)
     volts = np.empty((n, len(sim.whisker_names), 2))
     touching = np.empty((n, len(sim.whisker_names)), dtype=bool)
     for i in range(n):
-        volts[i] = sim.step_samples(1, whisk_angles=angles[i:i + 1])[0]
+        volts[i] = sim.step_samples(1, whisk_angles=angles[i : i + 1])[0]
         touching[i] = sim.in_contact()
     return volts, touching
 
@@ -151,8 +176,9 @@ def moving_average(signal: np.ndarray, window: int) -> np.ndarray:
     return np.convolve(padded, np.ones(window) / window, mode='valid')
 
 
-def contact_smoothness(volts: np.ndarray, touching: np.ndarray, *, resting: float,
-                       window: int = 5) -> tuple[float, float]:
+def contact_smoothness(
+    volts: np.ndarray, touching: np.ndarray, *, resting: float, window: int = 5
+) -> tuple[float, float]:
     """(bump, chatter) of one Hall axis during contact [V].
 
     ``bump``: the largest excursion of the ``window``-sample moving average from ``resting``
@@ -168,10 +194,19 @@ def contact_smoothness(volts: np.ndarray, touching: np.ndarray, *, resting: floa
     return bump, chatter
 
 
-def stage_push_and_retract(sim: WhiskerSimulator, *, radial_distance: float, speed: float, direction: int = 1,
-                           latency: float = 0.3, threshold: float = 0.05, retract_distance: float = 0.03,
-                           start_gap: float = 0.01, duration: float = 1.5,
-                           settle: float = 0.3) -> dict[str, Any]:
+def stage_push_and_retract(
+    sim: WhiskerSimulator,
+    *,
+    radial_distance: float,
+    speed: float,
+    direction: int = 1,
+    latency: float = 0.3,
+    threshold: float = 0.05,
+    retract_distance: float = 0.03,
+    start_gap: float = 0.01,
+    duration: float = 1.5,
+    settle: float = 0.3,
+) -> dict[str, Any]:
     """Evans et al. (2010) minimal impingement on the stage rig, ROS-free and controller-free.
 
     The pole starts ``start_gap`` (surface to shaft) beside the resting whisker at
@@ -198,13 +233,21 @@ def stage_push_and_retract(sim: WhiskerSimulator, *, radial_distance: float, spe
     rest = sim.step_samples(50).mean(axis=0)[0]
     dt = sim.sample_period
     n = int(round(duration / dt))
-    out = dict(hall=np.empty((n, 2)), deflection=np.empty((n, 2)), touching=np.zeros(n, dtype=bool),
-               pole_x=np.empty(n), onset=-1, reversal=-1, slipped=False, max_penetration=0.0)
+    out = dict(
+        hall=np.empty((n, 2)),
+        deflection=np.empty((n, 2)),
+        touching=np.zeros(n, dtype=bool),
+        pole_x=np.empty(n),
+        onset=-1,
+        reversal=-1,
+        slipped=False,
+        max_penetration=0.0,
+    )
     v, target_v, goal = 0.0, direction * speed, None
     for k in range(n):
         if goal is not None and out['reversal'] < 0 and k * dt >= out['onset'] * dt + latency:
             out['reversal'] = k
-        if out['reversal'] >= 0:                     # back to the retraction goal, top speed
+        if out['reversal'] >= 0:  # back to the retraction goal, top speed
             remaining = goal - x
             target_v = math.copysign(min(top, math.sqrt(2.0 * accel * abs(remaining))), remaining)
         v += float(np.clip(target_v - v, -accel * dt, accel * dt))
@@ -214,14 +257,14 @@ def stage_push_and_retract(sim: WhiskerSimulator, *, radial_distance: float, spe
         out['hall'][k], out['deflection'][k] = volts, sim.base_deflection()[0]
         out['touching'][k], out['pole_x'][k] = bool(sim.in_contact()[0]), x
         if sim.data.ncon:
-            deepest = float(-sim.data.contact.dist[:sim.data.ncon].min())
+            deepest = float(-sim.data.contact.dist[: sim.data.ncon].min())
             out['max_penetration'] = max(out['max_penetration'], deepest)
         if goal is None and np.hypot(*(volts - rest)) >= threshold:
             out['onset'], goal = k, x - direction * retract_distance
     if out['onset'] >= 0:
-        back = np.nonzero(np.diff(out['pole_x'][out['onset']:]) * direction < 0.0)[0]
+        back = np.nonzero(np.diff(out['pole_x'][out['onset'] :]) * direction < 0.0)[0]
         end = out['onset'] + int(back[0]) + 1 if back.size else n
-        lost = ~out['touching'][out['onset']:end]
+        lost = ~out['touching'][out['onset'] : end]
         run = 0
         for value in lost:
             run = run + 1 if value else 0

@@ -44,18 +44,34 @@ _STREAMS = {'robot': 11, 'session': 12, 'trial': 13, 'noise': 14, 'whisk': 15, '
 # The schema: every magnitude per level, with the unit the code applies it in.
 MAGNITUDES: dict[str, dict[str, str]] = {
     'robot': {
-        'whisker_length': 'relative', 'whisker_diameter': 'relative', 'youngs_modulus': 'relative',
-        'rest_curvature': '1/m', 'follicle_stiffness': 'relative', 'hall_gain': 'relative',
-        'hall_offset': 'V', 'hall_coupling': '1', 'magnet_misalignment': 'rad',
+        'whisker_length': 'relative',
+        'whisker_diameter': 'relative',
+        'youngs_modulus': 'relative',
+        'rest_curvature': '1/m',
+        'follicle_stiffness': 'relative',
+        'hall_gain': 'relative',
+        'hall_offset': 'V',
+        'hall_coupling': '1',
+        'magnet_misalignment': 'rad',
     },
     'session': {
-        'hall_gain_drift': 'relative', 'hall_offset_drift': 'V', 'hall_offset_walk': 'V/sqrt(s)',
-        'object_position': 'm', 'object_height': 'm', 'object_yaw': 'rad', 'head_mounting': 'm',
+        'hall_gain_drift': 'relative',
+        'hall_offset_drift': 'V',
+        'hall_offset_walk': 'V/sqrt(s)',
+        'object_position': 'm',
+        'object_height': 'm',
+        'object_yaw': 'rad',
+        'head_mounting': 'm',
     },
     'trial': {
-        'whisk_amplitude': 'relative', 'whisk_phase': 's', 'arm_repeatability': 'm',
-        'stage_repeatability': 'm', 'stage_latency': 's', 'stage_duty_cycle_phase': 'duty cycles',
-        'stage_follicle_creep': 'relative', 'friction': 'relative',
+        'whisk_amplitude': 'relative',
+        'whisk_phase': 's',
+        'arm_repeatability': 'm',
+        'stage_repeatability': 'm',
+        'stage_latency': 's',
+        'stage_duty_cycle_phase': 'duty cycles',
+        'stage_follicle_creep': 'relative',
+        'friction': 'relative',
     },
     'noise': {'pink': 'V'},
 }
@@ -98,9 +114,13 @@ class VariabilityProfile:
         return all(m.value == 0.0 for level in self.magnitudes.values() for m in level.values())
 
     def to_dict(self) -> dict[str, Any]:
-        return {'name': self.name, 'source': self.source, 'calibration': dict(self.calibration),
-                'pink_band': list(self.pink_band),
-                'magnitudes': {lv: {k: asdict(m) for k, m in ms.items()} for lv, ms in self.magnitudes.items()}}
+        return {
+            'name': self.name,
+            'source': self.source,
+            'calibration': dict(self.calibration),
+            'pink_band': list(self.pink_band),
+            'magnitudes': {lv: {k: asdict(m) for k, m in ms.items()} for lv, ms in self.magnitudes.items()},
+        }
 
 
 def default_variability_path() -> Path:
@@ -133,8 +153,9 @@ def parse_profile(name: str, body: Any, *, source: str = '<profile>', pink_band:
         raise VariabilityError(f'{where}: must be a mapping with sections {list(LEVELS) + ["calibration"]}')
     unknown = set(body) - set(LEVELS) - {'calibration'}
     if unknown:
-        raise VariabilityError(f'{where}: unknown section(s) {sorted(unknown)}; '
-                               f'allowed: {list(LEVELS)} and calibration')
+        raise VariabilityError(
+            f'{where}: unknown section(s) {sorted(unknown)}; allowed: {list(LEVELS)} and calibration'
+        )
     magnitudes: dict[str, dict[str, Magnitude]] = {}
     for level, schema in MAGNITUDES.items():
         section = body.get(level)
@@ -159,11 +180,16 @@ def parse_profile(name: str, body: Any, *, source: str = '<profile>', pink_band:
             raise VariabilityError(f'{where}.calibration.{rig}.scale: must be a finite number >= 0, got {scale!r}')
         scales[rig] = float(scale)
     band = (0.05, 500.0) if pink_band is None else pink_band
-    if (not isinstance(band, (list, tuple)) or len(band) != 2 or not all(_finite(b) for b in band)
-            or not 0 < band[0] < band[1]):
+    if (
+        not isinstance(band, (list, tuple))
+        or len(band) != 2
+        or not all(_finite(b) for b in band)
+        or not 0 < band[0] < band[1]
+    ):
         raise VariabilityError(f'{source}: pink_band: must be [low, high] in Hz with 0 < low < high, got {band!r}')
-    return VariabilityProfile(name=name, magnitudes=magnitudes, calibration=scales,
-                              pink_band=(float(band[0]), float(band[1])), source=source)
+    return VariabilityProfile(
+        name=name, magnitudes=magnitudes, calibration=scales, pink_band=(float(band[0]), float(band[1])), source=source
+    )
 
 
 def _read(path: str | Path | None) -> tuple[str, dict[str, Any]]:
@@ -214,12 +240,12 @@ class WhiskerDraw:
     length_factor: float = 1.0
     diameter_factor: float = 1.0
     youngs_factor: float = 1.0
-    rest_curvature: float = 0.0                 # [1/m], in the whisker's x-z plane
+    rest_curvature: float = 0.0  # [1/m], in the whisker's x-z plane
     follicle_factor: float = 1.0
     hall_gain_factor: tuple[float, float] = (1.0, 1.0)
-    hall_offset: tuple[float, float] = (0.0, 0.0)         # [V] added to the nominal offset
-    hall_coupling: tuple[float, float] = (0.0, 0.0)       # added to the off-diagonals (xy, yx)
-    magnet_angle: float = 0.0                   # [rad] rotation of the magnet about the shaft
+    hall_offset: tuple[float, float] = (0.0, 0.0)  # [V] added to the nominal offset
+    hall_coupling: tuple[float, float] = (0.0, 0.0)  # added to the off-diagonals (xy, yx)
+    magnet_angle: float = 0.0  # [rad] rotation of the magnet about the shaft
 
 
 @dataclass(frozen=True)
@@ -238,16 +264,19 @@ class RobotInstance:
         for i in range(MAX_WHISKERS[rig]):
             g = _rng(robot_seed, 'robot', rig, i)
             z = g.standard_normal(11)
-            whiskers.append(WhiskerDraw(
-                length_factor=1.0 + v['whisker_length'] * z[0],
-                diameter_factor=1.0 + v['whisker_diameter'] * z[1],
-                youngs_factor=1.0 + v['youngs_modulus'] * z[2],
-                rest_curvature=v['rest_curvature'] * z[3],
-                follicle_factor=1.0 + v['follicle_stiffness'] * z[4],
-                hall_gain_factor=(1.0 + v['hall_gain'] * z[5], 1.0 + v['hall_gain'] * z[6]),
-                hall_offset=(v['hall_offset'] * z[7], v['hall_offset'] * z[8]),
-                hall_coupling=(v['hall_coupling'] * z[9], v['hall_coupling'] * z[10]),
-                magnet_angle=v['magnet_misalignment'] * g.standard_normal()))
+            whiskers.append(
+                WhiskerDraw(
+                    length_factor=1.0 + v['whisker_length'] * z[0],
+                    diameter_factor=1.0 + v['whisker_diameter'] * z[1],
+                    youngs_factor=1.0 + v['youngs_modulus'] * z[2],
+                    rest_curvature=v['rest_curvature'] * z[3],
+                    follicle_factor=1.0 + v['follicle_stiffness'] * z[4],
+                    hall_gain_factor=(1.0 + v['hall_gain'] * z[5], 1.0 + v['hall_gain'] * z[6]),
+                    hall_offset=(v['hall_offset'] * z[7], v['hall_offset'] * z[8]),
+                    hall_coupling=(v['hall_coupling'] * z[9], v['hall_coupling'] * z[10]),
+                    magnet_angle=v['magnet_misalignment'] * g.standard_normal(),
+                )
+            )
         return cls(rig=rig, robot_seed=int(robot_seed), whiskers=tuple(whiskers))
 
 
@@ -258,11 +287,11 @@ class SessionDraw:
 
     rig: str
     session_seed: int
-    hall_gain_factor: tuple[tuple[float, float], ...]     # per whisker (x, y)
-    hall_offset: tuple[tuple[float, float], ...]          # [V] per whisker (x, y)
-    object_offset: tuple[float, float, float]             # [m] placement error (x, y, height)
-    object_yaw: float                                     # [rad] about the vertical
-    mounting_offset: tuple[float, float, float]           # [m] head (G1) / follicle case (stage)
+    hall_gain_factor: tuple[tuple[float, float], ...]  # per whisker (x, y)
+    hall_offset: tuple[tuple[float, float], ...]  # [V] per whisker (x, y)
+    object_offset: tuple[float, float, float]  # [m] placement error (x, y, height)
+    object_yaw: float  # [rad] about the vertical
+    mounting_offset: tuple[float, float, float]  # [m] head (G1) / follicle case (stage)
 
     @classmethod
     def draw(cls, profile: VariabilityProfile, rig: str, session_seed: int, robot_seed: int) -> SessionDraw:
@@ -274,12 +303,15 @@ class SessionDraw:
             gains.append((1.0 + v['hall_gain_drift'] * z[0], 1.0 + v['hall_gain_drift'] * z[1]))
             offsets.append((v['hall_offset_drift'] * z[2], v['hall_offset_drift'] * z[3]))
         z = _rng(session_seed, 'session', rig, robot_seed, 1000).standard_normal(7)
-        return cls(rig=rig, session_seed=int(session_seed), hall_gain_factor=tuple(gains),
-                   hall_offset=tuple(offsets),
-                   object_offset=(v['object_position'] * z[0], v['object_position'] * z[1],
-                                  v['object_height'] * z[2]),
-                   object_yaw=v['object_yaw'] * z[3],
-                   mounting_offset=tuple(float(v['head_mounting'] * x) for x in z[4:7]))   # type: ignore[arg-type]
+        return cls(
+            rig=rig,
+            session_seed=int(session_seed),
+            hall_gain_factor=tuple(gains),
+            hall_offset=tuple(offsets),
+            object_offset=(v['object_position'] * z[0], v['object_position'] * z[1], v['object_height'] * z[2]),
+            object_yaw=v['object_yaw'] * z[3],
+            mounting_offset=tuple(float(v['head_mounting'] * x) for x in z[4:7]),
+        )  # type: ignore[arg-type]
 
 
 # --------------------------------------------------------------------------------- model
@@ -300,10 +332,10 @@ class ModelVariation:
 class StageTrialDraw:
     """The stage's part of one Evans trial: repeatability error, latency, duty-cycle phase."""
 
-    position_error: tuple[float, float]   # [m] (x, y) added to every setpoint of the trial
-    latency_delta: float                  # [s] added to the controller's command latency
-    duty_cycle_phase: float               # fraction of a duty cycle (0..1) the trial's first tick is late
-    follicle_factor: float = 1.0          # the follicle's stiffness in this trial relative to the robot's
+    position_error: tuple[float, float]  # [m] (x, y) added to every setpoint of the trial
+    latency_delta: float  # [s] added to the controller's command latency
+    duty_cycle_phase: float  # fraction of a duty cycle (0..1) the trial's first tick is late
+    follicle_factor: float = 1.0  # the follicle's stiffness in this trial relative to the robot's
 
 
 # -------------------------------------------------------------------------------- runtime
@@ -319,21 +351,29 @@ class Variability:
     rig: str
     robot: RobotInstance
     session: SessionDraw
-    _trial_rng: np.random.Generator = field(repr=False, default=None)   # type: ignore[assignment]
-    _whisk_rng: np.random.Generator = field(repr=False, default=None)   # type: ignore[assignment]
-    _arm_rng: np.random.Generator = field(repr=False, default=None)     # type: ignore[assignment]
+    _trial_rng: np.random.Generator = field(repr=False, default=None)  # type: ignore[assignment]
+    _whisk_rng: np.random.Generator = field(repr=False, default=None)  # type: ignore[assignment]
+    _arm_rng: np.random.Generator = field(repr=False, default=None)  # type: ignore[assignment]
     stream_key: int = 0
 
     @classmethod
-    def create(cls, profile: VariabilityProfile | str = PROFILES_DEFAULT, *, rig: str, robot_seed: int = 0,
-               session_seed: int = 0, path: str | Path | None = None) -> Variability:
+    def create(
+        cls,
+        profile: VariabilityProfile | str = PROFILES_DEFAULT,
+        *,
+        rig: str,
+        robot_seed: int = 0,
+        session_seed: int = 0,
+        path: str | Path | None = None,
+    ) -> Variability:
         if isinstance(profile, str):
             profile = load_profile(profile, path)
         if rig not in RIG_CODES:
             raise VariabilityError(f'unknown rig {rig!r}: expected one of {sorted(RIG_CODES)}')
         robot = RobotInstance.draw(profile, rig, robot_seed)
-        out = cls(profile=profile, rig=rig, robot=robot,
-                  session=SessionDraw.draw(profile, rig, session_seed, robot_seed))
+        out = cls(
+            profile=profile, rig=rig, robot=robot, session=SessionDraw.draw(profile, rig, session_seed, robot_seed)
+        )
         out._start_streams()
         return out
 
@@ -368,8 +408,12 @@ class Variability:
         if self.is_ideal:
             return None
         s = self.session
-        return ModelVariation(whiskers=self.robot.whiskers, object_offset=s.object_offset,
-                              object_yaw=s.object_yaw, mounting_offset=s.mounting_offset)
+        return ModelVariation(
+            whiskers=self.robot.whiskers,
+            object_offset=s.object_offset,
+            object_yaw=s.object_yaw,
+            mounting_offset=s.mounting_offset,
+        )
 
     def hall_parameters(self, hall: Mapping[str, Any], n_whiskers: int) -> dict[str, np.ndarray]:
         """Per-whisker gain (W, 2), offset (W, 2) and coupling (W, 2, 2) from a ``<rig>.hall`` section.
@@ -383,10 +427,14 @@ class Variability:
         base_c = np.asarray(hall['coupling'], dtype=float)
         for i in range(n_whiskers):
             w = self.robot.whiskers[i]
-            gain[i] = np.asarray(hall['gain'], float) * np.asarray(w.hall_gain_factor) \
+            gain[i] = (
+                np.asarray(hall['gain'], float)
+                * np.asarray(w.hall_gain_factor)
                 * np.asarray(self.session.hall_gain_factor[i])
-            offset[i] = np.asarray(hall['offset'], float) + np.asarray(w.hall_offset) \
-                + np.asarray(self.session.hall_offset[i])
+            )
+            offset[i] = (
+                np.asarray(hall['offset'], float) + np.asarray(w.hall_offset) + np.asarray(self.session.hall_offset[i])
+            )
             c = base_c + np.array([[0.0, w.hall_coupling[0]], [w.hall_coupling[1], 0.0]])
             ca, sa = math.cos(w.magnet_angle), math.sin(w.magnet_angle)
             coupling[i] = c @ np.array([[ca, -sa], [sa, ca]])
@@ -398,10 +446,14 @@ class Variability:
         pink, walk = self.value('noise', 'pink'), self.value('session', 'hall_offset_walk')
         if pink == 0.0 and walk == 0.0:
             return None
-        return SensorNoise(n_whiskers=n_whiskers, sample_period=sample_period, pink_std=pink,
-                           walk_std=walk, band=self.profile.pink_band,
-                           rng=_rng(self.session.session_seed, 'noise', self.rig, self.robot.robot_seed,
-                                    self.stream_key))
+        return SensorNoise(
+            n_whiskers=n_whiskers,
+            sample_period=sample_period,
+            pink_std=pink,
+            walk_std=walk,
+            band=self.profile.pink_band,
+            rng=_rng(self.session.session_seed, 'noise', self.rig, self.robot.robot_seed, self.stream_key),
+        )
 
     # -- per trial / whisk / move ----------------------------------------------------------
     def friction_factor(self) -> float:
@@ -421,8 +473,12 @@ class Variability:
         z = g.standard_normal(3)
         u = g.uniform()
         follicle = math.exp(creep * g.standard_normal()) if creep else 1.0
-        return StageTrialDraw(position_error=(rep * z[0], rep * z[1]), latency_delta=lat * z[2],
-                              duty_cycle_phase=phase * u, follicle_factor=follicle)
+        return StageTrialDraw(
+            position_error=(rep * z[0], rep * z[1]),
+            latency_delta=lat * z[2],
+            duty_cycle_phase=phase * u,
+            follicle_factor=follicle,
+        )
 
     def whisk_jitter(self) -> tuple[float, float]:
         """(amplitude factor, time shift [s]) of the next whisk cycle."""
@@ -447,14 +503,18 @@ class Variability:
         session = asdict(self.session)
         session['hall_gain_factor'] = session['hall_gain_factor'][:n]
         session['hall_offset'] = session['hall_offset'][:n]
-        return _plain({
-            'profile': self.profile.name, 'rig': self.rig, 'robot_seed': self.robot.robot_seed,
-            'session_seed': self.session.session_seed,
-            'calibration_scale': self.profile.calibration[self.rig],
-            'robot': [asdict(w) for w in self.robot.whiskers[:n]],
-            'session': session,
-            'magnitudes': {lv: {k: self.value(lv, k) for k in ks} for lv, ks in MAGNITUDES.items()},
-        })
+        return _plain(
+            {
+                'profile': self.profile.name,
+                'rig': self.rig,
+                'robot_seed': self.robot.robot_seed,
+                'session_seed': self.session.session_seed,
+                'calibration_scale': self.profile.calibration[self.rig],
+                'robot': [asdict(w) for w in self.robot.whiskers[:n]],
+                'session': session,
+                'magnitudes': {lv: {k: self.value(lv, k) for k in ks} for lv, ks in MAGNITUDES.items()},
+            }
+        )
 
 
 def _plain(value: Any) -> Any:
@@ -483,8 +543,16 @@ class SensorNoise:
     stepped sample by sample.
     """
 
-    def __init__(self, *, n_whiskers: int, sample_period: float, pink_std: float, walk_std: float,
-                 band: tuple[float, float], rng: np.random.Generator) -> None:
+    def __init__(
+        self,
+        *,
+        n_whiskers: int,
+        sample_period: float,
+        pink_std: float,
+        walk_std: float,
+        band: tuple[float, float],
+        rng: np.random.Generator,
+    ) -> None:
         self.shape = (n_whiskers, 2)
         self.rng = rng
         self.pink_std = float(pink_std)
@@ -493,19 +561,22 @@ class SensorNoise:
         hi = min(hi, 0.45 / sample_period)
         octaves = max(1, int(math.ceil(math.log2(hi / lo))))
         corners = lo * 2.0 ** np.arange(octaves + 1)
-        self.poles = np.exp(-2.0 * math.pi * corners * sample_period)           # (K,)
+        self.poles = np.exp(-2.0 * math.pi * corners * sample_period)  # (K,)
         # Each pole's stationary variance is pink_std^2 / K: innovation sd = that * sqrt(1 - a^2).
         k = self.poles.size
-        self.innovation = self.pink_std / math.sqrt(k) * np.sqrt(1.0 - self.poles ** 2)
-        self.state = self.rng.standard_normal((*self.shape, k)) * (self.pink_std / math.sqrt(k)) \
-            if self.pink_std > 0 else np.zeros((*self.shape, k))
+        self.innovation = self.pink_std / math.sqrt(k) * np.sqrt(1.0 - self.poles**2)
+        self.state = (
+            self.rng.standard_normal((*self.shape, k)) * (self.pink_std / math.sqrt(k))
+            if self.pink_std > 0
+            else np.zeros((*self.shape, k))
+        )
         self.walk = np.zeros(self.shape)
-        self._poles_flat = np.tile(self.poles, n_whiskers * 2)                   # as the state, flat
+        self._poles_flat = np.tile(self.poles, n_whiskers * 2)  # as the state, flat
 
     def sample(self, n: int) -> np.ndarray:
         """The next ``n`` samples (n, W, 2) [V]."""
         k = self.poles.size
-        z = self.rng.standard_normal((n, *self.shape, k + 1))   # per sample: K pole inputs, 1 walk step
+        z = self.rng.standard_normal((n, *self.shape, k + 1))  # per sample: K pole inputs, 1 walk step
         out = np.zeros((n, *self.shape))
         if n == 0:
             return out
@@ -522,7 +593,7 @@ class SensorNoise:
         closed form over a batch would round differently for every way of cutting the stream);
         the loop costs under a microsecond per sample, a small part of the physics.
         """
-        inputs = e.reshape(e.shape[0], -1)              # one row per sample: (W, 2, K) flat
+        inputs = e.reshape(e.shape[0], -1)  # one row per sample: (W, 2, K) flat
         x = np.empty_like(inputs)
         previous = self.state.reshape(-1)
         poles = self._poles_flat
@@ -533,7 +604,7 @@ class SensorNoise:
             previous = row
         x = x.reshape(e.shape)
         self.state = x[-1].copy()
-        return x.sum(axis=-1)           # per sample and axis over the poles: the same for any batch
+        return x.sum(axis=-1)  # per sample and axis over the poles: the same for any batch
 
     def _walk(self, steps: np.ndarray) -> np.ndarray:
         """The offset walk (m, W, 2) after each of ``steps`` (m, W, 2): a running sum continued

@@ -77,8 +77,7 @@ def parse_trajectory(
         known = {name: i for i, name in enumerate(whisk_joint_names(whisker_names))}
         unknown = [name for name in joint_names if name not in known]
         if unknown:
-            raise ValueError(
-                f'unknown joint(s) {unknown}: expected {WHOLE_ROW_JOINT!r} or some of {sorted(known)}')
+            raise ValueError(f'unknown joint(s) {unknown}: expected {WHOLE_ROW_JOINT!r} or some of {sorted(known)}')
         indices = tuple(known[name] for name in joint_names)
     if not offsets_ns:
         raise ValueError('no trajectory points')
@@ -101,7 +100,8 @@ def parse_trajectory(
         i, j = (int(k) for k in np.argwhere(outside)[0])
         raise ValueError(
             f'point {i} position {angles[i, j]:.4g} rad of joint {joint_names[j]!r} is outside the '
-            f'whisk range [{lo:.4g}, {hi:.4g}] rad')
+            f'whisk range [{lo:.4g}, {hi:.4g}] rad'
+        )
     if len(indices) != len(joint_names):
         angles = np.repeat(angles, len(indices), axis=1)  # 'whisk': one column for every whisker
     base = now_ns if stamp_ns == 0 else stamp_ns
@@ -145,8 +145,9 @@ class WhiskCommand:
 
     def _tracks_identical(self) -> bool:
         first_t, first_v = self._times[0], self._values[0]
-        return all(np.array_equal(first_t, t) and np.array_equal(first_v, v)
-                   for t, v in zip(self._times[1:], self._values[1:]))
+        return all(
+            np.array_equal(first_t, t) and np.array_equal(first_v, v) for t, v in zip(self._times[1:], self._values[1:])
+        )
 
     def angles(self, times_ns: np.ndarray) -> np.ndarray:
         """Commanded angles (n, W) at sample times ``times_ns`` (n,)."""
@@ -188,11 +189,19 @@ class WhiskRateLimiter:
     output differed from the command since the last :meth:`reset`.
     """
 
-    def __init__(self, num_actuators: int, *, max_speed: float, max_acceleration: float, period: float,
-                 initial_angle: float = 0.0) -> None:
+    def __init__(
+        self,
+        num_actuators: int,
+        *,
+        max_speed: float,
+        max_acceleration: float,
+        period: float,
+        initial_angle: float = 0.0,
+    ) -> None:
         for name, value in (('max_speed', max_speed), ('max_acceleration', max_acceleration), ('period', period)):
-            if isinstance(value, bool) or not (isinstance(value, (int, float, np.floating))
-                                               and np.isfinite(value) and value > 0):
+            if isinstance(value, bool) or not (
+                isinstance(value, (int, float, np.floating)) and np.isfinite(value) and value > 0
+            ):
                 raise ValueError(f'{name} must be a positive finite number, got {value!r}')
         if num_actuators < 1:
             raise ValueError(f'num_actuators must be >= 1, got {num_actuators}')
@@ -201,7 +210,7 @@ class WhiskRateLimiter:
         self.period = float(period)
         # Per-sample units: the largest change of the target per sample, and of that change.
         self._max_step = self.max_speed * self.period
-        self._max_step_change = self.max_acceleration * self.period ** 2
+        self._max_step_change = self.max_acceleration * self.period**2
         self._num = int(num_actuators)
         self.reset(initial_angle)
 
@@ -209,8 +218,8 @@ class WhiskRateLimiter:
         """At rest on ``angle`` (scalar or (W,)): output and command there, speed zero."""
         self._position = np.array(np.broadcast_to(np.asarray(angle, dtype=float), (self._num,)))
         self._command = self._position.copy()
-        self._step = np.zeros(self._num)       # the output's change over the last sample
-        self._locked = True                    # the output is the last command, to the bit
+        self._step = np.zeros(self._num)  # the output's change over the last sample
+        self._locked = True  # the output is the last command, to the bit
         self.limited_samples = 0
 
     @property
@@ -267,10 +276,9 @@ class WhiskRateLimiter:
         k = 0
         while k < n:
             target = commands[k]
-            lag = previous - y                  # behind the command before its move of this sample
+            lag = previous - y  # behind the command before its move of this sample
             land_step = target - y
-            land = ((np.abs(land_step) <= top) & (np.abs(land_step - d) <= accel)
-                    & (np.abs(lag) <= accel))
+            land = (np.abs(land_step) <= top) & (np.abs(land_step - d) <= accel) & (np.abs(lag) <= accel)
             brake = accel * (np.sqrt(0.25 + 2.0 * np.abs(lag) / accel) - 0.5)
             wanted = np.clip(step[k] + np.copysign(brake, lag), -top, top)
             limited_step = d + np.clip(wanted - d, -accel, accel)
@@ -280,8 +288,7 @@ class WhiskRateLimiter:
             previous = target
             k += 1
             if land.all():
-                if k < n and rest_ok[k + 1] and np.all(np.abs(step[k]) <= top) \
-                        and np.all(np.abs(step[k] - d) <= accel):
+                if k < n and rest_ok[k + 1] and np.all(np.abs(step[k]) <= top) and np.all(np.abs(step[k] - d) <= accel):
                     out[k:] = commands[k:]
                     y, d, previous = commands[-1], step[-1], commands[-1]
                     break

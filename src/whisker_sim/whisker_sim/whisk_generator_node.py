@@ -62,7 +62,8 @@ class WhiskGeneratorNode(ManagedNode):
         params = self._pattern.params
         self.get_logger().info(
             f"mode '{self._pattern.mode}', {params.frequency:g} Hz, amplitude {params.amplitude:g} rad, "
-            f'setpoint {params.setpoint:g} rad; waiting for /clock')
+            f'setpoint {params.setpoint:g} rad; waiting for /clock'
+        )
 
     def _shape(self, values: dict) -> WhiskParameters:
         """The whisk shape of ``values``; ValueError unless its angles lie in the actuators' range."""
@@ -71,7 +72,8 @@ class WhiskGeneratorNode(ManagedNode):
         if shape.retracted_angle < lo - 1e-12 or shape.protracted_angle > hi + 1e-12:
             raise ValueError(
                 f'setpoint {shape.setpoint:g} rad +- amplitude/2 ({0.5 * shape.amplitude:g} rad) leaves the whisking '
-                f'range [{lo:g}, {hi:g}] rad of robot.yaml g1_rig.whisking.angle_range')
+                f'range [{lo:g}, {hi:g}] rad of robot.yaml g1_rig.whisking.angle_range'
+            )
         return shape
 
     def _publish(self, events: list[WhiskEvent], trajectories: list[Trajectory]) -> None:
@@ -88,15 +90,16 @@ class WhiskGeneratorNode(ManagedNode):
             return
         events, trajectories = self._pattern.contact(time_ns(msg.onset))
         if events:
-            self.get_logger().debug(f"protraction of cycle {events[0].cycle.index} ended by a contact of "
-                                    f"'{msg.whisker_name}'")
+            self.get_logger().debug(
+                f"protraction of cycle {events[0].cycle.index} ended by a contact of '{msg.whisker_name}'"
+            )
         self._publish(events, trajectories)
 
     def _on_set_parameters(self, values: dict[str, Any]) -> str | None:
         """Shape parameters apply from the next cycle not yet planned, ``mode`` at once."""
         current = {name: getattr(self._pattern.params, name) for name in SHAPE_PARAMETERS}
         current.update({k: v for k, v in values.items() if k in SHAPE_PARAMETERS})
-        shape = self._shape(current)                   # ValueError: rejected with its reason
+        shape = self._shape(current)  # ValueError: rejected with its reason
         if 'mode' in values:
             self._pattern.set_mode(values['mode'])
         self._pattern.set_parameters(shape)

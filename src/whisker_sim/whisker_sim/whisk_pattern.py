@@ -44,8 +44,7 @@ def raised_cosine(start: float, end: float, phase: np.ndarray | float) -> np.nda
     return start + (end - start) * 0.5 * (1.0 - np.cos(np.pi * phase))
 
 
-def raised_cosine_rate(start: float, end: float, duration: float,
-                       phase: np.ndarray | float) -> np.ndarray | float:
+def raised_cosine_rate(start: float, end: float, duration: float, phase: np.ndarray | float) -> np.ndarray | float:
     """Time derivative [rad/s] of :func:`raised_cosine` over a segment lasting ``duration`` seconds."""
     inside = (np.asarray(phase) >= 0.0) & (np.asarray(phase) <= 1.0)
     rate = (end - start) * 0.5 * np.pi / duration * np.sin(np.pi * np.clip(phase, 0.0, 1.0))
@@ -78,7 +77,8 @@ class WhiskParameters:
             raise ValueError(f"whisk parameter 'amplitude' must be >= 0 rad, got {self.amplitude}")
         if not 0.0 < self.protraction_fraction < 1.0:
             raise ValueError(
-                f"whisk parameter 'protraction_fraction' must be in (0, 1), got {self.protraction_fraction}")
+                f"whisk parameter 'protraction_fraction' must be in (0, 1), got {self.protraction_fraction}"
+            )
 
     @property
     def period_ns(self) -> int:
@@ -115,18 +115,18 @@ class Cycle:
     def plan(cls, index: int, start_ns: int, params: WhiskParameters) -> Cycle:
         period = params.period_ns
         retraction = start_ns + round(period * params.protraction_fraction)
-        return cls(index=index, params=params, start_ns=start_ns, planned_retraction_ns=retraction,
-                   end_ns=start_ns + period)
+        return cls(
+            index=index, params=params, start_ns=start_ns, planned_retraction_ns=retraction, end_ns=start_ns + period
+        )
 
     def angle(self, t_ns: np.ndarray | int) -> np.ndarray | float:
         """Commanded whisk angle [rad] at times ``t_ns`` (held at the ends outside the cycle)."""
         t = np.asarray(t_ns, dtype=np.int64)
         lo = self.params.retracted_angle
         protraction = raised_cosine(
-            lo, self.params.protracted_angle,
-            (t - self.start_ns) / (self.planned_retraction_ns - self.start_ns))
-        retraction = raised_cosine(
-            self.peak_angle, lo, (t - self.retraction_ns) / (self.end_ns - self.retraction_ns))
+            lo, self.params.protracted_angle, (t - self.start_ns) / (self.planned_retraction_ns - self.start_ns)
+        )
+        retraction = raised_cosine(self.peak_angle, lo, (t - self.retraction_ns) / (self.end_ns - self.retraction_ns))
         out = np.where(t < self.retraction_ns, protraction, retraction)
         return float(out) if out.ndim == 0 else out
 
@@ -136,8 +136,7 @@ class Cycle:
         lo = self.params.retracted_angle
         t_p = (self.planned_retraction_ns - self.start_ns) / NS_PER_S
         t_r = (self.end_ns - self.retraction_ns) / NS_PER_S
-        protraction = raised_cosine_rate(
-            lo, self.params.protracted_angle, t_p, (t - self.start_ns) / NS_PER_S / t_p)
+        protraction = raised_cosine_rate(lo, self.params.protracted_angle, t_p, (t - self.start_ns) / NS_PER_S / t_p)
         retraction = raised_cosine_rate(self.peak_angle, lo, t_r, (t - self.retraction_ns) / NS_PER_S / t_r)
         out = np.where(t < self.retraction_ns, protraction, retraction)
         return float(out) if out.ndim == 0 else out
@@ -286,8 +285,7 @@ class WhiskPattern:
                 state.started = True
                 events.append(WhiskEvent(kind, cycle.start_ns, replace(cycle)))
                 if state is self._cycles[-1]:
-                    nxt = Cycle.plan(self._cycles[-1].cycle.index + 1, self._cycles[-1].cycle.end_ns,
-                                     self.params)
+                    nxt = Cycle.plan(self._cycles[-1].cycle.index + 1, self._cycles[-1].cycle.end_ns, self.params)
                     self._cycles.append(_CycleState(nxt))
                     trajectories.append(self.trajectory([nxt]))
             elif kind is EventKind.PROTRACTION_END:

@@ -36,10 +36,11 @@ def test_no_detection_during_baseline_and_resting_is_mean():
 
 
 def test_ringing_around_threshold_is_one_contact():
-    det = ContactDetector(threshold=0.2, baseline_samples=1, release_fraction=0.5, release_samples=10,
-                          resting=(0.0, 0.0))
+    det = ContactDetector(
+        threshold=0.2, baseline_samples=1, release_fraction=0.5, release_samples=10, resting=(0.0, 0.0)
+    )
     t = np.arange(500)
-    mag = 0.25 + 0.1 * np.sin(2 * np.pi * t / 20)     # dips to 0.15 > 0.1 release level
+    mag = 0.25 + 0.1 * np.sin(2 * np.pi * t / 20)  # dips to 0.15 > 0.1 release level
     hall = np.stack([mag * 0.6, mag * 0.8], axis=1)
     events = det.update(hall, first_index=0, first_time=0.0, sample_period=0.001)
     assert [e.kind for e in events] == [ONSET]
@@ -53,15 +54,20 @@ def test_chunked_updates_equal_one_update():
     whole = a.update(sig, first_index=0, first_time=0.0, sample_period=0.001)
     parts = []
     for k in range(0, 300, 7):
-        parts += b.update(sig[k:k + 7], first_index=k, first_time=k * 0.001, sample_period=0.001)
-    assert [(e.kind, e.sample_index, e.peak_magnitude) for e in whole] == \
-        [(e.kind, e.sample_index, e.peak_magnitude) for e in parts]
+        parts += b.update(sig[k : k + 7], first_index=k, first_time=k * 0.001, sample_period=0.001)
+    assert [(e.kind, e.sample_index, e.peak_magnitude) for e in whole] == [
+        (e.kind, e.sample_index, e.peak_magnitude) for e in parts
+    ]
 
 
-@pytest.mark.parametrize('kwargs, match', [
-    ({'threshold': 0.0}, 'threshold'), ({'threshold': 0.1, 'release_fraction': 1.5}, 'release_fraction'),
-    ({'threshold': 0.1, 'baseline_samples': 0}, 'baseline_samples'),
-])
+@pytest.mark.parametrize(
+    'kwargs, match',
+    [
+        ({'threshold': 0.0}, 'threshold'),
+        ({'threshold': 0.1, 'release_fraction': 1.5}, 'release_fraction'),
+        ({'threshold': 0.1, 'baseline_samples': 0}, 'baseline_samples'),
+    ],
+)
 def test_bad_parameters(kwargs, match):
     with pytest.raises(ValueError, match=match):
         ContactDetector(**kwargs)

@@ -10,17 +10,26 @@ from xy_stage.trial import TrialSpec, finish_record
 def _rec(r, v, peak, direction=1):
     hall = np.full((10, 2), 2.5)
     hall[4, 0] += peak * direction
-    return finish_record(spec=TrialSpec(0, r, v, direction, 0, 0), hall=hall, resting=np.array([2.5, 2.5]),
-                         stage=np.zeros((10, 2)), deflection=np.full((10, 2), np.nan), onset_index=4,
-                         retract_index=-1, sample_period=0.001, quantisation=0.001, threshold=0.05,
-                         command_latency=0.3)
+    return finish_record(
+        spec=TrialSpec(0, r, v, direction, 0, 0),
+        hall=hall,
+        resting=np.array([2.5, 2.5]),
+        stage=np.zeros((10, 2)),
+        deflection=np.full((10, 2), np.nan),
+        onset_index=4,
+        retract_index=-1,
+        sample_period=0.001,
+        quantisation=0.001,
+        threshold=0.05,
+        command_latency=0.3,
+    )
 
 
 def test_peak_map_averages_cells_and_marks_empty_ones():
     recs = [_rec(0.1, 0.05, 0.2), _rec(0.1, 0.05, 0.4, -1), _rec(0.2, 0.05, 0.1), _rec(0.2, 0.1, 0.3)]
     radii, speeds, values = peak_map(recs)
     assert radii.tolist() == [0.1, 0.2] and speeds.tolist() == [0.05, 0.1]
-    assert values[0, 0] == pytest.approx(0.3)       # mean of 0.2 and the mirrored 0.4
+    assert values[0, 0] == pytest.approx(0.3)  # mean of 0.2 and the mirrored 0.4
     assert values[0, 1] == pytest.approx(0.1) and values[1, 1] == pytest.approx(0.3)
     assert np.isnan(values[1, 0])
     with pytest.raises(ValueError, match='quantity'):
@@ -30,12 +39,16 @@ def test_peak_map_averages_cells_and_marks_empty_ones():
 def test_ambiguous_pairs_find_near_slow_equal_to_far_fast():
     radii = np.array([0.08, 0.12, 0.16])
     speeds = np.array([0.036, 0.1, 0.2])
-    values = np.array([[0.60, 0.30, 0.15],     # peak falls with radial distance ...
-                       [1.20, 0.61, 0.30],     # ... and grows with speed
-                       [2.40, 1.20, 0.62]])
+    values = np.array(
+        [
+            [0.60, 0.30, 0.15],  # peak falls with radial distance ...
+            [1.20, 0.61, 0.30],  # ... and grows with speed
+            [2.40, 1.20, 0.62],
+        ]
+    )
     pairs = ambiguous_pairs(radii, speeds, values, rel_tol=0.05)
     assert (0.08, 0.036, 0.12, 0.1) in pairs and (0.08, 0.036, 0.16, 0.2) in pairs
-    assert (0.08, 0.036, 0.12, 0.2) not in pairs        # 0.60 vs 1.20
+    assert (0.08, 0.036, 0.12, 0.2) not in pairs  # 0.60 vs 1.20
     assert ambiguous_pairs(radii, speeds, np.arange(1.0, 10.0).reshape(3, 3), rel_tol=0.05) == []
 
 

@@ -7,8 +7,8 @@ import pytest
 
 from xy_stage.trapezoid import brake_plan, plan_move, profile_1d
 
-A = 2.0      # m/s^2
-V = 0.5      # m/s
+A = 2.0  # m/s^2
+V = 0.5  # m/s
 
 
 def _end(phases):
@@ -83,9 +83,9 @@ def test_bad_limits_raise(bad):
 
 def test_plan_2d_diagonal_sampling_and_limits():
     plan = plan_move((0.0, 0.0), (0.3, 0.4), speed=V, accel=A, start_time=1.0)
-    assert plan.duration == pytest.approx(1.25)   # D = 0.5 m: 0.5/0.5 + 0.5/2
+    assert plan.duration == pytest.approx(1.25)  # D = 0.5 m: 0.5/0.5 + 0.5/2
     assert plan.end_time == pytest.approx(2.25)
-    p, v = plan.sample(1.0 + 0.25)      # end of the ramp: 0.0625 m along (0.6, 0.8) at 0.5 m/s
+    p, v = plan.sample(1.0 + 0.25)  # end of the ramp: 0.0625 m along (0.6, 0.8) at 0.5 m/s
     np.testing.assert_allclose(p, [0.0375, 0.05], atol=1e-12)
     np.testing.assert_allclose(v, [0.3, 0.4], atol=1e-12)
     p, v = plan.sample(5.0)

@@ -96,13 +96,23 @@ def test_route_goes_around_the_tip_only_when_crossing():
 def test_mirroring_reflects_hall_x_about_quantised_rest():
     n = 10
     hall = np.tile([2.5004, 2.6], (n, 1))
-    hall[5, 0] = 2.400       # a -x trial bends the whisker toward -x
+    hall[5, 0] = 2.400  # a -x trial bends the whisker toward -x
     spec = TrialSpec(0, 0.1, 0.1, -1, 0, 0)
-    rec = finish_record(spec=spec, hall=hall, resting=np.array([2.5004, 2.6]), stage=np.zeros((n, 2)),
-                        deflection=np.tile([-0.0025, 0.0], (n, 1)), onset_index=5, retract_index=-1,
-                        sample_period=0.001, quantisation=0.001, threshold=0.05, command_latency=0.3)
+    rec = finish_record(
+        spec=spec,
+        hall=hall,
+        resting=np.array([2.5004, 2.6]),
+        stage=np.zeros((n, 2)),
+        deflection=np.tile([-0.0025, 0.0], (n, 1)),
+        onset_index=5,
+        retract_index=-1,
+        sample_period=0.001,
+        quantisation=0.001,
+        threshold=0.05,
+        command_latency=0.3,
+    )
     assert rec.mirrored
-    assert rec.hall[5, 0] == pytest.approx(2.6, abs=1e-6)          # 2 * 2.500 - 2.400
+    assert rec.hall[5, 0] == pytest.approx(2.6, abs=1e-6)  # 2 * 2.500 - 2.400
     assert rec.hall[0, 0] == pytest.approx(2.4996, abs=1e-6)
     assert rec.hall[5, 1] == pytest.approx(2.6)
     assert rec.peak_index == 5 and rec.peak_magnitude == pytest.approx(0.1004, abs=1e-5)
@@ -112,9 +122,19 @@ def test_mirroring_reflects_hall_x_about_quantised_rest():
     raw_hall, raw_bend, raw_rest = unmirrored_streams(rec, quantisation=0.001)
     assert np.abs(raw_hall - hall).max() < 1e-6 and np.abs(raw_bend[:, 0] + 0.0025).max() < 1e-9
     assert raw_rest == pytest.approx([2.5004, 2.6], abs=1e-9)
-    plus = finish_record(spec=TrialSpec(0, 0.1, 0.1, 1, 0, 0), hall=hall, resting=np.array([2.5004, 2.6]),
-                         stage=np.zeros((n, 2)), deflection=np.zeros((n, 2)), onset_index=5, retract_index=-1,
-                         sample_period=0.001, quantisation=0.001, threshold=0.05, command_latency=0.3)
+    plus = finish_record(
+        spec=TrialSpec(0, 0.1, 0.1, 1, 0, 0),
+        hall=hall,
+        resting=np.array([2.5004, 2.6]),
+        stage=np.zeros((n, 2)),
+        deflection=np.zeros((n, 2)),
+        onset_index=5,
+        retract_index=-1,
+        sample_period=0.001,
+        quantisation=0.001,
+        threshold=0.05,
+        command_latency=0.3,
+    )
     assert np.abs(unmirrored_streams(plus, quantisation=0.001)[0] - hall).max() < 1e-6
 
 
@@ -155,8 +175,8 @@ class StandInSim:
 
     def base_deflection(self):
         x, y = self.stage_position
-        pen = 0.004 - self._side * x      # pole surface past the resting whisker line x = 0
-        if y > 0.185 or not 0.0 < pen < 0.05:   # beyond the tip, not touching, or slipped past
+        pen = 0.004 - self._side * x  # pole surface past the resting whisker line x = 0
+        if y > 0.185 or not 0.0 < pen < 0.05:  # beyond the tip, not touching, or slipped past
             self._side = 1.0 if x > 0 else -1.0
             return np.zeros((1, 2))
         return np.array([[-self._side * pen / y, 0.0]])
@@ -176,23 +196,32 @@ class StandInSim:
             bend.append(self.base_deflection())
             pos.append(self.stage_position)
             touching.append(self.in_contact())
-        self._readings = SimpleNamespace(base_deflection=np.array(bend), stage_position=np.array(pos),
-                                         in_contact=np.array(touching))
+        self._readings = SimpleNamespace(
+            base_deflection=np.array(bend), stage_position=np.array(pos), in_contact=np.array(touching)
+        )
         return np.array(hall)
 
     def batch_readings(self):
         return self._readings
 
 
-SETTINGS = ControlSettings(duty_cycle=0.01, command_latency=0.3, settle_timeout=1.0, threshold=0.1,
-                           baseline_samples=50, release_fraction=0.5, release_samples=10,
-                           retract_distance=0.03)
+SETTINGS = ControlSettings(
+    duty_cycle=0.01,
+    command_latency=0.3,
+    settle_timeout=1.0,
+    threshold=0.1,
+    baseline_samples=50,
+    release_fraction=0.5,
+    release_samples=10,
+    retract_distance=0.03,
+)
 
 
 def test_direct_trial_latency_and_record():
     sim = StandInSim()
-    rec = run_trial(TrialSpec(0, 0.1, 0.1, 1, 0, 7), sim=sim, settings=SETTINGS, protocol=PROTO,
-                    geometry=GEOM, limits=LIMITS)
+    rec = run_trial(
+        TrialSpec(0, 0.1, 0.1, 1, 0, 7), sim=sim, settings=SETTINGS, protocol=PROTO, geometry=GEOM, limits=LIMITS
+    )
     assert rec.hall.shape == (4000, 2) and rec.stage.shape == (4000, 2)
     assert rec.onset_index > 0
     # The retraction takes effect within latency + one duty cycle of the threshold crossing.
@@ -210,13 +239,14 @@ def test_direct_trial_latency_and_record():
 def test_direct_trial_zero_latency_peak_near_threshold_and_mirrored():
     sim = StandInSim()
     settings = ControlSettings(**{**SETTINGS.__dict__, 'command_latency': 0.0})
-    rec = run_trial(TrialSpec(0, 0.1, 0.05, -1, 0, 7), sim=sim, settings=settings, protocol=PROTO,
-                    geometry=GEOM, limits=LIMITS)
+    rec = run_trial(
+        TrialSpec(0, 0.1, 0.05, -1, 0, 7), sim=sim, settings=settings, protocol=PROTO, geometry=GEOM, limits=LIMITS
+    )
     assert rec.mirrored
     # Overshoot past the threshold <= one duty cycle at 50 mm/s (0.5 mm) + braking 0.05^2 / (2 * 5)
     # = 0.25 mm: 0.75 mm = 0.3 V at r = 0.1 m.
     assert 0.1 <= rec.peak_magnitude <= 0.1 + 0.3 + 0.01
-    assert rec.hall[rec.peak_index, 0] > rec.resting[0]   # mirrored: the -x push reads as +x bending
+    assert rec.hall[rec.peak_index, 0] > rec.resting[0]  # mirrored: the -x push reads as +x bending
 
 
 def assert_same_records(a, b):
@@ -249,9 +279,19 @@ def test_batched_direct_path_gives_the_sample_by_sample_record(latency, directio
 def test_save_and_load_roundtrip(tmp_path):
     hall = np.tile([2.5, 2.5], (20, 1))
     spec = TrialSpec(0, 0.1, 0.2, 1, 1, 0)
-    rec = finish_record(spec=spec, hall=hall, resting=np.array([2.5, 2.5]), stage=np.zeros((20, 2)),
-                        deflection=np.full((20, 2), math.nan), onset_index=-1, retract_index=-1,
-                        sample_period=0.001, quantisation=0.001, threshold=0.05, command_latency=0.3)
+    rec = finish_record(
+        spec=spec,
+        hall=hall,
+        resting=np.array([2.5, 2.5]),
+        stage=np.zeros((20, 2)),
+        deflection=np.full((20, 2), math.nan),
+        onset_index=-1,
+        retract_index=-1,
+        sample_period=0.001,
+        quantisation=0.001,
+        threshold=0.05,
+        command_latency=0.3,
+    )
     path = save_records(tmp_path / 't.npz', [rec, rec], metadata={'seed': 3})
     back, meta = load_records(path)
     assert meta == {'seed': 3} and len(back) == 2

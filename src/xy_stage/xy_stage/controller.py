@@ -41,8 +41,8 @@ from xy_stage.trapezoid import MotionPlan, brake_plan, plan_move
 
 
 class GoalState(enum.Enum):
-    PENDING = 'pending'      # accepted, waiting for the command latency
-    ACTIVE = 'active'        # being executed
+    PENDING = 'pending'  # accepted, waiting for the command latency
+    ACTIVE = 'active'  # being executed
     REACHED = 'reached'
     CANCELLED = 'cancelled'
     ABORTED = 'aborted'
@@ -64,8 +64,8 @@ class StageGoal:
     x: float
     y: float
     speed: float
-    stamp: float            # time the command was issued (s)
-    start_time: float       # time it takes effect: stamp + latency (s)
+    stamp: float  # time the command was issued (s)
+    start_time: float  # time it takes effect: stamp + latency (s)
     retract: bool = False
     state: GoalState = GoalState.PENDING
     reason: str = ''
@@ -104,8 +104,15 @@ class _Tick:
 class StageController:
     """Point-to-point controller of the XY stage; see the module docstring for the semantics."""
 
-    def __init__(self, limits: StageLimits, *, duty_cycle: float, latency: float,
-                 settle_timeout: float = 1.0, position: tuple[float, float] | None = None) -> None:
+    def __init__(
+        self,
+        limits: StageLimits,
+        *,
+        duty_cycle: float,
+        latency: float,
+        settle_timeout: float = 1.0,
+        position: tuple[float, float] | None = None,
+    ) -> None:
         if not (math.isfinite(duty_cycle) and duty_cycle > 0.0):
             raise ValueError(f'duty_cycle must be > 0 s, got {duty_cycle!r}')
         if not (math.isfinite(latency) and latency >= 0.0):
@@ -142,8 +149,9 @@ class StageController:
         self.limits.check_goal(x, y, speed)
         if not self.ready:
             raise GoalRejected('no stage position received yet')
-        return self._accept(StageGoal(self._new_id(), float(x), float(y), float(speed), float(stamp),
-                                      float(stamp) + self.latency))
+        return self._accept(
+            StageGoal(self._new_id(), float(x), float(y), float(speed), float(stamp), float(stamp) + self.latency)
+        )
 
     def retract(self, x: float, y: float, *, stamp: float) -> StageGoal:
         """Retract to ``(x, y)`` (clipped into the range) at the top speed, ``latency`` after ``stamp``."""
@@ -152,8 +160,11 @@ class StageController:
         if not self.ready:
             raise GoalRejected('no stage position received yet')
         cx, cy = self.limits.clip(float(x), float(y))
-        return self._accept(StageGoal(self._new_id(), cx, cy, self.limits.max_speed, float(stamp),
-                                      float(stamp) + self.latency, retract=True))
+        return self._accept(
+            StageGoal(
+                self._new_id(), cx, cy, self.limits.max_speed, float(stamp), float(stamp) + self.latency, retract=True
+            )
+        )
 
     def cancel(self, goal_id: int, *, stamp: float) -> bool:
         """Cancel a goal; returns False if it is not running. Takes effect ``latency`` after ``stamp``."""
@@ -273,7 +284,7 @@ class StageController:
         self._pending = [goal]
         if self._active is not None:
             self._finish(self._active, GoalState.ABORTED, reason, goal.stamp)
-            self._active = None   # its plan keeps running until the new goal takes effect
+            self._active = None  # its plan keeps running until the new goal takes effect
         return goal
 
     def _finish(self, goal: StageGoal, state: GoalState, reason: str, now: float) -> None:
@@ -287,8 +298,9 @@ class StageController:
         for goal in due:
             self._pending.remove(goal)
             p, v = self.commanded(now)
-            self._plan = plan_move(p, (goal.x, goal.y), speed=goal.speed, accel=self.limits.max_accel,
-                                   start_velocity=v, start_time=now)
+            self._plan = plan_move(
+                p, (goal.x, goal.y), speed=goal.speed, accel=self.limits.max_accel, start_velocity=v, start_time=now
+            )
             self._hold = self._plan.target.copy()
             goal.state = GoalState.ACTIVE
             self._active = goal
@@ -313,8 +325,10 @@ class StageController:
             self._finish(goal, GoalState.REACHED, '', now)
             self._active = None
         elif now - plan.end_time > self.settle_timeout:
-            reason = (f'stage did not settle within {self.limits.repeatability * 1e3:.3f} mm of the target: '
-                      f'error {error * 1e3:.3f} mm {self.settle_timeout:.2f} s after the profile ended')
+            reason = (
+                f'stage did not settle within {self.limits.repeatability * 1e3:.3f} mm of the target: '
+                f'error {error * 1e3:.3f} mm {self.settle_timeout:.2f} s after the profile ended'
+            )
             self._finish(goal, GoalState.ABORTED, reason, now)
             self._active = None
 

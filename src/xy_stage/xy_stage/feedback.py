@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-_TOLERANCE = 1e-6      # s: stamps are whole nanoseconds of a fixed sample grid
+_TOLERANCE = 1e-6  # s: stamps are whole nanoseconds of a fixed sample grid
 
 
 @dataclass(frozen=True)

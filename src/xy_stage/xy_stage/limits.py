@@ -45,8 +45,10 @@ class StageLimits:
         tol = 1e-9
         for name, value, (lo, hi) in (('x', x, self.x_range), ('y', y, self.y_range)):
             if value < lo - tol or value > hi + tol:
-                return (f'target {name} = {value * 1e3:.3f} mm is outside the stage range '
-                        f'[{lo * 1e3:.1f}, {hi * 1e3:.1f}] mm')
+                return (
+                    f'target {name} = {value * 1e3:.3f} mm is outside the stage range '
+                    f'[{lo * 1e3:.1f}, {hi * 1e3:.1f}] mm'
+                )
         return None
 
     def speed_reason(self, speed: float) -> str | None:
@@ -67,8 +69,7 @@ class StageLimits:
 
     def clip(self, x: float, y: float) -> tuple[float, float]:
         """The nearest point of the travel range to ``(x, y)``."""
-        return (min(max(x, self.x_range[0]), self.x_range[1]),
-                min(max(y, self.y_range[0]), self.y_range[1]))
+        return (min(max(x, self.x_range[0]), self.x_range[1]), min(max(y, self.y_range[0]), self.y_range[1]))
 
     def contains(self, x: float, y: float) -> bool:
         return self.target_reason(x, y) is None
@@ -78,6 +79,7 @@ class StageLimits:
         """Build from a mapping with ``range_x``, ``range_y`` ([min, max] m), ``max_speed``,
         ``max_acceleration`` and ``repeatability`` (the keys of robot.yaml's ``stage_rig.stage``);
         errors name ``source`` and the key."""
+
         def get(key: str) -> Any:
             if key not in section:
                 raise KeyError(f'{source}: missing key {key!r} (have {sorted(section)})')
@@ -90,8 +92,13 @@ class StageLimits:
             return float(value[0]), float(value[1])
 
         try:
-            return cls(pair('range_x'), pair('range_y'), float(get('max_speed')),
-                       float(get('max_acceleration')), float(get('repeatability')))
+            return cls(
+                pair('range_x'),
+                pair('range_y'),
+                float(get('max_speed')),
+                float(get('max_acceleration')),
+                float(get('repeatability')),
+            )
         except (TypeError, ValueError) as exc:
             raise ValueError(f'{source}: {exc}') from exc
 

@@ -29,14 +29,14 @@ RELEASE = 'release'
 class ContactEventData:
     """One detected event. Times are those of the samples passed to the detector [s]."""
 
-    kind: str               # ONSET or RELEASE
-    sample_index: int       # index of the triggering sample (as counted by the caller)
+    kind: str  # ONSET or RELEASE
+    sample_index: int  # index of the triggering sample (as counted by the caller)
     time: float
-    magnitude: float        # [V] of the triggering sample
+    magnitude: float  # [V] of the triggering sample
     threshold: float
     onset_index: int
     onset_time: float
-    peak_magnitude: float   # [V] largest magnitude of the contact so far
+    peak_magnitude: float  # [V] largest magnitude of the contact so far
     peak_index: int
     peak_time: float
 
@@ -44,8 +44,15 @@ class ContactEventData:
 class ContactDetector:
     """Threshold detector on the Hall deflection magnitude of one whisker; see the module docstring."""
 
-    def __init__(self, *, threshold: float, baseline_samples: int = 100, release_fraction: float = 0.5,
-                 release_samples: int = 20, resting: tuple[float, float] | None = None) -> None:
+    def __init__(
+        self,
+        *,
+        threshold: float,
+        baseline_samples: int = 100,
+        release_fraction: float = 0.5,
+        release_samples: int = 20,
+        resting: tuple[float, float] | None = None,
+    ) -> None:
         if not (math.isfinite(threshold) and threshold > 0.0):
             raise ValueError(f'threshold must be a finite number of volts > 0, got {threshold!r}')
         if int(baseline_samples) < 1:
@@ -81,8 +88,9 @@ class ContactDetector:
         d = np.asarray(hall, dtype=float) - self.resting
         return np.hypot(d[..., 0], d[..., 1])
 
-    def update(self, hall: np.ndarray, *, first_index: int, first_time: float,
-               sample_period: float) -> list[ContactEventData]:
+    def update(
+        self, hall: np.ndarray, *, first_index: int, first_time: float, sample_period: float
+    ) -> list[ContactEventData]:
         """Process consecutive samples ``hall`` (n, 2) [V] of this whisker; return the events."""
         samples = np.asarray(hall, dtype=float).reshape(-1, 2)
         events: list[ContactEventData] = []
@@ -119,5 +127,15 @@ class ContactDetector:
         return events
 
     def _event(self, kind: str, index: int, t: float, m: float) -> ContactEventData:
-        return ContactEventData(kind, index, t, m, self.threshold, self._onset[0], self._onset[1],
-                                self._peak[0], self._peak[1], self._peak[2])
+        return ContactEventData(
+            kind,
+            index,
+            t,
+            m,
+            self.threshold,
+            self._onset[0],
+            self._onset[1],
+            self._peak[0],
+            self._peak[1],
+            self._peak[2],
+        )

@@ -28,8 +28,9 @@ from xy_stage.messages import contact_event_message
 from xy_stage.mi import ONSET, ContactDetector, ContactEventData
 
 
-def retraction_target(position: np.ndarray, direction: np.ndarray | None, *, mode: str, distance: float,
-                      target: tuple[float, float]) -> np.ndarray | None:
+def retraction_target(
+    position: np.ndarray, direction: np.ndarray | None, *, mode: str, distance: float, target: tuple[float, float]
+) -> np.ndarray | None:
     """Where to retract to: ``distance`` back against ``direction`` of motion ("reverse"), or ``target``.
 
     Returns None in "reverse" mode when the direction of motion is unknown.
@@ -41,7 +42,6 @@ def retraction_target(position: np.ndarray, direction: np.ndarray | None, *, mod
     if direction is None:
         return None
     return np.asarray(position, dtype=float) - distance * np.asarray(direction, dtype=float)
-
 
 
 class MIControllerNode(ManagedNode):
@@ -56,10 +56,12 @@ class MIControllerNode(ManagedNode):
         self.retract_distance = float(p['retract_distance'])
         self.retract_target = (float(p['retract_target_x']), float(p['retract_target_y']))
         try:
-            self.detector = ContactDetector(threshold=float(p['threshold']),
-                                            baseline_samples=int(p['baseline_samples']),
-                                            release_fraction=float(p['release_fraction']),
-                                            release_samples=int(p['release_samples']))
+            self.detector = ContactDetector(
+                threshold=float(p['threshold']),
+                baseline_samples=int(p['baseline_samples']),
+                release_fraction=float(p['release_fraction']),
+                release_samples=int(p['release_samples']),
+            )
         except ValueError as exc:
             raise ConfigurationError(f'mi_controller parameters: {exc}') from None
         self._index: int | None = None
@@ -71,9 +73,11 @@ class MIControllerNode(ManagedNode):
         self._retract_pub = self.create_publisher(PointStamped, 'xy_stage/retract', COMMAND)
         self.create_subscription(WhiskerDeflection, 'whiskers/deflection', self._on_deflection, SENSOR_STREAM)
         self.create_subscription(StageState, 'xy_stage/state', self._on_state, CONTROL_FEEDBACK)
-        self.get_logger().info(f'watching whisker {self.whisker or "(first)"}, threshold '
-                               f'{self.detector.threshold * 1e3:.1f} mV, retract={self.retract} '
-                               f'({self.retract_mode})')
+        self.get_logger().info(
+            f'watching whisker {self.whisker or "(first)"}, threshold '
+            f'{self.detector.threshold * 1e3:.1f} mV, retract={self.retract} '
+            f'({self.retract_mode})'
+        )
 
     def _on_state(self, msg: StageState) -> None:
         self._frame_id = msg.header.frame_id
@@ -86,8 +90,9 @@ class MIControllerNode(ManagedNode):
         names = list(msg.whisker_names)
         if self._index is None:
             if self.whisker and self.whisker not in names:
-                self.get_logger().error(f'whisker {self.whisker!r} not in the deflection stream {names}',
-                                        throttle_duration_sec=5.0)
+                self.get_logger().error(
+                    f'whisker {self.whisker!r} not in the deflection stream {names}', throttle_duration_sec=5.0
+                )
                 return
             self._index = names.index(self.whisker) if self.whisker else 0
         first = int(msg.first_sample_index)
@@ -96,11 +101,17 @@ class MIControllerNode(ManagedNode):
             self.detector.reset()
         self._next_sample = first + int(msg.num_samples)
         w = len(names)
-        hall = np.stack([np.asarray(msg.hall_x, dtype=float)[self._index::w],
-                         np.asarray(msg.hall_y, dtype=float)[self._index::w]], axis=1)
+        hall = np.stack(
+            [
+                np.asarray(msg.hall_x, dtype=float)[self._index :: w],
+                np.asarray(msg.hall_y, dtype=float)[self._index :: w],
+            ],
+            axis=1,
+        )
         t0 = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        for event in self.detector.update(hall, first_index=first, first_time=t0,
-                                          sample_period=float(msg.sample_period)):
+        for event in self.detector.update(
+            hall, first_index=first, first_time=t0, sample_period=float(msg.sample_period)
+        ):
             self._publish(event, names[self._index])
             if event.kind == ONSET and self.retract:
                 self._command_retraction(event)
@@ -112,19 +123,25 @@ class MIControllerNode(ManagedNode):
         if self._stage_pos is None and self.retract_mode == 'reverse':
             self.get_logger().warn('contact before any xy_stage/state: no retraction')
             return
-        target = retraction_target(self._stage_pos, self._direction, mode=self.retract_mode,
-                                   distance=self.retract_distance, target=self.retract_target)
+        target = retraction_target(
+            self._stage_pos,
+            self._direction,
+            mode=self.retract_mode,
+            distance=self.retract_distance,
+            target=self.retract_target,
+        )
         if target is None:
-            self.get_logger().warn('contact while the stage has not moved yet: direction unknown, '
-                                   'no retraction')
+            self.get_logger().warn('contact while the stage has not moved yet: direction unknown, no retraction')
             return
         msg = PointStamped()
         msg.header.stamp = time_from_seconds(event.time)
         msg.header.frame_id = self._frame_id
         msg.point.x, msg.point.y = float(target[0]), float(target[1])
         self._retract_pub.publish(msg)
-        self.get_logger().info(f'contact at {event.time:.3f} s ({event.magnitude * 1e3:.1f} mV): retract to '
-                               f'({target[0] * 1e3:.1f}, {target[1] * 1e3:.1f}) mm')
+        self.get_logger().info(
+            f'contact at {event.time:.3f} s ({event.magnitude * 1e3:.1f} mV): retract to '
+            f'({target[0] * 1e3:.1f}, {target[1] * 1e3:.1f}) mm'
+        )
 
 
 def main(args: list[str] | None = None) -> int:

@@ -26,8 +26,9 @@ QUANTITIES = {
 }
 
 
-def peak_map(records: Sequence[TrialRecord], *, quantity: str = 'peak_magnitude'
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def peak_map(
+    records: Sequence[TrialRecord], *, quantity: str = 'peak_magnitude'
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Return (radial distances [m], speeds [m/s], mean ``quantity`` (speeds x radial distances)).
 
     Cells without trials are NaN.
@@ -52,8 +53,9 @@ def peak_map(records: Sequence[TrialRecord], *, quantity: str = 'peak_magnitude'
         return radii, speeds, np.where(count > 0, total / np.maximum(count, 1), np.nan)
 
 
-def ambiguous_pairs(radii: np.ndarray, speeds: np.ndarray, values: np.ndarray, *, rel_tol: float = 0.05
-                    ) -> list[tuple[float, float, float, float]]:
+def ambiguous_pairs(
+    radii: np.ndarray, speeds: np.ndarray, values: np.ndarray, *, rel_tol: float = 0.05
+) -> list[tuple[float, float, float, float]]:
     """Cell pairs (r1, v1, r2, v2) with r1 < r2 and v1 < v2 whose peaks agree within ``rel_tol``.
 
     A nearer, slower contact and a farther, faster one that a peak-deflection reading cannot tell apart.
@@ -68,13 +70,13 @@ def ambiguous_pairs(radii: np.ndarray, speeds: np.ndarray, values: np.ndarray, *
                 for j2 in range(j1 + 1, len(radii)):
                     b = values[i2, j2]
                     if np.isfinite(b) and abs(a - b) <= rel_tol * max(abs(a), abs(b)):
-                        pairs.append((float(radii[j1]), float(speeds[i1]),
-                                      float(radii[j2]), float(speeds[i2])))
+                        pairs.append((float(radii[j1]), float(speeds[i1]), float(radii[j2]), float(speeds[i2])))
     return pairs
 
 
-def plot_peak_map(records: Sequence[TrialRecord], path: str | Path, *, quantity: str = 'peak_magnitude',
-                  title: str | None = None) -> Path:
+def plot_peak_map(
+    records: Sequence[TrialRecord], path: str | Path, *, quantity: str = 'peak_magnitude', title: str | None = None
+) -> Path:
     """Draw the peak map to a PNG at ``path`` and return the path."""
     import matplotlib
 

@@ -61,9 +61,12 @@ class XYStageNode(ManagedNode):
         params = declare_parameters(self, 'xy_stage', 'xy_stage')
         self.limits = load_stage_limits()
         self.feedback_every = max(1, int(params['feedback_every']))
-        self.controller = StageController(self.limits, duty_cycle=float(params['duty_cycle']),
-                                          latency=float(params['command_latency']),
-                                          settle_timeout=float(params['settle_timeout']))
+        self.controller = StageController(
+            self.limits,
+            duty_cycle=float(params['duty_cycle']),
+            latency=float(params['command_latency']),
+            settle_timeout=float(params['settle_timeout']),
+        )
         self._now: float | None = None
         self._feedback = FeedbackGapMonitor()
         self._ticks = 0
@@ -72,23 +75,31 @@ class XYStageNode(ManagedNode):
         self._state_pub = self.create_publisher(StageState, 'xy_stage/state', SENSOR_STREAM)
         self.create_subscription(PoseStamped, 'xy_stage/pose', self._on_pose, CONTROL_FEEDBACK)
         self.create_subscription(PointStamped, 'xy_stage/retract', self._on_retract, COMMAND)
-        self._action = ActionServer(self, MoveTo, 'xy_stage/move_to', self._execute,
-                                    goal_callback=lambda _goal: GoalResponse.ACCEPT,
-                                    cancel_callback=lambda _handle: CancelResponse.ACCEPT)
+        self._action = ActionServer(
+            self,
+            MoveTo,
+            'xy_stage/move_to',
+            self._execute,
+            goal_callback=lambda _goal: GoalResponse.ACCEPT,
+            cancel_callback=lambda _handle: CancelResponse.ACCEPT,
+        )
         lim = self.limits
         self.get_logger().info(
             f'stage range x [{lim.x_range[0] * 1e3:.0f}, {lim.x_range[1] * 1e3:.0f}] mm, '
             f'y [{lim.y_range[0] * 1e3:.0f}, {lim.y_range[1] * 1e3:.0f}] mm, {lim.max_speed * 1e3:.0f} mm/s, '
             f'{lim.max_accel:.2f} m/s^2; duty cycle {self.controller.duty_cycle * 1e3:.1f} ms, '
-            f'latency {self.controller.latency * 1e3:.0f} ms')
+            f'latency {self.controller.latency * 1e3:.0f} ms'
+        )
 
     # ------------------------------------------------------------------ topics
     def _on_pose(self, msg: PoseStamped) -> None:
         now = seconds(msg.header.stamp)
         aborted = []
         if self._now is not None and now < self._now - 1e-9:
-            self.get_logger().warn(f'sim time went back ({self._now:.3f} -> {now:.3f} s, a reset): '
-                                   'goals aborted, holding the measured position')
+            self.get_logger().warn(
+                f'sim time went back ({self._now:.3f} -> {now:.3f} s, a reset): '
+                'goals aborted, holding the measured position'
+            )
             self.controller.measure(msg.pose.position.x, msg.pose.position.y)
             aborted = self.controller.abort_all('the simulation was reset', stamp=now)
         self._now = now
@@ -97,11 +108,13 @@ class XYStageNode(ManagedNode):
             self.get_logger().warning(
                 f'fell behind the simulation: {gap.missed} pose message(s) between {gap.after:.3f} and '
                 f'{gap.before:.3f} s never processed, their duty cycles skipped '
-                f'({self._feedback.missed_total} missed since start)', throttle_duration_sec=2.0)
+                f'({self._feedback.missed_total} missed since start)',
+                throttle_duration_sec=2.0,
+            )
         self.controller.measure(msg.pose.position.x, msg.pose.position.y)
         self._pass_on_cancel_requests()
         setpoint, finished = self.controller.tick(now)
-        if setpoint.t == now:                 # a new duty cycle
+        if setpoint.t == now:  # a new duty cycle
             self._ticks += 1
             cmd = StageSetpoint()
             cmd.header.stamp = msg.header.stamp
@@ -157,8 +170,10 @@ class XYStageNode(ManagedNode):
         except GoalRejected as exc:
             self.get_logger().warn(f'retraction ignored: {exc}')
             return
-        self.get_logger().info(f'retraction to ({goal.x * 1e3:.1f}, {goal.y * 1e3:.1f}) mm at '
-                               f'{goal.start_time:.3f} s (goal {goal.goal_id})')
+        self.get_logger().info(
+            f'retraction to ({goal.x * 1e3:.1f}, {goal.y * 1e3:.1f}) mm at '
+            f'{goal.start_time:.3f} s (goal {goal.goal_id})'
+        )
 
     # ------------------------------------------------------------------ action
     async def _execute(self, handle: ServerGoalHandle) -> MoveTo.Result:

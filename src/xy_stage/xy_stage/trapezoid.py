@@ -126,15 +126,16 @@ class Segment:
         (the stage controller samples a profile twice per duty cycle)."""
         tau = min(max(t - self.t0, 0.0), self.duration)
         (px, py), (vx, vy), (ax, ay) = self.p0, self.v0, self.a
-        return (np.array([px + vx * tau + 0.5 * ax * tau * tau, py + vy * tau + 0.5 * ay * tau * tau]),
-                np.array([vx + ax * tau, vy + ay * tau]))
+        return (
+            np.array([px + vx * tau + 0.5 * ax * tau * tau, py + vy * tau + 0.5 * ay * tau * tau]),
+            np.array([vx + ax * tau, vy + ay * tau]),
+        )
 
 
 class MotionPlan:
     """A timed sequence of constant-acceleration segments ending at rest at ``target``."""
 
-    def __init__(self, segments: list[Segment], *, start_time: float, start: np.ndarray,
-                 target: np.ndarray) -> None:
+    def __init__(self, segments: list[Segment], *, start_time: float, start: np.ndarray, target: np.ndarray) -> None:
         self.segments = segments
         self.start_time = float(start_time)
         self.start = np.asarray(start, dtype=float).copy()
@@ -180,21 +181,25 @@ class MotionPlan:
         return t >= self.end_time
 
 
-def _segments_along(phases: list[Phase], *, t0: float, p0: np.ndarray,
-                    direction: np.ndarray) -> list[Segment]:
+def _segments_along(phases: list[Phase], *, t0: float, p0: np.ndarray, direction: np.ndarray) -> list[Segment]:
     segments = []
     t, p = t0, np.asarray(p0, dtype=float)
     for ph in phases:
-        segments.append(Segment(t, ph.duration, tuple(p), tuple(direction * ph.v0),
-                                tuple(direction * ph.accel)))
+        segments.append(Segment(t, ph.duration, tuple(p), tuple(direction * ph.v0), tuple(direction * ph.accel)))
         t += ph.duration
         p = p + direction * ph.distance
     return segments
 
 
-def plan_move(start: np.ndarray | tuple[float, float], target: np.ndarray | tuple[float, float], *,
-              speed: float, accel: float, start_velocity: np.ndarray | tuple[float, float] = (0.0, 0.0),
-              start_time: float = 0.0) -> MotionPlan:
+def plan_move(
+    start: np.ndarray | tuple[float, float],
+    target: np.ndarray | tuple[float, float],
+    *,
+    speed: float,
+    accel: float,
+    start_velocity: np.ndarray | tuple[float, float] = (0.0, 0.0),
+    start_time: float = 0.0,
+) -> MotionPlan:
     """Plan a straight-line trapezoidal move from ``start`` (moving at ``start_velocity``) to ``target``.
 
     ``speed`` is the cruise speed and ``accel`` the acceleration limit, both > 0.
@@ -216,8 +221,9 @@ def plan_move(start: np.ndarray | tuple[float, float], target: np.ndarray | tupl
         along = float(v0 @ u)
         perp = v0 - along * u
         if float(np.hypot(*perp)) <= 1e-9 * max(1.0, v0_norm):
-            segments = _segments_along(profile_1d(dist, cruise_speed=speed, accel=accel, v0=along),
-                                       t0=t, p0=p0, direction=u)
+            segments = _segments_along(
+                profile_1d(dist, cruise_speed=speed, accel=accel, v0=along), t0=t, p0=p0, direction=u
+            )
             return MotionPlan(segments, start_time=start_time, start=p0, target=p1)
     if v0_norm > _EPS:
         # Not along the new line (or already at the target): brake to rest first.
@@ -233,8 +239,13 @@ def plan_move(start: np.ndarray | tuple[float, float], target: np.ndarray | tupl
     return MotionPlan(segments, start_time=start_time, start=np.asarray(start, dtype=float), target=p1)
 
 
-def brake_plan(start: np.ndarray | tuple[float, float], velocity: np.ndarray | tuple[float, float], *,
-               accel: float, start_time: float = 0.0) -> MotionPlan:
+def brake_plan(
+    start: np.ndarray | tuple[float, float],
+    velocity: np.ndarray | tuple[float, float],
+    *,
+    accel: float,
+    start_time: float = 0.0,
+) -> MotionPlan:
     """Plan a stop at the acceleration limit from ``start`` moving at ``velocity``."""
     _check_positive('accel', accel)
     p0 = np.asarray(start, dtype=float).reshape(2)

@@ -66,8 +66,12 @@ class StageGeometry:
             config = load_robot_config()
         rig = config['stage_rig']
         base = rig['follicle']['position']
-        return cls((float(base[0]), float(base[1])), float(rig['whisker']['length']),
-                   float(rig['pole']['radius']), tuple(float(h) for h in rig['stage']['home']))
+        return cls(
+            (float(base[0]), float(base[1])),
+            float(rig['whisker']['length']),
+            float(rig['pole']['radius']),
+            tuple(float(h) for h in rig['stage']['home']),
+        )
 
     def contact_y(self, radial_distance: float) -> float:
         """Stage y at which the pole axis crosses the whisker at ``radial_distance`` from the base."""
@@ -82,12 +86,12 @@ class StageGeometry:
 class TrialProtocol:
     """Timing and distances of one trial."""
 
-    duration: float = 4.0             # [s] record length (Evans 2010: 4 s)
-    start_gap: float = 0.010          # [m] pole surface to resting whisker at the start
-    overrun: float = 0.060            # [m] approach target beyond the whisker line
-    settle_time: float = 0.4          # [s] with the pole at the start, before the record
-    tip_margin: float = 0.020         # [m] clearance beyond the tip when going around the whisker
-    mirror_axes: tuple[int, ...] = (0,)   # Hall axes reflected for -x trials (x: bending toward +x)
+    duration: float = 4.0  # [s] record length (Evans 2010: 4 s)
+    start_gap: float = 0.010  # [m] pole surface to resting whisker at the start
+    overrun: float = 0.060  # [m] approach target beyond the whisker line
+    settle_time: float = 0.4  # [s] with the pole at the start, before the record
+    tip_margin: float = 0.020  # [m] clearance beyond the tip when going around the whisker
+    mirror_axes: tuple[int, ...] = (0,)  # Hall axes reflected for -x trials (x: bending toward +x)
 
     def __post_init__(self) -> None:
         for f in ('duration', 'start_gap', 'overrun', 'settle_time', 'tip_margin'):
@@ -170,14 +174,25 @@ class TrialGrid:
         return cls.from_ranges((0.080, 0.180), 101, (0.036, 0.216), 26)
 
     @classmethod
-    def from_ranges(cls, radial_range: Sequence[float], radial_count: int, speed_range: Sequence[float],
-                    speed_count: int, *, directions: Iterable[int] = DIRECTIONS,
-                    repeats: int = 2) -> TrialGrid:
+    def from_ranges(
+        cls,
+        radial_range: Sequence[float],
+        radial_count: int,
+        speed_range: Sequence[float],
+        speed_count: int,
+        *,
+        directions: Iterable[int] = DIRECTIONS,
+        repeats: int = 2,
+    ) -> TrialGrid:
         """Evenly spaced values, both ends included (``numpy.linspace``)."""
         r = np.linspace(float(radial_range[0]), float(radial_range[1]), int(radial_count))
         v = np.linspace(float(speed_range[0]), float(speed_range[1]), int(speed_count))
-        return cls(tuple(float(np.round(x, 9)) for x in r), tuple(float(np.round(x, 9)) for x in v),
-                   tuple(int(d) for d in directions), int(repeats))
+        return cls(
+            tuple(float(np.round(x, 9)) for x in r),
+            tuple(float(np.round(x, 9)) for x in v),
+            tuple(int(d) for d in directions),
+            int(repeats),
+        )
 
     def __len__(self) -> int:
         return len(self.radial_distances) * len(self.speeds) * len(self.directions) * self.repeats
@@ -203,9 +218,15 @@ class TrialGrid:
             if shuffle:
                 rng.shuffle(order)
             for position, k in enumerate(order):
-                specs.append(TrialSpec(len(specs), *per_repeat[k], repeat,
-                                       seed=seed * 1_000_003 + repeat * len(per_repeat) + k,
-                                       session_trial=position))
+                specs.append(
+                    TrialSpec(
+                        len(specs),
+                        *per_repeat[k],
+                        repeat,
+                        seed=seed * 1_000_003 + repeat * len(per_repeat) + k,
+                        session_trial=position,
+                    )
+                )
         return specs
 
 
@@ -217,10 +238,10 @@ class TrialDraws:
     The nominal values (no variability) are the defaults.
     """
 
-    friction_factor: float = 1.0     # contact friction relative to nominal
-    latency_delta: float = 0.0       # [s] added to the controller's command latency
-    duty_cycle_phase: float = 0.0    # fraction of a duty cycle (0..1) the controller's first tick is late
-    follicle_factor: float = 1.0     # the follicle's stiffness relative to the robot's (its creep)
+    friction_factor: float = 1.0  # contact friction relative to nominal
+    latency_delta: float = 0.0  # [s] added to the controller's command latency
+    duty_cycle_phase: float = 0.0  # fraction of a duty cycle (0..1) the controller's first tick is late
+    follicle_factor: float = 1.0  # the follicle's stiffness relative to the robot's (its creep)
 
 
 @dataclass
@@ -249,8 +270,8 @@ class TrialRecord:
     onset_index: int
     retract_index: int
     peak_index: int
-    peak_magnitude: float        # [V] max of sqrt(dx^2 + dy^2) relative to ``resting``
-    peak_deflection: float       # [rad] max noise-free base bending magnitude (NaN if unknown)
+    peak_magnitude: float  # [V] max of sqrt(dx^2 + dy^2) relative to ``resting``
+    peak_deflection: float  # [rad] max noise-free base bending magnitude (NaN if unknown)
     threshold: float
     command_latency: float
     mirrored: bool = False
@@ -269,19 +290,32 @@ class TrialRecord:
 
     def aligned(self, half_window: int = 325) -> np.ndarray:
         """The (2 * half_window + 1, 2) samples centred on the peak (Evans: +/-325 ms), edge-padded."""
-        idx = np.clip(np.arange(self.peak_index - half_window, self.peak_index + half_window + 1),
-                      0, len(self.hall) - 1)
+        idx = np.clip(
+            np.arange(self.peak_index - half_window, self.peak_index + half_window + 1), 0, len(self.hall) - 1
+        )
         return self.hall[idx]
 
 
 PEAK_SEARCH_S = 0.5  # [s] after the onset in which a trial's peak is searched (= template_classifier peak_search_s)
 
 
-def finish_record(*, spec: TrialSpec, hall: np.ndarray, resting: np.ndarray, stage: np.ndarray,
-                  deflection: np.ndarray, onset_index: int, retract_index: int, sample_period: float,
-                  quantisation: float, threshold: float, command_latency: float,
-                  mirror_axes: Sequence[int] = (0,), in_contact: np.ndarray | None = None,
-                  draws: TrialDraws | None = None) -> TrialRecord:
+def finish_record(
+    *,
+    spec: TrialSpec,
+    hall: np.ndarray,
+    resting: np.ndarray,
+    stage: np.ndarray,
+    deflection: np.ndarray,
+    onset_index: int,
+    retract_index: int,
+    sample_period: float,
+    quantisation: float,
+    threshold: float,
+    command_latency: float,
+    mirror_axes: Sequence[int] = (0,),
+    in_contact: np.ndarray | None = None,
+    draws: TrialDraws | None = None,
+) -> TrialRecord:
     """Convert a -x trial, find its peak, and build the record (shared by the direct and ROS paths).
 
     The peak is the largest deflection within PEAK_SEARCH_S of the contact onset, the window the
@@ -290,29 +324,54 @@ def finish_record(*, spec: TrialSpec, hall: np.ndarray, resting: np.ndarray, sta
     deflection of the record.
     """
     mirrored = spec.direction < 0
-    hall, deflection, resting = reflect_streams(hall, deflection, resting, quantisation=quantisation,
-                                                mirror_axes=mirror_axes if mirrored else ())
+    hall, deflection, resting = reflect_streams(
+        hall, deflection, resting, quantisation=quantisation, mirror_axes=mirror_axes if mirrored else ()
+    )
     d = hall - resting
     mag = np.hypot(d[:, 0], d[:, 1])
     if onset_index >= 0:
         end = min(len(mag), int(onset_index) + max(1, round(PEAK_SEARCH_S / sample_period)))
-        peak = int(onset_index) + int(np.argmax(mag[int(onset_index):end]))
+        peak = int(onset_index) + int(np.argmax(mag[int(onset_index) : end]))
     else:
         peak = int(np.argmax(mag))
     bend = np.hypot(deflection[:, 0], deflection[:, 1])
     peak_bend = float(np.nanmax(bend)) if np.any(np.isfinite(bend)) else math.nan
     draws = draws or TrialDraws()
-    return TrialRecord(spec.radial_distance, spec.speed, spec.direction, spec.repeat, spec.seed,
-                       sample_period, hall.astype(np.float32), resting, stage.astype(np.float32),
-                       deflection.astype(np.float32), int(onset_index), int(retract_index), peak,
-                       float(mag[peak]), peak_bend, float(threshold), float(command_latency), mirrored,
-                       slipped_before_reversal(in_contact, stage, spec.direction, onset_index),
-                       float(draws.latency_delta), float(draws.duty_cycle_phase), float(draws.friction_factor),
-                       float(draws.follicle_factor))
+    return TrialRecord(
+        spec.radial_distance,
+        spec.speed,
+        spec.direction,
+        spec.repeat,
+        spec.seed,
+        sample_period,
+        hall.astype(np.float32),
+        resting,
+        stage.astype(np.float32),
+        deflection.astype(np.float32),
+        int(onset_index),
+        int(retract_index),
+        peak,
+        float(mag[peak]),
+        peak_bend,
+        float(threshold),
+        float(command_latency),
+        mirrored,
+        slipped_before_reversal(in_contact, stage, spec.direction, onset_index),
+        float(draws.latency_delta),
+        float(draws.duty_cycle_phase),
+        float(draws.friction_factor),
+        float(draws.follicle_factor),
+    )
 
 
-def reflect_streams(hall: np.ndarray, deflection: np.ndarray, resting: np.ndarray, *, quantisation: float,
-                    mirror_axes: Sequence[int] = (0,)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def reflect_streams(
+    hall: np.ndarray,
+    deflection: np.ndarray,
+    resting: np.ndarray,
+    *,
+    quantisation: float,
+    mirror_axes: Sequence[int] = (0,),
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Float copies of ``(hall, deflection, resting)``, reflected on ``mirror_axes`` (none: copies only).
 
     Hall values reflect about the resting output rounded to the ADC step, so they stay on the
@@ -332,19 +391,24 @@ def reflect_streams(hall: np.ndarray, deflection: np.ndarray, resting: np.ndarra
     return hall, deflection, resting
 
 
-def unmirrored_streams(rec: TrialRecord, *, quantisation: float,
-                       mirror_axes: Sequence[int] = (0,)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def unmirrored_streams(
+    rec: TrialRecord, *, quantisation: float, mirror_axes: Sequence[int] = (0,)
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(hall, deflection, resting)`` of ``rec`` as the simulator produced them: a mirrored (-x)
     record's reflection undone (exact up to float32 rounding), an unmirrored record's as they are."""
-    return reflect_streams(rec.hall, rec.deflection, rec.resting, quantisation=quantisation,
-                           mirror_axes=mirror_axes if rec.mirrored else ())
+    return reflect_streams(
+        rec.hall,
+        rec.deflection,
+        rec.resting,
+        quantisation=quantisation,
+        mirror_axes=mirror_axes if rec.mirrored else (),
+    )
 
 
 SLIP_SAMPLES = 5
 
 
-def slipped_before_reversal(in_contact: np.ndarray | None, stage: np.ndarray, direction: int,
-                            onset_index: int) -> bool:
+def slipped_before_reversal(in_contact: np.ndarray | None, stage: np.ndarray, direction: int, onset_index: int) -> bool:
     """True if, after the onset and before the pole starts moving back, contact was lost for at
     least SLIP_SAMPLES consecutive samples: the whisker slipped past the pole."""
     if in_contact is None or onset_index < 0:
@@ -370,12 +434,12 @@ def start_position(spec: TrialSpec, geometry: StageGeometry, protocol: TrialProt
 
 def approach_target(spec: TrialSpec, geometry: StageGeometry, protocol: TrialProtocol) -> tuple[float, float]:
     """Where the approach move is aimed: ``overrun`` past the whisker line (MI retracts before)."""
-    return (geometry.whisker_base[0] + spec.direction * protocol.overrun,
-            geometry.contact_y(spec.radial_distance))
+    return (geometry.whisker_base[0] + spec.direction * protocol.overrun, geometry.contact_y(spec.radial_distance))
 
 
-def route(start: Sequence[float], goal: Sequence[float], geometry: StageGeometry,
-          protocol: TrialProtocol) -> list[tuple[float, float]]:
+def route(
+    start: Sequence[float], goal: Sequence[float], geometry: StageGeometry, protocol: TrialProtocol
+) -> list[tuple[float, float]]:
     """Waypoints from ``start`` to ``goal`` that keep the pole off the whisker.
 
     A straight line is used unless it would cross the whisker line (x = base x) within the
@@ -420,20 +484,28 @@ class DirectStage:
     stage holds its last setpoint.
     """
 
-    MAX_BATCH = 2000    # samples: bounds the simulator's buffers for one batch
+    MAX_BATCH = 2000  # samples: bounds the simulator's buffers for one batch
 
-    def __init__(self, sim: Any, limits: StageLimits, settings: ControlSettings, *, latency: float,
-                 first_tick_delay: float = 0.0, batched: bool = True) -> None:
+    def __init__(
+        self,
+        sim: Any,
+        limits: StageLimits,
+        settings: ControlSettings,
+        *,
+        latency: float,
+        first_tick_delay: float = 0.0,
+        batched: bool = True,
+    ) -> None:
         self.sim = sim
         self.batched = bool(batched)
-        self.controller = StageController(limits, duty_cycle=settings.duty_cycle, latency=latency,
-                                          settle_timeout=settings.settle_timeout)
+        self.controller = StageController(
+            limits, duty_cycle=settings.duty_cycle, latency=latency, settle_timeout=settings.settle_timeout
+        )
         self.controller.measure(*sim.stage_position)
         self._first_tick = float(sim.time) + float(first_tick_delay)
         self._duty_samples = max(1, round(settings.duty_cycle / sim.sample_period))
 
-    def step(self, limit: int | None = None, *, until: StageGoal | None = None,
-             commands: bool = False) -> np.ndarray:
+    def step(self, limit: int | None = None, *, until: StageGoal | None = None, commands: bool = False) -> np.ndarray:
         """Advance from now to the next tick that is not quiet, at most ``limit`` samples (>= 1).
 
         The current sample's controller part comes first (at a tick a new setpoint goes to the
@@ -449,13 +521,14 @@ class DirectStage:
         m, setpoints = self._tick_ahead(cap, self._duty_samples if ticked else 1, commands=commands)
         return self.sim.step_samples(m, stage_setpoints=setpoints)
 
-    def _tick_ahead(self, cap: int, guess: int, *,
-                    commands: bool) -> tuple[int, list[tuple[int, float, float, float, float]]]:
+    def _tick_ahead(
+        self, cap: int, guess: int, *, commands: bool
+    ) -> tuple[int, list[tuple[int, float, float, float, float]]]:
         """Tick the controller ahead through the quiet ticks of the next ``cap`` samples (the
         first one searched from ``guess``); returns the batch length (the offset of the first
         tick that is not quiet, or that a command after the batch's first sample could reach;
         at most ``cap``) and those ticks' setpoints ``(offset, x, y, vx, vy)``."""
-        earliest = self.sim.time_after(1) if commands else math.inf   # stamp of a command after the batch
+        earliest = self.sim.time_after(1) if commands else math.inf  # stamp of a command after the batch
         setpoints = []
         m = self._next_tick(0, guess)
         while m < cap:
@@ -497,7 +570,7 @@ class DirectStage:
         """The controller's part of the current sample: once its duty cycle has started, it takes
         the measured position and ticks; a new setpoint goes to the simulator. True if it acted."""
         t = self.sim.time
-        if t < self._first_tick - 1e-9:          # the duty cycle has not started yet
+        if t < self._first_tick - 1e-9:  # the duty cycle has not started yet
             return False
         self.controller.measure(*self.sim.stage_position)
         setpoint, _ = self.controller.tick(t)
@@ -533,8 +606,12 @@ def draw_trial(sim: Any) -> TrialDraws:
     if begin is None:
         return TrialDraws()
     d = begin()
-    return TrialDraws(float(d['friction_factor']), float(d['latency_delta']), float(d['duty_cycle_phase']),
-                      float(d.get('follicle_factor', 1.0)))
+    return TrialDraws(
+        float(d['friction_factor']),
+        float(d['latency_delta']),
+        float(d['duty_cycle_phase']),
+        float(d.get('follicle_factor', 1.0)),
+    )
 
 
 def trial_latency(settings: ControlSettings, draws: TrialDraws) -> float:
@@ -542,9 +619,17 @@ def trial_latency(settings: ControlSettings, draws: TrialDraws) -> float:
     return max(0.0, settings.command_latency + draws.latency_delta)
 
 
-def run_trial(spec: TrialSpec, *, sim: Any, settings: ControlSettings | None = None,
-              protocol: TrialProtocol | None = None, geometry: StageGeometry | None = None,
-              limits: StageLimits | None = None, whisker: int = 0, batched: bool = True) -> TrialRecord:
+def run_trial(
+    spec: TrialSpec,
+    *,
+    sim: Any,
+    settings: ControlSettings | None = None,
+    protocol: TrialProtocol | None = None,
+    geometry: StageGeometry | None = None,
+    limits: StageLimits | None = None,
+    whisker: int = 0,
+    batched: bool = True,
+) -> TrialRecord:
     """Run one trial on a ROS-free ``WhiskerSimulator`` of the stage rig and return its record.
 
     The trial's draws (:func:`draw_trial`) apply: the latency change to the controller's command
@@ -567,14 +652,24 @@ def run_trial(spec: TrialSpec, *, sim: Any, settings: ControlSettings | None = N
     placer = DirectStage(sim, limits, settings, latency=0.0, batched=batched)
     start = start_position(spec, geometry, protocol)
     placer.move(route(sim.stage_position, start, geometry, protocol), speed=limits.max_speed)
-    stage = DirectStage(sim, limits, settings, latency=latency,
-                        first_tick_delay=draws.duty_cycle_phase * settings.duty_cycle, batched=batched)
+    stage = DirectStage(
+        sim,
+        limits,
+        settings,
+        latency=latency,
+        first_tick_delay=draws.duty_cycle_phase * settings.duty_cycle,
+        batched=batched,
+    )
     settle = max(round(protocol.settle_time / dt), settings.baseline_samples)
-    rest = np.concatenate([h[:, whisker] for _, h in stage.batches(settle)])[-settings.baseline_samples:]
+    rest = np.concatenate([h[:, whisker] for _, h in stage.batches(settle)])[-settings.baseline_samples :]
     resting = rest.mean(axis=0)
-    detector = ContactDetector(threshold=settings.threshold, baseline_samples=settings.baseline_samples,
-                               release_fraction=settings.release_fraction,
-                               release_samples=settings.release_samples, resting=tuple(resting))
+    detector = ContactDetector(
+        threshold=settings.threshold,
+        baseline_samples=settings.baseline_samples,
+        release_fraction=settings.release_fraction,
+        release_samples=settings.release_samples,
+        resting=tuple(resting),
+    )
     n = round(protocol.duration / dt)
     hall = np.empty((n, 2))
     bend = np.empty((n, 2))
@@ -590,10 +685,10 @@ def run_trial(spec: TrialSpec, *, sim: Any, settings: ControlSettings | None = N
         m = len(volts)
         h = volts[:, whisker]
         readings = sim.batch_readings()
-        hall[k:k + m] = h
-        bend[k:k + m] = readings.base_deflection[:, whisker]
-        pos[k:k + m] = readings.stage_position
-        touching[k:k + m] = readings.in_contact[:, whisker]
+        hall[k : k + m] = h
+        bend[k : k + m] = readings.base_deflection[:, whisker]
+        pos[k : k + m] = readings.stage_position
+        touching[k : k + m] = readings.in_contact[:, whisker]
         # Goals change state only at ticks, and a batch starts at one: the retraction started here.
         if retract_index < 0 and retract_goal is not None and retract_goal.state is not GoalState.PENDING:
             retract_index = k
@@ -607,11 +702,22 @@ def run_trial(spec: TrialSpec, *, sim: Any, settings: ControlSettings | None = N
                 retract_goal = stage.controller.retract(*back, stamp=sim.time_after(onset + 1 - (k + m)))
         k += m
     quant = _quantisation(sim)
-    return finish_record(spec=spec, hall=hall, resting=resting, stage=pos, deflection=bend,
-                         onset_index=onset_index, retract_index=retract_index, sample_period=dt,
-                         quantisation=quant, threshold=settings.threshold,
-                         command_latency=latency, mirror_axes=protocol.mirror_axes,
-                         in_contact=touching, draws=draws)
+    return finish_record(
+        spec=spec,
+        hall=hall,
+        resting=resting,
+        stage=pos,
+        deflection=bend,
+        onset_index=onset_index,
+        retract_index=retract_index,
+        sample_period=dt,
+        quantisation=quant,
+        threshold=settings.threshold,
+        command_latency=latency,
+        mirror_axes=protocol.mirror_axes,
+        in_contact=touching,
+        draws=draws,
+    )
 
 
 def _quantisation(sim: Any) -> float:
@@ -622,8 +728,9 @@ def _quantisation(sim: Any) -> float:
         return 0.0
 
 
-def run_trials(grid: TrialGrid | Sequence[TrialSpec], *, sim: Any = None, seed: int = 0,
-               progress: bool = False, **kwargs: Any) -> list[TrialRecord]:
+def run_trials(
+    grid: TrialGrid | Sequence[TrialSpec], *, sim: Any = None, seed: int = 0, progress: bool = False, **kwargs: Any
+) -> list[TrialRecord]:
     """Run every trial of ``grid`` (or a list of specs) on the direct path; returns the records.
 
     ``sim`` defaults to a new stage-rig ``WhiskerSimulator``; ``kwargs`` go to :func:`run_trial`.
@@ -648,8 +755,9 @@ def run_trials(grid: TrialGrid | Sequence[TrialSpec], *, sim: Any = None, seed: 
 _ARRAYS = ('hall', 'resting', 'stage', 'deflection')
 
 
-def save_records(path: str | Path, records: Sequence[TrialRecord], *,
-                 metadata: Mapping[str, Any] | None = None) -> Path:
+def save_records(
+    path: str | Path, records: Sequence[TrialRecord], *, metadata: Mapping[str, Any] | None = None
+) -> Path:
     """Write records to one ``.npz``: stacked arrays plus per-trial labels and a JSON metadata string."""
     if not records:
         raise ValueError('save_records: no records')
@@ -680,4 +788,3 @@ def load_records(path: str | Path) -> tuple[list[TrialRecord], dict[str, Any]]:
         kw = {n: (cols[n][i] if n in _ARRAYS else cols[n][i].item()) for n in names}
         records.append(TrialRecord(**kw))
     return records, metadata
-

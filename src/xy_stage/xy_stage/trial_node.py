@@ -27,8 +27,14 @@ class TrialRunnerNode(ManagedNode):
         super().__init__('trial_runner')
         p = declare_parameters(self, 'xy_stage', 'trial_runner')
         try:
-            self.grid = TrialGrid.from_ranges(p['radial_range'], p['radial_count'], p['speed_range'],
-                                              p['speed_count'], directions=p['directions'], repeats=p['repeats'])
+            self.grid = TrialGrid.from_ranges(
+                p['radial_range'],
+                p['radial_count'],
+                p['speed_range'],
+                p['speed_count'],
+                directions=p['directions'],
+                repeats=p['repeats'],
+            )
         except ValueError as exc:
             raise ConfigurationError(f'trial_runner: {exc}') from None
         self.specs = self.grid.trials(seed=int(p['seed']), shuffle=bool(p['shuffle']))
@@ -36,10 +42,15 @@ class TrialRunnerNode(ManagedNode):
         config = load_robot_config()
         self.settings = ControlSettings.from_defaults()
         self.protocol = TrialProtocol(duration=float(p['duration']))
-        self.runner = RosTrialRunner(self, limits=load_stage_limits(config), settings=self.settings,
-                                     geometry=StageGeometry.from_robot_config(config), protocol=self.protocol,
-                                     quantisation=float(config['stage_rig']['hall']['quantisation']),
-                                     timeout=float(p['timeout']))
+        self.runner = RosTrialRunner(
+            self,
+            limits=load_stage_limits(config),
+            settings=self.settings,
+            geometry=StageGeometry.from_robot_config(config),
+            protocol=self.protocol,
+            quantisation=float(config['stage_rig']['hall']['quantisation']),
+            timeout=float(p['timeout']),
+        )
         self._worker = threading.Thread(target=self.run, name='trials', daemon=True)
 
     def on_start(self) -> None:
@@ -55,9 +66,14 @@ class TrialRunnerNode(ManagedNode):
                 self.get_logger().info(
                     f'trial {spec.index + 1}/{len(self.specs)}: r {spec.radial_distance * 1e3:.0f} mm, '
                     f'v {spec.speed * 1e3:.0f} mm/s, dir {spec.direction:+d}: '
-                    f'peak {rec.peak_magnitude:.3f} V')
-            metadata = {'grid': asdict(self.grid), 'settings': asdict(self.settings),
-                        'protocol': asdict(self.protocol), 'path': 'ros'}
+                    f'peak {rec.peak_magnitude:.3f} V'
+                )
+            metadata = {
+                'grid': asdict(self.grid),
+                'settings': asdict(self.settings),
+                'protocol': asdict(self.protocol),
+                'path': 'ros',
+            }
             save_records(self.output, records, metadata=metadata)
             self.get_logger().info(f'wrote {self.output}')
             self.request_exit()

@@ -54,9 +54,18 @@ def _sec(stamp: Any) -> float:
 class RosTrialRunner:
     """Runs trials over ROS on ``node`` (which must be spun by an executor on another thread)."""
 
-    def __init__(self, node: Node, *, limits: StageLimits, settings: ControlSettings,
-                 geometry: StageGeometry, protocol: TrialProtocol | None = None, whisker: int = 0,
-                 quantisation: float = 0.001, timeout: float = 60.0) -> None:
+    def __init__(
+        self,
+        node: Node,
+        *,
+        limits: StageLimits,
+        settings: ControlSettings,
+        geometry: StageGeometry,
+        protocol: TrialProtocol | None = None,
+        whisker: int = 0,
+        quantisation: float = 0.001,
+        timeout: float = 60.0,
+    ) -> None:
         self.node = node
         self.limits, self.settings, self.geometry = limits, settings, geometry
         self.protocol = protocol or TrialProtocol()
@@ -66,9 +75,9 @@ class RosTrialRunner:
         self._lock = threading.Lock()
         self._samples: dict[int, np.ndarray] = {}
         self._sample_period = 0.001
-        self._t0: float | None = None          # sim time of sample index 0
+        self._t0: float | None = None  # sim time of sample index 0
         self._latest_index = -1
-        self._clock_ns = -1                    # newest /clock: the end of the last stepped sample
+        self._clock_ns = -1  # newest /clock: the end of the last stepped sample
         self._pose: list[tuple[float, float, float]] = []
         self._state: list[tuple[float, int]] = []
         self._contacts: list[ContactEvent] = []
@@ -82,8 +91,8 @@ class RosTrialRunner:
     # -------------------------------------------------------------- subscriptions
     def _on_deflection(self, msg: WhiskerDeflection) -> None:
         w = len(msg.whisker_names)
-        hx = np.asarray(msg.hall_x, dtype=float)[self.whisker::w]
-        hy = np.asarray(msg.hall_y, dtype=float)[self.whisker::w]
+        hx = np.asarray(msg.hall_x, dtype=float)[self.whisker :: w]
+        hy = np.asarray(msg.hall_y, dtype=float)[self.whisker :: w]
         first = int(msg.first_sample_index)
         with self._lock:
             self._sample_period = float(msg.sample_period)
@@ -157,8 +166,9 @@ class RosTrialRunner:
         self._wait('an xy_stage/state (the xy_stage node)', lambda: bool(self._state))
         # Contact events are volatile: one sent before discovery matched this subscription with the
         # MI controller's publisher would be lost, and the trial would have no onset.
-        self._wait('a publisher on mi/contact (the mi_controller node)',
-                   lambda: self._contact_sub.get_publisher_count() > 0)
+        self._wait(
+            'a publisher on mi/contact (the mi_controller node)', lambda: self._contact_sub.get_publisher_count() > 0
+        )
         for x, y in route(self._position(), start, geometry, protocol):
             self.move_to(x, y, self.limits.max_speed)
         self._wait('the deflection stream', lambda: self._latest_index >= 0)
@@ -167,8 +177,13 @@ class RosTrialRunner:
         k_settled = self._last_stepped_index() + settle
         self._wait_samples(k_settled)
         with self._lock:
-            rest = np.array([self._samples[k] for k in range(k_settled - settings.baseline_samples + 1,
-                                                              k_settled + 1) if k in self._samples])
+            rest = np.array(
+                [
+                    self._samples[k]
+                    for k in range(k_settled - settings.baseline_samples + 1, k_settled + 1)
+                    if k in self._samples
+                ]
+            )
             n_contacts = len(self._contacts)
         k0 = self._last_stepped_index() + 1
         # The approach goal is sent now; its result (preempted by the retraction) is not awaited.
@@ -181,8 +196,7 @@ class RosTrialRunner:
         with self._lock:
             missing = [k for k in range(k0, k0 + n) if k not in self._samples]
             if missing:
-                raise RuntimeError(f'trial {spec.index}: {len(missing)} deflection samples lost '
-                                   f'(first {missing[0]})')
+                raise RuntimeError(f'trial {spec.index}: {len(missing)} deflection samples lost (first {missing[0]})')
             hall = np.array([self._samples[k] for k in range(k0, k0 + n)])
             t_start = self._t0 + k0 * dt
             t_rec = t_start + np.arange(n) * dt
@@ -192,8 +206,7 @@ class RosTrialRunner:
             self._samples = {k: v for k, v in self._samples.items() if k >= k0 + n - 1000}
             self._pose = self._pose[-100:]
             self._state = self._state[-100:]
-        stage = np.column_stack([np.interp(t_rec, pose[:, 0], pose[:, 1]),
-                                 np.interp(t_rec, pose[:, 0], pose[:, 2])])
+        stage = np.column_stack([np.interp(t_rec, pose[:, 0], pose[:, 1]), np.interp(t_rec, pose[:, 0], pose[:, 2])])
         onset_index = retract_index = -1
         if onsets:
             t_onset = _sec(onsets[0].header.stamp)
@@ -201,11 +214,20 @@ class RosTrialRunner:
             retracting = [t for t, s in states if s == StageState.STATE_RETRACTING and t >= t_onset - 1e-9]
             if retracting:
                 retract_index = int(round((retracting[0] - t_start) / dt))
-        return finish_record(spec=spec, hall=hall, resting=rest.mean(axis=0), stage=stage,
-                             deflection=np.full((n, 2), np.nan), onset_index=onset_index,
-                             retract_index=retract_index, sample_period=dt, quantisation=self.quantisation,
-                             threshold=settings.threshold, command_latency=settings.command_latency,
-                             mirror_axes=protocol.mirror_axes)
+        return finish_record(
+            spec=spec,
+            hall=hall,
+            resting=rest.mean(axis=0),
+            stage=stage,
+            deflection=np.full((n, 2), np.nan),
+            onset_index=onset_index,
+            retract_index=retract_index,
+            sample_period=dt,
+            quantisation=self.quantisation,
+            threshold=settings.threshold,
+            command_latency=settings.command_latency,
+            mirror_axes=protocol.mirror_axes,
+        )
 
     def run_trials(self, specs: Sequence[TrialSpec], *, progress: bool = False) -> list[TrialRecord]:
         iterator: Any = specs

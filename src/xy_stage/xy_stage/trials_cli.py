@@ -37,23 +37,31 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('-o', '--output', default='trials.npz')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--shard', type=_shard, default=(0, 1), metavar='I/N')
-    parser.add_argument('--latency', type=float, default=None,
-                        help='command latency [s] (default: config/defaults.yaml)')
-    parser.add_argument('--threshold', type=float, default=None,
-                        help='MI threshold [V] (default: config/defaults.yaml)')
+    parser.add_argument(
+        '--latency', type=float, default=None, help='command latency [s] (default: config/defaults.yaml)'
+    )
+    parser.add_argument(
+        '--threshold', type=float, default=None, help='MI threshold [V] (default: config/defaults.yaml)'
+    )
     parser.add_argument('--duration', type=float, default=4.0, help='record length [s]')
     parser.add_argument('--progress', action='store_true')
     args = parser.parse_args(argv)
-    overrides = {k: v for k, v in (('command_latency', args.latency), ('threshold', args.threshold))
-                 if v is not None}
+    overrides = {k: v for k, v in (('command_latency', args.latency), ('threshold', args.threshold)) if v is not None}
     settings = ControlSettings.from_defaults(**overrides)
     protocol = TrialProtocol(duration=args.duration)
     grid = GRIDS[args.grid]()
     i, n = args.shard
     specs = grid.trials(seed=args.seed)[i::n]
     records = run_trials(specs, seed=args.seed, progress=args.progress, settings=settings, protocol=protocol)
-    metadata = {'grid': asdict(grid), 'grid_name': args.grid, 'seed': args.seed, 'shard': [i, n],
-                'settings': asdict(settings), 'protocol': asdict(protocol), 'path': 'direct'}
+    metadata = {
+        'grid': asdict(grid),
+        'grid_name': args.grid,
+        'seed': args.seed,
+        'shard': [i, n],
+        'settings': asdict(settings),
+        'protocol': asdict(protocol),
+        'path': 'direct',
+    }
     path = save_records(args.output, records, metadata=metadata)
     print(f'wrote {path} ({len(records)} trials)')
     return 0

@@ -10,6 +10,14 @@ from whisker_bringup.bag.reader import Bag, BagMessage, open_bag, read_all, scan
 from whisker_bringup.bag.writer import BagWriter
 
 __all__ = [
-    'Bag', 'BagError', 'BagMessage', 'BagMetadata', 'BagWriter', 'FileInformation', 'TopicMetadata',
-    'open_bag', 'read_all', 'scan_mcap',
+    'Bag',
+    'BagError',
+    'BagMessage',
+    'BagMetadata',
+    'BagWriter',
+    'FileInformation',
+    'TopicMetadata',
+    'open_bag',
+    'read_all',
+    'scan_mcap',
 ]

@@ -141,19 +141,22 @@ class BagMetadata:
         try:
             version = int(data['version'])
             if version > METADATA_VERSION:
-                raise BagError(f'{source}: rosbag2 metadata version {version} is newer than the '
-                               f'supported {METADATA_VERSION}')
+                raise BagError(
+                    f'{source}: rosbag2 metadata version {version} is newer than the supported {METADATA_VERSION}'
+                )
             topics = []
             for entry in data.get('topics_with_message_count') or []:
                 meta = entry['topic_metadata']
-                topics.append(TopicMetadata(
-                    name=str(meta['name']),
-                    type=str(meta['type']),
-                    serialization_format=str(meta.get('serialization_format', 'cdr')),
-                    offered_qos_profiles=load_qos_list(meta.get('offered_qos_profiles')),
-                    type_description_hash=str(meta.get('type_description_hash') or ''),
-                    message_count=int(entry.get('message_count', 0)),
-                ))
+                topics.append(
+                    TopicMetadata(
+                        name=str(meta['name']),
+                        type=str(meta['type']),
+                        serialization_format=str(meta.get('serialization_format', 'cdr')),
+                        offered_qos_profiles=load_qos_list(meta.get('offered_qos_profiles')),
+                        type_description_hash=str(meta.get('type_description_hash') or ''),
+                        message_count=int(entry.get('message_count', 0)),
+                    )
+                )
             paths = [str(p) for p in data.get('relative_file_paths') or []]
             files_data = data.get('files') or [{'path': p} for p in paths]
             files = [
@@ -190,8 +193,10 @@ class BagMetadata:
         """Read ``<bag_dir>/metadata.yaml``; BagError naming the file if absent or malformed."""
         path = Path(bag_dir) / METADATA_FILENAME
         if not path.is_file():
-            raise BagError(f'{path}: no metadata.yaml (the recording was interrupted or is still '
-                           f'running? `bag_reindex {bag_dir}` rebuilds it from the .mcap files)')
+            raise BagError(
+                f'{path}: no metadata.yaml (the recording was interrupted or is still '
+                f'running? `bag_reindex {bag_dir}` rebuilds it from the .mcap files)'
+            )
         try:
             data = yaml.safe_load(path.read_text())
         except yaml.YAMLError as exc:

@@ -66,8 +66,12 @@ def make_qos(
     avoid_ros_namespace_conventions: bool = False,
 ) -> dict[str, Any]:
     """Return one profile as the rosbag2 v9 mapping, keys in rosbag2's order; names are checked."""
-    for key, value in (('history', history), ('reliability', reliability),
-                       ('durability', durability), ('liveliness', liveliness)):
+    for key, value in (
+        ('history', history),
+        ('reliability', reliability),
+        ('durability', durability),
+        ('liveliness', liveliness),
+    ):
         if value not in POLICIES[key].values():
             raise ValueError(f'unknown QoS {key} {value!r}; expected one of {sorted(POLICIES[key].values())}')
     return {
@@ -115,8 +119,7 @@ class _Rosbag2Dumper(yaml.SafeDumper):
         super().increase_indent(flow, False)
 
 
-_Rosbag2Dumper.add_representer(
-    type(None), lambda dumper, _: dumper.represent_scalar('tag:yaml.org,2002:null', '~'))
+_Rosbag2Dumper.add_representer(type(None), lambda dumper, _: dumper.represent_scalar('tag:yaml.org,2002:null', '~'))
 
 
 def dump_yaml(data: Any) -> str:

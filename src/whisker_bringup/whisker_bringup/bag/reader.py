@@ -65,8 +65,7 @@ def file_is_complete(path: str | os.PathLike[str]) -> bool:
     with path.open('rb') as stream:
         stream.seek(size - len(MCAP_MAGIC) - _FOOTER_LENGTH)
         tail = stream.read()
-    return tail[0] == 0x02 and tail[-len(MCAP_MAGIC):] == MCAP_MAGIC and \
-        struct.unpack_from('<Q', tail, 1)[0] == 20
+    return tail[0] == 0x02 and tail[-len(MCAP_MAGIC) :] == MCAP_MAGIC and struct.unpack_from('<Q', tail, 1)[0] == 20
 
 
 @dataclass
@@ -146,24 +145,32 @@ def scan_mcap(path: str | os.PathLike[str]) -> McapScan:
 
 
 def topics_from_channels(
-    channels: Iterable[Channel], schemas: dict[int, Schema], counts: dict[int, int], *, source: str,
+    channels: Iterable[Channel],
+    schemas: dict[int, Schema],
+    counts: dict[int, int],
+    *,
+    source: str,
 ) -> list[TopicMetadata]:
     """TopicMetadata for MCAP channels (offered QoS and type hash from channel metadata)."""
     topics = []
     for channel in channels:
         schema = schemas.get(channel.schema_id)
         if schema is None:
-            raise BagError(f'{source}: channel {channel.topic!r} refers to unknown schema '
-                           f'{channel.schema_id}')
+            raise BagError(f'{source}: channel {channel.topic!r} refers to unknown schema {channel.schema_id}')
         try:
             qos = load_qos_list(channel.metadata.get('offered_qos_profiles', ''))
         except (TypeError, ValueError, yaml.YAMLError) as exc:
             raise BagError(f'{source}: channel {channel.topic!r}: bad offered_qos_profiles ({exc})') from exc
-        topics.append(TopicMetadata(
-            name=channel.topic, type=schema.name, serialization_format=channel.message_encoding,
-            offered_qos_profiles=qos, type_description_hash=channel.metadata.get('topic_type_hash', ''),
-            message_count=counts.get(channel.id, 0),
-        ))
+        topics.append(
+            TopicMetadata(
+                name=channel.topic,
+                type=schema.name,
+                serialization_format=channel.message_encoding,
+                offered_qos_profiles=qos,
+                type_description_hash=channel.metadata.get('topic_type_hash', ''),
+                message_count=counts.get(channel.id, 0),
+            )
+        )
     return topics
 
 
@@ -191,18 +198,25 @@ class Bag:
         iterators = [self._file_messages(f, wanted, start_ns, end_ns) for f in self.files]
         yield from heapq.merge(*iterators, key=lambda m: m.log_time)
 
-    def _file_messages(self, path: Path, wanted: set[str] | None, start_ns: int | None,
-                       end_ns: int | None) -> Iterator[BagMessage]:
+    def _file_messages(
+        self, path: Path, wanted: set[str] | None, start_ns: int | None, end_ns: int | None
+    ) -> Iterator[BagMessage]:
         with path.open('rb') as stream:
             reader = make_reader(stream)
             try:
                 for schema, channel, message in reader.iter_messages(
-                        topics=None if wanted is None else sorted(wanted),
-                        starting_at=start_ns, ending_before=end_ns, log_time_order=True):
+                    topics=None if wanted is None else sorted(wanted),
+                    starting_at=start_ns,
+                    ending_before=end_ns,
+                    log_time_order=True,
+                ):
                     yield BagMessage(
-                        topic=channel.topic, type=schema.name if schema else '',
-                        log_time=message.log_time, publish_time=message.publish_time,
-                        sequence=message.sequence, data=bytes(message.data),
+                        topic=channel.topic,
+                        type=schema.name if schema else '',
+                        log_time=message.log_time,
+                        publish_time=message.publish_time,
+                        sequence=message.sequence,
+                        data=bytes(message.data),
                     )
             except (McapError, struct.error, ValueError, EOFError) as exc:
                 raise BagError(f'{path}: unreadable MCAP data ({type(exc).__name__}: {exc})') from exc
@@ -225,8 +239,10 @@ def _validate_mcap(path: Path, *, bag_dir: Path | None) -> Any:
         _check_magic(path, stream)
         if not file_is_complete(path):
             hint = f'`bag_reindex {bag_dir}`' if bag_dir is not None else '`bag_reindex` on its bag directory'
-            raise BagError(f'{path}: truncated MCAP file (no footer: the recorder was killed or is still '
-                           f'writing); {hint} recovers every complete chunk')
+            raise BagError(
+                f'{path}: truncated MCAP file (no footer: the recorder was killed or is still '
+                f'writing); {hint} recovers every complete chunk'
+            )
         stream.seek(0)
         reader = make_reader(stream)
         try:
@@ -256,26 +272,34 @@ def open_bag(path: str | os.PathLike[str]) -> Bag:
     if path.is_file():
         summary = _validate_mcap(path, bag_dir=None)
         stats = summary.statistics
-        topics = topics_from_channels(summary.channels.values(), summary.schemas,
-                                      dict(stats.channel_message_counts), source=str(path))
+        topics = topics_from_channels(
+            summary.channels.values(), summary.schemas, dict(stats.channel_message_counts), source=str(path)
+        )
         count = stats.message_count
         start = stats.message_start_time if count else 0
         duration = stats.message_end_time - stats.message_start_time if count else 0
-        meta = BagMetadata(topics=topics, starting_time_ns=start, duration_ns=duration,
-                           files=[FileInformation(path.name, start, duration, count)])
+        meta = BagMetadata(
+            topics=topics,
+            starting_time_ns=start,
+            duration_ns=duration,
+            files=[FileInformation(path.name, start, duration, count)],
+        )
         return Bag(path, meta, [path])
     if not (path / METADATA_FILENAME).is_file():
         if any(path.glob('*.mcap')):
-            raise BagError(f'{path}: no {METADATA_FILENAME} (the recording was interrupted or is still '
-                           f'running); `bag_reindex {path}` rebuilds it from the .mcap files')
+            raise BagError(
+                f'{path}: no {METADATA_FILENAME} (the recording was interrupted or is still '
+                f'running); `bag_reindex {path}` rebuilds it from the .mcap files'
+            )
         raise BagError(f'{path}: not a rosbag2 bag directory (no {METADATA_FILENAME}, no .mcap files)')
     meta = BagMetadata.read(path)
     if meta.storage_identifier != 'mcap':
-        raise BagError(f'{path / METADATA_FILENAME}: storage {meta.storage_identifier!r} is not supported '
-                       f'(only mcap)')
+        raise BagError(f'{path / METADATA_FILENAME}: storage {meta.storage_identifier!r} is not supported (only mcap)')
     if meta.compression_mode:
-        raise BagError(f'{path / METADATA_FILENAME}: rosbag2 {meta.compression_mode} compression '
-                       f'({meta.compression_format}) is not supported; MCAP chunk compression is')
+        raise BagError(
+            f'{path / METADATA_FILENAME}: rosbag2 {meta.compression_mode} compression '
+            f'({meta.compression_format}) is not supported; MCAP chunk compression is'
+        )
     if not meta.files:
         raise BagError(f'{path / METADATA_FILENAME}: lists no storage files')
     files = []
@@ -283,8 +307,10 @@ def open_bag(path: str | os.PathLike[str]) -> Bag:
         file_path = path / info.path
         summary = _validate_mcap(file_path, bag_dir=path)
         if summary.statistics.message_count != info.message_count:
-            raise BagError(f'{file_path}: holds {summary.statistics.message_count} messages but '
-                           f'{METADATA_FILENAME} says {info.message_count}; `bag_reindex {path}` rebuilds it')
+            raise BagError(
+                f'{file_path}: holds {summary.statistics.message_count} messages but '
+                f'{METADATA_FILENAME} says {info.message_count}; `bag_reindex {path}` rebuilds it'
+            )
         files.append(file_path)
     return Bag(path, meta, files)
 
@@ -295,6 +321,15 @@ def read_all(path: str | os.PathLike[str], topics: Iterable[str] | None = None) 
 
 
 __all__ = [
-    'Bag', 'BagError', 'BagMessage', 'McapScan', 'file_is_complete', 'iter_records', 'open_bag',
-    'read_all', 'rosbag2_record', 'scan_mcap', 'topics_from_channels',
+    'Bag',
+    'BagError',
+    'BagMessage',
+    'McapScan',
+    'file_is_complete',
+    'iter_records',
+    'open_bag',
+    'read_all',
+    'rosbag2_record',
+    'scan_mcap',
+    'topics_from_channels',
 ]

@@ -34,14 +34,18 @@ def executable(package: str, name: str) -> Path:
             path = Path(prefix, 'lib', package, name)
             if path.is_file():
                 return path
-    raise FileNotFoundError(f'no executable {name} of package {package} on AMENT_PREFIX_PATH '
-                            f'(is env.sh sourced?)')
+    raise FileNotFoundError(f'no executable {name} of package {package} on AMENT_PREFIX_PATH (is env.sh sourced?)')
 
 
 def code_version() -> str:
     try:
-        out = subprocess.run(['git', 'describe', '--always', '--dirty'], capture_output=True, text=True,
-                             cwd=Path(__file__).resolve().parent, timeout=10)
+        out = subprocess.run(
+            ['git', 'describe', '--always', '--dirty'],
+            capture_output=True,
+            text=True,
+            cwd=Path(__file__).resolve().parent,
+            timeout=10,
+        )
         return out.stdout.strip() or 'unknown'
     except (OSError, subprocess.SubprocessError):
         return 'unknown'
@@ -69,8 +73,9 @@ def _stop(proc: subprocess.Popen, timeout: float = 15.0) -> int:
     return proc.returncode
 
 
-def _wait_sim_time(duration_s: float, procs: list[tuple[subprocess.Popen, str]], log_dir: Path, *,
-                   timeout_s: float) -> None:
+def _wait_sim_time(
+    duration_s: float, procs: list[tuple[subprocess.Popen, str]], log_dir: Path, *, timeout_s: float
+) -> None:
     """Return once ``/clock`` has advanced ``duration_s`` past its first tick (processes must stay up)."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -101,8 +106,7 @@ def _wait_sim_time(duration_s: float, procs: list[tuple[subprocess.Popen, str]],
                 if proc.poll() is not None:
                     raise RuntimeError(f'{name} exited with {proc.returncode}; see {log_dir}/{name}.log')
             if time.monotonic() > deadline:
-                raise RuntimeError(f'/clock did not advance {duration_s} s in {timeout_s:.0f} s; '
-                                   f'see {log_dir}')
+                raise RuntimeError(f'/clock did not advance {duration_s} s in {timeout_s:.0f} s; see {log_dir}')
     finally:
         executor.shutdown(timeout_sec=1.0)
         node.destroy_node()
@@ -110,30 +114,74 @@ def _wait_sim_time(duration_s: float, procs: list[tuple[subprocess.Popen, str]],
 
 
 def record_reference(
-    output: str | os.PathLike[str], *, duration_s: float = 4.0, object_name: str = 'hemicylinder_50',
-    seed: int = 1, exclude_regex: str = '^/(rosout|parameter_events)$',
+    output: str | os.PathLike[str],
+    *,
+    duration_s: float = 4.0,
+    object_name: str = 'hemicylinder_50',
+    seed: int = 1,
+    exclude_regex: str = '^/(rosout|parameter_events)$',
 ) -> Path:
     """Record the reference bag to ``output`` (must not exist); returns its path."""
     output = Path(output)
     if output.exists():
         raise FileExistsError(f'{output} already exists; refusing to overwrite it')
     log_dir = Path(tempfile.mkdtemp(prefix='reference-bag-'))
-    custom = json.dumps({'seed': str(seed), 'object': object_name, 'rig': 'g1',
-                         'code_version': code_version(), 'duration_s': str(duration_s)})
-    recorder = _start([str(executable('whisker_bringup', 'recorder')), str(output), '--ros-args',
-                       '-p', 'use_sim_time:=true', '-p', f'exclude_regex:={yaml_string(exclude_regex)}',
-                       '-p', f'custom_data:={yaml_string(custom)}', '-p', 'discovery_period_s:=0.1'],
-                      log_dir, 'recorder')
+    custom = json.dumps(
+        {
+            'seed': str(seed),
+            'object': object_name,
+            'rig': 'g1',
+            'code_version': code_version(),
+            'duration_s': str(duration_s),
+        }
+    )
+    recorder = _start(
+        [
+            str(executable('whisker_bringup', 'recorder')),
+            str(output),
+            '--ros-args',
+            '-p',
+            'use_sim_time:=true',
+            '-p',
+            f'exclude_regex:={yaml_string(exclude_regex)}',
+            '-p',
+            f'custom_data:={yaml_string(custom)}',
+            '-p',
+            'discovery_period_s:=0.1',
+        ],
+        log_dir,
+        'recorder',
+    )
     time.sleep(2.0)
-    generator = _start([str(executable('whisker_sim', 'whisk_generator')), '--ros-args',
-                        '-p', 'use_sim_time:=true'], log_dir, 'whisk_generator')
+    generator = _start(
+        [str(executable('whisker_sim', 'whisk_generator')), '--ros-args', '-p', 'use_sim_time:=true'],
+        log_dir,
+        'whisk_generator',
+    )
     time.sleep(1.0)
-    sim = _start([str(executable('whisker_sim', 'sim')), '--ros-args', '-p', 'rig:=g1',
-                  '-p', f'object:={object_name}', '-p', f'seed:={seed}', '-p', 'real_time_factor:=1.0'],
-                 log_dir, 'sim')
+    sim = _start(
+        [
+            str(executable('whisker_sim', 'sim')),
+            '--ros-args',
+            '-p',
+            'rig:=g1',
+            '-p',
+            f'object:={object_name}',
+            '-p',
+            f'seed:={seed}',
+            '-p',
+            'real_time_factor:=1.0',
+        ],
+        log_dir,
+        'sim',
+    )
     try:
-        _wait_sim_time(duration_s, [(sim, 'sim'), (recorder, 'recorder'), (generator, 'whisk_generator')],
-                       log_dir, timeout_s=duration_s * 20 + 60.0)
+        _wait_sim_time(
+            duration_s,
+            [(sim, 'sim'), (recorder, 'recorder'), (generator, 'whisk_generator')],
+            log_dir,
+            timeout_s=duration_s * 20 + 60.0,
+        )
     finally:
         _stop(sim)
         _stop(generator)
@@ -143,20 +191,22 @@ def record_reference(
         raise RuntimeError(f'recorder exited with {code}; see {log_dir}/recorder.log')
     bag = open_bag(output)
     size = sum(f.stat().st_size for f in output.iterdir())
-    print(f'{output}: {bag.metadata.message_count} messages, {bag.metadata.duration_ns / 1e9:.2f} s, '
-          f'{size / 1024:.0f} KiB; topics: {sorted(bag.topics)}')
+    print(
+        f'{output}: {bag.metadata.message_count} messages, {bag.metadata.duration_ns / 1e9:.2f} s, '
+        f'{size / 1024:.0f} KiB; topics: {sorted(bag.topics)}'
+    )
     if size > MAX_REFERENCE_BYTES:
-        print(f'warning: {output} is larger than {MAX_REFERENCE_BYTES // 1024} KiB: shorten --duration '
-              f'or exclude topics', file=sys.stderr)
+        print(
+            f'warning: {output} is larger than {MAX_REFERENCE_BYTES // 1024} KiB: shorten --duration or exclude topics',
+            file=sys.stderr,
+        )
     return output
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='python -m whisker_bringup.bag.reference',
-                                     description=__doc__.split('\n')[0])
+    parser = argparse.ArgumentParser(prog='python -m whisker_bringup.bag.reference', description=__doc__.split('\n')[0])
     parser.add_argument('output', help='bag directory to create, e.g. bags/reference/g1_hemicylinder_50')
-    parser.add_argument('--duration', type=float, default=4.0,
-                        help='seconds of recording (real time factor 1)')
+    parser.add_argument('--duration', type=float, default=4.0, help='seconds of recording (real time factor 1)')
     parser.add_argument('--object', default='hemicylinder_50', help='object of the G1 scene')
     parser.add_argument('--seed', type=int, default=1)
     args = parser.parse_args(argv)

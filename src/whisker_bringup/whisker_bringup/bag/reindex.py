@@ -53,7 +53,8 @@ class NotEnoughSpaceError(BagError):
         self.free_bytes = free_bytes
         super().__init__(
             f'{path}: not enough free space to repair it: needs {needed_bytes} bytes, {free_bytes} free '
-            f'on its filesystem; free space and run bag_reindex again (the file is unchanged)')
+            f'on its filesystem; free space and run bag_reindex again (the file is unchanged)'
+        )
 
 
 def repair_space_needed(path: str | os.PathLike[str]) -> int:
@@ -68,7 +69,10 @@ def _file_order(path: Path) -> tuple[int, str]:
 
 
 def repair_mcap(
-    path: str | os.PathLike[str], *, chunk_size: int = 256 * 1024, check_space: bool = True,
+    path: str | os.PathLike[str],
+    *,
+    chunk_size: int = 256 * 1024,
+    check_space: bool = True,
 ) -> McapScan:
     """Rewrite an MCAP file, keeping every readable record, as a complete file with a summary.
 
@@ -90,8 +94,10 @@ def repair_mcap(
     except OSError as exc:
         if not is_disk_full(exc):
             raise
-        error = BagError(f'{path}: the disk filled up while repairing it ({exc.strerror}); the file is '
-                         f'unchanged; free space and run bag_reindex again')
+        error = BagError(
+            f'{path}: the disk filled up while repairing it ({exc.strerror}); the file is '
+            f'unchanged; free space and run bag_reindex again'
+        )
     else:
         return scan
     finally:
@@ -126,8 +132,9 @@ def _rewrite(path: Path, tmp: Path, *, chunk_size: int) -> McapScan:
                     _register_pending(writer, pending_channels, schema_ids, channel_ids)
                 if record.channel_id not in channel_ids:
                     raise BagError(f'{path}: message on unknown channel {record.channel_id}')
-                writer.add_message(channel_ids[record.channel_id], record.log_time, record.data,
-                                   record.publish_time, record.sequence)
+                writer.add_message(
+                    channel_ids[record.channel_id], record.log_time, record.data, record.publish_time, record.sequence
+                )
                 scan.counts[record.channel_id] = scan.counts.get(record.channel_id, 0) + 1
                 if scan.start_ns is None or record.log_time < scan.start_ns:
                     scan.start_ns = record.log_time
@@ -136,8 +143,7 @@ def _rewrite(path: Path, tmp: Path, *, chunk_size: int) -> McapScan:
                 writer.add_metadata(record.name, record.metadata)
                 scan.rosbag2 = rosbag2_record(record) or scan.rosbag2
             elif isinstance(record, Attachment):
-                writer.add_attachment(record.create_time, record.log_time, record.name,
-                                      record.media_type, record.data)
+                writer.add_attachment(record.create_time, record.log_time, record.name, record.media_type, record.data)
         if writer is None:
             raise BagError(f'{path}: MCAP file without a header record')
         _register_pending(writer, pending_channels, schema_ids, channel_ids)
@@ -147,16 +153,21 @@ def _rewrite(path: Path, tmp: Path, *, chunk_size: int) -> McapScan:
     return scan
 
 
-def _register_pending(writer: Writer, pending: list[Channel], schema_ids: dict[int, int],
-                      channel_ids: dict[int, int]) -> None:
+def _register_pending(
+    writer: Writer, pending: list[Channel], schema_ids: dict[int, int], channel_ids: dict[int, int]
+) -> None:
     for channel in pending:
         channel_ids[channel.id] = writer.register_channel(
-            channel.topic, channel.message_encoding, schema_ids.get(channel.schema_id, 0), channel.metadata)
+            channel.topic, channel.message_encoding, schema_ids.get(channel.schema_id, 0), channel.metadata
+        )
     pending.clear()
 
 
 def reindex(
-    bag_dir: str | os.PathLike[str], *, repair: bool = True, check_space: bool = True,
+    bag_dir: str | os.PathLike[str],
+    *,
+    repair: bool = True,
+    check_space: bool = True,
     log: Callable[[str], None] = print,
 ) -> BagMetadata:
     """Scan every ``.mcap`` file of ``bag_dir``, repair truncated ones, write ``metadata.yaml``.
@@ -191,9 +202,14 @@ def reindex(
             else:
                 topics[topic.name] = topic
         start = scan.start_ns or 0
-        meta.files.append(FileInformation(path=path.name, starting_time_ns=start,
-                                          duration_ns=scan.end_ns - start if scan.message_count else 0,
-                                          message_count=scan.message_count))
+        meta.files.append(
+            FileInformation(
+                path=path.name,
+                starting_time_ns=start,
+                duration_ns=scan.end_ns - start if scan.message_count else 0,
+                message_count=scan.message_count,
+            )
+        )
         if scan.rosbag2:
             custom = scan.rosbag2.get('custom_data') or {}
             if isinstance(custom, dict):
@@ -205,8 +221,10 @@ def reindex(
         meta.starting_time_ns = min(s for s, _ in spans)
         meta.duration_ns = max(e for _, e in spans) - meta.starting_time_ns
     _write_metadata(meta, bag_dir)
-    log(f'{bag_dir}: metadata.yaml written: {meta.message_count} messages on {len(meta.topics)} topics '
-        f'in {len(meta.files)} file(s)')
+    log(
+        f'{bag_dir}: metadata.yaml written: {meta.message_count} messages on {len(meta.topics)} topics '
+        f'in {len(meta.files)} file(s)'
+    )
     return meta
 
 
@@ -218,8 +236,9 @@ def _write_metadata(meta: BagMetadata, bag_dir: Path) -> None:
         (bag_dir / f'{METADATA_FILENAME}.tmp').unlink(missing_ok=True)
         if not is_disk_full(exc):
             raise
-        error = BagError(f'{bag_dir / METADATA_FILENAME}: cannot write it ({exc.strerror}); '
-                         f'free space and run bag_reindex again')
+        error = BagError(
+            f'{bag_dir / METADATA_FILENAME}: cannot write it ({exc.strerror}); free space and run bag_reindex again'
+        )
     except BaseException:
         (bag_dir / f'{METADATA_FILENAME}.tmp').unlink(missing_ok=True)
         raise
@@ -230,14 +249,20 @@ def _write_metadata(meta: BagMetadata, bag_dir: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog='bag_reindex', description='Rebuild metadata.yaml of a rosbag2 MCAP bag from its .mcap files, '
-        'recovering files a killed recorder left without a summary.')
+        prog='bag_reindex',
+        description='Rebuild metadata.yaml of a rosbag2 MCAP bag from its .mcap files, '
+        'recovering files a killed recorder left without a summary.',
+    )
     parser.add_argument('bag_dir', help='the bag directory')
-    parser.add_argument('--no-repair', action='store_true',
-                        help='do not rewrite truncated .mcap files (metadata.yaml is still rebuilt)')
-    parser.add_argument('--no-space-check', action='store_true',
-                        help='repair even when the free space looks smaller than the file '
-                        '(a compressing filesystem); a disk that fills up still leaves the file unchanged')
+    parser.add_argument(
+        '--no-repair', action='store_true', help='do not rewrite truncated .mcap files (metadata.yaml is still rebuilt)'
+    )
+    parser.add_argument(
+        '--no-space-check',
+        action='store_true',
+        help='repair even when the free space looks smaller than the file '
+        '(a compressing filesystem); a disk that fills up still leaves the file unchanged',
+    )
     args = parser.parse_args(argv)
     try:
         reindex(args.bag_dir, repair=not args.no_repair, check_space=not args.no_space_check)

@@ -72,7 +72,9 @@ def replay_qos(offered: list[dict[str, Any]], *, depth: int) -> QoSProfile:
     if all(q['lifespan'] == first['lifespan'] for q in offered):
         profile.lifespan = _rclpy_duration(first['lifespan'])
     if all(q['liveliness'] == first['liveliness'] for q in offered) and first['liveliness'] in (
-            'automatic', 'manual_by_topic'):
+        'automatic',
+        'manual_by_topic',
+    ):
         profile.liveliness = LivelinessPolicy[first['liveliness'].upper()]
         profile.liveliness_lease_duration = _rclpy_duration(first['liveliness_lease_duration'])
     return profile

@@ -26,7 +26,12 @@ class TopicSelection:
 
     @classmethod
     def from_parameters(
-        cls, names: Iterable[str], regex: str, exclude_regex: str, *, include_hidden: bool = False,
+        cls,
+        names: Iterable[str],
+        regex: str,
+        exclude_regex: str,
+        *,
+        include_hidden: bool = False,
     ) -> TopicSelection:
         """Build from parameter values (empty strings in ``names`` ignored); ValueError names a bad regex."""
         compiled = []
@@ -34,8 +39,7 @@ class TopicSelection:
             try:
                 compiled.append(re.compile(text) if text else None)
             except re.error as exc:
-                raise ValueError(
-                    f'parameter {param} is not a valid regular expression ({exc}): {text!r}') from exc
+                raise ValueError(f'parameter {param} is not a valid regular expression ({exc}): {text!r}') from exc
         return cls(frozenset(n for n in names if n), compiled[0], compiled[1], include_hidden)
 
     @property

@@ -96,17 +96,26 @@ class DiskFullError(OSError):
             f'bag {self.path}: {self.strerror} writing {Path(filename).name}; '
             f'{self.messages_written} messages were written (up to the last flush), '
             f'{self.messages_dropped} lost, later ones are dropped; '
-            f'run "bag_reindex {self.path}" after freeing space')
+            f'run "bag_reindex {self.path}" after freeing space'
+        )
 
     def __str__(self) -> str:
         return self.message
 
     def __reduce__(self) -> tuple[Callable[[], DiskFullError], tuple[()]]:
         # Keyword-only arguments: rebuild through a partial so the error survives pickling.
-        return (functools.partial(
-            DiskFullError, self.path, os_errno=self.errno, filename=self.filename,
-            messages_written=self.messages_written, messages_dropped=self.messages_dropped,
-            message=self.message), ())
+        return (
+            functools.partial(
+                DiskFullError,
+                self.path,
+                os_errno=self.errno,
+                filename=self.filename,
+                messages_written=self.messages_written,
+                messages_dropped=self.messages_dropped,
+                message=self.message,
+            ),
+            (),
+        )
 
 
 class _UnbufferedFile:
@@ -163,7 +172,7 @@ class _OpenFile:
     stream: _UnbufferedFile
     writer: Writer
     channels: dict[int, int] = field(default_factory=dict)  # topic index -> channel id
-    schemas: dict[str, int] = field(default_factory=dict)   # type name -> schema id
+    schemas: dict[str, int] = field(default_factory=dict)  # type name -> schema id
     start_ns: int | None = None
     end_ns: int = 0
     count: int = 0
@@ -209,15 +218,16 @@ class BagWriter:
         self._chunk_size = int(chunk_size)
         self._flush_period = float(flush_period_s)
         self._compression = COMPRESSION[compression]
-        self._meta = BagMetadata(custom_data={str(k): str(v) for k, v in (custom_data or {}).items()},
-                                 ros_distro=ros_distro)
+        self._meta = BagMetadata(
+            custom_data={str(k): str(v) for k, v in (custom_data or {}).items()}, ros_distro=ros_distro
+        )
         self._definitions: list[str] = []
         self._file: _OpenFile | None = None
         self._last_flush = time.monotonic()
         self._closed = False
-        self._written = 0                # accepted and kept (on disk, or in the open chunk)
-        self._dropped = 0                # lost to a full disk, or arriving after it
-        self._pending: list[int] = []    # per topic: messages in the open chunk (not on disk yet)
+        self._written = 0  # accepted and kept (on disk, or in the open chunk)
+        self._dropped = 0  # lost to a full disk, or arriving after it
+        self._pending: list[int] = []  # per topic: messages in the open chunk (not on disk yet)
         self._error: DiskFullError | None = None
         error = self._start()
         if error is not None:
@@ -239,9 +249,14 @@ class BagWriter:
                 self.path.rmdir()
             free = _free_bytes(self.path.parent)
             return DiskFullError(
-                self.path, os_errno=exc.errno, filename=exc.filename or self.path, messages_written=0,
-                messages_dropped=0, message=f'bag {self.path}: cannot start it, disk full ({exc.strerror}; '
-                f'{free} bytes free); free space and record again')
+                self.path,
+                os_errno=exc.errno,
+                filename=exc.filename or self.path,
+                messages_written=0,
+                messages_dropped=0,
+                message=f'bag {self.path}: cannot start it, disk full ({exc.strerror}; '
+                f'{free} bytes free); free space and record again',
+            )
         return None
 
     # -- public API -----------------------------------------------------------------------
@@ -308,10 +323,15 @@ class BagWriter:
                 type_description_hash = type_hash(msg_type)
             except DefinitionNotFoundError:
                 type_description_hash = ''
-        self._meta.topics.append(TopicMetadata(
-            name=name, type=msg_type, serialization_format=serialization_format,
-            offered_qos_profiles=list(offered_qos_profiles), type_description_hash=type_description_hash,
-        ))
+        self._meta.topics.append(
+            TopicMetadata(
+                name=name,
+                type=msg_type,
+                serialization_format=serialization_format,
+                offered_qos_profiles=list(offered_qos_profiles),
+                type_description_hash=type_description_hash,
+            )
+        )
         self._definitions.append(definition)
         self._pending.append(0)
         topic_id = len(self._meta.topics) - 1
@@ -320,8 +340,13 @@ class BagWriter:
         return topic_id
 
     def write(
-        self, topic_id: int, log_time_ns: int, data: bytes, *,
-        publish_time_ns: int | None = None, sequence: int = 0,
+        self,
+        topic_id: int,
+        log_time_ns: int,
+        data: bytes,
+        *,
+        publish_time_ns: int | None = None,
+        sequence: int = 0,
     ) -> None:
         """Append one serialized (CDR) message of topic ``topic_id`` received at ``log_time_ns``.
 
@@ -403,16 +428,18 @@ class BagWriter:
 
     # -- writing --------------------------------------------------------------------------
 
-    def _write(self, topic_id: int, log_time_ns: int, data: bytes, publish_time_ns: int | None,
-               sequence: int) -> None:
+    def _write(self, topic_id: int, log_time_ns: int, data: bytes, publish_time_ns: int | None, sequence: int) -> None:
         f = self._file
         if self._max_duration and f.start_ns is not None and log_time_ns - f.start_ns >= self._max_duration:
             self._split()
             f = self._file
         offset = f.stream.position
         f.writer.add_message(
-            f.channels[topic_id], log_time_ns, data,
-            log_time_ns if publish_time_ns is None else publish_time_ns, sequence & 0xFFFFFFFF,
+            f.channels[topic_id],
+            log_time_ns,
+            data,
+            log_time_ns if publish_time_ns is None else publish_time_ns,
+            sequence & 0xFFFFFFFF,
         )
         if f.start_ns is None or log_time_ns < f.start_ns:
             f.start_ns = log_time_ns
@@ -502,9 +529,12 @@ class BagWriter:
             self._abandon(f)
         self._update_times()
         self._error = DiskFullError(
-            self.path, os_errno=exc.errno,
+            self.path,
+            os_errno=exc.errno,
             filename=exc.filename or (f.path if f else self.path / METADATA_FILENAME),
-            messages_written=self._written, messages_dropped=self._dropped)
+            messages_written=self._written,
+            messages_dropped=self._dropped,
+        )
         return self._error
 
     def _abandon(self, f: _OpenFile) -> None:
@@ -556,7 +586,8 @@ class BagWriter:
         schema_id = f.schemas.get(topic.type)
         if schema_id is None:
             schema_id = f.writer.register_schema(
-                name=topic.type, encoding=SCHEMA_ENCODING, data=self._definitions[topic_id].encode())
+                name=topic.type, encoding=SCHEMA_ENCODING, data=self._definitions[topic_id].encode()
+            )
             f.schemas[topic.type] = schema_id
         f.channels[topic_id] = f.writer.register_channel(
             topic=topic.name,
@@ -585,8 +616,9 @@ class BagWriter:
         self._file = None
 
     def _update_times(self) -> None:
-        spans = [(fi.starting_time_ns, fi.starting_time_ns + fi.duration_ns)
-                 for fi in self._meta.files if fi.message_count]
+        spans = [
+            (fi.starting_time_ns, fi.starting_time_ns + fi.duration_ns) for fi in self._meta.files if fi.message_count
+        ]
         if spans:
             start = min(s for s, _ in spans)
             self._meta.starting_time_ns = start

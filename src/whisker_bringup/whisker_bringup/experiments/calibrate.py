@@ -97,23 +97,40 @@ def write_scale(path: Path, *, profile: str, rig: str, scale: float, fitted_note
     raise ConfigError(f'{path}: no line "{rig}: {{scale: ...}}" under profiles.{profile}.calibration')
 
 
-def plot_fit(scales: Sequence[float], values: Sequence[float], spreads: Sequence[float | None], *,
-             target: float, scale: float, quantity: fidelity.Quantity, path: Path, title: str) -> Path:
+def plot_fit(
+    scales: Sequence[float],
+    values: Sequence[float],
+    spreads: Sequence[float | None],
+    *,
+    target: float,
+    scale: float,
+    quantity: fidelity.Quantity,
+    path: Path,
+    title: str,
+) -> Path:
     import matplotlib
 
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.0, 4.0))
-    ax.errorbar(scales, values, yerr=[s or 0.0 for s in spreads], fmt='o-', color='#1f5fa8', capsize=3,
-                label='simulation (mean over session seeds)')
+    ax.errorbar(
+        scales,
+        values,
+        yerr=[s or 0.0 for s in spreads],
+        fmt='o-',
+        color='#1f5fa8',
+        capsize=3,
+        label='simulation (mean over session seeds)',
+    )
     ax.axhline(target, color='#c0392b', ls='--', label=f'paper: {target:g} {quantity.unit}')
     if quantity.tolerance:
-        ax.axhspan(target - quantity.tolerance, target + quantity.tolerance, color='#f5d5d0', alpha=0.6,
-                   label='tolerance')
+        ax.axhspan(
+            target - quantity.tolerance, target + quantity.tolerance, color='#f5d5d0', alpha=0.6, label='tolerance'
+        )
     ax.axvline(scale, color='k', lw=0.8, label=f'fitted scale {scale:.3g}')
     ax.set_xscale('log')
-    ax.set_xlabel('calibration scale of the rig\'s calibrated magnitudes')
+    ax.set_xlabel("calibration scale of the rig's calibrated magnitudes")
     ax.set_ylabel(f'{quantity.quantity} ({quantity.unit})')
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=7)
@@ -123,9 +140,18 @@ def plot_fit(scales: Sequence[float], values: Sequence[float], spreads: Sequence
     return path
 
 
-def calibrate(experiment: str, *, quick: bool, scales: Sequence[float], replicates: int, jobs: int | None,
-              write: bool, out: Path | None = None, progress: bool | None = None,
-              report: Path | None = None) -> dict[str, Any]:
+def calibrate(
+    experiment: str,
+    *,
+    quick: bool,
+    scales: Sequence[float],
+    replicates: int,
+    jobs: int | None,
+    write: bool,
+    out: Path | None = None,
+    progress: bool | None = None,
+    report: Path | None = None,
+) -> dict[str, Any]:
     """Run ``experiment`` at each scale, fit the scale, write it (``write``) and the fit's PNG/JSON.
 
     Each scale's report goes to ``results/calibration/<experiment>/<variant>/scale_<s>/report``;
@@ -144,7 +170,7 @@ def calibrate(experiment: str, *, quick: bool, scales: Sequence[float], replicat
     source = default_variability_path()
     from whisker_bringup.experiments import provenance
 
-    code = provenance.code_version()        # before the runs: what they ran (the scale is written after)
+    code = provenance.code_version()  # before the runs: what they ran (the scale is written after)
     values, spreads = [], []
     for s in scales:
         variability = work / f'scale_{s:g}' / 'variability.yaml'
@@ -152,39 +178,68 @@ def calibrate(experiment: str, *, quick: bool, scales: Sequence[float], replicat
         shutil.copyfile(source, variability)
         write_scale(variability, profile=PROFILE, rig=rig, scale=float(s), fitted_note='trial scale')
         result = run_experiment(
-            experiment, quick=quick, jobs=jobs, replicates=replicates, progress=progress,
+            experiment,
+            quick=quick,
+            jobs=jobs,
+            replicates=replicates,
+            progress=progress,
             bags=root / 'bags' / 'calibration' / experiment / variant / f'scale_{s:g}',
             out=report if report is not None and s == scales[-1] else work / f'scale_{s:g}' / 'report',
-            overrides={'variability': {'profile': PROFILE, 'file': str(variability)}})
+            overrides={'variability': {'profile': PROFILE, 'file': str(variability)}},
+        )
         if result.fidelity is None:
             raise RuntimeError(f'calibration run at scale {s:g} did not finish; run the command again to resume')
         row = next(r for r in json.loads(result.fidelity.read_text())['quantities'] if r['fitted'])
         values.append(float(row['simulation']))
         spreads.append(row['spread'])
-        print(f'calibrate {experiment}: scale {s:g} -> {quantity.quantity} = {values[-1]:.3g} {quantity.unit}',
-              flush=True)
+        print(
+            f'calibrate {experiment}: scale {s:g} -> {quantity.quantity} = {values[-1]:.3g} {quantity.unit}', flush=True
+        )
     if len(scales) == 1:
         scale, bracketed = float(scales[0]), False
         if not quantity.tolerance or abs(values[0] - target) > quantity.tolerance:
-            raise ValueError(f'scale {scale:g} gives {quantity.quantity} = {values[0]:.3g} {quantity.unit}, '
-                             f'outside the tolerance of the paper\'s {target:g}: run two or more scales')
+            raise ValueError(
+                f'scale {scale:g} gives {quantity.quantity} = {values[0]:.3g} {quantity.unit}, '
+                f"outside the tolerance of the paper's {target:g}: run two or more scales"
+            )
     else:
         scale, bracketed = solve_scale(scales, values, target)
     out.mkdir(parents=True, exist_ok=True)
-    note = (f'calibrate {experiment} ({variant}), scales {list(scales)}, {replicates} session seed(s), '
-            f'code {code.get("code_version")}')
+    note = (
+        f'calibrate {experiment} ({variant}), scales {list(scales)}, {replicates} session seed(s), '
+        f'code {code.get("code_version")}'
+    )
     if write:
         write_scale(source, profile=PROFILE, rig=rig, scale=scale, fitted_note=note)
         assert abs(load_profile(PROFILE, source).calibration[rig] - float(f'{scale:.4g}')) < 1e-12
-    record = {'experiment': experiment, 'variant': variant, 'rig': rig, 'quantity': quantity.quantity,
-              'unit': quantity.unit, 'paper': target, 'scales': list(scales), 'values': values, 'spreads': spreads,
-              'fitted_scale': scale, 'bracketed': bracketed,
-              'method': 'confirmed' if len(scales) == 1 else 'interpolated' if bracketed else 'extrapolated',
-              'written': write, 'replicates': replicates,
-              'code_version': code.get('code_version')}
+    record = {
+        'experiment': experiment,
+        'variant': variant,
+        'rig': rig,
+        'quantity': quantity.quantity,
+        'unit': quantity.unit,
+        'paper': target,
+        'scales': list(scales),
+        'values': values,
+        'spreads': spreads,
+        'fitted_scale': scale,
+        'bracketed': bracketed,
+        'method': 'confirmed' if len(scales) == 1 else 'interpolated' if bracketed else 'extrapolated',
+        'written': write,
+        'replicates': replicates,
+        'code_version': code.get('code_version'),
+    }
     (out / f'{experiment}.json').write_text(json.dumps(record, indent=1))
-    plot_fit(scales, values, spreads, target=target, scale=scale, quantity=quantity, path=out / f'{experiment}.png',
-             title=f'{experiment} ({variant}): calibration of the {rig} rig')
+    plot_fit(
+        scales,
+        values,
+        spreads,
+        target=target,
+        scale=scale,
+        quantity=quantity,
+        path=out / f'{experiment}.png',
+        title=f'{experiment} ({variant}): calibration of the {rig} rig',
+    )
     return record
 
 
@@ -192,15 +247,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog='calibrate', description=__doc__.split('\n\n')[0])
     p.add_argument('name', choices=sorted(EXPERIMENTS))
     p.add_argument('--quick', action='store_true', help='calibrate on the quick variant (minutes; for trying)')
-    p.add_argument('--scales', type=float, nargs='+', default=[0.5, 1.0, 2.0],
-                   help='scales to run (> 0; one scale: confirm it against the tolerance)')
+    p.add_argument(
+        '--scales',
+        type=float,
+        nargs='+',
+        default=[0.5, 1.0, 2.0],
+        help='scales to run (> 0; one scale: confirm it against the tolerance)',
+    )
     p.add_argument('--replicates', type=int, default=1, help='session seeds per scale')
     p.add_argument('--jobs', type=int)
     p.add_argument('--no-write', action='store_true', help='do not write the fitted scale into variability.yaml')
-    p.add_argument('--out', help='where the fit (JSON, PNG) goes (default: docs/results/calibration, quick: '
-                                 'results/calibration)')
-    p.add_argument('--report', help="where the last scale's experiment report goes (default: "
-                                    'results/calibration/<name>/<variant>/scale_<s>/report)')
+    p.add_argument(
+        '--out', help='where the fit (JSON, PNG) goes (default: docs/results/calibration, quick: results/calibration)'
+    )
+    p.add_argument(
+        '--report',
+        help="where the last scale's experiment report goes (default: "
+        'results/calibration/<name>/<variant>/scale_<s>/report)',
+    )
     args = p.parse_args(argv)
     if any(not (s > 0 and math.isfinite(s)) for s in args.scales):
         print(f'calibrate: --scales must be positive numbers, got {args.scales}', file=sys.stderr)
@@ -209,15 +273,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f'calibrate: --replicates must be >= 1, got {args.replicates}', file=sys.stderr)
         return 2
     try:
-        record = calibrate(args.name, quick=args.quick, scales=args.scales, replicates=args.replicates,
-                           jobs=args.jobs, write=not args.no_write, out=Path(args.out) if args.out else None,
-                           report=Path(args.report) if args.report else None)
+        record = calibrate(
+            args.name,
+            quick=args.quick,
+            scales=args.scales,
+            replicates=args.replicates,
+            jobs=args.jobs,
+            write=not args.no_write,
+            out=Path(args.out) if args.out else None,
+            report=Path(args.report) if args.report else None,
+        )
     except (ConfigError, ValueError, RuntimeError) as exc:
         print(f'calibrate {args.name}: {exc}', file=sys.stderr)
         return 1
     state = 'written to the realistic profile' if record['written'] else 'not written (--no-write)'
-    print(f"calibrate {args.name}: fitted scale {record['fitted_scale']:.4g} "
-          f"({record['method']}), {state}")
+    print(f'calibrate {args.name}: fitted scale {record["fitted_scale"]:.4g} ({record["method"]}), {state}')
     return 0
 
 

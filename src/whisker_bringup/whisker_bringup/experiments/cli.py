@@ -36,9 +36,7 @@ def load_executor(spec: str):  # noqa: ANN201 - returns whatever Executor the fa
         raise ValueError(f'--executor {spec!r}: cannot load it ({exc})') from exc
     executor = factory()
     if not hasattr(executor, 'submit'):
-        raise ValueError(
-            f'--executor {spec!r} returned {executor!r}, which is not a concurrent.futures.Executor'
-        )
+        raise ValueError(f'--executor {spec!r} returned {executor!r}, which is not a concurrent.futures.Executor')
     return executor
 
 
@@ -55,17 +53,27 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument('--jobs', type=int, help='worker processes (default: every core)')
     p.add_argument('--seed', type=int, help="base seed (default: the configuration's)")
     p.add_argument('--config', help='experiment configuration file (default: config/experiments/<name>.yaml)')
-    p.add_argument('--engine', choices=ENGINES, default='local',
-                   help='local: worker processes on this machine (--jobs); ray: Ray tasks on a cluster (--address)')
-    p.add_argument('--address', help="with --engine ray: 'auto' (this machine's cluster, the default), "
-                                     "HOST:PORT of a head node, or 'local' (a cluster for this run only)")
+    p.add_argument(
+        '--engine',
+        choices=ENGINES,
+        default='local',
+        help='local: worker processes on this machine (--jobs); ray: Ray tasks on a cluster (--address)',
+    )
+    p.add_argument(
+        '--address',
+        help="with --engine ray: 'auto' (this machine's cluster, the default), "
+        "HOST:PORT of a head node, or 'local' (a cluster for this run only)",
+    )
     p.add_argument('--executor', help='MODULE:CALLABLE returning a concurrent.futures.Executor to run on')
     p.add_argument('--max-runs', type=int, help='execute at most this many unfinished runs, then stop')
     p.add_argument('--no-analysis', action='store_true', help='only simulate; do not train, evaluate, report')
     p.add_argument('--no-progress', action='store_true', help='no progress bars')
-    p.add_argument('--replicates', type=int,
-                   help='repeat with seeds seed .. seed + N - 1 (independent sessions) for the fidelity table '
-                        '(default: config/fidelity.yaml, 3 full, 1 quick)')
+    p.add_argument(
+        '--replicates',
+        type=int,
+        help='repeat with seeds seed .. seed + N - 1 (independent sessions) for the fidelity table '
+        '(default: config/fidelity.yaml, 3 full, 1 quick)',
+    )
     return p
 
 

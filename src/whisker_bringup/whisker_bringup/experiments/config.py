@@ -84,9 +84,7 @@ def load_experiment_config(
     return config
 
 
-def require(
-    config: dict[str, Any], dotted: str, kind: type | tuple[type, ...], *, positive: bool = False
-) -> Any:
+def require(config: dict[str, Any], dotted: str, kind: type | tuple[type, ...], *, positive: bool = False) -> Any:
     """``config['a']['b']`` for ``'a.b'``, checked for type (and > 0); ConfigError names the key."""
     value: Any = config
     for part in dotted.split('.'):

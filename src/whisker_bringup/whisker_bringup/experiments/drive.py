@@ -78,9 +78,7 @@ Sink = Callable[[str, object, int], None]
 class GraphStepper:
     """Steps ``sim`` in batches and passes ``(topic, message, log_time_ns)`` to ``sink``."""
 
-    def __init__(
-        self, sim, *, rates: GraphRates, sink: Sink | None, angle_limits: tuple[float, float]
-    ) -> None:
+    def __init__(self, sim, *, rates: GraphRates, sink: Sink | None, angle_limits: tuple[float, float]) -> None:
         self.sim = sim
         self.rates = rates
         self.sink = sink
@@ -106,9 +104,7 @@ class GraphStepper:
 
     def start_whisking(self, params: WhiskParameters, *, cycles: int | None, point_period_ns: int) -> None:
         """Start the open-loop pattern now (cycle 0 starts at once, from the angle held now)."""
-        self.pattern = WhiskPattern(
-            params, mode='open_loop', point_period_ns=point_period_ns, start_delay_ns=0
-        )
+        self.pattern = WhiskPattern(params, mode='open_loop', point_period_ns=point_period_ns, start_delay_ns=0)
         self.last_cycle = None if cycles is None else cycles - 1
         self.cycles_ended = 0
         self._advance_pattern(self.now_ns)
@@ -160,9 +156,7 @@ class GraphStepper:
             if sim.rig == 'g1' and due(self.arm_period, first, end):
                 self.sink(
                     '/arm/pose',
-                    messages.pose_message(
-                        sim.head_position, stamp_ns=end_ns, frame_id=self.rates.world_frame
-                    ),
+                    messages.pose_message(sim.head_position, stamp_ns=end_ns, frame_id=self.rates.world_frame),
                     end_ns,
                 )
             if due(self.truth_period, first, end):

@@ -30,8 +30,14 @@ DEFAULT_MAX_RETRIES = 2
 class RayExecutor(cf.Executor):
     """``concurrent.futures`` on Ray: ``submit(fn, *args)`` runs ``fn(*args)`` as a Ray task."""
 
-    def __init__(self, *, address: str = 'auto', max_retries: int = DEFAULT_MAX_RETRIES,
-                 num_cpus: float = 1.0, local_cpus: int | None = None) -> None:
+    def __init__(
+        self,
+        *,
+        address: str = 'auto',
+        max_retries: int = DEFAULT_MAX_RETRIES,
+        num_cpus: float = 1.0,
+        local_cpus: int | None = None,
+    ) -> None:
         """``num_cpus`` per task; ``local_cpus``: the size of a ``'local'`` cluster (default: every core)."""
         try:
             import ray

@@ -151,8 +151,9 @@ def run_shard(spec: RunSpec, run_dir: str, context: provenance.RunContext) -> di
     first, count = int(spec.params['first']), int(spec.params['count'])
     specs = trial_specs(config)[first : first + count]
     robot = load_robot_config(config['robot_config'] or None)
-    sim = WhiskerSimulator(robot, rig='stage', object_name='pole', seed=specs[0].seed,
-                           **sessions.simulator_kwargs(spec.params))
+    sim = WhiskerSimulator(
+        robot, rig='stage', object_name='pole', seed=specs[0].seed, **sessions.simulator_kwargs(spec.params)
+    )
     # The session as the shard starts (its noise seed: the first trial's; every trial's in trial_seeds).
     variability = sim.describe_variability()
     kwargs = dict(
@@ -182,10 +183,14 @@ def run_shard(spec: RunSpec, run_dir: str, context: provenance.RunContext) -> di
     )
     # The run directory is a bag of the trial windows (ROS tools, replay) holding the shard too.
     out = Path(run_dir)
-    counts = write_trial_bag(out, records, whisker_name=sim.whisker_names[0],
-                             quantisation=float(robot['stage_rig']['hall']['quantisation']),
-                             samples_per_message=int(load_defaults('whisker_sim', 'sim')['samples_per_message']),
-                             custom_data=meta)
+    counts = write_trial_bag(
+        out,
+        records,
+        whisker_name=sim.whisker_names[0],
+        quantisation=float(robot['stage_rig']['hall']['quantisation']),
+        samples_per_message=int(load_defaults('whisker_sim', 'sim')['samples_per_message']),
+        custom_data=meta,
+    )
     save_records(out / SHARD_FILE, records, metadata=meta)
     return {
         'trials': len(records),
@@ -226,17 +231,20 @@ def alignment(config: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def aligned_trials(
-    records: list[Any], config: dict[str, Any]
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def aligned_trials(records: list[Any], config: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(trials (N, 651, 2), speeds, radii, record index)`` of the records whose contact was detected
     and whose peak has the full window around it, cut as the template_classifier node does, with
     the configured alignment."""
     from whisker_perception.training import indexed_record_trials
 
     a = alignment(config)
-    return indexed_record_trials(records, search_s=a['peak_search_s'], baseline_s=a['baseline_s'],
-                                 baseline_gap_s=a['baseline_gap_s'], half_width=a['half_width'])
+    return indexed_record_trials(
+        records,
+        search_s=a['peak_search_s'],
+        baseline_s=a['baseline_s'],
+        baseline_gap_s=a['baseline_gap_s'],
+        half_width=a['half_width'],
+    )
 
 
 def split(speeds: np.ndarray, radii: np.ndarray, *, rng: np.random.Generator) -> np.ndarray:
@@ -254,8 +262,15 @@ def split(speeds: np.ndarray, radii: np.ndarray, *, rng: np.random.Generator) ->
     return train
 
 
-def training_mask(config: dict[str, Any], records: list[Any], index: np.ndarray, speeds: np.ndarray,
-                  radii: np.ndarray, *, rng: np.random.Generator) -> np.ndarray:
+def training_mask(
+    config: dict[str, Any],
+    records: list[Any],
+    index: np.ndarray,
+    speeds: np.ndarray,
+    radii: np.ndarray,
+    *,
+    rng: np.random.Generator,
+) -> np.ndarray:
     """Which aligned trials train (the rest test), by ``config['split']``: ``random`` (the paper:
     :func:`split`, both sessions mixed) or ``sessions`` (the first session, repeat 0, trains)."""
     if config['split'] == 'sessions':
@@ -276,6 +291,7 @@ def chance_score(
 def off_grid(ts: Any, speeds: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """Trials whose speed AND radial distance both lie strictly between ``ts``'s levels (inside
     its grid): the contacts midway between templates, where the paper's estimator must round."""
+
     def between(levels: np.ndarray, values: np.ndarray) -> np.ndarray:
         on = np.isclose(values[:, None], levels[None, :], atol=1e-9).any(axis=1)
         return ~on & (values > levels.min()) & (values < levels.max())
@@ -290,9 +306,7 @@ def _errors(errors: Any) -> dict:
     return asdict(errors)
 
 
-def evaluate_set(
-    ts: Any, trials: np.ndarray, speeds: np.ndarray, radii: np.ndarray, *, score_cfg: dict
-) -> dict:
+def evaluate_set(ts: Any, trials: np.ndarray, speeds: np.ndarray, radii: np.ndarray, *, score_cfg: dict) -> dict:
     """Score one template set on the test trials with the paper's nearest-template estimator;
     beside it, the continuous (interpolated) estimator on every trial and both on the off-grid
     trials (:func:`off_grid`). The scoring is :func:`whisker_perception.templates.evaluate_set`,
@@ -313,8 +327,10 @@ def evaluate_set(
         'mean_radius_error': near.errors.mean_radius_error,
         'by_radial_distance': near.by_radius_rows(),
         'interpolated': _errors(templates.Errors.of(cs, cr, speeds, radii, **tol)),
-        'off_grid': {'nearest': _errors(templates.Errors.of(ps[mid], pr[mid], speeds[mid], radii[mid], **tol)),
-                     'interpolated': _errors(templates.Errors.of(cs[mid], cr[mid], speeds[mid], radii[mid], **tol))},
+        'off_grid': {
+            'nearest': _errors(templates.Errors.of(ps[mid], pr[mid], speeds[mid], radii[mid], **tol)),
+            'interpolated': _errors(templates.Errors.of(cs[mid], cr[mid], speeds[mid], radii[mid], **tol)),
+        },
         'predicted_speed': ps.tolist(),
         'predicted_radius': pr.tolist(),
         'interpolated_speed': cs.tolist(),
@@ -398,9 +414,7 @@ def analyse(
     test = ~train
     results, files = [], {}
     for ns, nr in config['templates']['hand_picked']:
-        ts = templates.build_templates(
-            trials[train], speeds[train], radii[train], n_speeds=int(ns), n_radii=int(nr)
-        )
+        ts = templates.build_templates(trials[train], speeds[train], radii[train], n_speeds=int(ns), n_radii=int(nr))
         ts.save(out_dir / f'templates_{ts.name}.npz')
         results.append(evaluate_set(ts, trials[test], speeds[test], radii[test], score_cfg=config['score']))
     em_cfg = config['templates']['em']
@@ -441,17 +455,13 @@ def analyse(
             out_dir / 'peak_deflection_map.png',
             title=f'Peak deflection magnitude per speed x radial distance ({len(records)} trials)',
         ),
-        'peak_map_bend': plot_peak_map(
-            records, out_dir / 'peak_base_deflection_map.png', quantity='peak_deflection'
-        ),
+        'peak_map_bend': plot_peak_map(records, out_dir / 'peak_base_deflection_map.png', quantity='peak_deflection'),
         'error_by_radius': figures.error_by_radius(results, out_dir / 'error_by_radial_distance.png'),
         'accuracy_maps': figures.accuracy_maps(
             results, speeds[test], radii[test], out_dir / 'accuracy_maps.png', score_cfg=config['score']
         ),
         'examples': figures.example_trials(trials, speeds, radii, out_dir / 'example_trials.png'),
-        'rig': figures.stage_rig_picture(
-            robot, records[int(index[len(index) // 2])], out_dir / 'stage_rig.png'
-        ),
+        'rig': figures.stage_rig_picture(robot, records[int(index[len(index) // 2])], out_dir / 'stage_rig.png'),
         'per_set': files,
     }
     n_contacts = int(sum(r.onset_index >= 0 for r in records))
@@ -465,8 +475,11 @@ def analyse(
         'train_trials': int(train.sum()),
         'test_trials': int(test.sum()),
         'results': [
-            {k: v for k, v in r.items()
-             if k not in ('predicted_speed', 'predicted_radius', 'interpolated_speed', 'interpolated_radius', 'sse')}
+            {
+                k: v
+                for k, v in r.items()
+                if k not in ('predicted_speed', 'predicted_radius', 'interpolated_speed', 'interpolated_radius', 'sse')
+            }
             for r in results
         ],
         'peak_deflection': confound,
@@ -476,14 +489,10 @@ def analyse(
     }
     (out_dir / 'summary.json').write_text(json.dumps(summary, indent=1))
     _write_trials_csv(out_dir / 'test_trials.csv', speeds[test], radii[test], results)
-    return report.write_evans_report(
-        config, summary, out_dir=out_dir, bags_root=bags_root, figure_files=figure_files
-    )
+    return report.write_evans_report(config, summary, out_dir=out_dir, bags_root=bags_root, figure_files=figure_files)
 
 
 def _write_trials_csv(path: Path, speeds: np.ndarray, radii: np.ndarray, results: list[dict]) -> None:
-    cols = ['true_speed', 'true_radial_distance'] + [
-        f'{r["name"]}_{q}' for r in results for q in ('speed', 'radius')
-    ]
+    cols = ['true_speed', 'true_radial_distance'] + [f'{r["name"]}_{q}' for r in results for q in ('speed', 'radius')]
     rows = [speeds, radii] + [np.asarray(r[f'predicted_{q}']) for r in results for q in ('speed', 'radius')]
     np.savetxt(path, np.column_stack(rows), delimiter=',', header=','.join(cols), comments='', fmt='%.6g')

@@ -53,8 +53,8 @@ class Row:
     quantity: str
     unit: str
     paper: Any
-    simulation: float | None          # mean over the replicates (a finding: share in which it holds)
-    spread: float | None              # standard deviation over the replicates (None with one)
+    simulation: float | None  # mean over the replicates (a finding: share in which it holds)
+    spread: float | None  # standard deviation over the replicates (None with one)
     tolerance: str
     within: bool
     fitted: bool
@@ -86,8 +86,9 @@ def load_spec(experiment: str, path: str | Path | None = None) -> dict[str, Any]
             raise ConfigError(f'{where}.quantities[{i}]: {exc}') from exc
         rules = [q.tolerance is not None, q.range is not None, q.min_fraction is not None]
         if sum(rules) != 1:
-            raise ConfigError(f'{where}.quantities[{i}] ({q.quantity}): give exactly one of tolerance, range, '
-                              'min_fraction')
+            raise ConfigError(
+                f'{where}.quantities[{i}] ({q.quantity}): give exactly one of tolerance, range, min_fraction'
+            )
         quantities.append(q)
     if not quantities:
         raise ConfigError(f'{where}.quantities: missing (a list of quantities)')
@@ -132,12 +133,24 @@ def evaluate(spec: Mapping[str, Any], summaries: Sequence[Mapping[str, Any]]) ->
     rows = []
     for q in spec['quantities']:
         raw = [lookup(s, q.value) for s in summaries]
-        if q.min_fraction is not None:           # a finding: in how many replicates does it hold
+        if q.min_fraction is not None:  # a finding: in how many replicates does it hold
             held = [bool(v) for v in raw if v is not None]
             share = float(np.mean(held)) if held else None
-            rows.append(Row(q.quantity, q.unit, q.paper, share, None, f'holds in >= {q.min_fraction:.0%}',
-                            share is not None and share >= q.min_fraction - 1e-9, q.fitted, raw, q.note,
-                            q.explanation))
+            rows.append(
+                Row(
+                    q.quantity,
+                    q.unit,
+                    q.paper,
+                    share,
+                    None,
+                    f'holds in >= {q.min_fraction:.0%}',
+                    share is not None and share >= q.min_fraction - 1e-9,
+                    q.fitted,
+                    raw,
+                    q.note,
+                    q.explanation,
+                )
+            )
             continue
         values = np.array([float(v) for v in raw if v is not None and _is_number(v)], dtype=float)
         values = values[np.isfinite(values)]
@@ -150,8 +163,11 @@ def evaluate(spec: Mapping[str, Any], summaries: Sequence[Mapping[str, Any]]) ->
             lo, hi = q.range
             within = mean is not None and lo - 1e-12 <= mean <= hi + 1e-12
             tolerance = f'{lo:g} .. {hi:g}'
-        rows.append(Row(q.quantity, q.unit, q.paper, mean, spread, tolerance, bool(within), q.fitted, raw, q.note,
-                        q.explanation))
+        rows.append(
+            Row(
+                q.quantity, q.unit, q.paper, mean, spread, tolerance, bool(within), q.fitted, raw, q.note, q.explanation
+            )
+        )
     return rows
 
 
@@ -165,22 +181,38 @@ def share_within(rows: Sequence[Row]) -> tuple[int, int]:
     return sum(r.within for r in predictions), len(predictions)
 
 
-def write(rows: Sequence[Row], out_dir: Path, *, experiment: str, variant: str, seeds: Sequence[int],
-          code: Mapping[str, str], calibration_scale: float | None) -> dict[str, Path]:
+def write(
+    rows: Sequence[Row],
+    out_dir: Path,
+    *,
+    experiment: str,
+    variant: str,
+    seeds: Sequence[int],
+    code: Mapping[str, str],
+    calibration_scale: float | None,
+) -> dict[str, Path]:
     """``fidelity.json``, ``fidelity.md`` (the table) and ``fidelity.png`` in ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
     k, n = share_within(rows)
     doc = {
-        'experiment': experiment, 'variant': variant, 'replicates': len(seeds), 'seeds': list(seeds),
-        'code_version': code.get('code_version'), 'code_commit': code.get('code_commit'),
-        'calibration_scale': calibration_scale, 'predictions_within': [k, n],
+        'experiment': experiment,
+        'variant': variant,
+        'replicates': len(seeds),
+        'seeds': list(seeds),
+        'code_version': code.get('code_version'),
+        'code_commit': code.get('code_commit'),
+        'calibration_scale': calibration_scale,
+        'predictions_within': [k, n],
         'quantities': [asdict(r) for r in rows],
     }
     files = {'json': out_dir / 'fidelity.json', 'md': out_dir / 'fidelity.md', 'png': out_dir / 'fidelity.png'}
     files['json'].write_text(json.dumps(doc, indent=1, default=_json_default))
     files['md'].write_text(markdown(rows, seeds=seeds, calibration_scale=calibration_scale))
-    plot(rows, files['png'], title=f'{experiment} ({variant}): simulation against the paper, '
-                                   f'{len(seeds)} session seed(s)')
+    plot(
+        rows,
+        files['png'],
+        title=f'{experiment} ({variant}): simulation against the paper, {len(seeds)} session seed(s)',
+    )
     return files
 
 
@@ -205,8 +237,11 @@ def _fmt(value: Any) -> str:
 def markdown(rows: Sequence[Row], *, seeds: Sequence[int], calibration_scale: float | None) -> str:
     """The fidelity table and its one-line verdict."""
     k, n = share_within(rows)
-    spread_note = ('standard deviation over the session seeds' if len(seeds) > 1
-                   else 'n/a: one session seed only (the quick variant); the full run uses several')
+    spread_note = (
+        'standard deviation over the session seeds'
+        if len(seeds) > 1
+        else 'n/a: one session seed only (the quick variant); the full run uses several'
+    )
     lines = [
         '## Fidelity: the simulation beside the paper\n',
         f'Mean over {len(seeds)} independent session(s) of one robot (experiment seeds {list(seeds)}); spread: '
@@ -218,8 +253,10 @@ def markdown(rows: Sequence[Row], *, seeds: Sequence[int], calibration_scale: fl
         '|---|---|---|---|---|---|---|---|',
     ]
     for r in rows:
-        lines.append(f'| {r.quantity} | {r.unit} | {_fmt(r.paper)} | {_fmt(r.simulation)} | {_fmt(r.spread)} | '
-                     f'{r.tolerance} | {_fmt(r.within)} | {_fmt(r.fitted)} |')
+        lines.append(
+            f'| {r.quantity} | {r.unit} | {_fmt(r.paper)} | {_fmt(r.simulation)} | {_fmt(r.spread)} | '
+            f'{r.tolerance} | {_fmt(r.within)} | {_fmt(r.fitted)} |'
+        )
     misses = [r for r in rows if not r.within]
     if misses:
         lines.append('\n### Outside tolerance, and why\n')
@@ -242,8 +279,14 @@ def plot(rows: Sequence[Row], path: Path, *, title: str) -> Path:
         x, err = _normalised(r)
         colour = '#2a7d2a' if r.within else '#c0392b'
         if x is not None:
-            ax.errorbar([x], [y], xerr=None if err is None else [[err], [err]], fmt='D' if r.fitted else 'o',
-                        color=colour, capsize=3)
+            ax.errorbar(
+                [x],
+                [y],
+                xerr=None if err is None else [[err], [err]],
+                fmt='D' if r.fitted else 'o',
+                color=colour,
+                capsize=3,
+            )
     ax.axvspan(-1.0, 1.0, color='#dfe9df', zorder=0)
     ax.axvline(0.0, color='k', lw=0.8)
     ax.set_yticks(ys)
@@ -279,13 +322,13 @@ def append_to_report(report: Path, table: str, figure: Path) -> None:
     replacing the fidelity section a previous call wrote (idempotent)."""
     text = report.read_text()
     start = text.find(_SECTION)
-    if start >= 0:                          # drop the old section up to the next one
+    if start >= 0:  # drop the old section up to the next one
         end = text.find('\n## ', start + len(_SECTION))
-        text = text[:start] + (text[end + 1:] if end >= 0 else '')
+        text = text[:start] + (text[end + 1 :] if end >= 0 else '')
     rel = Path(figure).name if Path(figure).parent == report.parent else str(figure)
     section = table + f'\n![fidelity]({rel})\n\n'
     at = text.find('\n## ')
-    report.write_text(text[:at + 1] + section + text[at + 1:] if at >= 0 else text + '\n' + section)
+    report.write_text(text[: at + 1] + section + text[at + 1 :] if at >= 0 else text + '\n' + section)
 
 
 _SECTION = '## Fidelity: the simulation beside the paper'

@@ -83,8 +83,9 @@ def _draw_scene_side(ax: Any, markers: list[dict], head_cfg: dict, head_pos: np.
     )
 
 
-def rig_picture(sim: Any, *, start: np.ndarray, end: np.ndarray, whisk: Any, head: dict[str, Any], path: Path,
-                settle_s: float = 0.4) -> Path:
+def rig_picture(
+    sim: Any, *, start: np.ndarray, end: np.ndarray, whisk: Any, head: dict[str, Any], path: Path, settle_s: float = 0.4
+) -> Path:
     """Side views of the simulated G1 rig ``sim`` at the sweep's ``start``, middle and ``end``
     [m, world frame], whiskers retracted and protracted to ``whisk``'s angles (WhiskParameters);
     ``head`` is robot.yaml's ``g1_rig.head`` (the outline drawn). The experiment builds the scene
@@ -177,9 +178,7 @@ def _posterior_track(log_lik: np.ndarray) -> np.ndarray:
     return np.array([sb.posterior] + [sb.update(row) for row in log_lik])
 
 
-def example_posteriors(
-    log_lik: np.ndarray, truth: np.ndarray, classes: Any, path: Path, *, n_whisks: int
-) -> Path:
+def example_posteriors(log_lik: np.ndarray, truth: np.ndarray, classes: Any, path: Path, *, n_whisks: int) -> Path:
     """The paper's Fig. 3: posteriors of every class over the recorded whisks of two test classes.
 
     (A) the test class whose true-class posterior ends highest; (B) the one whose final MAP
@@ -263,13 +262,9 @@ def error_by_radius(results: list[dict], path: Path) -> Path:
         r = [b['radial_distance'] * 1000 for b in res['by_radial_distance']]
         style = '--' if res['name'].endswith('-em') else '-'
         axs[0].plot(r, [b['speed_error'] * 1000 for b in res['by_radial_distance']], style, label=res['name'])
-        axs[1].plot(
-            r, [b['radius_error'] * 1000 for b in res['by_radial_distance']], style, label=res['name']
-        )
+        axs[1].plot(r, [b['radius_error'] * 1000 for b in res['by_radial_distance']], style, label=res['name'])
     axs[0].set(xlabel='radial distance (mm)', ylabel='mean speed error (mm/s)', title='(a) speed')
-    axs[1].set(
-        xlabel='radial distance (mm)', ylabel='mean radial distance error (mm)', title='(b) radial distance'
-    )
+    axs[1].set(xlabel='radial distance (mm)', ylabel='mean radial distance error (mm)', title='(b) radial distance')
     for ax in axs:
         ax.legend(fontsize=8)
     return _save(fig, path)
@@ -281,9 +276,7 @@ def _cell_edges(levels: np.ndarray) -> tuple[float, float]:
     return float(levels[0] - half), float(levels[-1] + half)
 
 
-def accuracy_maps(
-    results: list[dict], speeds: np.ndarray, radii: np.ndarray, path: Path, *, score_cfg: dict
-) -> Path:
+def accuracy_maps(results: list[dict], speeds: np.ndarray, radii: np.ndarray, path: Path, *, score_cfg: dict) -> Path:
     """Fraction of test trials classified within tolerance, per (speed, radial distance) cell, every set."""
     s_lv, s_i = np.unique(np.round(speeds, 9), return_inverse=True)
     r_lv, r_i = np.unique(np.round(radii, 9), return_inverse=True)

@@ -61,9 +61,7 @@ def validate(config: dict[str, Any]) -> None:
     require(config, 'sweep.test_start_shift', (int, float))
     direction = np.asarray(require(config, 'sweep.direction', list), dtype=float)
     if direction.shape != (3,) or not np.linalg.norm(direction) > 0:
-        raise ConfigError(
-            f"experiment configuration 'sweep.direction' must be a non-zero [x, y, z], got {direction}"
-        )
+        raise ConfigError(f"experiment configuration 'sweep.direction' must be a non-zero [x, y, z], got {direction}")
     centre = np.asarray(require(config, 'sweep.centre_offset', list), dtype=float)
     if centre.shape != (3,):
         raise ConfigError(f"experiment configuration 'sweep.centre_offset' must be [x, y, z], got {centre}")
@@ -133,18 +131,14 @@ def sweep_geometry(
 
 
 # ------------------------------------------------------------------------------------ runs
-def _settle_at(
-    stepper: Any, target: np.ndarray, speed: float, *, settle_s: float, timeout_s: float = 60.0
-) -> None:
+def _settle_at(stepper: Any, target: np.ndarray, speed: float, *, settle_s: float, timeout_s: float = 60.0) -> None:
     """Move the head to ``target`` and wait there ``settle_s`` (nothing is recorded)."""
     sim = stepper.sim
     sim.set_arm_target(target, speed)
     t_end = sim.time + timeout_s
     while np.linalg.norm(sim.head_position - target) > 1e-6 or np.linalg.norm(sim.head_velocity) > 1e-6:
         if sim.time > t_end:
-            raise RuntimeError(
-                f'the head did not reach {target.tolist()} within {timeout_s} s of simulated time'
-            )
+            raise RuntimeError(f'the head did not reach {target.tolist()} within {timeout_s} s of simulated time')
         stepper.advance()
     t_settled = sim.time + settle_s
     while sim.time < t_settled - 1e-12:
@@ -162,17 +156,16 @@ def record_sweep(spec: RunSpec, run_dir: str, context: provenance.RunContext) ->
     config = context.config
     p = spec.params
     robot = load_robot_config(config['robot_config'] or None)
-    sim = WhiskerSimulator(robot, rig='g1', object_name=p['object'], seed=int(p['seed']),
-                           **sessions.simulator_kwargs(p))
+    sim = WhiskerSimulator(
+        robot, rig='g1', object_name=p['object'], seed=int(p['seed']), **sessions.simulator_kwargs(p)
+    )
     params = whisk_parameters(config.get('whisking'))
     rates = GraphRates.sim_defaults()
     limits = tuple(robot['g1_rig']['whisking']['angle_range'])
     start, end, duration = sweep_geometry(config, sim.head_position, float(p['start_shift']))
     stepper = GraphStepper(sim, rates=rates, sink=None, angle_limits=limits)
     stepper.hold(params.retracted_angle)
-    _settle_at(
-        stepper, start, float(config['sweep']['approach_speed']), settle_s=float(config['sweep']['settle'])
-    )
+    _settle_at(stepper, start, float(config['sweep']['approach_speed']), settle_s=float(config['sweep']['settle']))
     meta = provenance.run_metadata(
         experiment=EXPERIMENT,
         variant=config['variant'],
@@ -200,8 +193,7 @@ def record_sweep(spec: RunSpec, run_dir: str, context: provenance.RunContext) ->
         while stepper.cycles_ended < whisks:
             if sim.time - t_start > duration + 10.0:
                 raise RuntimeError(
-                    f'{spec.name}: {stepper.cycles_ended} of {whisks} whisks after '
-                    f'{sim.time - t_start:.1f} s of sweep'
+                    f'{spec.name}: {stepper.cycles_ended} of {whisks} whisks after {sim.time - t_start:.1f} s of sweep'
                 )
             stepper.advance()
             samples += rates.samples_per_message
@@ -279,9 +271,7 @@ def _trend_checks(res: dict) -> dict[str, bool]:
         'unforced_at_least_as_accurate_as_forced': bool(
             np.mean(unforced_total[decided]) <= np.mean(forced_total[decided]) + 1e-9
         ),
-        'null_rate_rises_with_threshold': bool(
-            err(unforced, 'null_rate')[-1] > err(unforced, 'null_rate')[0]
-        ),
+        'null_rate_rises_with_threshold': bool(err(unforced, 'null_rate')[-1] > err(unforced, 'null_rate')[0]),
         'reaction_time_rises_with_threshold': bool(
             err(forced, 'mean_reaction_whisks')[-1] > err(forced, 'mean_reaction_whisks')[0]
         ),
@@ -346,9 +336,7 @@ def paper_comparison(res: dict, classes: Any, null_map: dict[str, Any]) -> dict[
     forced = [p for p in res['free_response']['forced'] if p['threshold'] > 0.5 - 1e-9]
     unforced = res['free_response']['unforced']
     unforced_hi = [p for p in unforced if p['threshold'] > 0.6 - 1e-9]
-    perfect = [
-        p for p in unforced if p['class_accuracy'] == p['class_accuracy'] and p['class_accuracy'] >= 0.95
-    ]
+    perfect = [p for p in unforced if p['class_accuracy'] == p['class_accuracy'] and p['class_accuracy'] >= 0.95]
     rate = np.asarray(null_map['rate'], dtype=float).reshape(classes.n_shapes, classes.n_positions)
     k = max(1, classes.n_positions // 5)
     edge = float(np.nanmean(np.r_[rate[:, :k].ravel(), rate[:, -k:].ravel()]))
@@ -396,8 +384,13 @@ def fig2_rig(config: dict[str, Any]) -> dict[str, Any]:
     first = next(r for r in plan_runs(config) if r.name == run_name('train', 0, obj))
     sim = WhiskerSimulator(robot, rig='g1', object_name=obj, seed=0, **sessions.simulator_kwargs(first.params))
     start, end, _ = sweep_geometry(config, sim.head_position, 0.0)
-    return {'sim': sim, 'start': start, 'end': end, 'whisk': whisk_parameters(config.get('whisking')),
-            'head': robot['g1_rig']['head']}
+    return {
+        'sim': sim,
+        'start': start,
+        'end': end,
+        'whisk': whisk_parameters(config.get('whisking')),
+        'head': robot['g1_rig']['head'],
+    }
 
 
 def analyse(

@@ -48,8 +48,8 @@ class ExperimentResult:
     out: Path
     config: dict[str, Any]
     code: dict[str, str]
-    replicates: list[ExperimentResult] = field(default_factory=list)   # every seed's result, this one first
-    fidelity: Path | None = None          # fidelity.json over the replicates (None: not analysed)
+    replicates: list[ExperimentResult] = field(default_factory=list)  # every seed's result, this one first
+    fidelity: Path | None = None  # fidelity.json over the replicates (None: not analysed)
 
 
 def experiment_module(name: str) -> ModuleType:
@@ -167,12 +167,22 @@ def run_experiment(
     code = provenance.code_version()  # once: every run of this invocation records the same
     results = []
     for r in range(replicates):
-        results.append(_run_replicate(
-            name, variant,
-            bags=bags_root if r == 0 else bags_root.with_name(f'{bags_root.name}-r{r}'),
-            out=out_dir if r == 0 else out_dir / f'replicate_{r}',
-            overrides={**(overrides or {}), 'seed': base_seed + r}, jobs=jobs, config_path=config_path,
-            executor=executor, max_runs=max_runs, analyse=analyse, progress=progress, code=code))
+        results.append(
+            _run_replicate(
+                name,
+                variant,
+                bags=bags_root if r == 0 else bags_root.with_name(f'{bags_root.name}-r{r}'),
+                out=out_dir if r == 0 else out_dir / f'replicate_{r}',
+                overrides={**(overrides or {}), 'seed': base_seed + r},
+                jobs=jobs,
+                config_path=config_path,
+                executor=executor,
+                max_runs=max_runs,
+                analyse=analyse,
+                progress=progress,
+                code=code,
+            )
+        )
     first = results[0]
     first.replicates = results
     if any(res.report is None for res in results):
@@ -180,9 +190,15 @@ def run_experiment(
         return first
     summaries = [json.loads((res.out / 'summary.json').read_text()) for res in results]
     rows = fidelity.evaluate(spec, summaries)
-    files = fidelity.write(rows, out_dir, experiment=name, variant=variant,
-                           seeds=[base_seed + r for r in range(replicates)], code=code,
-                           calibration_scale=_calibration_scale(first.config, spec['rig']))
+    files = fidelity.write(
+        rows,
+        out_dir,
+        experiment=name,
+        variant=variant,
+        seeds=[base_seed + r for r in range(replicates)],
+        code=code,
+        calibration_scale=_calibration_scale(first.config, spec['rig']),
+    )
     fidelity.append_to_report(first.report, files['md'].read_text(), files['png'])
     first.fidelity = files['json']
     return first
@@ -234,9 +250,7 @@ def _run_replicate(
     result = ExperimentResult(report=None, execution=summary, bags=bags, out=out, config=config, code=code)
     if len(summary.records) < len(runs) or not analyse:
         return result
-    timing = execution_timing(
-        module, summary, wall_s=wall, jobs=jobs, config_path=config_path, overrides=overrides
-    )
+    timing = execution_timing(module, summary, wall_s=wall, jobs=jobs, config_path=config_path, overrides=overrides)
     result.report = module.analyse(
         config, bags_root=bags, out_dir=out, execution=timing, progress=bool(progress), code=code
     )

@@ -42,9 +42,7 @@ class GraphBag:
     Use as a context manager; the bag (``metadata.yaml`` included) is complete after close.
     """
 
-    def __init__(
-        self, path: str | os.PathLike[str], topics: list[str], *, custom_data: dict[str, str]
-    ) -> None:
+    def __init__(self, path: str | os.PathLike[str], topics: list[str], *, custom_data: dict[str, str]) -> None:
         unknown = [t for t in topics if t not in TOPICS]
         if unknown:
             raise ValueError(f'unknown topics {unknown}; known: {sorted(TOPICS)}')
@@ -53,16 +51,12 @@ class GraphBag:
         self._seq: dict[str, int] = {}
         for topic in topics:
             msg_type, qos = TOPICS[topic]
-            self._ids[topic] = self._writer.add_topic(
-                topic, msg_type, offered_qos_profiles=[qos_to_rosbag2(qos)]
-            )
+            self._ids[topic] = self._writer.add_topic(topic, msg_type, offered_qos_profiles=[qos_to_rosbag2(qos)])
             self._seq[topic] = 0
         self.path = self._writer.path
 
     def write(self, topic: str, msg: Any, log_time_ns: int) -> None:
-        self._writer.write(
-            self._ids[topic], int(log_time_ns), serialize_message(msg), sequence=self._seq[topic]
-        )
+        self._writer.write(self._ids[topic], int(log_time_ns), serialize_message(msg), sequence=self._seq[topic])
         self._seq[topic] += 1
 
     def close(self) -> None:

@@ -67,7 +67,7 @@ def provenance_section(config: dict[str, Any], bags_root: Path, out_dir: Path, c
     from whisker_bringup.experiments.pipeline import workspace_root
 
     rel = os.path.relpath(Path(bags_root).resolve(), Path(out_dir).resolve())
-    try:       # named from the workspace root (the same on every machine), else as given
+    try:  # named from the workspace root (the same on every machine), else as given
         shown = Path(bags_root).resolve().relative_to(workspace_root().resolve())
     except ValueError:
         shown = Path(bags_root)
@@ -76,7 +76,7 @@ def provenance_section(config: dict[str, Any], bags_root: Path, out_dir: Path, c
         f'Code `{code["code_version"]}` (commit `{code["code_commit"]}`), variant `{config["variant"]}`, '
         f'seed {config["seed"]}; simulated robot: variability profile `{robot["profile"]}`, robot seed '
         f'{robot["robot_seed"]}. Data: the bags under [`{shown}`]({rel}); each carries its seed, '
-        'configuration, code version and its session\'s variability draws in its custom metadata '
+        "configuration, code version and its session's variability draws in its custom metadata "
         '(`metadata.yaml`, `custom_data`).\n'
     )
 
@@ -157,9 +157,7 @@ def write_lepora_report(
         '\n## Posteriors against whisks (Fig. 3)\n',
         image(figure_files['posteriors'], out_dir, 'posteriors'),
         '\n## Interrogation (Fig. 4)\n',
-        image(
-            files.get('errors_vs_whisks.png', out_dir / 'errors_vs_whisks.png'), out_dir, 'errors vs whisks'
-        ),
+        image(files.get('errors_vs_whisks.png', out_dir / 'errors_vs_whisks.png'), out_dir, 'errors vs whisks'),
         '\n## Free response, forced and unforced (Fig. 5)\n',
         image(out_dir / 'errors_vs_threshold.png', out_dir, 'errors vs threshold'),
         image(out_dir / 'errors_vs_reaction_time.png', out_dir, 'errors vs reaction time'),
@@ -209,21 +207,44 @@ def estimator_section(results: list[dict[str, Any]], tol: dict[str, Any]) -> str
             n = inter['n']
             if not n:
                 continue
-            rows.append([r['name'], name, n, nearest['score'], inter['score'],
-                         nearest['mean_speed_error'] * 1000, inter['mean_speed_error'] * 1000,
-                         nearest['mean_radius_error'] * 1000, inter['mean_radius_error'] * 1000])
+            rows.append(
+                [
+                    r['name'],
+                    name,
+                    n,
+                    nearest['score'],
+                    inter['score'],
+                    nearest['mean_speed_error'] * 1000,
+                    inter['mean_speed_error'] * 1000,
+                    nearest['mean_radius_error'] * 1000,
+                    inter['mean_radius_error'] * 1000,
+                ]
+            )
     if not rows:
         return ''
-    return ('\n## Continuous estimates and off-grid contacts\n\n'
-            "The paper's estimator answers a template's grid point; the interpolated one (not in the "
-            'paper) refines the winner between its neighbouring levels (one Gauss-Newton step of the '
-            'SSE, whisker_perception `TemplateSet.interpolate`; the template_classifier node\'s '
-            '`estimator` parameter). Off-grid: test trials whose speed and radial distance both lie '
-            f'between the set\'s levels. Within tolerance: {tol["speed_tol"] * 1000:g} mm/s and '
-            f'{tol["radius_tol"] * 1000:g} mm.\n\n'
-            + table(['template set', 'trials', 'n', 'score, nearest', 'score, interpolated',
-                     'speed error nearest (mm/s)', 'interpolated', 'radial error nearest (mm)', 'interpolated'],
-                    rows))
+    return (
+        '\n## Continuous estimates and off-grid contacts\n\n'
+        "The paper's estimator answers a template's grid point; the interpolated one (not in the "
+        'paper) refines the winner between its neighbouring levels (one Gauss-Newton step of the '
+        "SSE, whisker_perception `TemplateSet.interpolate`; the template_classifier node's "
+        '`estimator` parameter). Off-grid: test trials whose speed and radial distance both lie '
+        f"between the set's levels. Within tolerance: {tol['speed_tol'] * 1000:g} mm/s and "
+        f'{tol["radius_tol"] * 1000:g} mm.\n\n'
+        + table(
+            [
+                'template set',
+                'trials',
+                'n',
+                'score, nearest',
+                'score, interpolated',
+                'speed error nearest (mm/s)',
+                'interpolated',
+                'radial error nearest (mm)',
+                'interpolated',
+            ],
+            rows,
+        )
+    )
 
 
 def write_evans_report(
@@ -237,8 +258,11 @@ def write_evans_report(
     """``<out_dir>/report.md`` of an evans2010 run."""
     g = config['grid']
     tol = config['score']
-    split = ('the first session trains, the second tests' if config['split'] == 'sessions'
-             else 'half of each cell at random, from both sessions')
+    split = (
+        'the first session trains, the second tests'
+        if config['split'] == 'sessions'
+        else 'half of each cell at random, from both sessions'
+    )
     parts = [
         f'# Evans et al. 2010 in simulation (`{config["variant"]}` variant)\n',
         provenance_section(config, bags_root, out_dir, summary['code']),

@@ -146,8 +146,12 @@ def default_jobs() -> int:
 def _log_progress(desc: str, *, executed: int, todo: int, finished: int, total: int, elapsed_s: float) -> None:
     """One progress line: runs finished of all, this call's share and time, the time it still needs."""
     left_s = elapsed_s / executed * (todo - executed)
-    print(f'{desc}: {finished}/{total} runs done ({executed} now, {elapsed_s / 60:.1f} min), '
-          f'about {left_s / 60:.1f} min left', file=sys.stderr, flush=True)
+    print(
+        f'{desc}: {finished}/{total} runs done ({executed} now, {elapsed_s / 60:.1f} min), '
+        f'about {left_s / 60:.1f} min left',
+        file=sys.stderr,
+        flush=True,
+    )
 
 
 def make_executor(jobs: int) -> cf.Executor:
@@ -266,8 +270,14 @@ def execute_runs(
                 bar.update(1)
                 n_done = len(summary.executed)
                 if log_lines and (n_done % log_every == 0 or n_done == len(todo)):
-                    _log_progress(desc, executed=n_done, todo=len(todo), finished=len(summary.skipped) + n_done,
-                                  total=len(runs), elapsed_s=time.monotonic() - started)
+                    _log_progress(
+                        desc,
+                        executed=n_done,
+                        todo=len(todo),
+                        finished=len(summary.skipped) + n_done,
+                        total=len(runs),
+                        elapsed_s=time.monotonic() - started,
+                    )
     except BaseException:
         for future in pending:
             future.cancel()

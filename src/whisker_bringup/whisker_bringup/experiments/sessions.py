@@ -67,9 +67,7 @@ def robot_variability(config: Mapping[str, Any]) -> RobotVariability:
     except VariabilityError as exc:
         raise ConfigError(f"experiment configuration 'variability.file': {exc}") from exc
     if profile not in known:
-        raise ConfigError(
-            f"experiment configuration 'variability.profile' is {profile!r}: expected one of {known}"
-        )
+        raise ConfigError(f"experiment configuration 'variability.profile' is {profile!r}: expected one of {known}")
     if not isinstance(robot_seed, int) or isinstance(robot_seed, bool) or robot_seed < 0:
         raise ConfigError(
             f"experiment configuration 'variability.robot_seed' must be an integer >= 0, got {robot_seed!r}"

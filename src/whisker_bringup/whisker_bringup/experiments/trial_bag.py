@@ -66,21 +66,31 @@ def write_trial_bag(
     counts = dict.fromkeys(TOPICS, 0)
     labels: list[dict[str, Any]] = []
     meta = {str(k): str(v) for k, v in custom_data.items()}
-    start = 0                                        # sample index of the current trial's first sample
+    start = 0  # sample index of the current trial's first sample
     # The labels go to the metadata, which is written on close: collect them first.
     plan = []
     for rec in records:
         n = len(rec.hall)
         plan.append((rec, start))
-        labels.append({'start_time': round((start + 1) * period, 9), 'samples': n,
-                       'radial_distance': float(rec.radial_distance), 'speed': float(rec.speed),
-                       'direction': int(rec.direction), 'repeat': int(rec.repeat), 'seed': int(rec.seed),
-                       'onset_index': int(rec.onset_index), 'peak_index': int(rec.peak_index),
-                       # the trial's draws of the simulated robot (nominal on the ideal profile)
-                       'command_latency': float(rec.command_latency), 'latency_delta': float(rec.latency_delta),
-                       'duty_cycle_phase': float(rec.duty_cycle_phase),
-                       'friction_factor': float(rec.friction_factor),
-                       'follicle_factor': float(rec.follicle_factor)})
+        labels.append(
+            {
+                'start_time': round((start + 1) * period, 9),
+                'samples': n,
+                'radial_distance': float(rec.radial_distance),
+                'speed': float(rec.speed),
+                'direction': int(rec.direction),
+                'repeat': int(rec.repeat),
+                'seed': int(rec.seed),
+                'onset_index': int(rec.onset_index),
+                'peak_index': int(rec.peak_index),
+                # the trial's draws of the simulated robot (nominal on the ideal profile)
+                'command_latency': float(rec.command_latency),
+                'latency_delta': float(rec.latency_delta),
+                'duty_cycle_phase': float(rec.duty_cycle_phase),
+                'friction_factor': float(rec.friction_factor),
+                'follicle_factor': float(rec.follicle_factor),
+            }
+        )
         start += n + gap_samples
     meta['trials'] = json.dumps(labels)
     with GraphBag(path, TOPICS, custom_data=meta) as bag:
@@ -91,21 +101,34 @@ def write_trial_bag(
             onset = int(rec.onset_index)
             for i0 in range(0, n, samples_per_message):
                 i1 = min(n, i0 + samples_per_message)
-                end_ns = (first + i1) * period_ns            # stamp of the batch's last sample
-                bag.write('/whiskers/deflection',
-                          deflection(hall[i0:i1, None, :], first_sample_index=first + i0,
-                                     stamp_ns=(first + i0 + 1) * period_ns), end_ns)
+                end_ns = (first + i1) * period_ns  # stamp of the batch's last sample
+                bag.write(
+                    '/whiskers/deflection',
+                    deflection(
+                        hall[i0:i1, None, :], first_sample_index=first + i0, stamp_ns=(first + i0 + 1) * period_ns
+                    ),
+                    end_ns,
+                )
                 counts['/whiskers/deflection'] += 1
                 bag.write('/xy_stage/pose', pose(stage[i1 - 1], stamp_ns=end_ns), end_ns)
                 counts['/xy_stage/pose'] += 1
                 if i0 <= onset < i1:
                     t = (first + onset + 1) * period
                     magnitude = float(np.hypot(*(hall[onset] - resting)))
-                    event = ContactEventData(kind=ONSET, sample_index=first + onset, time=t, magnitude=magnitude,
-                                             threshold=float(rec.threshold), onset_index=first + onset,
-                                             onset_time=t, peak_magnitude=magnitude,
-                                             peak_index=first + onset, peak_time=t)
-                    bag.write('/mi/contact', contact_event_message(event, whisker_name=whisker_name,
-                                                                   whisker_index=0), end_ns)
+                    event = ContactEventData(
+                        kind=ONSET,
+                        sample_index=first + onset,
+                        time=t,
+                        magnitude=magnitude,
+                        threshold=float(rec.threshold),
+                        onset_index=first + onset,
+                        onset_time=t,
+                        peak_magnitude=magnitude,
+                        peak_index=first + onset,
+                        peak_time=t,
+                    )
+                    bag.write(
+                        '/mi/contact', contact_event_message(event, whisker_name=whisker_name, whisker_index=0), end_ns
+                    )
                     counts['/mi/contact'] += 1
     return counts

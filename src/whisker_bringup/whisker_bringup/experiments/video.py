@@ -52,7 +52,7 @@ class FilmedSimulator:
         self.__dict__['film'] = Film(fps=float(fps))
         self.__dict__['recording'] = recording
         self.__dict__['_samples'] = 0
-        self.__dict__['_next_frame'] = 1.0        # the first frame: after the first sample recorded
+        self.__dict__['_next_frame'] = 1.0  # the first frame: after the first sample recorded
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._sim, name)
@@ -71,10 +71,10 @@ class FilmedSimulator:
         if not self.recording or n <= 0:
             return hall
         sim, film = self._sim, self.film
-        per_frame = 1.0 / (film.fps * sim.sample_period)       # samples between frames
+        per_frame = 1.0 / (film.fps * sim.sample_period)  # samples between frames
         first = self._samples
         while self._next_frame <= first + n + 1e-9:
-            k = min(max(1, math.ceil(self._next_frame - first - 1e-9)), n)   # the batch's sample (1..n)
+            k = min(max(1, math.ceil(self._next_frame - first - 1e-9)), n)  # the batch's sample (1..n)
             state = sim.sample_state(k)
             film.times.append((first + k) * sim.sample_period)
             film.joint_positions.append(state.joint_positions)
@@ -84,9 +84,18 @@ class FilmedSimulator:
         return hall
 
 
-def render_film(film: Film, model: Any, output: str | Path, *, camera: str | None = None, width: int = 640,
-                height: int = 360, caption: Caption | None = None, stills: int = 0,
-                multisamples: int = 0) -> tuple[Path, list[Path]]:
+def render_film(
+    film: Film,
+    model: Any,
+    output: str | Path,
+    *,
+    camera: str | None = None,
+    width: int = 640,
+    height: int = 360,
+    caption: Caption | None = None,
+    stills: int = 0,
+    multisamples: int = 0,
+) -> tuple[Path, list[Path]]:
     """Draw a film of ``model`` (the filmed simulator's) to ``output`` (MP4); returns (video, stills).
 
     ``caption(t)`` writes a line under each frame; ``stills`` PNG frames, spread over the film, go to
@@ -103,15 +112,17 @@ def render_film(film: Film, model: Any, output: str | Path, *, camera: str | Non
     head_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, 'head')
     if head_body >= 0 and model.body_mocapid[head_body] >= 0:
         head = int(model.body_mocapid[head_body])
-    addresses = np.array(model.jnt_qposadr, dtype=np.intp)       # joint_positions: the model's joint order
+    addresses = np.array(model.jnt_qposadr, dtype=np.intp)  # joint_positions: the model's joint order
     output = Path(output)
     keep = set(np.linspace(0, len(film.times) - 1, stills).round().astype(int).tolist()) if stills else set()
     written: list[Path] = []
-    with rendering.SceneRenderer(model, data, width=width, height=height, camera=camera,
-                                 multisamples=multisamples) as renderer, \
-            rendering.VideoWriter(output, fps=film.fps) as video:
-        for index, (t, joints, head_position) in enumerate(zip(film.times, film.joint_positions,
-                                                                film.head_positions)):
+    with (
+        rendering.SceneRenderer(
+            model, data, width=width, height=height, camera=camera, multisamples=multisamples
+        ) as renderer,
+        rendering.VideoWriter(output, fps=film.fps) as video,
+    ):
+        for index, (t, joints, head_position) in enumerate(zip(film.times, film.joint_positions, film.head_positions)):
             data.qpos[addresses] = joints
             if head >= 0 and np.all(np.isfinite(head_position)):
                 data.mocap_pos[head] = head_position
@@ -121,15 +132,27 @@ def render_film(film: Film, model: Any, output: str | Path, *, camera: str | Non
                 frame = _draw_caption(frame, caption(t))
             video.append(frame)
             if index in keep:
-                written.append(rendering.write_png(output.parent / f'{output.stem}_frames' /
-                                                   f'{output.stem}_t{t:06.2f}s.png', frame))
+                written.append(
+                    rendering.write_png(
+                        output.parent / f'{output.stem}_frames' / f'{output.stem}_t{t:06.2f}s.png', frame
+                    )
+                )
     return video.path, written
 
 
-def lepora2012_whisk_video(output: str | Path, *, object_name: str = 'hemicylinder_50', whisks: int = 4,
-                           offset: Sequence[float] = (0.0, 0.0, 0.0), fps: float = 30.0,
-                           camera: str = 'g1_whiskers', robot_seed: int = 0, session_seed: int = 0,
-                           stills: int = 0, **render: Any) -> tuple[Path, list[Path]]:
+def lepora2012_whisk_video(
+    output: str | Path,
+    *,
+    object_name: str = 'hemicylinder_50',
+    whisks: int = 4,
+    offset: Sequence[float] = (0.0, 0.0, 0.0),
+    fps: float = 30.0,
+    camera: str = 'g1_whiskers',
+    robot_seed: int = 0,
+    session_seed: int = 0,
+    stills: int = 0,
+    **render: Any,
+) -> tuple[Path, list[Path]]:
     """``whisks`` whisks of the realistic G1 robot over ``object_name``, the head parked at its home
     plus ``offset`` [m], stepped as the experiment's sweeps are (``GraphStepper``, the whisk
     generator's default pattern); returns (video, stills)."""
@@ -137,12 +160,17 @@ def lepora2012_whisk_video(output: str | Path, *, object_name: str = 'hemicylind
     from whisker_bringup.experiments.lepora2012 import load_point_period
     from whisker_sim.simulator import WhiskerSimulator
 
-    sim = WhiskerSimulator(rig='g1', object_name=object_name, variability='realistic', robot_seed=robot_seed,
-                           session_seed=session_seed)
+    sim = WhiskerSimulator(
+        rig='g1', object_name=object_name, variability='realistic', robot_seed=robot_seed, session_seed=session_seed
+    )
     filmed = FilmedSimulator(sim, fps=fps, recording=False)
     params = whisk_parameters()
-    stepper = GraphStepper(filmed, rates=GraphRates.sim_defaults(), sink=None,
-                           angle_limits=tuple(sim.config['g1_rig']['whisking']['angle_range']))
+    stepper = GraphStepper(
+        filmed,
+        rates=GraphRates.sim_defaults(),
+        sink=None,
+        angle_limits=tuple(sim.config['g1_rig']['whisking']['angle_range']),
+    )
     stepper.hold(params.retracted_angle)
     target = sim.head_position + np.asarray(offset, dtype=float)
     sim.set_arm_target(target, 0.05)
@@ -153,27 +181,53 @@ def lepora2012_whisk_video(output: str | Path, *, object_name: str = 'hemicylind
     while stepper.cycles_ended < whisks:
         stepper.advance()
     label = f'lepora2012: {object_name}, head {1e3 * offset[0]:+.0f} mm, whisking at {params.frequency:g} Hz'
-    return render_film(filmed.film, sim.model, output, camera=camera, stills=stills,
-                       caption=lambda t: f't = {t:5.2f} s   {label}', **render)
+    return render_film(
+        filmed.film,
+        sim.model,
+        output,
+        camera=camera,
+        stills=stills,
+        caption=lambda t: f't = {t:5.2f} s   {label}',
+        **render,
+    )
 
 
-def evans2010_trial_video(output: str | Path, *, radial_distance: float = 0.12, speed: float = 0.2,
-                          direction: int = 1, fps: float = 30.0, camera: str = 'stage_overview',
-                          robot_seed: int = 0, session_seed: int = 0, stills: int = 0,
-                          **render: Any) -> tuple[Path, list[Path]]:
+def evans2010_trial_video(
+    output: str | Path,
+    *,
+    radial_distance: float = 0.12,
+    speed: float = 0.2,
+    direction: int = 1,
+    fps: float = 30.0,
+    camera: str = 'stage_overview',
+    robot_seed: int = 0,
+    session_seed: int = 0,
+    stills: int = 0,
+    **render: Any,
+) -> tuple[Path, list[Path]]:
     """One Evans 2010 trial on the realistic stage robot (``xy_stage.trial.run_trial``: the pole
     driven into the whisker at ``speed`` [m/s], ``radial_distance`` [m] from the follicle, retracted
     at the minimal-impingement onset), filmed from the placement move on; returns (video, stills)."""
     from whisker_sim.simulator import WhiskerSimulator
     from xy_stage.trial import TrialSpec, run_trial
 
-    sim = WhiskerSimulator(rig='stage', object_name='pole', variability='realistic', robot_seed=robot_seed,
-                           session_seed=session_seed)
+    sim = WhiskerSimulator(
+        rig='stage', object_name='pole', variability='realistic', robot_seed=robot_seed, session_seed=session_seed
+    )
     filmed = FilmedSimulator(sim, fps=fps)
-    spec = TrialSpec(index=0, radial_distance=float(radial_distance), speed=float(speed), direction=int(direction),
-                     repeat=0, seed=0)
+    spec = TrialSpec(
+        index=0, radial_distance=float(radial_distance), speed=float(speed), direction=int(direction), repeat=0, seed=0
+    )
     run_trial(spec, sim=filmed)
-    label = (f'evans2010: pole at {1e3 * radial_distance:.0f} mm, {1e3 * speed:.0f} mm/s, '
-             f'{"+" if direction > 0 else "-"}x')
-    return render_film(filmed.film, sim.model, output, camera=camera, stills=stills,
-                       caption=lambda t: f't = {t:5.2f} s   {label}', **render)
+    label = (
+        f'evans2010: pole at {1e3 * radial_distance:.0f} mm, {1e3 * speed:.0f} mm/s, {"+" if direction > 0 else "-"}x'
+    )
+    return render_film(
+        filmed.film,
+        sim.model,
+        output,
+        camera=camera,
+        stills=stills,
+        caption=lambda t: f't = {t:5.2f} s   {label}',
+        **render,
+    )
