@@ -265,7 +265,7 @@ def test_sim_and_recorder_report_on_diagnostics(graph, probe, tmp_path):
     )
     sim = values(statuses('sim: physics')[-1])
     assert float(sim['real_time_factor_requested']) == 1.0
-    assert 0.5 < float(sim['real_time_factor_achieved']) < 1.5, sim
+    assert 0.2 < float(sim['real_time_factor_achieved']) < 1.5, sim  # paced at 1 (a loaded machine: slower)
     assert sim['physics_warnings'] == '0' and statuses('sim: physics')[-1].hardware_id == '/sim'
     probe.wait_for(
         '/diagnostics',

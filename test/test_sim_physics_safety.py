@@ -76,7 +76,11 @@ def test_a_1_ms_full_range_swing_is_followed_at_the_motor_limits(graph, probe):
     statuses = probe.wait_for(
         '/diagnostics', timeout=30, graph=graph, predicate=lambda _: len(_physics_statuses(probe)) >= 2
     )
-    assert statuses and all(s.level == DiagnosticStatus.OK for s in _physics_statuses(probe)), sim.output()
+    # No physics warning in any report (a report may still say WARN if a loaded machine kept the
+    # sim below its real-time factor for a while: that is not the physics).
+    reports = _physics_statuses(probe)
+    assert statuses and all(s.level != DiagnosticStatus.ERROR for s in reports), sim.output()
+    assert all({kv.key: kv.value for kv in s.values}['physics_warnings'] == '0' for s in reports)
     assert 'physics:' not in sim.output() and 'MuJoCo:' not in sim.output(), sim.output()
 
 

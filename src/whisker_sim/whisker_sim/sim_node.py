@@ -201,8 +201,14 @@ class SimNode(ManagedNode):
     # ----------------------------------------------------------------- lifecycle
 
     def on_start(self) -> None:
+        self._restart_rtf_window()
         self._publisher_thread.start()
         self._thread.start()
+
+    def _restart_rtf_window(self) -> None:
+        """The achieved real-time factor is measured from now (the start, a pause or a resume):
+        building the model or a pause is not slowness."""
+        self._rtf_window = (time.monotonic(), self._sim.sample_index)
 
     def on_shutdown(self) -> None:
         set_physics_log_sink(None)
@@ -632,6 +638,7 @@ class SimNode(ManagedNode):
             if self._paused and not request.pause:
                 self._pacer.anchor(self._sim.sample_index * self._sample_period)
             self._paused = bool(request.pause)
+            self._restart_rtf_window()
             return self._paused
 
         response.paused = self._call(apply)
