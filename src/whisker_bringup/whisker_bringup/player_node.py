@@ -103,6 +103,20 @@ class PlaybackClock:
             return True
 
 
+def _node_names(endpoints: list) -> str:
+    """The nodes of endpoints, as ``/ns/name`` (one whose name discovery has not brought yet: said so)."""
+    return ', '.join(
+        sorted(
+            {
+                'a node not yet named'
+                if e.node_name.startswith('_NODE_')
+                else f'{e.node_namespace.rstrip("/")}/{e.node_name}'
+                for e in endpoints
+            }
+        )
+    )
+
+
 class Player(ManagedNode):
     """Plays one bag (see the module docstring); :meth:`run` is the playback loop."""
 
@@ -180,11 +194,10 @@ class Player(ManagedNode):
         """During playback: stop (exit code 2) as soon as another node publishes /clock."""
         others = self._other_clock_publishers()
         if others and not self.exit_request.is_set:
-            nodes = sorted({f'{e.node_namespace.rstrip("/")}/{e.node_name}' for e in others})
             self.stop()
             self.request_exit(
                 EXIT_CONFIGURATION,
-                f'another node publishes {CLOCK_TOPIC} ({", ".join(nodes)}) during replay: stopped '
+                f'another node publishes {CLOCK_TOPIC} ({_node_names(others)}) during replay: stopped '
                 '(the simulator must not run during replay; allow_other_clock:=true to play anyway)',
             )
 
@@ -199,16 +212,8 @@ class Player(ManagedNode):
                     time.sleep(0.1)
                     others = self._other_clock_publishers() or others
                     unnamed = any(e.node_name.startswith('_NODE_') for e in others)
-                nodes = sorted(
-                    {
-                        'a node not yet named'
-                        if e.node_name.startswith('_NODE_')
-                        else f'{e.node_namespace.rstrip("/")}/{e.node_name}'
-                        for e in others
-                    }
-                )
                 raise PlayerConfigError(
-                    f'another node publishes {CLOCK_TOPIC} ({", ".join(nodes)}): stop it (the simulator must '
+                    f'another node publishes {CLOCK_TOPIC} ({_node_names(others)}): stop it (the simulator must '
                     f'not run during replay) or set allow_other_clock:=true'
                 )
             if time.monotonic() >= deadline:

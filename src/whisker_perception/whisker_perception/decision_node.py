@@ -35,13 +35,17 @@ RULE_PARAMS = ('paradigm', 'threshold', 'interrogation_whisks', 'deadline_whisks
 METHOD_PARAMS = ('method', 'motion_noise', 'position_axis')
 
 
+def model_file(path: str) -> str:
+    """The model file a ``model_path`` value names ('' = the installed reference model)."""
+    return path or str(reference_model_path())
+
+
 def load_model(path: str) -> HistogramModel:
-    """The model file ``path`` ('' = the installed reference model); ValueError naming it if unusable."""
-    source = path or str(reference_model_path())
+    """The model of the file ``path``; ValueError naming it if unusable."""
     try:
-        return HistogramModel.load(source)
+        return HistogramModel.load(path)
     except (FileNotFoundError, ModelFileError) as exc:
-        raise ValueError(f'cannot use model_path {source!r}: {exc}') from None
+        raise ValueError(f'cannot use model_path {path!r}: {exc}') from None
 
 
 def make_perception(model: HistogramModel, rule: StoppingRule, params: dict) -> OnlinePerception:
@@ -56,7 +60,7 @@ class DecisionNode(ManagedNode):
     def __init__(self) -> None:
         super().__init__('decision')
         params = declare_parameters(self, 'whisker_perception', 'decision', on_set=self._on_set_parameters)
-        self.model_path = params['model_path'] or str(reference_model_path())
+        self.model_path = model_file(params['model_path'])
         try:
             self.model = load_model(self.model_path)
             self.rule = StoppingRule(**{k: params[k] for k in RULE_PARAMS})
@@ -102,9 +106,10 @@ class DecisionNode(ManagedNode):
         method_values = {k: proposed.get(k, self.method_params[k]) for k in METHOD_PARAMS}
         model = None
         if 'model_path' in proposed:
-            model = load_model(proposed['model_path'])  # ValueError: rejected with its reason
+            path = model_file(proposed['model_path'])
+            model = load_model(path)  # ValueError: rejected with its reason
             if self.buffer.whisker_names is not None:
-                model.check_whiskers(self.buffer.whisker_names, source=f'model {proposed["model_path"]}')
+                model.check_whiskers(self.buffer.whisker_names, source=f'model {path}')
         rule = StoppingRule(**values)
         perception = make_perception(model or self.model, rule, method_values)
         restart = model is not None or method_values != self.method_params
@@ -118,7 +123,7 @@ class DecisionNode(ManagedNode):
         if 'buffer_s' in proposed:
             self.buffer_s = float(proposed['buffer_s'])
         if model is not None:
-            self.model, self.model_path = model, proposed['model_path'] or str(reference_model_path())
+            self.model, self.model_path = model, path
         self.get_logger().info(f'parameters set; {self.rule}; {self._describe_method()}')
         return None
 
