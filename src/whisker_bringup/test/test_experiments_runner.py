@@ -97,6 +97,34 @@ def test_failures_are_collected_and_only_they_are_redone(tmp_path: Path) -> None
     assert worker.calls == ['run_1', 'run_3'] and summary.skipped == ['run_0', 'run_2']
 
 
+class FailsFirst(Recorder):
+    """Fails the first attempt of every run in ``flaky`` (leaving a half-written directory), then succeeds."""
+
+    def __init__(self, flaky: set[str]) -> None:
+        super().__init__()
+        self.flaky = set(flaky)
+
+    def __call__(self, spec: RunSpec, run_dir: str, context: object) -> dict:
+        if spec.name in self.flaky and spec.name not in self.calls:
+            self.calls.append(spec.name)
+            Path(run_dir).mkdir()
+            raise ValueError(f'transient failure of {spec.name}')
+        return super().__call__(spec, run_dir, context)
+
+
+def test_retries_redo_a_failed_run_from_an_empty_directory(tmp_path: Path) -> None:
+    worker = FailsFirst({'run_1'})
+    summary = execute_runs(specs(3), worker, root=tmp_path, progress=False, retries=1)
+    assert sorted(summary.executed) == ['run_0', 'run_1', 'run_2']
+    assert worker.calls.count('run_1') == 2 and worker.calls.count('run_0') == 1
+    assert read_marker(tmp_path / 'run_1')['attempts'] == 2 and 'attempts' not in read_marker(tmp_path / 'run_0')
+    with pytest.raises(RunFailedError) as info:  # no retries: the same failure is reported
+        execute_runs(specs(1), FailsFirst({'run_0'}), root=tmp_path / 'none', progress=False)
+    assert info.value.reasons == {'run_0': 'ValueError: transient failure of run_0'}
+    with pytest.raises(ValueError, match='retries'):
+        execute_runs(specs(1), worker, root=tmp_path / 'bad', retries=-1)
+
+
 def test_changed_parameters_of_a_finished_run_are_refused(tmp_path: Path) -> None:
     execute_runs(specs(2), Recorder(), root=tmp_path, progress=False)
     changed = [RunSpec('run_0', {'value': 10}), RunSpec('run_1', {'value': 1})]

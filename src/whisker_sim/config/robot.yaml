@@ -19,6 +19,19 @@ simulation:
   # >= timestep / 2 for stability and is raised to at least min_beta_timesteps * timestep.
   min_beta_timesteps: 1.0
   settle_time: 0.3           # whiskers settle under gravity this long before time zero [s]
+  # Fast-forward through free space (WhiskerSimulator(fast_forward=True): dataset generation and
+  # the stage experiments). A tree without actuators sleeps in MuJoCo once it stays slower than
+  # sleep_tolerance. In a batch with nothing commanded to move, once every joint is slower than
+  # rest_speed and accelerates less than rest_acceleration and nothing is in contact, the rest
+  # of the batch is not simulated (the Hall model samples the resting whisker).
+  fast_forward:
+    # Measured on 8 realistic Evans trials: aligned Hall records within 0.07 mV RMS of the full
+    # simulation's (two full runs with other white noise: 1.2 mV and more); sleep_tolerance 1e-5
+    # gives up to 1.4 mV.
+    sleep_tolerance: 1.0e-6   # [rad/s, m/s] MuJoCo's opt.sleep_tolerance
+    rest_speed: 1.0e-3        # [rad/s, m/s] every awake joint, to skip the rest of a batch
+    rest_acceleration: 1.0    # [rad/s^2, m/s^2] every awake joint, to skip the rest of a batch
+    check_samples: 50         # how often a batch with nothing commanded to move checks for rest
   min_inertia: 1.0e-13        # lower bound of every body's principal inertia [kg m^2]
   contact:
     friction: 0.3             # sliding friction of whisker on object (plastic on plastic)

@@ -65,6 +65,9 @@ def validate_robot_config(data: Any, *, source: str = '<config>') -> None:
     v.number(f'{sim}.min_beta_timesteps', minimum=0.5)
     v.positive(f'{sim}.min_inertia')
     v.nonnegative(f'{sim}.settle_time')
+    for key in ('sleep_tolerance', 'rest_speed', 'rest_acceleration'):
+        v.positive(f'{sim}.fast_forward.{key}')
+    v.integer(f'{sim}.fast_forward.check_samples', minimum=1)
     v.nonnegative(f'{sim}.contact.friction')
     v.vector(f'{sim}.contact.solref', 2)
     if v.get(f'{sim}.contact.solref')[0] < 2 * v.get(f'{sim}.timestep'):

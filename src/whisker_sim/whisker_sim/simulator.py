@@ -103,6 +103,8 @@ class WhiskerSimulator:
         robot_seed: which robot instance of the profile (per-module spread).
         session_seed: which session of that robot; :meth:`new_session` starts another.
         variability_file: the variability.yaml to read a profile name from (None: the package's).
+        fast_forward: skip the physics where nothing can happen (see :meth:`step_samples`):
+            within the noise floor of the full simulation, not bit for bit; off by default.
     """
 
     def __init__(
@@ -119,6 +121,7 @@ class WhiskerSimulator:
         robot_seed: int = 0,
         session_seed: int = 0,
         variability_file: str | Path | None = None,
+        fast_forward: bool = False,
     ) -> None:
         if config is None or isinstance(config, (str, Path)):
             config = load_robot_config(config)
@@ -130,6 +133,13 @@ class WhiskerSimulator:
         self._timestep = timestep
         self.seed = seed
         self._variability_file = variability_file
+        self.fast_forward = bool(fast_forward)
+        forward = config['simulation']['fast_forward']
+        self._sleep_tolerance = float(forward['sleep_tolerance'])
+        self._rest_speed = float(forward['rest_speed'])
+        self._rest_acceleration = float(forward['rest_acceleration'])
+        self._rest_check_samples = int(forward['check_samples'])
+        self.skipped_samples = 0  # samples fast-forwarded without physics since construction
         self.variability = Variability.create(
             variability, rig=rig, robot_seed=robot_seed, session_seed=session_seed, path=variability_file
         )
@@ -157,6 +167,12 @@ class WhiskerSimulator:
             variation=self.variability.model_variation(),
         )
         model = mujoco.MjModel.from_xml_string(built.xml)
+        if self.fast_forward:
+            # MuJoCo's island sleeping: a tree without actuators (the stage rig's whisker) that has
+            # stayed slower than the tolerance sleeps, skipped by the physics until a contact with
+            # an awake tree (the moving pole) or a force wakes it.
+            model.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+            model.opt.sleep_tolerance = self._sleep_tolerance
         data = mujoco.MjData(model)
         self.built: BuiltModel = built
         self.model, self.data = model, data
@@ -486,12 +502,21 @@ class WhiskerSimulator:
         meanwhile instead of stalling each step). ``data`` holds the state after the batch.
         The Hall model converts the batch at once. MuJoCo's warnings of the batch are recorded
         for :meth:`take_physics_warnings`.
+
+        Fast-forward (``fast_forward=True``): a batch that starts at rest (every joint slower
+        than ``simulation.fast_forward.rest_speed`` and accelerating less than
+        ``rest_acceleration``, no whisker in contact, no applied force) and under which nothing
+        moves (the controls held, the head still) is not simulated: time advances, the state
+        stays as it is with the velocities zeroed, and the Hall model turns the resting
+        deflection into the batch's samples (white and 1/f noise, drift, quantisation as
+        always). While the pole or head moves, the physics runs, with the resting whisker
+        asleep in MuJoCo until a contact wakes it. Contact is always simulated in full.
         """
         n = int(n)
         if n < 0:
             raise ValueError(f'n must be >= 0, got {n}')
         model, data = self.model, self.data
-        ctrl_rows = None
+        ctrl_rows = ctrl_columns = None
         if whisk_angles is not None:
             if not self.can_whisk:
                 raise ValueError(f'the {self.rig} rig has no whisking actuators')
@@ -537,29 +562,102 @@ class WhiskerSimulator:
         if mocap_rows is not None:
             column = self._mocap_in_control + 3 * self._head_mocap
             steps[:, column : column + 3] = np.repeat(mocap_rows, substeps, axis=0)
-        mujoco.mj_getState(model, data, self._state_now[0], mujoco.mjtState.mjSTATE_FULLPHYSICS)
-        self._warmstart_now[0] = data.qacc_warmstart  # a copy: the rollout resets data first
+        self._capture_state()
         if before_stepping is not None:
             before_stepping()
-        self._rollout.rollout(
-            [model],
-            [data],
-            self._state_now,
-            control,
-            control_spec=self._control_spec,
-            nstep=nstep,
-            initial_warmstart=self._warmstart_now,
-            state=states,
-            sensordata=sensordata,
-            skip_checks=True,
-        )
+        if self.fast_forward and mocap_rows is None:
+            self._physics_or_rest(control, states, sensordata, held_from=self._held_from(ctrl_rows))
+        else:
+            self._physics(control, states, sensordata, 0, nstep)
         self.sample_index += n
-        self._warnings.check(self.time)
         self._last_batch = (n, states, sensordata, head_rows)
         if self._follicle_qpos is None:
             return self.hall(np.zeros((n, self._n_whiskers, 2)))
         # The state after each sample's last substep; data holds the state after the batch.
         return self.hall(states[0, substeps - 1 :: substeps][:, self._qpos_in_state + self._follicle_qpos])
+
+    def _held_from(self, ctrl_rows: np.ndarray | None) -> int:
+        """The first physics step of the batch from which its actuator controls no longer change."""
+        if ctrl_rows is None or len(ctrl_rows) < 2:
+            return 0
+        changes = np.flatnonzero((ctrl_rows[:-1] != ctrl_rows[-1]).any(axis=1))
+        return 0 if changes.size == 0 else int(changes[-1] + 1) * self._substeps
+
+    def _physics_or_rest(
+        self, control: np.ndarray, states: np.ndarray, sensordata: np.ndarray, *, held_from: int
+    ) -> None:
+        """Fast-forward: the batch's steps up to ``held_from`` (controls changing) in one rollout,
+        the rest in chunks of ``check_samples``, skipped from the first chunk boundary at which
+        everything is at rest under the held controls (:meth:`_at_rest`)."""
+        nstep = control.shape[1]
+        done = 0
+        if held_from:
+            self._physics(control, states, sensordata, 0, held_from)
+            done = held_from
+        held = control[0, -1, self._ctrl_in_control : self._ctrl_in_control + self.model.nu]
+        chunk = self._rest_check_samples * self._substeps
+        while done < nstep:
+            if self._at_rest(held):
+                self._hold_at_rest(states, sensordata, done)
+                return
+            if done:
+                self._capture_state()
+            end = min(nstep, done + chunk)
+            self._physics(control, states, sensordata, done, end)
+            done = end
+
+    def _physics(self, control: np.ndarray, states: np.ndarray, sensordata: np.ndarray, start: int, stop: int) -> None:
+        """Steps ``start`` to ``stop`` of a batch in one rollout from the captured state."""
+        model, data = self.model, self.data
+        whole = start == 0 and stop == control.shape[1]
+        self._rollout.rollout(
+            [model],
+            [data],
+            self._state_now,
+            control if whole else control[:, start:stop],
+            control_spec=self._control_spec,
+            nstep=stop - start,
+            initial_warmstart=self._warmstart_now,
+            state=states if whole else states[:, start:stop],
+            sensordata=sensordata if whole else sensordata[:, start:stop],
+            skip_checks=True,
+        )
+        self._warnings.check(self.time_after(stop // self._substeps))  # stamped with the chunk's end
+
+    def _capture_state(self) -> None:
+        """The state the next rollout starts from: that of ``data`` now, with its warm start."""
+        mujoco.mj_getState(self.model, self.data, self._state_now[0], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        self._warmstart_now[0] = self.data.qacc_warmstart  # a copy: the rollout resets data first
+
+    def _at_rest(self, ctrl: np.ndarray) -> bool:
+        """Whether the physics may be skipped from now on under the (held) actuator controls ``ctrl``:
+        the controls are those in force, no applied force, no whisker in contact, every awake
+        joint slower than ``rest_speed`` and accelerating less than ``rest_acceleration``."""
+        data = self.data
+        if not np.array_equal(ctrl, data.ctrl) or data.qfrc_applied.any() or data.xfrc_applied.any():
+            return False
+        if self._touching(data.sensordata).any():
+            return False
+        awake = data.dof_awake_ind[: data.nv_awake]  # a sleeping tree is at rest, its qacc stale
+        return bool(
+            np.abs(data.qvel[awake]).max(initial=0.0) <= self._rest_speed
+            and np.abs(data.qacc[awake]).max(initial=0.0) <= self._rest_acceleration
+        )
+
+    def _hold_at_rest(self, states: np.ndarray, sensordata: np.ndarray, start: int) -> None:
+        """Fast-forward the batch from step ``start`` on: no physics, the state held (velocities
+        zeroed), time advanced as MuJoCo's steps add it up; counted in ``skipped_samples``."""
+        model, data = self.model, self.data
+        nstep = states.shape[1]
+        data.qvel[:] = 0.0
+        mujoco.mj_forward(model, data)
+        mujoco.mj_getState(model, data, self._state_now[0], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        times = np.add.accumulate(np.concatenate(([data.time], np.full(nstep - start, model.opt.timestep))))[1:]
+        states[0, start:] = self._state_now[0]
+        states[0, start:, 0] = times
+        sensordata[0, start:] = data.sensordata
+        data.time = float(times[-1])
+        self.skipped_samples += (nstep - start) // self._substeps
 
     def _arm_error_rows(self, head_rows: np.ndarray) -> np.ndarray:
         """The arm's repeatability error along a move: from the last move's error at the start to

@@ -10,6 +10,10 @@ defaults:
   # config/variability.yaml). Each repeat of the grid is one recording session (its own Hall
   # drift, pole placement, mounting).
   variability: {profile: realistic, robot_seed: 0, file: ''}
+  # Skip the physics where nothing can happen (whisker asleep while the pole moves freely, the
+  # rest of a trial once everything has stopped): within the noise floor of the full simulation
+  # (test/test_fast_forward.py), about half of a trial's samples skipped. false: every step simulated.
+  fast_forward: true
   grid:
     radial_range: [0.080, 0.180]   # [m] contact distance from the whisker base, both ends included
     radial_count: 101              # 1 mm apart

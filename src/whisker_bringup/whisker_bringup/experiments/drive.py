@@ -171,3 +171,19 @@ class GraphStepper:
             self._advance_pattern(end_ns)
         self.command.prune(end_ns)
         return hall
+
+
+def settle_at(
+    stepper: GraphStepper, target: np.ndarray, speed: float, *, settle_s: float, timeout_s: float = 60.0
+) -> None:
+    """Move the head to ``target`` and wait there ``settle_s`` (nothing is recorded)."""
+    sim = stepper.sim
+    sim.set_arm_target(target, speed)
+    t_end = sim.time + timeout_s
+    while np.linalg.norm(sim.head_position - target) > 1e-6 or np.linalg.norm(sim.head_velocity) > 1e-6:
+        if sim.time > t_end:
+            raise RuntimeError(f'the head did not reach {target.tolist()} within {timeout_s} s of simulated time')
+        stepper.advance()
+    t_settled = sim.time + settle_s
+    while sim.time < t_settled - 1e-12:
+        stepper.advance()

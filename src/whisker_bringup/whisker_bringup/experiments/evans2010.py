@@ -77,6 +77,7 @@ def validate(config: dict[str, Any]) -> None:
     if require(config, 'seed', int) < 0:
         raise ConfigError(f"experiment configuration 'seed' must be >= 0, got {config['seed']}")
     require(config, 'trials_per_shard', int, positive=True)
+    require(config, 'fast_forward', bool)
     sessions.robot_variability(config)
     if config.get('split') not in SPLITS:
         raise ConfigError(
@@ -152,7 +153,12 @@ def run_shard(spec: RunSpec, run_dir: str, context: provenance.RunContext) -> di
     specs = trial_specs(config)[first : first + count]
     robot = load_robot_config(config['robot_config'] or None)
     sim = WhiskerSimulator(
-        robot, rig='stage', object_name='pole', seed=specs[0].seed, **sessions.simulator_kwargs(spec.params)
+        robot,
+        rig='stage',
+        object_name='pole',
+        seed=specs[0].seed,
+        fast_forward=bool(config['fast_forward']),
+        **sessions.simulator_kwargs(spec.params),
     )
     # The session as the shard starts (its noise seed: the first trial's; every trial's in trial_seeds).
     variability = sim.describe_variability()

@@ -131,23 +131,9 @@ def sweep_geometry(
 
 
 # ------------------------------------------------------------------------------------ runs
-def _settle_at(stepper: Any, target: np.ndarray, speed: float, *, settle_s: float, timeout_s: float = 60.0) -> None:
-    """Move the head to ``target`` and wait there ``settle_s`` (nothing is recorded)."""
-    sim = stepper.sim
-    sim.set_arm_target(target, speed)
-    t_end = sim.time + timeout_s
-    while np.linalg.norm(sim.head_position - target) > 1e-6 or np.linalg.norm(sim.head_velocity) > 1e-6:
-        if sim.time > t_end:
-            raise RuntimeError(f'the head did not reach {target.tolist()} within {timeout_s} s of simulated time')
-        stepper.advance()
-    t_settled = sim.time + settle_s
-    while sim.time < t_settled - 1e-12:
-        stepper.advance()
-
-
 def record_sweep(spec: RunSpec, run_dir: str, context: provenance.RunContext) -> dict:
     """Worker: simulate one sweep and write it as a bag at ``run_dir``; return statistics."""
-    from whisker_bringup.experiments.drive import GraphRates, GraphStepper, whisk_parameters
+    from whisker_bringup.experiments.drive import GraphRates, GraphStepper, settle_at, whisk_parameters
     from whisker_bringup.experiments.recording import GraphBag
     from whisker_sim.config import load_robot_config
     from whisker_sim.simulator import WhiskerSimulator
@@ -165,7 +151,7 @@ def record_sweep(spec: RunSpec, run_dir: str, context: provenance.RunContext) ->
     start, end, duration = sweep_geometry(config, sim.head_position, float(p['start_shift']))
     stepper = GraphStepper(sim, rates=rates, sink=None, angle_limits=limits)
     stepper.hold(params.retracted_angle)
-    _settle_at(stepper, start, float(config['sweep']['approach_speed']), settle_s=float(config['sweep']['settle']))
+    settle_at(stepper, start, float(config['sweep']['approach_speed']), settle_s=float(config['sweep']['settle']))
     meta = provenance.run_metadata(
         experiment=EXPERIMENT,
         variant=config['variant'],

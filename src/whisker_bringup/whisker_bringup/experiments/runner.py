@@ -19,8 +19,12 @@ its directory ``<root>/<spec.name>/`` and:
   ``Client.get_executor()``; the worker and its arguments are then pickled to the remote
   processes, and ``root`` must be on a file system they share with this process;
 * **shows progress** with tqdm (disabled automatically when stderr is not a terminal);
-* **fails late**: a run that raises does not stop the others; :class:`RunFailedError` lists
-  every failure at the end, and the failed runs are redone on the next call.
+* **retries** (``retries`` > 0): a run that raises is started again, from an empty directory,
+  up to ``retries`` more times before it counts as failed (a transient failure, e.g. a worker
+  process that died, then costs one more attempt instead of a later call);
+* **fails late**: a run that raises (on its last attempt) does not stop the others;
+  :class:`RunFailedError` lists every failure at the end, and the failed runs are redone on the
+  next call.
 """
 
 from __future__ import annotations
@@ -57,6 +61,15 @@ class RunFailedError(RuntimeError):
         names = ', '.join(sorted(self.failures))
         first = next(iter(self.failures.values()))
         super().__init__(f'{len(self.failures)} run(s) failed ({names}); first failure:\n{first}')
+
+    @property
+    def reasons(self) -> dict[str, str]:
+        """Run name -> the one line that says why it failed (the traceback's last line)."""
+        out = {}
+        for name, text in self.failures.items():
+            lines = [line.strip() for line in text.strip().splitlines() if line.strip()]
+            out[name] = lines[-1] if lines else 'unknown failure'
+        return out
 
 
 @dataclass(frozen=True)
@@ -197,14 +210,18 @@ def execute_runs(
     progress: bool | None = None,
     desc: str = 'runs',
     max_runs: int | None = None,
+    retries: int = 0,
 ) -> ExecutionSummary:
     """Execute the unfinished runs of ``runs`` with ``worker``; see the module docstring.
 
     ``executor`` (any ``concurrent.futures.Executor``) overrides ``jobs``; it is not shut down
     here. ``progress`` None shows the bar only on a terminal. ``max_runs`` stops after that
     many runs were executed (the rest stay unfinished for a later call), e.g. to split the
-    work into sessions.
+    work into sessions. ``retries``: how many more times a run that raised is started again
+    (its directory emptied first) before it is reported as failed; 0: never.
     """
+    if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
+        raise ValueError(f'retries must be an integer >= 0, got {retries!r}')
     runs = list(runs)
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
@@ -228,6 +245,7 @@ def execute_runs(
     else:
         window = 2 * jobs if own else max(1, len(todo))
     failures: dict[str, str] = {}
+    attempts: dict[str, int] = {}
     bar = tqdm(
         total=len(runs),
         initial=len(done),
@@ -253,8 +271,20 @@ def execute_runs(
                 try:
                     stats, wall = future.result()
                 except Exception as exc:  # noqa: BLE001 - reported together at the end
+                    attempts[spec.name] = attempts.get(spec.name, 1) + 1
+                    if attempts[spec.name] <= retries + 1:
+                        bar.write(
+                            f'run {spec.name} failed: {exc!r}; '
+                            f'retrying (attempt {attempts[spec.name]} of {retries + 1})'
+                        )
+                        run_dir = root / spec.name
+                        if run_dir.exists() or run_dir.is_symlink():
+                            shutil.rmtree(run_dir)
+                        queue.append(spec)
+                        continue
                     failures[spec.name] = ''.join(traceback.format_exception(exc))
-                    bar.write(f'run {spec.name} failed: {exc!r}')
+                    tries = f' ({retries + 1} attempts)' if retries else ''
+                    bar.write(f'run {spec.name} failed{tries}: {exc!r}')
                     continue
                 record = {
                     'run': spec.name,
@@ -263,6 +293,8 @@ def execute_runs(
                     'wall_s': wall,
                     'finished': time.strftime('%Y-%m-%dT%H:%M:%S%z'),
                 }
+                if spec.name in attempts:
+                    record['attempts'] = attempts[spec.name]
                 (root / spec.name).mkdir(exist_ok=True)
                 write_marker(root / spec.name, record)
                 summary.executed.append(spec.name)
