@@ -7,19 +7,61 @@ import math
 import numpy as np
 import pytest
 
-from whisker_bringup.experiments.drive import GraphRates, GraphStepper, due, rate_period, whisk_parameters
+from whisker_bringup.experiments.drive import GraphRates, GraphStepper, whisk_parameters
 from whisker_common.stamps import time_ns
 from whisker_sim.simulator import WhiskerSimulator
+from whisker_sim.stepping import RateGate, message_slots
 from whisker_sim.whisk_pattern import EventKind
 
 
-def test_rate_gate_matches_the_sim_node() -> None:
-    assert rate_period(100.0, 0.001) == 10 and rate_period(0.0, 0.001) == 0 and rate_period(5000.0, 0.001) == 1
-    assert due(10, 0, 10) and due(10, 5, 15) and not due(10, 1, 9) and not due(0, 0, 100)
+def test_rate_gates_and_message_slots() -> None:
+    """The plan the sim node and the direct path share (whisker_sim.stepping)."""
+    assert RateGate(100.0, 0.001).period == 10 and RateGate(0.0, 0.001).period == 0
+    assert RateGate(5000.0, 0.001).period == 1
+    gate = RateGate(100.0, 0.001)
+    assert gate.due(0, 10) and gate.due(5, 15) and not gate.due(1, 9) and not RateGate(0.0, 0.001).due(0, 100)
     # Over 1 s at 1 kHz in batches of 10: exactly 100 messages at 100 Hz, 20 at 20 Hz.
     for rate, expected in ((100.0, 100), (20.0, 20)):
-        period = rate_period(rate, 0.001)
-        assert sum(due(period, k, k + 10) for k in range(0, 1000, 10)) == expected
+        assert sum(RateGate(rate, 0.001).due(k, k + 10) for k in range(0, 1000, 10)) == expected
+    slots = message_slots(30, 25, samples_per_message=10, period_ns=1_000_000)
+    assert [(s.offset, s.first, s.end, s.count) for s in slots] == [(0, 30, 40, 10), (10, 40, 50, 10), (20, 50, 55, 5)]
+    assert slots[0].stamp_ns == 31_000_000 and slots[-1].end_ns == 55_000_000
+
+
+def _sweep(messages: int) -> tuple[list[tuple[str, object, int]], np.ndarray]:
+    """A short sweep under the head's motion, whisking 3 cycles, batches of ``messages`` messages."""
+    sim = WhiskerSimulator(rig='g1', object_name='hemicylinder_50', seed=5, variability='realistic')
+    out: list[tuple[str, object, int]] = []
+    stepper = GraphStepper(
+        sim, rates=GraphRates.sim_defaults(), sink=lambda t, m, ns: out.append((t, m, ns)), angle_limits=(-0.8, 0.8)
+    )
+    params = whisk_parameters()
+    stepper.hold(params.retracted_angle)
+    sim.set_arm_target(sim.head_position + np.array([0.0, 0.02, 0.0]), 0.01)
+    stepper.start_whisking(params, cycles=3, point_period_ns=5_000_000)
+    hall = []
+    while stepper.cycles_ended < 3:
+        hall.append(stepper.advance(messages=messages))
+    return out, np.concatenate(hall)
+
+
+def test_batches_of_several_messages_publish_what_single_messages_do() -> None:
+    """Five messages per physics call (as the node when unthrottled): the same Hall samples to the
+    bit, and the same messages (deflection blocks, ground truth and arm pose at each message's
+    end while the head moves, whisk cycle events) with the same stamps and log times."""
+    single, hall_1 = _sweep(1)
+    batched, hall_5 = _sweep(5)
+    assert np.array_equal(hall_1, hall_5)
+    assert [(t, ns) for t, _, ns in single] == [(t, ns) for t, _, ns in batched]
+    for (topic, a, _), (_, b, _) in zip(single, batched):
+        if topic == '/whiskers/deflection':
+            assert a.first_sample_index == b.first_sample_index and list(a.hall_x) == list(b.hall_x)
+        elif topic == '/arm/pose':
+            assert a.pose.position == b.pose.position
+        elif topic == '/sim/ground_truth':
+            assert a.head_in_object == b.head_in_object and list(a.in_contact) == list(b.in_contact)
+        else:
+            assert a == b
 
 
 @pytest.fixture(scope='module')

@@ -24,20 +24,9 @@ import numpy as np
 from whisker_common.package_files import load_defaults
 from whisker_sim import messages
 from whisker_sim.messages import cycle_message
+from whisker_sim.stepping import RIG_FRAMES, MessageSlot, RateGate, message_slots
 from whisker_sim.whisk_command import WHOLE_ROW_JOINT, WhiskCommand, parse_trajectory
 from whisker_sim.whisk_pattern import NS_PER_S, EventKind, WhiskParameters, WhiskPattern
-
-SIM_FRAMES = {'g1': 'head', 'stage': 'table'}
-
-
-def rate_period(rate_hz: float, sample_period: float) -> int:
-    """Samples between two messages of a topic published at ``rate_hz`` (0: never), as the sim node."""
-    return 0 if rate_hz <= 0.0 else max(1, round(1.0 / (rate_hz * sample_period)))
-
-
-def due(period: int, first: int, end: int) -> bool:
-    """True if a multiple of ``period`` lies in the sample interval (first, end]."""
-    return period > 0 and end // period > first // period
 
 
 @dataclass(frozen=True)
@@ -48,6 +37,7 @@ class GraphRates:
     ground_truth_rate: float
     arm_pose_rate: float
     world_frame: str
+    messages_per_batch: int = 1  # per physics call when running as fast as possible
 
     @classmethod
     def sim_defaults(cls) -> GraphRates:
@@ -57,6 +47,7 @@ class GraphRates:
             float(p['ground_truth_rate']),
             float(p['arm_pose_rate']),
             str(p['world_frame']),
+            int(p['unthrottled_messages_per_batch']),
         )
 
 
@@ -85,11 +76,12 @@ class GraphStepper:
         self.angle_limits = angle_limits
         self.period_ns = round(sim.sample_period * NS_PER_S)
         self.names = list(sim.whisker_names)
-        self.frame = SIM_FRAMES.get(sim.rig, rates.world_frame)
-        self.truth_period = rate_period(rates.ground_truth_rate, sim.sample_period)
-        self.arm_period = rate_period(rates.arm_pose_rate, sim.sample_period)
+        self.frame = RIG_FRAMES.get(sim.rig, rates.world_frame)
+        self.truth_gate = RateGate(rates.ground_truth_rate, sim.sample_period)
+        self.arm_gate = RateGate(rates.arm_pose_rate, sim.sample_period)
         self.command = WhiskCommand(len(self.names), initial_angle=0.0)
         self.pattern: WhiskPattern | None = None
+        self._cycles_end_ns: int | None = None  # when the last requested cycle ends
         self.last_cycle: int | None = None  # events of later cycles are not passed on
         self.cycles_ended = 0
 
@@ -101,17 +93,24 @@ class GraphStepper:
         """Command a constant whisk angle (no pattern) from now on."""
         self.command = WhiskCommand(len(self.names), initial_angle=float(angle))
         self.pattern = None
+        self._cycles_end_ns = None
 
     def start_whisking(self, params: WhiskParameters, *, cycles: int | None, point_period_ns: int) -> None:
         """Start the open-loop pattern now (cycle 0 starts at once, from the angle held now)."""
         self.pattern = WhiskPattern(params, mode='open_loop', point_period_ns=point_period_ns, start_delay_ns=0)
         self.last_cycle = None if cycles is None else cycles - 1
         self.cycles_ended = 0
+        self._cycles_end_ns = None if cycles is None else self.now_ns + int(cycles) * params.period_ns
         self._advance_pattern(self.now_ns)
 
-    def _advance_pattern(self, now_ns: int) -> None:
+    def _advance_pattern(self, now_ns: int, *, batch_end_ns: int | None = None) -> None:
         events, trajectories = self.pattern.update(now_ns)
         for traj in trajectories:
+            if batch_end_ns is not None and traj.stamp_ns + int(traj.offsets_ns[0]) < batch_end_ns:
+                raise RuntimeError(
+                    f'a whisk trajectory from {traj.stamp_ns + int(traj.offsets_ns[0])} ns came after the batch '
+                    f'that should have played it (to {batch_end_ns} ns): step shorter batches'
+                )
             parsed = parse_trajectory(
                 [WHOLE_ROW_JOINT],
                 self.names,
@@ -131,46 +130,77 @@ class GraphStepper:
             if self.sink is not None:
                 self.sink('/whisk/cycle', cycle_message(event), now_ns)
 
-    def advance(self, n: int | None = None) -> np.ndarray:
-        """Step one batch (``samples_per_message`` samples unless ``n``); return its Hall volts (n, W, 2)."""
+    def messages_left(self, limit: int) -> int:
+        """Messages for the next batch: ``limit``, or fewer so that the batch ends with the message
+        in which the last requested cycle ends (a loop until ``cycles_ended`` then records what
+        it would with one message per batch)."""
+        if self._cycles_end_ns is None:
+            return max(1, int(limit))
+        samples = -(-(self._cycles_end_ns - self.now_ns) // self.period_ns)
+        return max(1, min(int(limit), -(-samples // self.rates.samples_per_message)))
+
+    def advance(self, n: int | None = None, *, messages: int = 1) -> np.ndarray:
+        """Step one batch and pass on its messages; return its Hall volts (n, W, 2).
+
+        The batch is ``messages`` messages' worth of samples (``samples_per_message`` each) unless
+        ``n`` is given, stepped in one physics call (as the sim node does when unthrottled) and
+        published message by message as :func:`whisker_sim.stepping.message_slots` plans it: the
+        state topics carry the state after each message's last sample
+        (``WhiskerSimulator.sample_state``), and the pattern generator sees the clock of each
+        message's end, as it would in the graph. Its trajectories are planned one cycle ahead,
+        so none of them reaches back into the batch just stepped (checked).
+        """
         sim = self.sim
-        n = self.rates.samples_per_message if n is None else int(n)
+        spm = self.rates.samples_per_message
+        n = spm * int(messages) if n is None else int(n)
         first = sim.sample_index
         angles = self.command.angles((first + np.arange(n)) * self.period_ns)
         hall = sim.step_samples(n, whisk_angles=angles)
-        end = first + n
-        end_ns = end * self.period_ns
-        if self.sink is not None:
-            self.sink(
-                '/whiskers/deflection',
-                messages.deflection_message(
-                    hall,
-                    first_sample_index=first,
-                    stamp_ns=(first + 1) * self.period_ns,
-                    sample_period=sim.sample_period,
-                    whisker_names=self.names,
-                    frame_id=self.frame,
-                ),
-                end_ns,
-            )
-            if sim.rig == 'g1' and due(self.arm_period, first, end):
-                self.sink(
-                    '/arm/pose',
-                    messages.pose_message(sim.head_position, stamp_ns=end_ns, frame_id=self.rates.world_frame),
-                    end_ns,
-                )
-            if due(self.truth_period, first, end):
-                self.sink(
-                    '/sim/ground_truth',
-                    messages.ground_truth_message(
-                        sim.ground_truth(), self.names, stamp_ns=end_ns, frame_id=self.rates.world_frame
-                    ),
-                    end_ns,
-                )
-        if self.pattern is not None:
-            self._advance_pattern(end_ns)
-        self.command.prune(end_ns)
+        batch_end_ns = (first + n) * self.period_ns
+        for slot in message_slots(first, n, samples_per_message=spm, period_ns=self.period_ns):
+            if self.sink is not None:
+                self._publish(slot, hall[slot.offset : slot.offset + slot.count], stepped=slot.end - first, n=n)
+            if self.pattern is not None:
+                self._advance_pattern(slot.end_ns, batch_end_ns=batch_end_ns)
+        self.command.prune(batch_end_ns)
         return hall
+
+    def _publish(self, slot: MessageSlot, hall: np.ndarray, *, stepped: int, n: int) -> None:
+        """The messages of one slot of the batch of ``n`` samples just stepped (``stepped`` of them
+        up to the slot's end), to the sink."""
+        sim = self.sim
+        self.sink(
+            '/whiskers/deflection',
+            messages.deflection_message(
+                hall,
+                first_sample_index=slot.first,
+                stamp_ns=slot.stamp_ns,
+                sample_period=sim.sample_period,
+                whisker_names=self.names,
+                frame_id=self.frame,
+            ),
+            slot.end_ns,
+        )
+        arm_due = sim.rig == 'g1' and self.arm_gate.due(slot.first, slot.end)
+        truth_due = self.truth_gate.due(slot.first, slot.end)
+        if not (arm_due or truth_due):
+            return
+        state = None if stepped == n else sim.sample_state(stepped)  # the current state: after the batch
+        if arm_due:
+            head = sim.head_position if state is None else state.head_position
+            self.sink(
+                '/arm/pose',
+                messages.pose_message(head, stamp_ns=slot.end_ns, frame_id=self.rates.world_frame),
+                slot.end_ns,
+            )
+        if truth_due:
+            self.sink(
+                '/sim/ground_truth',
+                messages.ground_truth_message(
+                    sim.ground_truth(state), self.names, stamp_ns=slot.end_ns, frame_id=self.rates.world_frame
+                ),
+                slot.end_ns,
+            )
 
 
 def settle_at(

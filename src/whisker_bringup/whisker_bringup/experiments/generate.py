@@ -469,8 +469,7 @@ def _g1_shard(spec: RunSpec, run_dir: str, context: provenance.RunContext) -> di
                 raise RuntimeError(
                     f'{spec.name}: {stepper.cycles_ended} of {whisks} whisks after {duration + 10:.1f} s'
                 )
-            stepper.advance()
-            samples += rates.samples_per_message
+            samples += len(stepper.advance(messages=stepper.messages_left(rates.messages_per_batch)))
     return {
         'labels': {
             'object_name': str(truth['object_name']),

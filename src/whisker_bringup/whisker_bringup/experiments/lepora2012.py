@@ -181,8 +181,7 @@ def record_sweep(spec: RunSpec, run_dir: str, context: provenance.RunContext) ->
                 raise RuntimeError(
                     f'{spec.name}: {stepper.cycles_ended} of {whisks} whisks after {sim.time - t_start:.1f} s of sweep'
                 )
-            stepper.advance()
-            samples += rates.samples_per_message
+            samples += len(stepper.advance(messages=stepper.messages_left(rates.messages_per_batch)))
     wall = time.perf_counter() - t0
     return {
         'whisks': whisks,
