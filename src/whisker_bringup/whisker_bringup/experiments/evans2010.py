@@ -395,57 +395,46 @@ def _trends(results: list[dict], confound: dict[str, float] | None = None) -> di
     return out
 
 
-def analyse(
-    config: dict[str, Any],
-    *,
-    bags_root: Path,
-    out_dir: Path,
-    execution: dict | None = None,
-    progress: bool = False,
-    code: dict[str, str] | None = None,
-) -> Path:
-    """Train and score the template classifiers, draw the figures, write the report."""
-    from whisker_bringup.experiments import figures, report
-    from whisker_perception import figures as pfigs
+def train_sets(
+    config: dict[str, Any], trials: np.ndarray, speeds: np.ndarray, radii: np.ndarray, *, rng: np.random.Generator
+) -> list[Any]:
+    """The hand-picked template grids of ``config['templates']`` and the EM-trained set."""
     from whisker_perception import templates
+
+    sets = [
+        templates.build_templates(trials, speeds, radii, n_speeds=int(ns), n_radii=int(nr))
+        for ns, nr in config['templates']['hand_picked']
+    ]
+    em_cfg = config['templates']['em']
+    init = templates.init_from_examples(
+        trials, speeds, radii, n_speeds=int(em_cfg['grid'][0]), n_radii=int(em_cfg['grid'][1]), rng=rng
+    )
+    sets.append(
+        templates.train_em(
+            init, trials, speeds, radii, alpha=float(em_cfg['alpha']), epochs=int(em_cfg['epochs']), rng=rng
+        )
+    )
+    return sets
+
+
+def draw_figures(
+    config: dict[str, Any],
+    records: list[Any],
+    results: list[dict],
+    aligned: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    test: np.ndarray,
+    *,
+    out_dir: Path,
+) -> dict[str, Any]:
+    """Every figure of the report; returns their paths by name (``per_set``: by template set)."""
+    from whisker_bringup.experiments import figures
+    from whisker_perception import figures as pfigs
     from whisker_sim.config import load_robot_config
     from xy_stage.peak_map import plot_peak_map
 
-    out_dir.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
-    records = load_trials(bags_root, config)
-    trials, speeds, radii, index = aligned_trials(records, config)
-    rng = np.random.default_rng(int(config['seed']))
-    train = training_mask(config, records, index, speeds, radii, rng=rng)
-    test = ~train
-    results, files = [], {}
-    for ns, nr in config['templates']['hand_picked']:
-        ts = templates.build_templates(trials[train], speeds[train], radii[train], n_speeds=int(ns), n_radii=int(nr))
-        ts.save(out_dir / f'templates_{ts.name}.npz')
-        results.append(evaluate_set(ts, trials[test], speeds[test], radii[test], score_cfg=config['score']))
-    em_cfg = config['templates']['em']
-    init = templates.init_from_examples(
-        trials[train],
-        speeds[train],
-        radii[train],
-        n_speeds=int(em_cfg['grid'][0]),
-        n_radii=int(em_cfg['grid'][1]),
-        rng=rng,
-    )
-    em = templates.train_em(
-        init,
-        trials[train],
-        speeds[train],
-        radii[train],
-        alpha=float(em_cfg['alpha']),
-        epochs=int(em_cfg['epochs']),
-        rng=rng,
-    )
-    em.save(out_dir / f'templates_{em.name}.npz')
-    results.append(evaluate_set(em, trials[test], speeds[test], radii[test], score_cfg=config['score']))
-    t_classify = time.perf_counter() - t0
-    for r in results:
-        files[r['name']] = pfigs.template_figures(
+    trials, speeds, radii, index = aligned
+    per_set = {
+        r['name']: pfigs.template_figures(
             speeds[test],
             radii[test],
             np.array(r['predicted_speed']),
@@ -454,8 +443,10 @@ def analyse(
             out_dir,
             name=r['name'],
         )
+        for r in results
+    }
     robot = load_robot_config(config['robot_config'] or None)
-    figure_files = {
+    return {
         'peak_map': plot_peak_map(
             records,
             out_dir / 'peak_deflection_map.png',
@@ -468,31 +459,74 @@ def analyse(
         ),
         'examples': figures.example_trials(trials, speeds, radii, out_dir / 'example_trials.png'),
         'rig': figures.stage_rig_picture(robot, records[int(index[len(index) // 2])], out_dir / 'stage_rig.png'),
-        'per_set': files,
+        'per_set': per_set,
     }
-    n_contacts = int(sum(r.onset_index >= 0 for r in records))
+
+
+#: Per-trial lists of a template set's result, kept out of summary.json (test_trials.csv has them).
+PER_TRIAL_KEYS = ('predicted_speed', 'predicted_radius', 'interpolated_speed', 'interpolated_radius', 'sse')
+
+
+def summarise(
+    config: dict[str, Any],
+    records: list[Any],
+    results: list[dict],
+    *,
+    usable: int,
+    train: np.ndarray,
+    timing: dict[str, Any],
+    code: dict[str, str] | None,
+) -> dict[str, Any]:
+    """summary.json of the analysis: counts, each set's scores, the paper's trends, timing, code."""
     confound = speed_confound(records)
-    summary = {
+    return {
         'experiment': EXPERIMENT,
         'variant': config['variant'],
         'trials': len(records),
-        'contacts': n_contacts,
-        'usable_trials': int(len(trials)),
+        'contacts': int(sum(r.onset_index >= 0 for r in records)),
+        'usable_trials': int(usable),
         'train_trials': int(train.sum()),
-        'test_trials': int(test.sum()),
-        'results': [
-            {
-                k: v
-                for k, v in r.items()
-                if k not in ('predicted_speed', 'predicted_radius', 'interpolated_speed', 'interpolated_radius', 'sse')
-            }
-            for r in results
-        ],
+        'test_trials': int((~train).sum()),
+        'results': [{k: v for k, v in r.items() if k not in PER_TRIAL_KEYS} for r in results],
         'peak_deflection': confound,
         'trends': _trends(results, confound),
-        'timing': {'classify_s': t_classify, **(execution or {})},
+        'timing': timing,
         'code': code if code is not None else provenance.code_version(),
     }
+
+
+def analyse(
+    config: dict[str, Any],
+    *,
+    bags_root: Path,
+    out_dir: Path,
+    execution: dict | None = None,
+    progress: bool = False,
+    code: dict[str, str] | None = None,
+) -> Path:
+    """Train and score the template classifiers, draw the figures, write the report.
+
+    The steps: the aligned trials and the paper's split, :func:`train_sets` on the training
+    trials (each set saved beside the report), :func:`evaluate_set` on the test trials,
+    :func:`draw_figures`, :func:`summarise`, then the report.
+    """
+    from whisker_bringup.experiments import report
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    records = load_trials(bags_root, config)
+    aligned = aligned_trials(records, config)
+    trials, speeds, radii, index = aligned
+    rng = np.random.default_rng(int(config['seed']))
+    train = training_mask(config, records, index, speeds, radii, rng=rng)
+    test = ~train
+    results = []
+    for ts in train_sets(config, trials[train], speeds[train], radii[train], rng=rng):
+        ts.save(out_dir / f'templates_{ts.name}.npz')
+        results.append(evaluate_set(ts, trials[test], speeds[test], radii[test], score_cfg=config['score']))
+    timing = {'classify_s': time.perf_counter() - t0, **(execution or {})}
+    figure_files = draw_figures(config, records, results, aligned, test, out_dir=out_dir)
+    summary = summarise(config, records, results, usable=len(trials), train=train, timing=timing, code=code)
     (out_dir / 'summary.json').write_text(json.dumps(summary, indent=1))
     _write_trials_csv(out_dir / 'test_trials.csv', speeds[test], radii[test], results)
     return report.write_evans_report(config, summary, out_dir=out_dir, bags_root=bags_root, figure_files=figure_files)
