@@ -7,8 +7,9 @@ setup:
 test:
 	@bash scripts/run.sh pytest
 
+# make demo ROWS=6: the full G1 head (rows of 4 whiskers, 1..6); ROWS unset: the demo's default.
 demo:
-	@bash scripts/run.sh demo
+	@bash scripts/run.sh demo $(if $(ROWS),--rows $(ROWS))
 
 bench:
 	@bash scripts/run.sh bench

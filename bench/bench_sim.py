@@ -2,11 +2,13 @@
 
     python bench/bench_sim.py                 # writes bench/results/sim.json and sim.md
     python bench/bench_sim.py --segments 20 --repeats 7 --window 1.0
+    python bench/bench_sim.py --cases 6x10 --merge   # one case; the file's other rows are kept
 
-For each whisker discretisation N (default 10, 20, 40), default G1 scene (one row of 4
-whiskers, hemicylinder_50, head at home), all simulating the same motion from the same
-settled start: a 2 Hz raised-cosine whisk from 0 to 0.3 rad given as one list of way-points
-(``whisker_sim.benchmarking.whisk_waypoints``):
+For each case ``ROWSxN`` (default 1x10, 1x20, 1x40: the default G1 scene, one row of 4
+whiskers, at whisker discretisations N = 10, 20, 40; and 6x10, the full head of 24 whiskers at
+N = 10), hemicylinder_50, head at home (the whiskers of row 0 touch the object every whisk), all
+simulating the same motion from the same settled start: a 2 Hz raised-cosine whisk from 0 to
+0.3 rad given as one list of way-points (``whisker_sim.benchmarking.whisk_waypoints``):
 
 1. raw: ``benchmarking.RawLoop``, bare ``mujoco.mj_step`` calls, nothing else: the ceiling;
 2. core: ``benchmarking.CoreLoop``, ``step_samples`` in blocks of ``samples_per_message``
@@ -33,8 +35,9 @@ much of a core the machine's load left us. The probe takes only ``/clock``, seri
 deserialisation in Python); the data subscriptions sit in a node no executor spins, so that
 the measuring process costs the machine as little as possible.
 
-Targets: node >= 0.9 x raw, raw >= 2 for the default model. The JSON records the machine
-and its load average.
+Targets: node >= 0.9 x raw, raw >= 2 for the default model, and for the full head (24
+whiskers, N = 10) a node real-time factor >= 1. The JSON records the machine and its load
+average, per row too (``--merge`` keeps rows of earlier runs, each with its own).
 """
 
 from __future__ import annotations
@@ -63,12 +66,23 @@ from ros_harness import process_cpu_s  # noqa: E402 - the harness lives in test/
 
 CYCLE_NS = round(1e9 / WHISK_FREQUENCY)
 KINDS = ('raw', 'core', 'node', 'node_all')
+DEFAULT_CASES = ('1x10', '1x20', '1x40', '6x10')
+FULL_HEAD = (6, 10)  # (rows, N) of the full-head case and its real-time target
+FULL_HEAD_NODE_RTF = 1.0
+
+
+def parse_case(text: str) -> tuple[int, int]:
+    """``'6x10'`` -> (rows, segments); ValueError if malformed or out of range."""
+    rows, sep, segments = text.lower().partition('x')
+    if not sep or not rows.isdigit() or not segments.isdigit() or not 1 <= int(rows) <= 6 or int(segments) < 2:
+        raise ValueError(f'case {text!r} is not ROWSxN with ROWS in 1..6 and N >= 2 (e.g. 6x10)')
+    return int(rows), int(segments)
 
 
 class NodeUnderTest:
     """The sim node process, a probe node here, and the window measurement."""
 
-    def __init__(self, segments: int, waypoints: tuple[np.ndarray, np.ndarray]) -> None:
+    def __init__(self, segments: int, waypoints: tuple[np.ndarray, np.ndarray], rows: int = 1) -> None:
         import rclpy
         from builtin_interfaces.msg import Duration
         from ros_harness import NodeProcess, node_command
@@ -110,6 +124,7 @@ class NodeUnderTest:
                 'sim',
                 params={
                     'real_time_factor': 0.0,
+                    'rows': rows,
                     'segments': segments,
                     'start_paused': True,
                     'variability_profile': 'ideal',
@@ -211,13 +226,15 @@ def _stats(values: list[float]) -> dict[str, float]:
     return {'median': float(np.median(values)), 'min': float(np.min(values)), 'max': float(np.max(values))}
 
 
-def measure(segments: int, *, repeats: int, window: float, batch: int) -> dict:
-    """Interleaved raw / core / node / node-all-topics windows for one N."""
+def measure(segments: int, *, repeats: int, window: float, batch: int, rows: int = 1) -> dict:
+    """Interleaved raw / core / node / node-all-topics windows for one case (rows, N)."""
     # Each window starts on the next whisk-cycle boundary (at most one cycle is skipped) and the
     # node runs on a little while its pause request travels; two node kinds share its timeline.
     per_window = window + CYCLE_NS * 1e-9 + 0.5
     waypoints = whisk_waypoints(2 * (repeats + 1) * per_window + 2.0)
-    raw, core = RawLoop(segments, waypoints), CoreLoop(segments, waypoints, block=batch)
+    load_before = os.getloadavg()
+    raw = RawLoop(segments, waypoints, rows=rows)
+    core = CoreLoop(segments, waypoints, block=batch, rows=rows)
     period = raw.sim.sample_period
     cycle_samples = round(CYCLE_NS * 1e-9 / period)
     window_samples = round(window / period)
@@ -228,7 +245,7 @@ def measure(segments: int, *, repeats: int, window: float, batch: int) -> dict:
         wall, cpu = loop.run(window_samples)
         return window_samples * period, wall, cpu
 
-    node = NodeUnderTest(segments, waypoints)
+    node = NodeUnderTest(segments, waypoints, rows)
     samples: dict[str, list[tuple[float, float, float]]] = {k: [] for k in KINDS}
     try:
         everything = False
@@ -253,11 +270,16 @@ def measure(segments: int, *, repeats: int, window: float, batch: int) -> dict:
     finally:
         node.close()
     row: dict = {
+        'rows': rows,
+        'whiskers': len(raw.sim.whisker_names),
         'segments': segments,
         'dofs': int(raw.sim.model.nv),
         'timestep': raw.sim.timestep,
         'window_sim_seconds': window,
         'repeats': repeats,
+        'load_average_before': load_before,
+        'load_average_after': os.getloadavg(),
+        'measured': time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime()),
     }
     for kind, values in samples.items():
         row[f'{kind}_rtf'] = _stats([s / w for s, w, _ in values])
@@ -284,19 +306,50 @@ def _fmt(stats: dict[str, float]) -> str:
     return f'{stats["median"]:.2f} ({stats["min"]:.2f}-{stats["max"]:.2f})'
 
 
+def _case(row: dict) -> tuple[int, int]:
+    return int(row.get('rows', 1)), int(row['segments'])
+
+
+def merged_rows(measured: list[dict], previous: dict | None) -> list[dict]:
+    """``measured`` and the rows of an earlier result whose cases were not measured now (each
+    keeps its own load average: the earlier run's where it recorded none per row), sorted by case."""
+    rows = {_case(r): r for r in measured}
+    for old in (previous or {}).get('rows', []):
+        if _case(old) not in rows:
+            old = {'rows': 1, 'whiskers': 4, **old}
+            for key in ('load_average_before', 'load_average_after'):
+                old.setdefault(key, previous.get(key))
+            rows[_case(old)] = old
+    return [rows[k] for k in sorted(rows)]
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--segments', type=int, nargs='+', default=[10, 20, 40])
-    parser.add_argument('--repeats', type=int, default=5, help='interleaved repetitions per N')
+    parser.add_argument(
+        '--cases',
+        nargs='+',
+        default=list(DEFAULT_CASES),
+        metavar='ROWSxN',
+        help=f'G1 rows of 4 whiskers x segments per whisker (default {" ".join(DEFAULT_CASES)})',
+    )
+    parser.add_argument('--segments', type=int, nargs='+', default=None, help='one-row cases only: 1xN for each N')
+    parser.add_argument('--repeats', type=int, default=5, help='interleaved repetitions per case')
     parser.add_argument(
         '--window',
         type=float,
         default=1.0,
         help='simulated seconds per measurement window (whole whisk cycles: 0.5 s each)',
     )
+    parser.add_argument(
+        '--merge', action='store_true', help='keep the rows of the cases not measured now from the existing sim.json'
+    )
     args = parser.parse_args(argv)
     if args.repeats < 1 or args.window <= 0 or (args.window * WHISK_FREQUENCY) % 1:
         parser.error('--repeats must be >= 1 and --window a positive multiple of the 0.5 s whisk cycle')
+    try:
+        cases = [(1, n) for n in args.segments] if args.segments else [parse_case(c) for c in args.cases]
+    except ValueError as exc:
+        parser.error(str(exc))
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ['ROS_DOMAIN_ID'] = str(150 + os.getpid() % 80)  # away from the test sessions' 1..100
 
@@ -305,19 +358,31 @@ def main(argv: list[str] | None = None) -> int:
 
     sim_defaults = load_defaults('whisker_sim', 'sim')
     batch = int(sim_defaults['samples_per_message'])
+    previous = json.loads(OUT_JSON.read_text()) if args.merge and OUT_JSON.is_file() else None
     load_before = os.getloadavg()
-    rows = []
-    for n in args.segments:
-        row = measure(n, repeats=args.repeats, window=args.window, batch=batch)
-        rows.append(row)
+    measured = []
+    for n_rows, n in cases:
+        row = measure(n, repeats=args.repeats, window=args.window, batch=batch, rows=n_rows)
+        measured.append(row)
         print(
-            f'N={n:3d}  raw {_fmt(row["raw_rtf"])}  core {_fmt(row["core_rtf"])}  '
+            f'{n_rows}x{n:<3d} raw {_fmt(row["raw_rtf"])}  core {_fmt(row["core_rtf"])}  '
             f'node {_fmt(row["node_rtf"])}  all topics {_fmt(row["node_all_rtf"])}  '
-            f'node/raw {_fmt(row["node_over_raw"])}  '
+            f'node/raw {_fmt(row["node_over_raw"])}  all/raw {_fmt(row["node_all_over_raw"])}  '
             f'node/raw CPU {_fmt(row["node_cpu_over_raw"])}',
             flush=True,
         )
-    default = next((r for r in rows if r['segments'] == WhiskerSimulator().segments), rows[0])
+    rows = merged_rows(measured, previous)
+    default_case = (1, WhiskerSimulator().segments)
+    default = next((r for r in rows if _case(r) == default_case), None)
+    full_head = next((r for r in rows if _case(r) == FULL_HEAD), None)
+    meets = {
+        'node_over_raw': all(r['node_over_raw']['median'] >= 0.9 for r in rows),
+        'node_all_over_raw': all(r['node_all_over_raw']['median'] >= 0.9 for r in rows),
+    }
+    if default is not None:
+        meets['default_raw_rtf'] = default['raw_rtf']['median'] >= 2.0
+    if full_head is not None:
+        meets['full_head_node_rtf'] = full_head['node_rtf']['median'] >= FULL_HEAD_NODE_RTF
     result = {
         'benchmark': 'sim',
         'machine': platform.platform(),
@@ -327,19 +392,16 @@ def main(argv: list[str] | None = None) -> int:
         'python': platform.python_version(),
         'mujoco': mujoco.__version__,
         'scene': (
-            f'g1, 1 row of 4 whiskers, hemicylinder_50, head at home, '
+            f'g1, rows of 4 whiskers (1, or 6 for the full head), hemicylinder_50, head at home, '
             f'whisking at {WHISK_FREQUENCY:g} Hz from 0 to {WHISK_PEAK:g} rad'
         ),
         'samples_per_message': batch,
         'unthrottled_messages_per_batch': int(sim_defaults['unthrottled_messages_per_batch']),
         'statistics': 'median (min-max) over interleaved repetitions; ratios per repetition',
+        'measured_now': [f'{r}x{n}' for r, n in cases],
         'rows': rows,
-        'targets': {'node_over_raw': 0.9, 'default_raw_rtf': 2.0},
-        'meets_targets': {
-            'node_over_raw': all(r['node_over_raw']['median'] >= 0.9 for r in rows),
-            'node_all_over_raw': all(r['node_all_over_raw']['median'] >= 0.9 for r in rows),
-            'default_raw_rtf': default['raw_rtf']['median'] >= 2.0,
-        },
+        'targets': {'node_over_raw': 0.9, 'default_raw_rtf': 2.0, 'full_head_node_rtf': FULL_HEAD_NODE_RTF},
+        'meets_targets': meets,
     }
     OUT_JSON.parent.mkdir(parents=True, exist_ok=True)
     OUT_JSON.write_text(json.dumps(result, indent=1) + '\n')
@@ -348,31 +410,37 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def _load(row: dict) -> str:
+    before, after = row.get('load_average_before'), row.get('load_average_after')
+    return '?' if before is None or after is None else f'{before[0]:.2f} / {after[0]:.2f}'
+
+
 def write_markdown(result: dict) -> None:
     rows = result['rows']
     lines = [
         '# sim node vs raw MuJoCo stepping (real-time factor, higher is faster)',
         '',
         f'{result["machine"]}, {result["cpus"]} CPUs, load average '
-        f'{result["load_average_before"][0]:.2f} before, {result["load_average_after"][0]:.2f} after; '
+        f'{result["load_average_before"][0]:.2f} before, {result["load_average_after"][0]:.2f} after '
+        f"(this run: {', '.join(result.get('measured_now', []))}; each row's own in the last table); "
         f'MuJoCo {result["mujoco"]}; '
         f'{result["scene"]}; {result["samples_per_message"]} samples per message, up to '
         f'{result["unthrottled_messages_per_batch"]} messages per physics call (the node runs '
         'unthrottled).',
         '',
-        f'Median (min-max) of {rows[0]["repeats"]} interleaved windows of '
-        f'{rows[0]["window_sim_seconds"]:g} simulated s each; node / raw is the median of the '
-        'per-window ratios. node: subscriber on /clock and whiskers/deflection; all topics: also '
-        'joint states, arm pose, ground truth and markers.',
+        'Median (min-max) of interleaved windows (count and length per row below); node / raw is the '
+        'median of the per-window ratios. node: subscriber on /clock and whiskers/deflection; all '
+        'topics: also joint states, arm pose, ground truth and markers.',
         '',
         '## Wall clock',
         '',
-        '| N | DoFs | raw mj_step | core step_samples | sim node | node / raw | node, all topics | all topics / raw |',
-        '|---|---|---|---|---|---|---|---|',
+        '| whiskers | N | DoFs | raw mj_step | core step_samples | sim node | node / raw | node, all topics '
+        '| all topics / raw |',
+        '|---|---|---|---|---|---|---|---|---|',
     ]
     for r in rows:
         lines.append(
-            f'| {r["segments"]} | {r["dofs"]} | {_fmt(r["raw_rtf"])} | {_fmt(r["core_rtf"])} | '
+            f'| {r["whiskers"]} | {r["segments"]} | {r["dofs"]} | {_fmt(r["raw_rtf"])} | {_fmt(r["core_rtf"])} | '
             f'{_fmt(r["node_rtf"])} | {_fmt(r["node_over_raw"])} | {_fmt(r["node_all_rtf"])} | '
             f'{_fmt(r["node_all_over_raw"])} |'
         )
@@ -380,25 +448,37 @@ def write_markdown(result: dict) -> None:
         '',
         '## CPU time (simulated s per CPU s: stepping thread for raw and core, whole node process for the node)',
         '',
-        '| N | raw CPU us / sample | raw | core | node | node / raw | all topics / raw '
+        '| whiskers | N | raw CPU us / sample | raw | core | node | node / raw | all topics / raw '
         '| node extra CPU us / message | all topics: us / message |',
-        '|---|---|---|---|---|---|---|---|---|',
+        '|---|---|---|---|---|---|---|---|---|---|',
     ]
     for r in rows:
         lines.append(
-            f'| {r["segments"]} | {r["raw_cpu_us_per_sample"]:.0f} | {_fmt(r["raw_cpu_rtf"])} | '
+            f'| {r["whiskers"]} | {r["segments"]} | {r["raw_cpu_us_per_sample"]:.0f} | {_fmt(r["raw_cpu_rtf"])} | '
             f'{_fmt(r["core_cpu_rtf"])} | {_fmt(r["node_cpu_rtf"])} | '
             f'{_fmt(r["node_cpu_over_raw"])} | '
             f'{_fmt(r["node_all_cpu_over_raw"])} | {r["node_extra_cpu_us_per_message"]:.0f} | '
             f'{r["node_all_extra_cpu_us_per_message"]:.0f} |'
         )
-    met = {key: 'met' if value else 'NOT met' for key, value in result['meets_targets'].items()}
     lines += [
         '',
-        f'Targets: node / raw >= 0.9 ({met["node_over_raw"]}; all topics: '
-        f'{met["node_all_over_raw"]}), default model raw >= 2 ({met["default_raw_rtf"]}).',
+        '## Runs',
         '',
+        '| whiskers | N | windows | measured | load average (1 min) before / after |',
+        '|---|---|---|---|---|',
     ]
+    for r in rows:
+        lines.append(
+            f'| {r["whiskers"]} | {r["segments"]} | {r["repeats"]} x {r["window_sim_seconds"]:g} s | '
+            f'{r.get("measured", "earlier run")} | {_load(r)} |'
+        )
+    met = {key: 'met' if value else 'NOT met' for key, value in result['meets_targets'].items()}
+    targets = [f'node / raw >= 0.9 ({met["node_over_raw"]}; all topics: {met["node_all_over_raw"]})']
+    if 'default_raw_rtf' in met:
+        targets.append(f'default model raw >= 2 ({met["default_raw_rtf"]})')
+    if 'full_head_node_rtf' in met:
+        targets.append(f'full head (24 whiskers, N = 10) sim node >= 1 x real time ({met["full_head_node_rtf"]})')
+    lines += ['', f'Targets: {", ".join(targets)}.', '']
     OUT_MD.write_text('\n'.join(lines))
 
 

@@ -1,6 +1,7 @@
 """The demo: the G1 head whisks over a hemi-cylinder, perceives shape and position, records.
 
     make demo                                  # from the repository root (sets up first)
+    make demo ROWS=6                           # the full head: 6 rows of 4 whiskers
     demo --object hemicylinder_70 --rtf 2      # the installed executable, options below
 
 It starts the ``demo`` graph of ``config/graphs.yaml`` as separate processes (simulator, whisk
@@ -8,7 +9,9 @@ generator, decision node, recorder, and the ``sweep`` node that moves the arm an
 percept), waits for the sweep to end, stops every node, and prints a summary: the percepts
 against the ground truth and where the bag and the summary are. The decision node uses the
 reference model committed under ``bags/reference/`` (trained by the full lepora2012
-experiment, see bags/README.md); ``--model`` takes another one.
+experiment, see bags/README.md); ``--model`` takes another one. ``--rows N`` (1..6) simulates the
+head with N rows of 4 whiskers (``sim.rows``; the default is the graph's, one row): the decision
+node scores the whiskers its model was trained on (row 0's), picked by name from the stream.
 
 Then it renders the recorded run as a video, ``<bag>.mp4`` beside the bag with a few PNG
 frames (``bag_video.render_bag``: the recorded joint states and head pose drawn offscreen by
@@ -33,6 +36,11 @@ from whisker_perception.node_common import reference_model_path
 #: the 100 s sweep renders in about a minute with Mesa's software rasteriser on 2 cores.
 VIDEO_FPS = 15.0
 VIDEO_SIZE = (640, 360)
+#: Wall-clock limit of the run [s] without ``--timeout``: the one-row head's, and more per extra row
+#: (the physics grows with the whiskers: one row keeps up with the demo's twice real time, the
+#: six-row head's 100 s sweep took 139 s of wall time on the shared 2-core machine).
+TIMEOUT_S = 170.0
+TIMEOUT_PER_EXTRA_ROW_S = 60.0
 
 
 def repository_root() -> Path:
@@ -71,9 +79,31 @@ def summarise(summary: dict) -> list[str]:
     return lines
 
 
+def parse_rows(text: str | None) -> int | None:
+    """The ``--rows`` value as an integer (None: not given, the graph's); ValueError (one line) if not allowed.
+
+    The allowed range is the sim node's own rule for ``rows`` (whisker_sim's parameters.yaml).
+    """
+    if text is None:
+        return None
+    from whisker_common.parameters import load_rules
+
+    rule = load_rules('whisker_sim', 'sim')['rows']
+    try:
+        rows = int(text.strip())
+    except ValueError:
+        rows = None
+    if rows is None or rule.check(rows) is not None:
+        raise ValueError(f'--rows must be {rule.allowed()} (rows of 4 whiskers on the G1 head), got {text!r}')
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--object', default='hemicylinder_50', help='object under the sweep')
+    parser.add_argument(
+        '--rows', default=None, metavar='N', help='rows of 4 whiskers on the G1 head, 1..6 (default: config/demo.yaml)'
+    )
     parser.add_argument(
         '--rtf',
         type=float,
@@ -83,13 +113,24 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--model', type=Path, default=None, help='histogram model file (.npz)')
     parser.add_argument('--threshold', type=float, default=None, help='free-response posterior threshold')
     parser.add_argument('--out', type=Path, default=None, help='bag directory to create')
-    parser.add_argument('--timeout', type=float, default=170.0, help='wall-clock limit of the run [s]')
+    parser.add_argument(
+        '--timeout',
+        type=float,
+        default=None,
+        help=f'wall-clock limit of the run [s] (default {TIMEOUT_S:g}, {TIMEOUT_PER_EXTRA_ROW_S:g} more per extra row)',
+    )
     parser.add_argument('--no-video', action='store_true', help='do not render the run as a video')
     parser.add_argument(
         '--video-fps', type=float, default=VIDEO_FPS, help=f'video frames per second of sim time ({VIDEO_FPS:g})'
     )
     args = parser.parse_args(argv)
+    try:
+        rows = parse_rows(args.rows)
+    except ValueError as exc:
+        print(f'demo: {exc}', file=sys.stderr)
+        return 2
 
+    timeout = args.timeout if args.timeout is not None else TIMEOUT_S + TIMEOUT_PER_EXTRA_ROW_S * ((rows or 1) - 1)
     root = repository_root()
     model = (args.model or reference_model_path()).resolve()
     if not model.is_file():
@@ -105,23 +146,29 @@ def main(argv: list[str] | None = None) -> int:
     decision = {'model_path': str(model)}
     if args.threshold is not None:
         decision['threshold'] = args.threshold
+    sim = {'object': args.object}
+    if args.rtf is not None:
+        sim['real_time_factor'] = args.rtf
+    if rows is not None:
+        sim['rows'] = rows
+    custom = {'job': 'demo', 'object': args.object, 'model': str(model)}
+    if rows is not None:
+        custom['rows'] = str(rows)
     overrides = {
-        'sim': {'object': args.object, **({} if args.rtf is None else {'real_time_factor': args.rtf})},
+        'sim': sim,
         'decision': decision,
-        'recorder': {
-            'output': str(bag),
-            'custom_data': json.dumps({'job': 'demo', 'object': args.object, 'model': str(model)}),
-        },
+        'recorder': {'output': str(bag), 'custom_data': json.dumps(custom)},
         'sweep': {'summary_path': str(summary_path)},
     }
-    print(f'[demo] G1 head sweeping over {args.object}, whisking at 2 Hz; model {model.name}', flush=True)
+    head = 'G1 head' if rows is None else f'G1 head ({rows} row(s), {4 * rows} whiskers)'
+    print(f'[demo] {head} sweeping over {args.object}, whisking at 2 Hz; model {model.name}', flush=True)
     started = time.monotonic()
     with Launcher('demo', overrides=overrides) as launcher:
-        code = launcher.wait(duration=args.timeout)
+        code = launcher.wait(duration=timeout)
         timed_out = launcher.failed_required() is None and code == 0
     wall = time.monotonic() - started
     if timed_out:
-        print(f'[demo] the sweep did not finish within {args.timeout:.0f} s of wall time', file=sys.stderr)
+        print(f'[demo] the sweep did not finish within {timeout:.0f} s of wall time', file=sys.stderr)
         return 1
     if not summary_path.is_file():
         print(f'[demo] the sweep node wrote no summary ({summary_path}); see the node logs above', file=sys.stderr)

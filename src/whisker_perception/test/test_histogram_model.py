@@ -78,6 +78,13 @@ def test_save_load_roundtrip_and_errors(tmp_path):
         back.check_whiskers(['r0w0', 'r0w1'])
 
 
+def test_whisker_indices_pick_the_models_whiskers_by_name():
+    m = fitted()  # trained for ['w0']
+    assert m.whisker_indices(['x', 'w0', 'y']).tolist() == [1]
+    with pytest.raises(ValueError, match=r"trained for whiskers \['w0'\].*lacks \['w0'\] \(it has \['a', 'b'\]\)"):
+        m.whisker_indices(['a', 'b'])
+
+
 def test_fit_rejects_empty_classes():
     with pytest.raises(ValueError, match='1 classes have no training whisks: d50_p00'):
         HistogramModel.fit([whisk([1])], [0], classes=TABLE, whisker_names=['w0'])

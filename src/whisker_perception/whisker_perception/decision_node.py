@@ -10,6 +10,10 @@ position-tracking filter moved by the head's displacement at the whisk's mid-tim
 sample just before its end has arrived, so the topics may arrive in any order. Outputs are
 stamped with the whisk's ``cycle_end`` (simulation time). Without any ``arm/pose`` the tracking
 filter takes the head as still.
+
+A stream of more whiskers than the model's (the G1 head with more rows: 24 whiskers on
+``rows: 6``, the reference model trained on row 0's four) is scored through the model's whiskers,
+picked by name; a stream that lacks one of them stops the node with one line naming them.
 """
 
 from __future__ import annotations
@@ -70,6 +74,7 @@ class DecisionNode(ManagedNode):
             raise ConfigurationError(f'decision: {exc}') from None
         self.buffer_s = float(params['buffer_s'])
         self.buffer = DeflectionBuffer()
+        self.channels: np.ndarray | None = None  # the model's whiskers in the stream (None: the same list)
         self.poses = PoseTrack()
         self.pending: list[Cycle] = []
         self._reset_decision()
@@ -109,7 +114,7 @@ class DecisionNode(ManagedNode):
             path = model_file(proposed['model_path'])
             model = load_model(path)  # ValueError: rejected with its reason
             if self.buffer.whisker_names is not None:
-                model.check_whiskers(self.buffer.whisker_names, source=f'model {path}')
+                channels = self._model_channels(model, self.buffer.whisker_names, path)
         rule = StoppingRule(**values)
         perception = make_perception(model or self.model, rule, method_values)
         restart = model is not None or method_values != self.method_params
@@ -124,23 +129,37 @@ class DecisionNode(ManagedNode):
             self.buffer_s = float(proposed['buffer_s'])
         if model is not None:
             self.model, self.model_path = model, path
+            if self.buffer.whisker_names is not None:
+                self.channels = channels
         self.get_logger().info(f'parameters set; {self.rule}; {self._describe_method()}')
         return None
 
     def _on_deflection(self, msg: WhiskerDeflection) -> None:
-        names = tuple(msg.whisker_names)
         if self.buffer.whisker_names is None:
+            names = tuple(msg.whisker_names)
             try:
-                self.model.check_whiskers(names, source=f'model {self.model_path}')
+                self.channels = self._model_channels(self.model, names, self.model_path)
             except ValueError as exc:
                 self._fail(str(exc))
                 return
+            if self.channels is not None:
+                self.get_logger().info(
+                    f"the deflection stream has {len(names)} whiskers; scoring the model's "
+                    f'{list(self.model.whisker_names)} (picked by name)'
+                )
         try:
             self.buffer.append_message(msg)
         except ValueError as exc:
             self.get_logger().error(f'dropping a whiskers/deflection message: {exc}')
             return
         self._process()
+
+    @staticmethod
+    def _model_channels(model: HistogramModel, names: tuple[str, ...], path: str) -> np.ndarray | None:
+        """Indices of ``model``'s whiskers in the stream's ``names`` (None: the very same list); ValueError."""
+        if tuple(names) == model.whisker_names:
+            return None
+        return model.whisker_indices(names, source=f'model {path}')
 
     def _on_cycle(self, msg: WhiskCycle) -> None:
         if msg.event != WhiskCycle.EVENT_CYCLE_END:
@@ -190,6 +209,8 @@ class DecisionNode(ManagedNode):
 
     def _integrate(self, cycle: Cycle, values: np.ndarray) -> None:
         head = self.poses.at((cycle.start_ns + cycle.end_ns) // 2)
+        if self.channels is not None:
+            values = values[:, self.channels]
         res = self.perception.whisk(values, head)
         if self.evidence_start is None:
             self.evidence_start = cycle.start_ns

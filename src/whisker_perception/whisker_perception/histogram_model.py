@@ -285,6 +285,22 @@ class HistogramModel:
         except (KeyError, ValueError, TypeError) as exc:
             raise ModelFileError(f'{path}: inconsistent histogram model ({exc})') from exc
 
+    def whisker_indices(self, whisker_names: Sequence[str], *, source: str = 'model') -> np.ndarray:
+        """Where the model's whiskers are in a stream's ``whisker_names``, in the model's order.
+
+        A stream of more whiskers (the G1 head with more rows than the model's) is used through
+        the ones the model was trained on, picked by name; ValueError, one line naming the
+        missing ones, when the stream lacks any of them.
+        """
+        names = list(whisker_names)
+        missing = [w for w in self.whisker_names if w not in names]
+        if missing:
+            raise ValueError(
+                f'{source} was trained for whiskers {list(self.whisker_names)} but the deflection stream '
+                f'lacks {missing} (it has {names})'
+            )
+        return np.array([names.index(w) for w in self.whisker_names], dtype=np.intp)
+
     def check_whiskers(self, whisker_names: Sequence[str], *, source: str = 'model') -> None:
         """Raise ValueError when the stream's whiskers differ from the ones the model was trained on."""
         if tuple(whisker_names) != self.whisker_names:

@@ -42,6 +42,34 @@ def test_joint_state_and_pose():
     assert pose.pose.orientation.w == 1.0 and pose.header.frame_id == 'table'
 
 
+@pytest.mark.parametrize(
+    'names',
+    [
+        ['j0'],
+        ['a', 'bb', 'ccc', 'dddd', 'eeeee'],
+        [f'r{r}w{k}_s{j}_x' for r in range(6) for k in range(4) for j in range(10)],
+    ],
+)
+def test_joint_state_cdr_is_the_serialized_message(names):
+    """The sim node's joint states as CDR bytes: they deserialize to the message of the same
+    names, stamp and values, as its own serialization does."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import JointState
+
+    rng = np.random.default_rng(len(names))
+    cdr = messages.JointStateCdr(names)
+    for stamp_ns in (0, 41_000_000, 123 * 10**9 + 7):
+        pos, vel = rng.normal(size=len(names)), rng.normal(size=len(names))
+        data = cdr(pos, vel, stamp_ns=stamp_ns)
+        reference = serialize_message(messages.joint_state_message(names, pos, vel, stamp_ns=stamp_ns))
+        msg = deserialize_message(data, JointState)
+        assert list(msg.name) == names and list(msg.effort) == [] and msg.header.frame_id == ''
+        assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == divmod(stamp_ns, 10**9)
+        assert list(msg.position) == pos.tolist() and list(msg.velocity) == vel.tolist()
+        assert deserialize_message(reference, JointState) == msg
+        assert len(data) == len(reference) - 4  # rclpy's serializer adds 4 bytes of trailing padding
+
+
 def test_ground_truth_message():
     truth = {
         'rig': 'g1',

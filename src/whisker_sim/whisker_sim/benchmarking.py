@@ -1,8 +1,9 @@
 """Speed of the simulator core: raw MuJoCo stepping and ``step_samples``, like for like with the node.
 
 The workload is the default G1 model (one row of 4 whiskers, the 50 mm hemi-cylinder, the
-head at home) whisking at 2 Hz with a 0.3 rad peak protraction, so that two whiskers make
-and break contact every cycle, as in the experiments. The whisk is one list of way-points
+head at home; ``rows`` 6 for the full head of 24) whisking at 2 Hz with a 0.3 rad peak
+protraction, so that two whiskers of row 0 make and break contact every cycle, as in the
+experiments. The whisk is one list of way-points
 (:func:`whisk_waypoints`, every 5 ms, as ``whisk_generator`` sends them); every loop here and
 the sim node (which gets the same way-points as one ``whisk/trajectory``) evaluates it the
 same way, once per sample at the sample's start (:func:`sample_angles`), so all of them
@@ -56,10 +57,12 @@ class RawLoop:
         self,
         segments: int | None = None,
         waypoints: tuple[np.ndarray, np.ndarray] | None = None,
+        *,
+        rows: int = 1,
     ) -> None:
-        self.sim = WhiskerSimulator(segments=segments)
+        self.sim = WhiskerSimulator(segments=segments, rows=rows)
         if self.sim.model.nu != len(self.sim.whisker_names):
-            raise ValueError('the raw loop expects the default G1 model: one whisk servo per whisker')
+            raise ValueError('the raw loop expects the G1 model: one whisk servo per whisker')
         self.waypoints = waypoints if waypoints is not None else whisk_waypoints(60.0)
         self.sample = 0
         self._period_ns = round(self.sim.sample_period * NS_PER_S)
@@ -83,9 +86,14 @@ class CoreLoop:
     """``WhiskerSimulator.step_samples`` in blocks of ``block`` samples (Hall output included)."""
 
     def __init__(
-        self, segments: int | None = None, waypoints: tuple[np.ndarray, np.ndarray] | None = None, *, block: int = 10
+        self,
+        segments: int | None = None,
+        waypoints: tuple[np.ndarray, np.ndarray] | None = None,
+        *,
+        block: int = 10,
+        rows: int = 1,
     ) -> None:
-        self.sim = WhiskerSimulator(segments=segments)
+        self.sim = WhiskerSimulator(segments=segments, rows=rows)
         self.waypoints = waypoints if waypoints is not None else whisk_waypoints(60.0)
         self.block = block
         self._period_ns = round(self.sim.sample_period * NS_PER_S)

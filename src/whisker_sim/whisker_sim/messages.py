@@ -8,7 +8,9 @@ The functions build a fresh message per call. The ``*Messages`` classes are for 
 in a loop: each keeps one message object whose constant fields (names, frames, marker
 shapes) are set once, and refreshes only what changes. rclpy converts a message when
 ``publish`` is called, so reusing the object for the next publish is safe; keep a returned
-message only until the next call.
+message only until the next call. :class:`JointStateCdr` goes one step further for the message
+with the most names (every joint of the model): it returns the serialized bytes, built in a
+preallocated buffer, which ``publish`` sends as they are.
 """
 
 from __future__ import annotations
@@ -134,6 +136,62 @@ class JointStateMessages:
         msg.position = float64_array(positions)
         msg.velocity = float64_array(velocities)
         return msg
+
+
+class JointStateCdr:
+    """JointState for a fixed list of joints as its serialized CDR bytes (``publisher.publish``
+    takes them as they are): the header's frame, the names and the layout are encoded once into
+    a preallocated buffer, and each call writes only the stamp and the two value arrays into it.
+
+    rclpy converts every name of a JointState message on every publish (on the G1 head with
+    6 rows, 552 joints: 178 us to build and publish against 47 us for these bytes, one row's 92
+    joints 73 us against 26 us). They deserialize to :class:`JointStateMessages`' message (effort
+    empty); rclpy's own serialization of it only adds 4 bytes of trailing padding.
+    """
+
+    def __init__(self, names: Sequence[str], *, frame_id: str = '') -> None:
+        self.names = list(names)
+        n = len(self.names)
+        out = bytearray(b'\x00\x01\x00\x00')  # CDR little endian; alignment counts from after it
+        out += bytes(8)  # header.stamp: sec, nanosec (written per call)
+        _cdr_string(out, frame_id)
+        _cdr_align(out, 4)
+        out += n.to_bytes(4, 'little')
+        for name in self.names:
+            _cdr_align(out, 4)
+            _cdr_string(out, name)
+        self._offsets = []
+        for count in (n, n, 0):  # position, velocity, effort
+            _cdr_align(out, 4)
+            out += count.to_bytes(4, 'little')
+            if count:
+                _cdr_align(out, 8)
+                self._offsets.append(len(out))
+                out += bytes(8 * count)
+        self._buffer = np.frombuffer(out, dtype=np.uint8).copy()
+        self._stamp = self._buffer[4:12].view(np.uint32)
+        self._positions = self._buffer[self._offsets[0] : self._offsets[0] + 8 * n].view(np.float64)
+        self._velocities = self._buffer[self._offsets[1] : self._offsets[1] + 8 * n].view(np.float64)
+
+    def __call__(self, positions: np.ndarray, velocities: np.ndarray, *, stamp_ns: int) -> bytes:
+        sec, nanosec = divmod(int(stamp_ns), NS_PER_S)
+        self._stamp[0] = sec & 0xFFFFFFFF  # int32 sec, two's complement
+        self._stamp[1] = nanosec
+        self._positions[:] = positions
+        self._velocities[:] = velocities
+        return self._buffer.tobytes()
+
+
+def _cdr_align(out: bytearray, n: int) -> None:
+    """Pad ``out`` (encapsulation header included) to a multiple of ``n`` of the CDR payload."""
+    out += bytes(-(len(out) - 4) % n)
+
+
+def _cdr_string(out: bytearray, text: str) -> None:
+    """A CDR string: uint32 length with the terminating NUL, the UTF-8 bytes, NUL (``out`` 4-aligned)."""
+    data = text.encode()
+    out += (len(data) + 1).to_bytes(4, 'little')
+    out += data + b'\x00'
 
 
 def pose_message(

@@ -403,7 +403,7 @@ class SimNode(ManagedNode):
             whisker_names=self._whisker_names, sample_period=self._sample_period, frame_id=self._deflection_frame
         )
         self._clock_msgs = messages.ClockMessages()
-        self._joint_msgs = messages.JointStateMessages(sim.joint_names)
+        self._joint_msgs = messages.JointStateCdr(sim.joint_names)  # serialized once per layout: names are many
         self._arm_msgs = messages.PoseMessages(self._world_frame)
         self._stage_msgs = messages.PoseMessages(RIG_FRAMES['stage'])
         self._truth_msgs = messages.GroundTruthMessages(self._whisker_names, frame_id=self._world_frame)
