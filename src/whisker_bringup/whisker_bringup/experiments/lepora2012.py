@@ -378,27 +378,13 @@ def fig2_rig(config: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def analyse(
-    config: dict[str, Any],
-    *,
-    bags_root: Path,
-    out_dir: Path,
-    execution: dict | None = None,
-    progress: bool = False,
-    code: dict[str, str] | None = None,
-) -> Path:
-    """Train, evaluate and write the report; returns the report's path."""
-    from whisker_bringup.experiments import figures, report
+def train(config: dict[str, Any], bags_root: Path, out_dir: Path, *, progress: bool = False) -> Any:
+    """The histogram model from the training sessions' sweeps, saved as ``out_dir/model.npz``."""
     from whisker_perception import training
 
-    out_dir.mkdir(parents=True, exist_ok=True)
-    ev = config['evaluation']
     model_cfg = config['model']
-    t0 = time.perf_counter()
-    train_bags = run_bags(bags_root, config, 'train')
-    test_bags = run_bags(bags_root, config, 'test')
-    model = training.train_model(
-        train_bags,
+    return training.train_model(
+        run_bags(bags_root, config, 'train'),
         out=out_dir / 'model.npz',
         axes=tuple(model_cfg['axes']),
         bin_width=float(model_cfg['bin_width']),
@@ -407,8 +393,15 @@ def analyse(
         n_positions=config['classes']['n_positions'],
         progress=progress,
     )
-    t_train = time.perf_counter() - t0
-    thresholds = threshold_list(ev['thresholds'])
+
+
+def score(config: dict[str, Any], model: Any, bags_root: Path, out_dir: Path, *, progress: bool = False) -> tuple:
+    """The paper's protocols on the test session (interrogation, free response, forced) and the
+    null map; returns (evaluation results, per-whisk log-likelihoods, their truth, null map)."""
+    from whisker_perception import training
+
+    ev = config['evaluation']
+    test_bags = run_bags(bags_root, config, 'test')
     res = training.evaluate_model(
         model,
         test_bags,
@@ -416,11 +409,10 @@ def analyse(
         seed=int(config['seed']),
         sequences_per_point=int(ev['sequences_per_point']),
         max_whisks=int(ev['max_whisks']),
-        thresholds=thresholds,
+        thresholds=threshold_list(ev['thresholds']),
         forced_max_whisks=int(ev['forced_max_whisks']),
         progress=progress,
     )
-    t_eval = time.perf_counter() - t0 - t_train
     ll, truth = training.score_test_whisks(model, test_bags, progress=False)
     null_map = null_by_class(
         ll,
@@ -431,18 +423,37 @@ def analyse(
         sequences_per_class=int(ev['null_map_sequences_per_class']),
         seed=int(config['seed']) + 1,
     )
-    fig_files = {
+    return res, ll, truth, null_map
+
+
+def draw_figures(
+    config: dict[str, Any], model: Any, ll: Any, truth: Any, null_map: dict, *, bags_root: Path, out_dir: Path
+) -> dict[str, Path]:
+    """The report's figures (null map, rig, one sweep's deflections, example posteriors)."""
+    from whisker_bringup.experiments import figures
+
+    return {
         'null_map': figures.null_map(null_map, model.classes, out_dir / 'null_by_position_map.png'),
         'rig': figures.rig_picture(**fig2_rig(config), path=out_dir / 'rig.png'),
         'deflections': figures.sweep_deflections(
             bags_root / run_name('train', 0, figures.fig2_object(config)), out_dir / 'sweep_deflections.png'
         ),
         'posteriors': figures.example_posteriors(
-            ll, truth, model.classes, out_dir / 'posteriors_vs_whisks.png', n_whisks=int(ev['max_whisks'])
+            ll,
+            truth,
+            model.classes,
+            out_dir / 'posteriors_vs_whisks.png',
+            n_whisks=int(config['evaluation']['max_whisks']),
         ),
     }
+
+
+def summarise(
+    config: dict[str, Any], model: Any, res: dict, null_map: dict, *, timing: dict, code: dict[str, str] | None
+) -> dict[str, Any]:
+    """summary.json: the classes, whisk counts, the paper's trends and comparison, timing, code."""
     comparison = paper_comparison(res, model.classes, null_map)
-    summary = {
+    return {
         'experiment': EXPERIMENT,
         'variant': config['variant'],
         'classes': len(model.classes),
@@ -457,9 +468,33 @@ def analyse(
             ),
         },
         'paper_comparison': comparison,
-        'timing': {'train_s': t_train, 'evaluate_s': t_eval, **(execution or {})},
+        'timing': timing,
         'code': code if code is not None else provenance.code_version(),
     }
+
+
+def analyse(
+    config: dict[str, Any],
+    *,
+    bags_root: Path,
+    out_dir: Path,
+    execution: dict | None = None,
+    progress: bool = False,
+    code: dict[str, str] | None = None,
+) -> Path:
+    """:func:`train`, :func:`score`, :func:`draw_figures`, :func:`summarise`, then the report;
+    returns the report's path."""
+    from whisker_bringup.experiments import report
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    model = train(config, bags_root, out_dir, progress=progress)
+    t_train = time.perf_counter() - t0
+    res, ll, truth, null_map = score(config, model, bags_root, out_dir, progress=progress)
+    t_eval = time.perf_counter() - t0 - t_train
+    fig_files = draw_figures(config, model, ll, truth, null_map, bags_root=bags_root, out_dir=out_dir)
+    timing = {'train_s': t_train, 'evaluate_s': t_eval, **(execution or {})}
+    summary = summarise(config, model, res, null_map, timing=timing, code=code)
     (out_dir / 'summary.json').write_text(json.dumps(summary, indent=1))
     return report.write_lepora_report(
         config, summary, res, out_dir=out_dir, bags_root=bags_root, figure_files=fig_files
