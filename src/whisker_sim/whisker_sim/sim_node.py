@@ -61,12 +61,12 @@ from whisker_sim.config import load_robot_config
 from whisker_sim.pacing import RealTimePacer
 from whisker_sim.physics_log import set_physics_log_sink
 from whisker_sim.simulator import SampleState, WhiskerSimulator
+from whisker_sim.stepping import RIG_FRAMES, RateGate, message_slots
 from whisker_sim.variability import VariabilityError, VariabilityProfile, load_profile, profile_names
 from whisker_sim.whisk_command import WhiskCommand, parse_trajectory
 
 PACKAGE = 'whisker_sim'
 SERVICE_TIMEOUT_S = 30.0
-RIG_FRAMES = {'g1': 'head', 'stage': 'table'}
 PRUNE_SAMPLES = 100  # drop past whisk way-points every 100 samples (it only bounds memory)
 PUBLISH_QUEUE_BATCHES = 4  # batches stepped but not yet published, at most (back-pressure)
 POLL_S = 0.1  # how often blocked threads look whether the node is shutting down
@@ -101,17 +101,6 @@ def load_variability(profile: str, variability_file: str) -> VariabilityProfile:
         return load_profile(profile, path)
     except VariabilityError as exc:
         raise SimParameterError(f'sim parameter variability_file: {exc}') from exc
-
-
-class _RateGate:
-    """Due every ``period`` samples of simulated time (0 samples: never)."""
-
-    def __init__(self, rate_hz: float, sample_period: float) -> None:
-        self.period = 0 if rate_hz <= 0.0 else max(1, round(1.0 / (rate_hz * sample_period)))
-
-    def due(self, first: int, end: int) -> bool:
-        """True if a multiple of the period lies in the samples (first, end]."""
-        return self.period > 0 and end // self.period > first // self.period
 
 
 class SimNode(ManagedNode):
@@ -321,26 +310,23 @@ class SimNode(ManagedNode):
         end = first + n
         # (publisher, message builder with its arguments bound): built on the publisher thread.
         batch: list[tuple[Any, Callable[[], Any]]] = []
-        for offset in range(0, n, self._spm):
-            message_first = first + offset
-            message_end = min(end, message_first + self._spm)
-            end_ns = message_end * period_ns
+        for slot in message_slots(first, n, samples_per_message=self._spm, period_ns=period_ns):
             batch.append(
                 (
                     self._deflection_pub,
                     partial(
                         self._deflection_msgs,
-                        hall[offset : offset + self._spm],
-                        first_sample_index=message_first,
-                        stamp_ns=(message_first + 1) * period_ns,
+                        hall[slot.offset : slot.offset + slot.count],
+                        first_sample_index=slot.first,
+                        stamp_ns=slot.stamp_ns,
                     ),
                 )
             )
-            batch.append((self._clock_pub, partial(self._clock_msgs, end_ns)))
-            due = self._due_state_topics(message_first, message_end)
+            batch.append((self._clock_pub, partial(self._clock_msgs, slot.end_ns)))
+            due = self._due_state_topics(slot.first, slot.end)
             if due:
-                state = sim.sample_state(message_end - first)
-                batch.extend((publisher, builder(state, end_ns)) for publisher, builder in due)
+                state = sim.sample_state(slot.end - first)
+                batch.extend((publisher, builder(state, slot.end_ns)) for publisher, builder in due)
         self._collect_markers(batch, end * period_ns)
         self._stepped = batch  # handed over before the next batch steps, or before a wait
         if end // PRUNE_SAMPLES > first // PRUNE_SAMPLES:
@@ -409,16 +395,16 @@ class SimNode(ManagedNode):
         self._truth_msgs = messages.GroundTruthMessages(self._whisker_names, frame_id=self._world_frame)
         self._marker_msgs = messages.MarkerArrayMessages(frame_id=self._world_frame)
         # (rate gate, publisher, builder factory: (state, stamp) -> message builder with its data bound).
-        self._state_topics: list[tuple[_RateGate, Any, StateBuilder]] = [
+        self._state_topics: list[tuple[RateGate, Any, StateBuilder]] = [
             (
-                _RateGate(p['joint_state_rate'], self._sample_period),
+                RateGate(p['joint_state_rate'], self._sample_period),
                 self._joint_pub,
                 lambda state, stamp_ns: partial(
                     self._joint_msgs, state.joint_positions, state.joint_velocities, stamp_ns=stamp_ns
                 ),
             ),
             (
-                _RateGate(p['ground_truth_rate'], self._sample_period),
+                RateGate(p['ground_truth_rate'], self._sample_period),
                 self._truth_pub,
                 lambda state, stamp_ns: partial(self._truth_msgs, sim.ground_truth(state), stamp_ns=stamp_ns),
             ),
@@ -426,7 +412,7 @@ class SimNode(ManagedNode):
         if sim.rig == 'g1':
             self._state_topics.append(
                 (
-                    _RateGate(p['arm_pose_rate'], self._sample_period),
+                    RateGate(p['arm_pose_rate'], self._sample_period),
                     self._arm_pub,
                     lambda state, stamp_ns: partial(self._arm_msgs, state.head_position, stamp_ns=stamp_ns),
                 )
@@ -434,7 +420,7 @@ class SimNode(ManagedNode):
         else:
             self._state_topics.append(
                 (
-                    _RateGate(p['stage_pose_rate'], self._sample_period),
+                    RateGate(p['stage_pose_rate'], self._sample_period),
                     self._stage_pub,
                     lambda state, stamp_ns: partial(self._stage_msgs, state.stage_position, stamp_ns=stamp_ns),
                 )

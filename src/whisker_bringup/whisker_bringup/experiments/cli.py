@@ -20,7 +20,7 @@ import sys
 from collections.abc import Sequence
 
 from whisker_bringup.experiments.config import ConfigError
-from whisker_bringup.experiments.engines import ENGINES, RayExecutor
+from whisker_bringup.experiments.engines import RayExecutor, add_engine_arguments
 from whisker_bringup.experiments.pipeline import EXPERIMENTS, run_experiment
 from whisker_bringup.experiments.runner import RunConflictError, RunFailedError
 
@@ -53,17 +53,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument('--jobs', type=int, help='worker processes (default: every core)')
     p.add_argument('--seed', type=int, help="base seed (default: the configuration's)")
     p.add_argument('--config', help='experiment configuration file (default: config/experiments/<name>.yaml)')
-    p.add_argument(
-        '--engine',
-        choices=ENGINES,
-        default='local',
-        help='local: worker processes on this machine (--jobs); ray: Ray tasks on a cluster (--address)',
-    )
-    p.add_argument(
-        '--address',
-        help="with --engine ray: 'auto' (this machine's cluster, the default), "
-        "HOST:PORT of a head node, or 'local' (a cluster for this run only)",
-    )
+    add_engine_arguments(p)
     p.add_argument('--executor', help='MODULE:CALLABLE returning a concurrent.futures.Executor to run on')
     p.add_argument('--max-runs', type=int, help='execute at most this many unfinished runs, then stop')
     p.add_argument('--no-analysis', action='store_true', help='only simulate; do not train, evaluate, report')

@@ -130,6 +130,23 @@ class GraphStepper:
             if self.sink is not None:
                 self.sink('/whisk/cycle', cycle_message(event), now_ns)
 
+    def whisk_cycles(
+        self, params: WhiskParameters, *, cycles: int, point_period_ns: int, what: str = 'whisking'
+    ) -> int:
+        """Whisk ``cycles`` cycles from now, as fast as possible (the sim node's messages per
+        physics call when unthrottled), until the last one has ended; returns the samples
+        stepped. RuntimeError naming ``what`` if they have not ended 10 s after they should."""
+        self.start_whisking(params, cycles=cycles, point_period_ns=point_period_ns)
+        t_start, duration = self.sim.time, cycles / params.frequency
+        samples = 0
+        while self.cycles_ended < cycles:
+            if self.sim.time - t_start > duration + 10.0:
+                raise RuntimeError(
+                    f'{what}: {self.cycles_ended} of {cycles} whisks after {self.sim.time - t_start:.1f} s'
+                )
+            samples += len(self.advance(messages=self.messages_left(self.rates.messages_per_batch)))
+        return samples
+
     def messages_left(self, limit: int) -> int:
         """Messages for the next batch: ``limit``, or fewer so that the batch ends with the message
         in which the last requested cycle ends (a loop until ``cycles_ended`` then records what

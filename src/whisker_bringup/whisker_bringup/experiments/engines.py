@@ -17,6 +17,7 @@ A run's data depend only on its parameters (seeded), so both engines write the s
 
 from __future__ import annotations
 
+import argparse
 import concurrent.futures as cf
 from typing import Any
 
@@ -74,6 +75,21 @@ class RayExecutor(cf.Executor):
 
 def _call(fn, *args, **kwargs):  # noqa: ANN001, ANN202 - a task runs whatever it is given
     return fn(*args, **kwargs)
+
+
+def add_engine_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--engine`` and ``--address``, as every command that runs shards takes them."""
+    parser.add_argument(
+        '--engine',
+        choices=ENGINES,
+        default='local',
+        help='local: worker processes on this machine (--jobs); ray: Ray tasks on a cluster (--address)',
+    )
+    parser.add_argument(
+        '--address',
+        help="with --engine ray: 'auto' (this machine's cluster, the default), "
+        "HOST:PORT of a head node, or 'local' (a cluster for this run only)",
+    )
 
 
 def make_engine(engine: str, *, jobs: int, address: str | None = None) -> cf.Executor:

@@ -36,9 +36,9 @@ import numpy as np
 from whisker_bringup.experiments import provenance, sessions
 from whisker_bringup.experiments.config import ConfigError, require
 from whisker_bringup.experiments.runner import RunSpec
+from whisker_bringup.experiments.trial_bag import SHARD_FILE
 
 EXPERIMENT = 'evans2010'
-SHARD_FILE = 'trials.npz'
 SPLITS = ('random', 'sessions')
 SESSION_ROLE = 'repeat'  # each repeat of the grid is one recording session
 PLACEMENT_S = 0.45  # [s] simulated time to place the pole for a trial (see expected_sim_seconds)
@@ -141,12 +141,11 @@ def expected_sim_seconds(config: dict[str, Any]) -> float:
 # ------------------------------------------------------------------------------------ runs
 def run_shard(spec: RunSpec, run_dir: str, context: provenance.RunContext) -> dict:
     """Worker: run the shard's trials on one stage-rig simulator and save them to ``run_dir/trials.npz``."""
-    from whisker_bringup.experiments.trial_bag import write_trial_bag
-    from whisker_common.package_files import load_defaults
+    from whisker_bringup.experiments.trial_bag import write_shard
     from whisker_sim.config import load_robot_config
     from whisker_sim.simulator import WhiskerSimulator
     from xy_stage.limits import load_stage_limits
-    from xy_stage.trial import StageGeometry, run_trial, save_records
+    from xy_stage.trial import StageGeometry, run_trial
 
     config = context.config
     first, count = int(spec.params['first']), int(spec.params['count'])
@@ -189,15 +188,7 @@ def run_shard(spec: RunSpec, run_dir: str, context: provenance.RunContext) -> di
     )
     # The run directory is a bag of the trial windows (ROS tools, replay) holding the shard too.
     out = Path(run_dir)
-    counts = write_trial_bag(
-        out,
-        records,
-        whisker_name=sim.whisker_names[0],
-        quantisation=float(robot['stage_rig']['hall']['quantisation']),
-        samples_per_message=int(load_defaults('whisker_sim', 'sim')['samples_per_message']),
-        custom_data=meta,
-    )
-    save_records(out / SHARD_FILE, records, metadata=meta)
+    counts = write_shard(out, records, sim=sim, robot=robot, metadata=meta)
     return {
         'trials': len(records),
         'contacts': int(sum(r.onset_index >= 0 for r in records)),

@@ -27,7 +27,7 @@ shard is recorded by the experiments' own cores, not a copy of them:
   topics (``/whiskers/deflection``, ``/whisk/cycle``, ``/sim/ground_truth``, ``/arm/pose``);
 * stage rig: one trial of evans2010's protocol (:func:`xy_stage.trial.run_trial`, the protocol
   and controller defaults of the evans2010 configuration) written by
-  :func:`whisker_bringup.experiments.trial_bag.write_trial_bag`, beside its ``trials.npz``.
+  :func:`whisker_bringup.experiments.trial_bag.write_shard` (the bag and its ``trials.npz``).
 
 Output: ``OUT/bags/<shard>/`` (a rosbag2 MCAP bag with the provenance of
 :func:`whisker_bringup.experiments.provenance.run_metadata`) and, once every shard is done,
@@ -457,19 +457,10 @@ def _g1_shard(spec: RunSpec, run_dir: str, context: provenance.RunContext) -> di
         variability=sim.describe_variability(),
     )
     whisks = int(p['whisks'])
-    duration = whisks / pattern.frequency
     point_ns = round(lepora2012.load_point_period() * 1e9)
-    samples = 0
     with GraphBag(run_dir, lepora2012.TOPICS, custom_data=meta) as bag:
         stepper.sink = bag.write
-        stepper.start_whisking(pattern, cycles=whisks, point_period_ns=point_ns)
-        t_start = sim.time
-        while stepper.cycles_ended < whisks:
-            if sim.time - t_start > duration + 10.0:
-                raise RuntimeError(
-                    f'{spec.name}: {stepper.cycles_ended} of {whisks} whisks after {duration + 10:.1f} s'
-                )
-            samples += len(stepper.advance(messages=stepper.messages_left(rates.messages_per_batch)))
+        samples = stepper.whisk_cycles(pattern, cycles=whisks, point_period_ns=point_ns, what=spec.name)
     return {
         'labels': {
             'object_name': str(truth['object_name']),
@@ -490,12 +481,11 @@ def _g1_shard(spec: RunSpec, run_dir: str, context: provenance.RunContext) -> di
 def _stage_shard(spec: RunSpec, run_dir: str, context: provenance.RunContext) -> dict:
     """One evans2010 trial at the shard's radial distance, speed and direction, as a trial bag."""
     from whisker_bringup.experiments import evans2010
-    from whisker_bringup.experiments.trial_bag import write_trial_bag
-    from whisker_common.package_files import load_defaults
+    from whisker_bringup.experiments.trial_bag import write_shard
     from whisker_sim.config import load_robot_config
     from whisker_sim.simulator import WhiskerSimulator
     from xy_stage.limits import load_stage_limits
-    from xy_stage.trial import StageGeometry, TrialSpec, run_trial, save_records
+    from xy_stage.trial import StageGeometry, TrialSpec, run_trial
 
     p = spec.params
     robot = load_robot_config(None)
@@ -540,15 +530,7 @@ def _stage_shard(spec: RunSpec, run_dir: str, context: provenance.RunContext) ->
         variability=variability,
     )
     out = Path(run_dir)
-    counts = write_trial_bag(
-        out,
-        [record],
-        whisker_name=sim.whisker_names[0],
-        quantisation=float(robot['stage_rig']['hall']['quantisation']),
-        samples_per_message=int(load_defaults('whisker_sim', 'sim')['samples_per_message']),
-        custom_data=meta,
-    )
-    save_records(out / evans2010.SHARD_FILE, [record], metadata=meta)
+    counts = write_shard(out, [record], sim=sim, robot=robot, metadata=meta)
     return {
         'labels': {
             'object_name': str(truth['object_name']),
@@ -742,7 +724,7 @@ def default_out(spec_path: str | os.PathLike[str]) -> Path:
 
 
 def parser() -> argparse.ArgumentParser:
-    from whisker_bringup.experiments.engines import ENGINES
+    from whisker_bringup.experiments.engines import add_engine_arguments
 
     p = argparse.ArgumentParser(
         prog='generate',
@@ -751,17 +733,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument('spec', help='dataset specification (YAML; see config/generate/example.yaml)')
     p.add_argument('--out', help='output directory (default: bags/generate/<spec name>)')
     p.add_argument('--jobs', type=int, help='worker processes of the local engine (default: every core)')
-    p.add_argument(
-        '--engine',
-        choices=ENGINES,
-        default='local',
-        help='local: worker processes on this machine (--jobs); ray: Ray tasks on a cluster (--address)',
-    )
-    p.add_argument(
-        '--address',
-        help="with --engine ray: 'auto' (this machine's cluster, the default), "
-        "HOST:PORT of a head node, or 'local' (a cluster for this run only)",
-    )
+    add_engine_arguments(p)
     p.add_argument(
         '--retries',
         type=int,

@@ -170,18 +170,10 @@ def record_sweep(spec: RunSpec, run_dir: str, context: provenance.RunContext) ->
     )
     whisks = int(config['sweep']['whisks'])
     point_ns = round(float(load_point_period()) * 1e9)
-    samples = 0
     with GraphBag(run_dir, TOPICS, custom_data=meta) as bag:
         stepper.sink = bag.write
         sim.set_arm_target(end, float(config['sweep']['speed']))
-        stepper.start_whisking(params, cycles=whisks, point_period_ns=point_ns)
-        t_start = sim.time
-        while stepper.cycles_ended < whisks:
-            if sim.time - t_start > duration + 10.0:
-                raise RuntimeError(
-                    f'{spec.name}: {stepper.cycles_ended} of {whisks} whisks after {sim.time - t_start:.1f} s of sweep'
-                )
-            samples += len(stepper.advance(messages=stepper.messages_left(rates.messages_per_batch)))
+        samples = stepper.whisk_cycles(params, cycles=whisks, point_period_ns=point_ns, what=f'{spec.name} sweep')
     wall = time.perf_counter() - t0
     return {
         'whisks': whisks,

@@ -31,6 +31,8 @@ import numpy as np
 from whisker_bringup.experiments.recording import GraphBag
 
 TOPICS = ['/whiskers/deflection', '/xy_stage/pose', '/mi/contact']
+#: The records of a shard beside its bag (``xy_stage.trial.save_records``).
+SHARD_FILE = 'trials.npz'
 STAGE_FRAME = 'table'
 GAP_S = 1.0
 
@@ -131,4 +133,33 @@ def write_trial_bag(
                         '/mi/contact', contact_event_message(event, whisker_name=whisker_name, whisker_index=0), end_ns
                     )
                     counts['/mi/contact'] += 1
+    return counts
+
+
+def write_shard(
+    path: str | os.PathLike[str],
+    records: Sequence[Any],
+    *,
+    sim: Any,
+    robot: Mapping[str, Any],
+    metadata: Mapping[str, str],
+) -> dict[str, int]:
+    """A stage-rig shard: ``records`` as a trial bag at the new directory ``path`` (the sim node's
+    message size, the watched whisker of ``sim``) and as ``path/trials.npz`` beside it, both with
+    ``metadata``. Returns the bag's messages per topic."""
+    from pathlib import Path
+
+    from whisker_common.package_files import load_defaults
+    from xy_stage.trial import save_records
+
+    out = Path(path)
+    counts = write_trial_bag(
+        out,
+        records,
+        whisker_name=sim.whisker_names[0],
+        quantisation=float(robot['stage_rig']['hall']['quantisation']),
+        samples_per_message=int(load_defaults('whisker_sim', 'sim')['samples_per_message']),
+        custom_data=metadata,
+    )
+    save_records(out / SHARD_FILE, records, metadata=metadata)
     return counts
