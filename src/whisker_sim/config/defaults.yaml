@@ -21,6 +21,9 @@ sim:
     session_seed: 0            # which session of that robot (integer 0 .. 2^32-1); sim/reset starts others
     # Variability file; '' = the package's config/variability.yaml.
     variability_file: ''
+    # Skip the physics where nothing can happen (WhiskerSimulator fast_forward: a resting
+    # whisker asleep, batches at rest not simulated); within the noise floor, not bit for bit.
+    fast_forward: false
     # Simulated seconds per wall-clock second (steady clock); <= 0: as fast as possible.
     real_time_factor: 1.0
     start_paused: false

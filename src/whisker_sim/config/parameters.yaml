@@ -51,6 +51,9 @@ sim:
   variability_file:
     description: Variability file ('' = the package's config/variability.yaml)
     read_only: true
+  fast_forward:
+    description: Skip the physics where nothing can happen (a resting whisker asleep, batches at rest not simulated); within the noise floor of the full simulation, not bit for bit
+    read_only: true
   real_time_factor:
     description: Simulated seconds per wall-clock second (steady clock); 0 = as fast as possible
     range: [0.0, 1000.0]

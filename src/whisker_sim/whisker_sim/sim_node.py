@@ -183,6 +183,7 @@ class SimNode(ManagedNode):
                 robot_seed=p['robot_seed'],
                 session_seed=p['session_seed'],
                 variability_file=p['variability_file'] or None,
+                fast_forward=p['fast_forward'],
             )
         except ValueError as exc:  # the core's message names the value and what is allowed
             raise SimParameterError(f'sim scene parameters (rig, object, rows, segments, timestep): {exc}') from exc
