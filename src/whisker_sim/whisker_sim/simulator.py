@@ -503,14 +503,16 @@ class WhiskerSimulator:
         The Hall model converts the batch at once. MuJoCo's warnings of the batch are recorded
         for :meth:`take_physics_warnings`.
 
-        Fast-forward (``fast_forward=True``): a batch that starts at rest (every joint slower
-        than ``simulation.fast_forward.rest_speed`` and accelerating less than
-        ``rest_acceleration``, no whisker in contact, no applied force) and under which nothing
-        moves (the controls held, the head still) is not simulated: time advances, the state
-        stays as it is with the velocities zeroed, and the Hall model turns the resting
-        deflection into the batch's samples (white and 1/f noise, drift, quantisation as
-        always). While the pole or head moves, the physics runs, with the resting whisker
-        asleep in MuJoCo until a contact wakes it. Contact is always simulated in full.
+        Fast-forward (``fast_forward=True``): in a batch under which nothing is commanded to move
+        (the head still, the controls held from some step on), the held part is stepped in chunks
+        of ``simulation.fast_forward.check_samples``; from the first chunk boundary at which
+        everything is at rest (every awake joint slower than ``rest_speed`` and accelerating
+        less than ``rest_acceleration``, no whisker in contact, no applied force) the rest of
+        the batch is not simulated: time advances, the state stays as it is with the velocities
+        zeroed, and the Hall model turns the resting deflection into the samples (white and 1/f
+        noise, drift, quantisation as always). While the pole or head moves, the physics runs,
+        with a resting whisker without actuators asleep in MuJoCo until a contact wakes it.
+        Contact is always simulated in full.
         """
         n = int(n)
         if n < 0:

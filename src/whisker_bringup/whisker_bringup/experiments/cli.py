@@ -112,7 +112,10 @@ def _run(args: argparse.Namespace, executor) -> int:  # noqa: ANN001 - any concu
             progress=False if args.no_progress else None,
             replicates=args.replicates,
         )
-    except (ConfigError, RunConflictError, FileNotFoundError) as exc:
+    except RunConflictError as exc:
+        print(f'experiment {args.name}: {exc} (--bags)', file=sys.stderr)
+        return 2
+    except (ConfigError, FileNotFoundError) as exc:
         print(f'experiment {args.name}: {exc}', file=sys.stderr)
         return 2
     except RunFailedError as exc:

@@ -176,15 +176,15 @@ class GraphStepper:
         batch_end_ns = (first + n) * self.period_ns
         for slot in message_slots(first, n, samples_per_message=spm, period_ns=self.period_ns):
             if self.sink is not None:
-                self._publish(slot, hall[slot.offset : slot.offset + slot.count], stepped=slot.end - first, n=n)
+                self._publish(slot, hall[slot.offset : slot.offset + slot.count], stepped=slot.end - first)
             if self.pattern is not None:
                 self._advance_pattern(slot.end_ns, batch_end_ns=batch_end_ns)
         self.command.prune(batch_end_ns)
         return hall
 
-    def _publish(self, slot: MessageSlot, hall: np.ndarray, *, stepped: int, n: int) -> None:
-        """The messages of one slot of the batch of ``n`` samples just stepped (``stepped`` of them
-        up to the slot's end), to the sink."""
+    def _publish(self, slot: MessageSlot, hall: np.ndarray, *, stepped: int) -> None:
+        """The messages of one slot of the batch just stepped (``stepped`` samples of it up to the
+        slot's end), to the sink; the state topics carry the state after the slot's last sample."""
         sim = self.sim
         self.sink(
             '/whiskers/deflection',
@@ -202,9 +202,9 @@ class GraphStepper:
         truth_due = self.truth_gate.due(slot.first, slot.end)
         if not (arm_due or truth_due):
             return
-        state = None if stepped == n else sim.sample_state(stepped)  # the current state: after the batch
+        state = sim.sample_state(stepped)
         if arm_due:
-            head = sim.head_position if state is None else state.head_position
+            head = state.head_position
             self.sink(
                 '/arm/pose',
                 messages.pose_message(head, stamp_ns=slot.end_ns, frame_id=self.rates.world_frame),

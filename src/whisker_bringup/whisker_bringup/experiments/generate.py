@@ -785,8 +785,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             retries=retries,
             progress=False if args.no_progress else None,
         )
-    except RunConflictError as exc:  # the runner's message names the experiments' option
-        print(f'generate: {str(exc).replace("(--bags)", "(--out)")}', file=sys.stderr)
+    except RunConflictError as exc:
+        print(f'generate: {exc} (--out)', file=sys.stderr)
         return 2
     except RunFailedError as exc:
         reasons = exc.reasons

@@ -193,7 +193,7 @@ def plan_state(runs: Sequence[RunSpec], root: str | os.PathLike[str]) -> tuple[l
             raise RunConflictError(
                 f'{root / spec.name} is a finished run made with other parameters '
                 f'({marker.get("params")!r}, now {_jsonable(spec.params)!r}); use another output directory '
-                f'(--bags) or delete that run to redo it'
+                f'or delete that run to redo it'
             )
         done.append(spec.name)
     return todo, done
