@@ -88,3 +88,44 @@ def test_whisker_indices_pick_the_models_whiskers_by_name():
 def test_fit_rejects_empty_classes():
     with pytest.raises(ValueError, match='1 classes have no training whisks: d50_p00'):
         HistogramModel.fit([whisk([1])], [0], classes=TABLE, whisker_names=['w0'])
+
+
+def test_membership_weights_share_a_whisk_among_classes():
+    # whisk [1,1,2,2] all to class 0; whisk [3,3,3,2] 3/4 to class 1 and 1/4 to class 0
+    m = HistogramModel.fit(
+        [whisk([1, 1, 2, 2]), whisk([3, 3, 3, 2])],
+        [0, 1],
+        classes=TABLE,
+        whisker_names=['w0'],
+        axes=(0,),
+        membership=np.array([[1.0, 0.0], [0.25, 0.75]]),
+    )
+    eps = 1e-3 / 5
+    per_whisk = np.array([[0, 0.5, 0.5, 0, 0], [0, 0, 0.25, 0.75, 0]])
+    expected0 = (1 - 1e-3) * (1.0 * per_whisk[0] + 0.25 * per_whisk[1]) / 1.25 + eps
+    np.testing.assert_allclose(m.prob[0, 0], expected0)
+    np.testing.assert_allclose(m.prob[1, 0], (1 - 1e-3) * per_whisk[1] + eps)
+    assert m.metadata['train_whisks_per_class'] == [2, 1]
+
+
+def test_one_hot_membership_is_the_papers_fit():
+    whisks, labels = [whisk([1, 1, 2, 2]), whisk([1, 1, 1, 1]), whisk([3, 3, 3, 2])], [0, 0, 1]
+    onehot = np.eye(2)[labels]
+    m = HistogramModel.fit(whisks, labels, classes=TABLE, whisker_names=['w0'], axes=(0,), membership=onehot)
+    np.testing.assert_array_equal(m.prob, fitted().prob)
+
+
+@pytest.mark.parametrize(
+    'membership, message',
+    [(np.ones((3, 3)), 'membership must have shape'), (-np.ones((3, 2)), '>= 0'), (np.zeros((3, 2)), 'no training')],
+)
+def test_bad_membership_is_refused(membership, message):
+    with pytest.raises(ValueError, match=message):
+        HistogramModel.fit(
+            [whisk([1]), whisk([2]), whisk([3])],
+            [0, 0, 1],
+            classes=TABLE,
+            whisker_names=['w0'],
+            axes=(0,),
+            membership=membership,
+        )

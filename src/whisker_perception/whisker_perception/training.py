@@ -78,6 +78,7 @@ class TrainingSet:
     bag: np.ndarray  # index of the bag each whisk comes from
     direction: tuple[float, float, float] | None  # mean world direction of the sweeps (unit), if any moved
     whisker_names: tuple[str, ...]
+    membership: np.ndarray  # (whisks, classes) share of each whisk in each class (labels.position_membership)
 
 
 def training_set(
@@ -85,8 +86,13 @@ def training_set(
     *,
     position_bin: float,
     n_positions: int | None,
+    position_kernel: str = 'box',
 ) -> TrainingSet:
-    """Classes and labelled whisks of bags read by ``_bag_whisks`` (the labelling rule of :func:`train_model`)."""
+    """Classes and labelled whisks of bags read by ``_bag_whisks`` (the labelling rule of :func:`train_model`).
+
+    ``position_kernel`` says how the histograms share a whisk among position classes
+    (:func:`whisker_perception.labels.position_membership`); the class labels are the groups either way.
+    """
     shapes: dict[float, str] = {}
     for _, ws in read:
         for w in ws:
@@ -123,6 +129,12 @@ def training_set(
                 dirs.append(w.direction)
     mean_dir = np.asarray(dirs, dtype=np.float64).reshape(-1, 3).sum(axis=0)
     norm = float(np.linalg.norm(mean_dir))
+    shape_of = table.shape_index[np.asarray(cls_idx, dtype=np.int64)]
+    share = labels.position_membership(np.asarray(disp), position_bin, n_positions, kernel=position_kernel)
+    membership = np.zeros((len(cls_idx), len(table)))
+    for s in range(table.n_shapes):
+        rows = np.flatnonzero(shape_of == s)
+        membership[np.ix_(rows, table.index(s, np.arange(n_positions)))] = share[rows]
     return TrainingSet(
         table=table,
         samples=samples,
@@ -132,6 +144,7 @@ def training_set(
         bag=np.asarray(bag_i, dtype=np.int64),
         direction=tuple(float(v) for v in mean_dir / norm) if norm > 0 else None,
         whisker_names=tuple(read[0][0].whisker_names),
+        membership=membership,
     )
 
 
@@ -189,6 +202,10 @@ def train_model(
 #: [m] Position classes of the tracking method's models: half the paper's 5 mm groups, so a head
 #: between two of the paper's groups is still near a trained class (bags/README.md, reference model).
 TRACKING_POSITION_BIN = 0.0025
+#: How the tracking method's histograms share a training whisk among position classes: ``hat``,
+#: linearly between the two class centres around it (labels.position_membership), so the
+#: likelihood of a head between two centres is made of the whisks recorded there.
+TRACKING_POSITION_KERNEL = 'hat'
 
 
 def train_tracking_model(
@@ -199,19 +216,22 @@ def train_tracking_model(
     bin_width: float = 0.001,
     smoothing: float = 1e-3,
     position_bin: float = TRACKING_POSITION_BIN,
+    position_kernel: str = TRACKING_POSITION_KERNEL,
     n_positions: int | None = None,
     bandwidths: Sequence[float] = calibration.DEFAULT_BANDWIDTHS,
     default_bandwidth: float = DEFAULT_BANDWIDTH,
     horizon: int = calibration.DEFAULT_HORIZON,
     stride: int = calibration.DEFAULT_STRIDE,
     motion_noise: float = DEFAULT_MOTION_NOISE,
+    criterion: str = calibration.DEFAULT_CRITERION,
     protraction_joint: str | None = None,
     progress: bool = True,
 ) -> HistogramModel:
     """Train the model of the tracking method: histograms of every session, bandwidth and temperature across them.
 
     ``sessions`` holds the training bags of each recording session (a list of bag lists). The
-    histograms and classes are those :func:`train_model` makes of all the bags; the kernel
+    classes are those :func:`train_model` makes of all the bags, the histograms share each whisk
+    among the position classes by ``position_kernel`` (:func:`labels.position_membership`); the kernel
     bandwidth and the temperature come from :func:`whisker_perception.calibration.calibrate`,
     held out one session at a time (with one session: the default bandwidth and a
     within-session temperature). The choice and its scores are in ``metadata['calibration']``.
@@ -222,10 +242,11 @@ def train_tracking_model(
     bags = [b for s in sessions for b in s]
     session_of_bag = np.repeat(np.arange(len(sessions)), [len(s) for s in sessions])
     read = _bag_whisks(bags, protraction_joint, progress, 'training')
-    ts = training_set(read, position_bin=position_bin, n_positions=n_positions)
+    ts = training_set(read, position_bin=position_bin, n_positions=n_positions, position_kernel=position_kernel)
     cal = calibration.calibrate(
         ts.samples,
         ts.class_index,
+        membership=ts.membership,
         session=session_of_bag[ts.bag],
         sweep=ts.sweep,
         displacement=ts.displacement,
@@ -239,12 +260,14 @@ def train_tracking_model(
         horizon=horizon,
         stride=stride,
         motion_noise=motion_noise,
+        criterion=criterion,
     )
     meta = {
         'source_bags': [str(Path(b).resolve()) for b in bags],
         'sessions': [[str(Path(b).resolve()) for b in s] for s in sessions],
         'created': dt.datetime.now(dt.UTC).isoformat(timespec='seconds'),
         'position_bin': position_bin,
+        'position_kernel': position_kernel,
         'n_positions': ts.table.n_positions,
         'label_rule': LABEL_RULE,
         'train_whisks': len(ts.samples),
@@ -261,6 +284,7 @@ def train_tracking_model(
         smoothing=smoothing,
         metadata=meta,
         position_axis=ts.direction,
+        membership=ts.membership,
     )
     model = dataclasses.replace(model, bandwidth=cal.bandwidth, temperature=cal.temperature)
     if out is not None:
