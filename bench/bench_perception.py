@@ -12,8 +12,9 @@
    (src/whisker_perception/models/lepora2012_model.npz): tempered smoothed likelihoods + the filter's shift by
    the head's move + Bayes update + stopping on the shape marginal + continuous estimate
    (target < 1 ms). Ratio: against the lepora2012 method's update on the same model and whisk.
-4. 80,000 tracking-filter sequences of 20 whisks with the head moving (tracking.filter_sequences,
-   120 classes; target < 10 s). Ratio: against the stationary Monte Carlo of 2. in this run.
+4. 80,000 tracking-filter sequences of 20 whisks with the head moving (tracking.filter_sequences;
+   target < 10 s), with the paper's 120 classes and with the reference model's 240 (2.5 mm
+   position classes). Ratio: against the stationary Monte Carlo of 2. in this run.
 """
 
 from __future__ import annotations
@@ -159,7 +160,7 @@ def bench_tracking_update(rng: np.random.Generator) -> dict:
         methods[method] = best_of(step, 200)
     t = methods['tracking']
     return {
-        'model': str(REFERENCE_MODEL.relative_to(REFERENCE_MODEL.parents[2])),
+        'model': str(REFERENCE_MODEL.relative_to(REFERENCE_MODEL.parents[3])),
         'classes': model.n_classes,
         'whiskers': n_w,
         'samples_per_whisk': 500,
@@ -171,15 +172,16 @@ def bench_tracking_update(rng: np.random.Generator) -> dict:
     }
 
 
-def bench_tracking_montecarlo(rng: np.random.Generator, stationary_seconds: float) -> dict:
-    n_shapes, n_pos, n_seq, n_whisks = 6, 20, 80_000, 20
+def bench_tracking_montecarlo(rng: np.random.Generator, stationary_seconds: float, *, n_pos: int = 20) -> dict:
+    n_shapes, n_seq, n_whisks = 6, 80_000, 20
     classes = n_shapes * n_pos
     truth = np.repeat(np.arange(classes), 20)
     ll = -0.5 * (rng.normal(size=(truth.size, classes)) + 3.0 * (truth[:, None] != np.arange(classes)))
     rows = rng.integers(0, truth.size, (n_seq, n_whisks))
-    shifts = np.round(rng.normal(0.1, 0.05, (n_seq, n_whisks)), 2)  # 0.5 mm per whisk on 5 mm bins
+    # 0.5 mm per whisk on 5 mm bins (120 classes), 0.25 mm on 2.5 mm bins (240): a tenth of a bin
+    shifts = np.round(rng.normal(0.1, 0.05, (n_seq, n_whisks)), 2)
     t = time.perf_counter()
-    for start in range(0, n_seq, 10_000):  # bounded memory: (10k, 20, 120)
+    for start in range(0, n_seq, 10_000):  # bounded memory: (10k, 20, classes)
         tracking.filter_sequences(
             ll, rows[start : start + 10_000], shifts[start : start + 10_000], n_shapes=n_shapes, sigma_bins=0.1
         )
@@ -207,6 +209,7 @@ def main() -> None:
         'monte_carlo': mc_res,
         'tracking_update': bench_tracking_update(rng),
         'tracking_monte_carlo': bench_tracking_montecarlo(rng, mc_res['seconds']),
+        'tracking_monte_carlo_240': bench_tracking_montecarlo(rng, mc_res['seconds'], n_pos=40),
     }
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(res, indent=1))

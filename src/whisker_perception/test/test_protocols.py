@@ -124,3 +124,70 @@ def test_between_shapes_name_a_trained_neighbour_and_keep_the_other_protocols_to
     plain = protocols.run_protocols(sweeps(), RULE, n_sequences=1000, seed=1)
     assert 'between_shapes' not in plain
     assert res['stationary'] == plain['stationary'] and res['recorded_order'] == plain['recorded_order']
+
+
+def with_parked(data: protocols.TestWhisks, *, places: np.ndarray, whisks: int = 20, seed: int = 5):
+    """``data`` followed by parked recordings: ``whisks`` whisks at each place of ``places`` [m]
+    (fresh noise, the head still) for every trained shape, marked parked."""
+    rng = np.random.default_rng(seed)
+    span = N_POS * STEP
+    classes = data.classes
+    means = contact_features(
+        np.repeat(DIAMETERS, N_POS), np.tile(classes.positions, len(DIAMETERS)), n_whiskers=8, span=span
+    )
+    ll, shape, disp, sweep = [data.log_lik], [data.shape], [data.displacement], [data.sweep]
+    k = int(data.sweep.max()) + 1
+    noise = 0.012
+    for s, d in enumerate(DIAMETERS):
+        for place in places:
+            pos = np.full(whisks, place)
+            obs = contact_features(d, pos, n_whiskers=8, span=span) + rng.normal(0.0, noise, (whisks, 8))
+            ll.append(-0.5 * (((obs[:, None, :] - means[None]) / noise) ** 2).sum(axis=-1) * TEMPER)
+            shape.append(np.full(whisks, s))
+            disp.append(pos)
+            sweep.append(np.full(whisks, k))
+            k += 1
+    n_parked = sum(a.size for a in shape[1:])
+    return protocols.TestWhisks(
+        log_lik=np.concatenate(ll),
+        shape=np.concatenate(shape),
+        displacement=np.concatenate(disp),
+        sweep=np.concatenate(sweep),
+        classes=classes,
+        position_bin=STEP,
+        diameter=np.concatenate([data.true_diameter(), np.asarray(DIAMETERS)[np.concatenate(shape[1:])]]),
+        parked=np.concatenate([np.zeros(data.shape.size, bool), np.ones(n_parked, bool)]),
+    )
+
+
+def test_parked_protocols_draw_from_one_held_place_at_a_centre_or_on_a_boundary():
+    places = (np.arange(2, 10) + np.array([[0.0], [0.25], [0.5], [0.75]])).ravel() * STEP  # 4 phases
+    data = with_parked(sweeps(), places=places)
+    parked = data.subset(data.is_parked())
+    for place, phase in (('centre', 0.5), ('boundary', 0.0)):
+        seqs = protocols.parked_sequences(
+            parked, place=place, n_whisks=6, n_sequences=300, rng=np.random.default_rng(0)
+        )
+        assert np.all(np.ptp(parked.sweep[seqs.rows], axis=1) == 0)  # one recording each
+        frac = (parked.displacement[seqs.rows] / STEP) % 1.0
+        assert np.allclose(np.minimum(np.abs(frac - phase), 1.0 - np.abs(frac - phase)), 0.0)
+        assert not seqs.moving and np.all(seqs.shifts == 0)
+    res = protocols.run_protocols(data, RULE, n_sequences=2000, seed=1)
+    centre, boundary = res['parked_centre'], res['parked_boundary']
+    assert centre['decided'] > 0.5 and centre['shape_accuracy'] > 0.8, centre
+    # features change smoothly with the place: a head held on a boundary keeps the shape
+    assert boundary['shape_error_mm'] <= 1.5 * centre['shape_error_mm'] + 0.5, (boundary, centre)
+    # the parked recordings leave the other protocols as they were
+    plain = protocols.run_protocols(sweeps(), RULE, n_sequences=2000, seed=1)
+    assert 'parked_centre' not in plain
+    for name in ('stationary', 'recorded_order', 'aligned', 'off_centre'):
+        assert res[name] == plain[name], name
+
+
+def test_parked_protocols_need_a_recording_at_the_place():
+    data = with_parked(sweeps(repeats=1), places=np.array([2.5, 3.5]) * STEP)  # centres only
+    parked = data.subset(data.is_parked())
+    with pytest.raises(ValueError, match='no parked recording .* class boundary'):
+        protocols.parked_sequences(parked, place='boundary', n_whisks=4, n_sequences=10, rng=np.random.default_rng(0))
+    with pytest.raises(ValueError, match='place must be centre or boundary'):
+        protocols.parked_sequences(parked, place='edge', n_whisks=4, n_sequences=10, rng=np.random.default_rng(0))

@@ -206,6 +206,13 @@ def evaluate_protocols_main(argv: list[str] | None = None) -> int:
     ap.add_argument('--motion-noise', type=float, default=0.0005, help='[m] per whisk')
     ap.add_argument('--sequences', type=int, default=5000, help='stationary sequences per protocol')
     ap.add_argument('--seed', type=int, default=0)
+    ap.add_argument(
+        '--parked',
+        nargs='+',
+        default=[],
+        metavar='BAG',
+        help='bags of the head held at one place (generate with G1 positions): the parked protocols',
+    )
     a = ap.parse_args(argv)
 
     def go() -> None:
@@ -223,6 +230,7 @@ def evaluate_protocols_main(argv: list[str] | None = None) -> int:
             motion_noise=a.motion_noise,
             sequences=a.sequences,
             seed=a.seed,
+            parked=a.parked,
         )
         print(training.protocols_table(r))
 

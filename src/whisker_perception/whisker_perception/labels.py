@@ -45,6 +45,8 @@ class Whisk:
     # Unit vector of the sweep the displacement is measured along (world frame axes; zero when
     # the head did not move over the object).
     direction: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # [m] The head relative to the object at the whisk's mid-time (sim/ground_truth head_in_object).
+    head_in_object: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 def bag_cycles(bag: BagData, *, protraction_joint: str | None = None) -> list[Cycle]:
@@ -102,6 +104,7 @@ def whisks(bag: BagData, *, protraction_joint: str | None = None) -> list[Whisk]
             float(bag.object_diameter[gi[k]]),
             float(disp[k]),
             tuple(float(v) for v in dirs[k]),
+            tuple(float(v) for v in heads[k]),
         )
         for k, (c, s) in enumerate(keep)
         if names[k]

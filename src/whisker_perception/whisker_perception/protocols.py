@@ -11,6 +11,13 @@ likelihoods, or the paper's stationary sequential Bayes), all sequences at once:
 * ``aligned`` and ``off_centre``: a head held still at one place, aligned with a class centre or
   half a class off it (on a class boundary of the model): the stationary draws from the whisks
   within ``window`` (1 mm) of that place. The pair shows what a half-class offset costs.
+* ``parked_centre`` and ``parked_boundary``: the same pair with a head that really is held at
+  one place (bags recorded with the head parked, e.g. by ``generate``): the stationary draws
+  from the whisks of one parked bag whose place (from the ground truth, in the model's position
+  frame) lies within ``PARKED_BAND`` (1/8 of a class) of a class centre, or of a class boundary.
+  ``aligned`` and ``off_centre`` approximate a parked head by the sweep's whisks within 1 mm of
+  the place; on a boundary those come from two classes (0.4 of a 2.5 mm class), which a head
+  held still never shows.
 * ``between_shapes``: recorded-order windows over objects whose diameter lies between the
   trained ones. No answer is right; a good one names a neighbouring trained diameter, so the
   shape error is measured against the true diameter and ``neighbour_rate`` counts decisions
@@ -37,8 +44,17 @@ from whisker_perception.classes import ClassTable
 from whisker_perception.stopping import StoppingRule
 from whisker_perception.tracking import filter_sequences, recorded_windows
 
-PROTOCOLS = ('stationary', 'recorded_order', 'aligned', 'off_centre', 'between_shapes')
+PROTOCOLS = (
+    'stationary',
+    'recorded_order',
+    'aligned',
+    'off_centre',
+    'parked_centre',
+    'parked_boundary',
+    'between_shapes',
+)
 WINDOW = 0.001  # [m] width of the places of the aligned and off-centre protocols
+PARKED_BAND = 0.125  # [classes] a parked place this near a class centre (boundary) is at it
 
 
 @dataclass(frozen=True)
@@ -49,7 +65,8 @@ class TestWhisks:
     ``shape (N,)`` true shape index (-1: a diameter the model was not trained on);
     ``displacement (N,)`` [m] head position along the sweep; ``sweep (N,)`` which recording each
     whisk belongs to (consecutive within a sweep); ``diameter (N,)`` [m] the true diameter
-    (default: the shape's).
+    (default: the shape's); ``parked (N,)`` whether the whisk's recording held the head at one
+    place (default: none did).
     """
 
     log_lik: np.ndarray
@@ -59,6 +76,12 @@ class TestWhisks:
     classes: ClassTable
     position_bin: float
     diameter: np.ndarray | None = None
+    parked: np.ndarray | None = None
+
+    def is_parked(self) -> np.ndarray:
+        if self.parked is not None:
+            return np.asarray(self.parked, dtype=bool)
+        return np.zeros(self.shape.shape, dtype=bool)
 
     def true_diameter(self) -> np.ndarray:
         if self.diameter is not None:
@@ -74,6 +97,7 @@ class TestWhisks:
             displacement=self.displacement[mask],
             sweep=self.sweep[mask],
             diameter=self.true_diameter()[mask],
+            parked=self.is_parked()[mask],
         )
 
 
@@ -122,6 +146,30 @@ def stationary_sequences(
     if not usable:
         raise ValueError('no position group holds two test whisks')
     pick = rng.choice(np.array(usable), size=n_sequences)
+    rows = np.stack([rng.choice(members[k], size=n_whisks) for k in pick])
+    return SequenceSet(rows=rows, shifts=np.zeros(rows.shape), shape=data.shape[rows[:, 0]], moving=False)
+
+
+def parked_sequences(
+    data: TestWhisks, *, place: str, n_whisks: int, n_sequences: int, rng: np.random.Generator
+) -> SequenceSet:
+    """Draws with replacement from the whisks of one parked recording each, the head still.
+
+    ``place`` ``centre`` uses the recordings whose mean place is within :data:`PARKED_BAND`
+    classes of a class centre, ``boundary`` those within it of a class boundary.
+    """
+    if place not in ('centre', 'boundary'):
+        raise ValueError(f'place must be centre or boundary, got {place!r}')
+    members = []
+    for b in np.unique(data.sweep):
+        idx = np.flatnonzero(data.sweep == b)
+        phase = float(np.mean(data.displacement[idx])) / data.position_bin % 1.0
+        off = abs(phase - 0.5) if place == 'centre' else min(phase, 1.0 - phase)
+        if off <= PARKED_BAND and idx.size >= 2:
+            members.append(idx)
+    if not members:
+        raise ValueError(f'no parked recording of two or more whisks lies at a class {place}')
+    pick = rng.integers(0, len(members), size=n_sequences)
     rows = np.stack([rng.choice(members[k], size=n_whisks) for k in pick])
     return SequenceSet(rows=rows, shifts=np.zeros(rows.shape), shape=data.shape[rows[:, 0]], moving=False)
 
@@ -253,7 +301,8 @@ def run_protocols(
     """Every protocol's :func:`summarise`, sequences as long as the rule's deadline (>= 1 whisk).
 
     ``between_shapes`` runs on the whisks of untrained diameters (``shape`` -1), when there are
-    any; the other protocols on the rest."""
+    any; ``parked_centre`` and ``parked_boundary`` on the parked whisks of trained shapes, when
+    there are any; the other protocols on the rest."""
     unknown = [p for p in protocols if p not in PROTOCOLS]
     if unknown:
         raise ValueError(f'unknown protocol(s) {unknown}: expected some of {PROTOCOLS}')
@@ -261,16 +310,28 @@ def run_protocols(
         raise ValueError('the protocols need a free-response rule with a deadline (deadline_whisks >= 1)')
     n = int(rule.deadline_whisks)
     rng = np.random.default_rng(seed)
-    untrained = data.shape < 0
-    trained, between = data.subset(~untrained), data.subset(untrained)
+    untrained, still = data.shape < 0, data.is_parked()
+    trained, between, parked = (
+        data.subset(~untrained & ~still),
+        data.subset(untrained & ~still),
+        data.subset(~untrained & still),
+    )
     out = {}
     for name in protocols:
         if name == 'between_shapes':
-            if not untrained.any():
+            if not between.shape.size:
                 continue  # no recording of an untrained diameter among the test whisks
             seqs = recorded_sequences(between, n_whisks=n)
             out[name] = summarise(
                 decide_sequences(between, seqs, rule, method=method, motion_noise=motion_noise), data.classes
+            )
+            continue
+        if name.startswith('parked_'):
+            if not parked.shape.size:
+                continue  # no parked recording among the test bags
+            seqs = parked_sequences(parked, place=name[len('parked_') :], n_whisks=n, n_sequences=n_sequences, rng=rng)
+            out[name] = summarise(
+                decide_sequences(parked, seqs, rule, method=method, motion_noise=motion_noise), data.classes
             )
             continue
         data_p = trained

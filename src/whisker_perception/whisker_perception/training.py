@@ -79,6 +79,8 @@ class TrainingSet:
     direction: tuple[float, float, float] | None  # mean world direction of the sweeps (unit), if any moved
     whisker_names: tuple[str, ...]
     membership: np.ndarray  # (whisks, classes) share of each whisk in each class (labels.position_membership)
+    # [m] Where displacement 0 is in the object's frame: the mean head_in_object of the sweeps' first whisks.
+    position_origin: tuple[float, float, float]
 
 
 def training_set(
@@ -117,6 +119,10 @@ def training_set(
     )
     samples, cls_idx, sweep, disp, bag_i, dirs = [], [], [], [], [], []
     sweeps: dict[tuple[int, str], int] = {}
+    firsts: dict[tuple[int, str], tuple[float, float, float]] = {}
+    for b, (_, ws) in enumerate(read):
+        for w in ws:
+            firsts.setdefault((b, w.object_name), w.head_in_object)
     for b, (_, ws) in enumerate(read):
         groups = labels.position_group([w.displacement for w in ws], position_bin)
         for w, g in zip(ws, groups):
@@ -145,6 +151,7 @@ def training_set(
         direction=tuple(float(v) for v in mean_dir / norm) if norm > 0 else None,
         whisker_names=tuple(read[0][0].whisker_names),
         membership=membership,
+        position_origin=tuple(float(v) for v in np.mean(list(firsts.values()), axis=0)),
     )
 
 
@@ -268,6 +275,7 @@ def train_tracking_model(
         'created': dt.datetime.now(dt.UTC).isoformat(timespec='seconds'),
         'position_bin': position_bin,
         'position_kernel': position_kernel,
+        'position_origin': list(ts.position_origin),
         'n_positions': ts.table.n_positions,
         'label_rule': LABEL_RULE,
         'train_whisks': len(ts.samples),
@@ -498,6 +506,7 @@ def scored_test_whisks(
     bags: Sequence[str | Path],
     *,
     method: str = 'tracking',
+    parked: Sequence[str | Path] = (),
     protraction_joint: str | None = None,
     progress: bool = True,
 ):
@@ -506,16 +515,31 @@ def scored_test_whisks(
     diameter within 0.5 mm; -1 for an object between the trained diameters, whose whisks serve
     the ``between_shapes`` protocol; objects outside the trained range are skipped), true
     diameter, displacement along the sweep, and the bag each whisk came from. A bag's whisks stay
-    in recorded order."""
+    in recorded order.
+
+    ``parked`` bags (the head held at one place, e.g. ``generate`` with G1 positions) have no sweep
+    of their own: their whisks' displacement is the head's place in the model's position frame,
+    ``(head_in_object - position_origin) . position_axis`` (both from the model's training sweeps),
+    and they are marked ``parked``."""
     from whisker_perception.likelihood import TemperedLikelihood
     from whisker_perception.protocols import TestWhisks
 
     model = _as_model(model)
     score = TemperedLikelihood(model).log_likelihood if method == 'tracking' else model.log_likelihood
     diam = np.asarray(model.classes.shape_diameters)
-    ll, shape, disp, sweep, true_d = [], [], [], [], []
-    for b, (data, ws) in enumerate(_bag_whisks(bags, protraction_joint, progress, 'test')):
+    parked = [Path(b) for b in parked]
+    if parked and (model.metadata.get('position_origin') is None or model.position_axis is None):
+        raise ValueError(
+            'parked bags need a model that knows where its positions are in the object frame '
+            "(metadata 'position_origin' and a position axis): train it with train_tracking"
+        )
+    origin = np.asarray(model.metadata.get('position_origin', (0.0, 0.0, 0.0)), dtype=np.float64)
+    axis = np.asarray(model.position_axis or (0.0, 0.0, 0.0), dtype=np.float64)
+    ll, shape, disp, sweep, true_d, still = [], [], [], [], [], []
+    all_bags = [*bags, *parked]
+    for b, (data, ws) in enumerate(_bag_whisks(all_bags, protraction_joint, progress, 'test')):
         model.check_whiskers(data.whisker_names, source=f'model for {data.path}')
+        is_parked = b >= len(bags)
         for w in ws:
             s = int(np.argmin(np.abs(diam - w.diameter)))
             if abs(diam[s] - w.diameter) > 5e-4:
@@ -524,9 +548,10 @@ def scored_test_whisks(
                 s = -1
             ll.append(score(w.samples))
             shape.append(s)
-            disp.append(w.displacement)
+            disp.append(float((np.asarray(w.head_in_object) - origin) @ axis) if is_parked else w.displacement)
             sweep.append(b)
             true_d.append(w.diameter)
+            still.append(is_parked)
     if not any(s >= 0 for s in shape):
         raise ValueError('no test whisk is of a shape of the model')
     return TestWhisks(
@@ -537,6 +562,7 @@ def scored_test_whisks(
         classes=model.classes,
         position_bin=float(model.metadata.get('position_bin', 0.005)),
         diameter=np.array(true_d),
+        parked=np.array(still, dtype=bool),
     )
 
 
@@ -550,19 +576,23 @@ def evaluate_protocols(
     motion_noise: float = DEFAULT_MOTION_NOISE,
     sequences: int = 5000,
     seed: int = 0,
+    parked: Sequence[str | Path] = (),
     protraction_joint: str | None = None,
     figures: bool = True,
     progress: bool = True,
 ) -> dict:
     """The online method on test bags under every protocol of :mod:`whisker_perception.protocols`
-    (stationary draws, recorded-order sweeps, half-class off-centre groups); writes
-    ``protocols.json``, ``protocols.md`` and one reliability diagram per protocol to ``out_dir``."""
+    (stationary draws, recorded-order sweeps, half-class off-centre groups; with ``parked`` bags
+    of a head held still, the parked centre and boundary protocols); writes ``protocols.json``,
+    ``protocols.md`` and one reliability diagram per protocol to ``out_dir``."""
     from whisker_perception import protocols
 
     model = _as_model(model)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    data = scored_test_whisks(model, test_bags, method=method, protraction_joint=protraction_joint, progress=progress)
+    data = scored_test_whisks(
+        model, test_bags, method=method, parked=parked, protraction_joint=protraction_joint, progress=progress
+    )
     res = protocols.run_protocols(
         data, rule, method=method, motion_noise=motion_noise, n_sequences=sequences, seed=seed
     )
@@ -580,6 +610,7 @@ def evaluate_protocols(
         'rule': dataclasses.asdict(rule),
         'motion_noise': motion_noise,
         'test_bags': [str(b) for b in test_bags],
+        'parked_bags': [str(b) for b in parked],
         'whisks': int(len(data.shape)),
         'protocols': res,
     }
