@@ -3,10 +3,11 @@
 # Each place is a head offset [m] from the home pose; the sweep's first whisk is 50.375 mm along +x
 # from home and the sweep runs toward -x, so a place d along the sweep is the offset 0.050375 - d.
 # Six class ranges of the reference model (2.5 mm classes) at four phases each (0, 1/4, 1/2 and
-# 3/4 of a class); each session's object placement and head mounting move the true place by about
-# 0.6 mm (whisker_sim config/variability.yaml), so the protocols sort the bags by the place the
-# ground truth gives. Two sessions (seed 5, role test: session seeds 5300 and 5301) that no model
-# was trained on. Made with
+# 3/4 of a class): the parked protocols use the bags at 1/2 (a class centre) and at 0 (a class
+# boundary). The places are the labelled ones (sim/ground_truth is what the experimenter knows);
+# as in the training sweeps, each session's object placement and head mounting move the physical
+# place by about 0.6 mm (whisker_sim config/variability.yaml). Two sessions (seed 5, role test:
+# session seeds 5300 and 5301) that no model was trained on. Made with
 #   scripts/run.sh generate docs/results/perception/parked.yaml --out bags/perception/parked
 rig: g1
 objects: [hemicylinder_30, hemicylinder_40, hemicylinder_50, hemicylinder_60, hemicylinder_70, hemicylinder_80]

@@ -12,7 +12,6 @@ from whisker_perception.calibration import (
     golden_minimum,
     log_loss,
     reliability_table,
-    shape_log_posterior,
     within_session_folds,
 )
 from whisker_perception.classes import ClassTable
@@ -129,32 +128,6 @@ def test_tempering_calibrates_an_over_confident_likelihood(window):
 
     assert reliability(1.0)['ece'] > 0.15
     assert reliability(tau)['ece'] < 0.05
-
-
-def test_shape_marginal_sums_each_shapes_positions():
-    p = np.array([[0.1, 0.2, 0.3, 0.4], [0.25, 0.25, 0.0, 0.5]])  # 2 shapes x 2 positions
-    with np.errstate(divide='ignore'):
-        out = np.exp(shape_log_posterior(np.log(p), n_shapes=2))
-    np.testing.assert_allclose(out, [[0.3, 0.7], [0.5, 0.5]])
-
-
-def test_the_shape_criterion_calibrates_the_shape_marginal():
-    # two shapes x two positions; the likelihood tells the shapes apart but not the positions, and
-    # is 5x over-confident: the shape criterion finds the calibrating 1/5; with positions this
-    # indistinct the class criterion agrees and its loss is the shape loss plus log 2
-    rng = np.random.default_rng(7)
-    mean_ll, shape = synthetic.loglik_classes(2, 400, separation=0.8, rng=rng, dims=4)
-    position = rng.integers(0, 2, size=shape.size)
-    truth = shape * 2 + position
-    summed = 5.0 * np.repeat(4 * mean_ll, 2, axis=1)
-    rows = np.arange(truth.size)[:, None]
-    kw = dict(n_shapes=2, sigma_bins=0.0, bounds=(1e-3, 10.0))
-    tau_shape, loss_shape = fit_temperature(summed, truth, rows, np.zeros(rows.shape), criterion='shape', **kw)
-    tau_class, loss_class = fit_temperature(summed, truth, rows, np.zeros(rows.shape), criterion='class', **kw)
-    assert tau_shape == pytest.approx(0.2, rel=0.25)
-    assert tau_class == pytest.approx(tau_shape, rel=1e-3) and loss_class == pytest.approx(loss_shape + np.log(2))
-    with pytest.raises(ValueError, match="criterion must be one of .*'joint'"):
-        fit_temperature(summed, truth, rows, np.zeros(rows.shape), criterion='joint', **kw)
 
 
 def test_golden_minimum_finds_the_minimum():

@@ -42,16 +42,10 @@ def test_tracking_model_is_calibrated_across_the_sessions_and_saved_as_format_2(
     )
     assert len(back.metadata['sessions']) == 2 and back.metadata['method'] == 'tracking'
     json.dumps(back.metadata)
-    assert back.metadata['position_kernel'] == 'hat' and cal['criterion'] == 'class'
-    # the paper's model of the same bags and classes: no bandwidth, no temperature; its histograms
-    # are the tracking model's with each whisk in its own class alone (box), not shared (hat)
+    # the paper's model of the same bags and classes: no bandwidth, no temperature, the same histograms
     paper = training.train_model(bags['sessions'], progress=False, position_bin=training.TRACKING_POSITION_BIN)
     assert (paper.bandwidth, paper.temperature) == (0.0, None) and paper.classes == model.classes
-    boxed = training.train_tracking_model(
-        [[s] for s in bags['sessions']], position_kernel='box', bandwidths=(0.002,), progress=False
-    )
-    np.testing.assert_allclose(paper.prob, boxed.prob)
-    assert np.abs(paper.prob - model.prob).max() > 1e-3
+    np.testing.assert_allclose(paper.prob, model.prob)
 
 
 def test_lepora2012_method_decides_as_the_papers_sequential_update(bags):

@@ -54,26 +54,12 @@ DEFAULT_HORIZON = 10
 DEFAULT_STRIDE = 5
 
 
-#: What the temperature's log loss scores: ``class``, the joint (shape, position) class;
-#: ``shape``, the shape marginal, the probability the decision node's stopping rule watches.
-CRITERIA = ('class', 'shape')
-DEFAULT_CRITERION = 'class'
-
-
 def log_loss(log_posterior: np.ndarray, truth: np.ndarray) -> float:
     """Mean ``-log P(true class)`` of log posteriors ``(..., C)`` with true classes ``(...)``."""
     lp = np.asarray(log_posterior, dtype=np.float64)
     t = np.asarray(truth, dtype=np.int64)
     picked = np.take_along_axis(lp, t[..., None], axis=-1)[..., 0]
     return float(-np.mean(picked))
-
-
-def shape_log_posterior(log_posterior: np.ndarray, *, n_shapes: int) -> np.ndarray:
-    """The shape marginal ``(..., n_shapes)`` of joint log posteriors ``(..., C)`` (shape-major classes)."""
-    lp = np.asarray(log_posterior, dtype=np.float64)
-    joint = lp.reshape(lp.shape[:-1] + (n_shapes, lp.shape[-1] // n_shapes))
-    top = joint.max(axis=-1, keepdims=True)
-    return (top + np.log(np.exp(joint - top).sum(axis=-1, keepdims=True)))[..., 0]
 
 
 def golden_minimum(f: Callable[[float], float], lo: float, hi: float, *, iterations: int = 30) -> tuple[float, float]:
@@ -105,33 +91,25 @@ def fit_temperature(
     bounds: tuple[float, float],
     grid: int = 25,
     boundary: str = 'clamp',
-    criterion: str = DEFAULT_CRITERION,
 ) -> tuple[float, float]:
     """The temperature that minimises the filter's log loss on the given windows: ``(tau, loss)``.
 
     ``summed (N, C)`` untempered summed log-likelihoods of the scored whisks, ``truth (N,)``
     their true classes, ``rows``/``shifts`` the windows (:func:`tracking.recorded_windows`; all
-    shifts 0 for stationary sequences). ``criterion`` (:data:`CRITERIA`) says whether the loss
-    is of the joint class or of the shape marginal. A log grid over ``bounds`` finds the
-    basin, golden section in ``log tau`` refines it.
+    shifts 0 for stationary sequences). A log grid over ``bounds`` finds the basin, golden
+    section in ``log tau`` refines it.
     """
-    if criterion not in CRITERIA:
-        raise ValueError(f'criterion must be one of {CRITERIA}, got {criterion!r}')
     summed = np.asarray(summed, dtype=np.float64)
     truth = np.asarray(truth, dtype=np.int64)
     lo, hi = bounds
     if not 0 < lo < hi:
         raise ValueError(f'temperature bounds must satisfy 0 < lo < hi, got {bounds}')
     target = truth[rows]
-    if criterion == 'shape':
-        target = target // (summed.shape[1] // n_shapes)
 
     def loss(log_tau: float) -> float:
         post = filter_sequences(
             math.exp(log_tau) * summed, rows, shifts, n_shapes=n_shapes, sigma_bins=sigma_bins, boundary=boundary
         )
-        if criterion == 'shape':
-            post = shape_log_posterior(post, n_shapes=n_shapes)
         return log_loss(post, target)
 
     xs = np.linspace(math.log(lo), math.log(hi), grid)
@@ -157,7 +135,6 @@ class Calibration:
     stride: int
     motion_noise: float
     scores: list[dict] = field(default_factory=list)  # per bandwidth: bandwidth, temperature, log_loss
-    criterion: str = DEFAULT_CRITERION  # what the log loss scores (CRITERIA)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -200,16 +177,13 @@ def calibrate(
     stride: int = DEFAULT_STRIDE,
     motion_noise: float = DEFAULT_MOTION_NOISE,
     boundary: str = 'clamp',
-    membership: np.ndarray | None = None,
-    criterion: str = DEFAULT_CRITERION,
 ) -> Calibration:
     """Bandwidth and temperature for whisks of several sessions (see the module docstring).
 
     Whisks ``(T_i, whiskers, 2)`` in recorded order, labelled with their class, their
     ``session`` (any integer ids), their ``sweep`` (whisks of one sweep consecutive) and their
     head ``displacement`` [m] along the sweep. The histogram options are those of
-    :meth:`HistogramModel.fit` (``membership``: how each fold's histograms share a whisk
-    among classes; the log loss is of the ``class_index`` labels either way).
+    :meth:`HistogramModel.fit`.
     """
     class_index = np.asarray(class_index, dtype=np.int64)
     session = np.asarray(session)
@@ -233,12 +207,7 @@ def calibrate(
     for f in np.unique(fold):
         held = np.flatnonzero(fold == f)
         train = np.flatnonzero(fold != f)
-        model = HistogramModel.fit(
-            [whisks[i] for i in train],
-            class_index[train],
-            membership=None if membership is None else np.asarray(membership)[train],
-            **fit_opts,
-        )
+        model = HistogramModel.fit([whisks[i] for i in train], class_index[train], **fit_opts)
         counts = [model.bin_counts(whisks[i]) for i in held]
         n_values[held] = [c.sum() for _, c in counts]
         for b, bw in enumerate(cands):
@@ -261,7 +230,6 @@ def calibrate(
             sigma_bins=motion_noise / step,
             bounds=bounds,
             boundary=boundary,
-            criterion=criterion,
         )
         scores.append({'bandwidth': float(bw), 'temperature': tau, 'log_loss': loss})
     best = min(scores, key=lambda s: s['log_loss'])
@@ -275,7 +243,6 @@ def calibrate(
         stride=int(stride),
         motion_noise=float(motion_noise),
         scores=scores,
-        criterion=criterion,
     )
 
 

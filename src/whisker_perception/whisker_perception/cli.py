@@ -11,7 +11,7 @@ import argparse
 import json
 import sys
 
-from whisker_perception import calibration, labels, training
+from whisker_perception import training
 
 
 def _run(fn) -> int:
@@ -117,22 +117,8 @@ def train_tracking_main(argv: list[str] | None = None) -> int:
         help="[m] width of a position class (2.5 mm: half the paper's groups, so a head between "
         'two of them is still near a trained one)',
     )
-    ap.add_argument(
-        '--position-kernel',
-        default=training.TRACKING_POSITION_KERNEL,
-        choices=labels.POSITION_KERNELS,
-        help='how the histograms share a training whisk among position classes: hat, linearly between '
-        'the two class centres around it (default); box, all to its class (the paper)',
-    )
     ap.add_argument('--positions', type=int, default=None, help='number of position groups (default: auto)')
     ap.add_argument('--motion-noise', type=float, default=0.0005, help='[m] per whisk, as the node uses it')
-    ap.add_argument(
-        '--criterion',
-        default=calibration.DEFAULT_CRITERION,
-        choices=calibration.CRITERIA,
-        help="what the temperature's held-out log loss scores: the joint class, or the shape marginal "
-        'the stopping rule watches',
-    )
     ap.add_argument('--protraction-joint', default=None)
     a = ap.parse_args(argv)
 
@@ -144,10 +130,8 @@ def train_tracking_main(argv: list[str] | None = None) -> int:
             bin_width=a.bin_width,
             smoothing=a.smoothing,
             position_bin=a.position_bin,
-            position_kernel=a.position_kernel,
             n_positions=a.positions,
             motion_noise=a.motion_noise,
-            criterion=a.criterion,
             protraction_joint=a.protraction_joint,
         )
         cal = m.metadata['calibration']

@@ -169,14 +169,9 @@ class HistogramModel:
         smoothing: float = 1e-3,
         metadata: dict[str, Any] | None = None,
         position_axis: Sequence[float] | None = None,
-        membership: np.ndarray | None = None,
     ) -> HistogramModel:
         """Train from whisks ``(T_i, whiskers, 2)`` labelled with class indices of ``classes``.
 
-        ``membership (whisks, classes)``, if given, shares each whisk among classes with these
-        non-negative weights (:func:`whisker_perception.labels.position_membership`'s ``hat``),
-        and a class's distribution is the weighted mean of its whisks' histograms; without it a
-        whisk belongs to its ``class_index`` alone (eq. 4).
         ``position_axis`` [world frame] is stored for the tracking method; bandwidth and
         temperature are chosen afterwards (:func:`whisker_perception.calibration.calibrate`)."""
         if not bin_width > 0:
@@ -189,20 +184,9 @@ class HistogramModel:
         class_index = np.asarray(class_index, dtype=np.int64)
         if len(whisks) != class_index.size:
             raise ValueError(f'{len(whisks)} whisks but {class_index.size} labels')
+        counts = np.bincount(class_index, minlength=len(classes))
         if class_index.size and (class_index.min() < 0 or class_index.max() >= len(classes)):
             raise ValueError(f'class indices must be in 0..{len(classes) - 1}')
-        if membership is None:
-            weights = np.zeros((class_index.size, len(classes)))
-            weights[np.arange(class_index.size), class_index] = 1.0
-        else:
-            weights = np.asarray(membership, dtype=np.float64)
-            if weights.shape != (class_index.size, len(classes)):
-                raise ValueError(
-                    f'membership must have shape ({class_index.size}, {len(classes)}), got {weights.shape}'
-                )
-            if not (np.isfinite(weights).all() and (weights >= 0).all()):
-                raise ValueError('membership weights must be finite and >= 0')
-        counts = weights.sum(axis=0)
         empty = [classes.names[c] for c in np.flatnonzero(counts == 0)]
         if empty:
             raise ValueError(f'{len(empty)} classes have no training whisks: {", ".join(empty[:10])}')
@@ -224,16 +208,14 @@ class HistogramModel:
         width = n_bins + 2
         hist = np.zeros((len(classes), n_ch * width))
         offsets = np.arange(n_ch) * width
-        for w, iv in zip(weights, ints):
+        for c, iv in zip(class_index, ints):
             flat = (iv - lo + 1 + offsets).ravel()
-            # Eq. 4 per whisk and channel: counts / samples; summed (weighted) here, averaged below.
-            per_whisk = np.bincount(flat, minlength=n_ch * width) / iv.shape[0]
-            for c in np.flatnonzero(w):
-                hist[c] += w[c] * per_whisk
+            # Eq. 4 per whisk and channel: counts / samples; summed here, averaged below.
+            hist[c] += np.bincount(flat, minlength=n_ch * width) / iv.shape[0]
         hist = hist.reshape(len(classes), n_ch, width) / counts[:, None, None]
         prob = (1.0 - smoothing) * hist + smoothing / width
         meta = dict(metadata or {})
-        meta.setdefault('train_whisks_per_class', np.count_nonzero(weights, axis=0).tolist())
+        meta.setdefault('train_whisks_per_class', counts.tolist())
         return cls(
             classes=classes,
             whisker_names=tuple(whisker_names),

@@ -116,40 +116,6 @@ def position_group(displacement: np.ndarray, position_bin: float) -> np.ndarray:
     return np.floor(np.asarray(displacement) / position_bin + GROUP_TOLERANCE).astype(np.int64)
 
 
-#: How a training whisk is shared among the position classes: ``box``, all of it to its group
-#: (the paper's labels); ``hat``, split linearly between the two class centres around it.
-POSITION_KERNELS = ('box', 'hat')
-
-
-def position_membership(
-    displacement: np.ndarray, position_bin: float, n_positions: int, *, kernel: str = 'box'
-) -> np.ndarray:
-    """How much of each whisk each position class is trained on, ``(N, n_positions)``.
-
-    ``box``: weight 1 in the whisk's group :func:`position_group` (0 outside every group), the
-    paper's labels. ``hat``: linear interpolation between the class centres ``(g + 0.5) *
-    position_bin``: the weight of class ``g`` is ``max(0, 1 - |x - centre_g| / position_bin)``,
-    so a whisk on a class centre belongs to that class alone and one on a boundary half to
-    each neighbour. A class's histogram is then the distribution of the whisks around its
-    centre, weighted by nearness, and the likelihood of a head between two centres is made of
-    whisks from between them (instead of each class ending abruptly at its boundary). Only
-    whisks inside the groups ``0..n_positions - 1`` carry weight, as with ``box``.
-    """
-    if kernel not in POSITION_KERNELS:
-        raise ValueError(f'position kernel must be one of {POSITION_KERNELS}, got {kernel!r}')
-    disp = np.asarray(displacement, dtype=np.float64)
-    groups = position_group(disp, position_bin)
-    inside = (groups >= 0) & (groups < n_positions)
-    out = np.zeros((disp.size, n_positions))
-    if kernel == 'box':
-        out[np.flatnonzero(inside), groups[inside]] = 1.0
-        return out
-    centres = np.arange(n_positions) + 0.5
-    out[:] = np.clip(1.0 - np.abs(disp[:, None] / position_bin - centres[None, :]), 0.0, None)
-    out[~inside] = 0.0
-    return out
-
-
 def auto_n_positions(groups: np.ndarray) -> int:
     """Leading position groups holding at least half as many whisks as the fullest one."""
     groups = np.asarray(groups)

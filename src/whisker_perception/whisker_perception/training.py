@@ -78,7 +78,6 @@ class TrainingSet:
     bag: np.ndarray  # index of the bag each whisk comes from
     direction: tuple[float, float, float] | None  # mean world direction of the sweeps (unit), if any moved
     whisker_names: tuple[str, ...]
-    membership: np.ndarray  # (whisks, classes) share of each whisk in each class (labels.position_membership)
     # [m] Where displacement 0 is in the object's frame: the mean head_in_object of the sweeps' first whisks.
     position_origin: tuple[float, float, float]
 
@@ -88,13 +87,8 @@ def training_set(
     *,
     position_bin: float,
     n_positions: int | None,
-    position_kernel: str = 'box',
 ) -> TrainingSet:
-    """Classes and labelled whisks of bags read by ``_bag_whisks`` (the labelling rule of :func:`train_model`).
-
-    ``position_kernel`` says how the histograms share a whisk among position classes
-    (:func:`whisker_perception.labels.position_membership`); the class labels are the groups either way.
-    """
+    """Classes and labelled whisks of bags read by ``_bag_whisks`` (the labelling rule of :func:`train_model`)."""
     shapes: dict[float, str] = {}
     for _, ws in read:
         for w in ws:
@@ -135,12 +129,6 @@ def training_set(
                 dirs.append(w.direction)
     mean_dir = np.asarray(dirs, dtype=np.float64).reshape(-1, 3).sum(axis=0)
     norm = float(np.linalg.norm(mean_dir))
-    shape_of = table.shape_index[np.asarray(cls_idx, dtype=np.int64)]
-    share = labels.position_membership(np.asarray(disp), position_bin, n_positions, kernel=position_kernel)
-    membership = np.zeros((len(cls_idx), len(table)))
-    for s in range(table.n_shapes):
-        rows = np.flatnonzero(shape_of == s)
-        membership[np.ix_(rows, table.index(s, np.arange(n_positions)))] = share[rows]
     return TrainingSet(
         table=table,
         samples=samples,
@@ -150,7 +138,6 @@ def training_set(
         bag=np.asarray(bag_i, dtype=np.int64),
         direction=tuple(float(v) for v in mean_dir / norm) if norm > 0 else None,
         whisker_names=tuple(read[0][0].whisker_names),
-        membership=membership,
         position_origin=tuple(float(v) for v in np.mean(list(firsts.values()), axis=0)),
     )
 
@@ -209,10 +196,6 @@ def train_model(
 #: [m] Position classes of the tracking method's models: half the paper's 5 mm groups, so a head
 #: between two of the paper's groups is still near a trained class (bags/README.md, reference model).
 TRACKING_POSITION_BIN = 0.0025
-#: How the tracking method's histograms share a training whisk among position classes: ``hat``,
-#: linearly between the two class centres around it (labels.position_membership), so the
-#: likelihood of a head between two centres is made of the whisks recorded there.
-TRACKING_POSITION_KERNEL = 'hat'
 
 
 def train_tracking_model(
@@ -223,22 +206,19 @@ def train_tracking_model(
     bin_width: float = 0.001,
     smoothing: float = 1e-3,
     position_bin: float = TRACKING_POSITION_BIN,
-    position_kernel: str = TRACKING_POSITION_KERNEL,
     n_positions: int | None = None,
     bandwidths: Sequence[float] = calibration.DEFAULT_BANDWIDTHS,
     default_bandwidth: float = DEFAULT_BANDWIDTH,
     horizon: int = calibration.DEFAULT_HORIZON,
     stride: int = calibration.DEFAULT_STRIDE,
     motion_noise: float = DEFAULT_MOTION_NOISE,
-    criterion: str = calibration.DEFAULT_CRITERION,
     protraction_joint: str | None = None,
     progress: bool = True,
 ) -> HistogramModel:
     """Train the model of the tracking method: histograms of every session, bandwidth and temperature across them.
 
     ``sessions`` holds the training bags of each recording session (a list of bag lists). The
-    classes are those :func:`train_model` makes of all the bags, the histograms share each whisk
-    among the position classes by ``position_kernel`` (:func:`labels.position_membership`); the kernel
+    histograms and classes are those :func:`train_model` makes of all the bags; the kernel
     bandwidth and the temperature come from :func:`whisker_perception.calibration.calibrate`,
     held out one session at a time (with one session: the default bandwidth and a
     within-session temperature). The choice and its scores are in ``metadata['calibration']``.
@@ -249,11 +229,10 @@ def train_tracking_model(
     bags = [b for s in sessions for b in s]
     session_of_bag = np.repeat(np.arange(len(sessions)), [len(s) for s in sessions])
     read = _bag_whisks(bags, protraction_joint, progress, 'training')
-    ts = training_set(read, position_bin=position_bin, n_positions=n_positions, position_kernel=position_kernel)
+    ts = training_set(read, position_bin=position_bin, n_positions=n_positions)
     cal = calibration.calibrate(
         ts.samples,
         ts.class_index,
-        membership=ts.membership,
         session=session_of_bag[ts.bag],
         sweep=ts.sweep,
         displacement=ts.displacement,
@@ -267,14 +246,12 @@ def train_tracking_model(
         horizon=horizon,
         stride=stride,
         motion_noise=motion_noise,
-        criterion=criterion,
     )
     meta = {
         'source_bags': [str(Path(b).resolve()) for b in bags],
         'sessions': [[str(Path(b).resolve()) for b in s] for s in sessions],
         'created': dt.datetime.now(dt.UTC).isoformat(timespec='seconds'),
         'position_bin': position_bin,
-        'position_kernel': position_kernel,
         'position_origin': list(ts.position_origin),
         'n_positions': ts.table.n_positions,
         'label_rule': LABEL_RULE,
@@ -292,7 +269,6 @@ def train_tracking_model(
         smoothing=smoothing,
         metadata=meta,
         position_axis=ts.direction,
-        membership=ts.membership,
     )
     model = dataclasses.replace(model, bandwidth=cal.bandwidth, temperature=cal.temperature)
     if out is not None:
