@@ -13,8 +13,8 @@
    the head's move + Bayes update + stopping on the shape marginal + continuous estimate
    (target < 1 ms). Ratio: against the lepora2012 method's update on the same model and whisk.
 4. 80,000 tracking-filter sequences of 20 whisks with the head moving (tracking.filter_sequences;
-   target < 10 s), with the paper's 120 classes and with the reference model's 240 (2.5 mm
-   position classes). Ratio: against the stationary Monte Carlo of 2. in this run.
+   target < 10 s), with the paper's 120 classes and with the reference model's (1.25 mm
+   position classes: 486). Ratio: against the stationary Monte Carlo of 2. in this run.
 """
 
 from __future__ import annotations
@@ -178,7 +178,8 @@ def bench_tracking_montecarlo(rng: np.random.Generator, stationary_seconds: floa
     truth = np.repeat(np.arange(classes), 20)
     ll = -0.5 * (rng.normal(size=(truth.size, classes)) + 3.0 * (truth[:, None] != np.arange(classes)))
     rows = rng.integers(0, truth.size, (n_seq, n_whisks))
-    # 0.5 mm per whisk on 5 mm bins (120 classes), 0.25 mm on 2.5 mm bins (240): a tenth of a bin
+    # 0.5 mm per whisk on 5 mm bins (120 classes): a tenth of a bin (the reference model's finer
+    # classes take the same shifts in bins; the cost does not depend on their size)
     shifts = np.round(rng.normal(0.1, 0.05, (n_seq, n_whisks)), 2)
     t = time.perf_counter()
     for start in range(0, n_seq, 10_000):  # bounded memory: (10k, 20, classes)
@@ -209,7 +210,9 @@ def main() -> None:
         'monte_carlo': mc_res,
         'tracking_update': bench_tracking_update(rng),
         'tracking_monte_carlo': bench_tracking_montecarlo(rng, mc_res['seconds']),
-        'tracking_monte_carlo_240': bench_tracking_montecarlo(rng, mc_res['seconds'], n_pos=40),
+        'tracking_monte_carlo_reference': bench_tracking_montecarlo(
+            rng, mc_res['seconds'], n_pos=HistogramModel.load(REFERENCE_MODEL).classes.n_positions
+        ),
     }
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(res, indent=1))

@@ -131,7 +131,11 @@ def test_integers_are_accepted_for_floats_at_start(graph, probe):
     decision = graph.start('whisker_perception', 'decision', params={'threshold': 0, 'motion_noise': 0})
     probe.wait_for('whiskers/deflection', count=20, timeout=60, graph=graph)
     # No model_path: the reference model installed with the package (what demo.launch.py runs).
-    assert wait_until(lambda: 'lepora2012_model.npz: 240 classes' in decision.output(), timeout=60), decision.output()
+    from whisker_perception.histogram_model import HistogramModel
+    from whisker_perception.node_common import REFERENCE_MODEL_NAME, reference_model_path
+
+    said = f'{REFERENCE_MODEL_NAME}: {HistogramModel.load(reference_model_path()).n_classes} classes'
+    assert wait_until(lambda: said in decision.output(), timeout=60), decision.output()
 
 
 def _ctrl_c(node) -> None:

@@ -23,9 +23,9 @@ decision:
     use_sim_time: true
     paradigm: free_response
     # The tracking method's posteriors are tempered to be calibrated, and its threshold is on the
-    # shape marginal (the position is reported continuously). With the reference model (2.5 mm
-    # classes) 0.5 decides 36 of 42 times within the 10-whisk deadline (5 mm of the sweep), the
-    # shape right in 31 of them, the continuous position 0.6 mm from the truth (session 900).
+    # shape marginal (the position is reported continuously). With the reference model (1.25 mm
+    # classes) 0.5 decided 34 of 43 times within the 10-whisk deadline (5 mm of the sweep), the
+    # shape right in 32 of them, the continuous position 0.6 mm from the truth (session 900).
     # The joint (shape, position) posterior with 5 mm classes decided 12 of 25 times.
     threshold: 0.5
     deadline_whisks: 10

@@ -230,5 +230,10 @@ def test_the_committed_reference_model_is_calibrated_across_sessions():
     m = HistogramModel.load(ref)
     assert m.n_classes == 6 * m.classes.n_positions and m.temperature is not None and 0 < m.temperature < 1
     assert m.bandwidth > 0.0
-    assert m.metadata['position_bin'] == 0.0025 and m.classes.n_positions == 40
+    from whisker_perception.training import TRACKING_POSITION_BIN
+
+    # the tracking method's classes, over the 100 mm of the lepora2012 sweeps, placed in the object frame
+    assert m.metadata['position_bin'] == TRACKING_POSITION_BIN
+    assert m.classes.n_positions * TRACKING_POSITION_BIN == pytest.approx(0.1, abs=2 * TRACKING_POSITION_BIN)
+    assert len(m.metadata['position_origin']) == 3 and m.position_axis is not None
     TemperedLikelihood(m)

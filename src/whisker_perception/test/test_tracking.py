@@ -181,3 +181,15 @@ def test_position_step_needs_even_spacing():
     with pytest.raises(ValueError, match='evenly spaced'):
         position_step(ClassTable(('a',), (0.03,), (0.0, 0.005, 0.011)))
     assert position_step(ClassTable(('a',), (0.03,), (0.0025,)), default=0.005) == 0.005
+
+
+def test_grouped_prediction_equals_one_matrix_per_row():
+    rng = np.random.default_rng(3)
+    n_pos, n_shapes = 30, 3
+    lp = np.log(rng.dirichlet(np.ones(n_shapes * n_pos), size=200))
+    shifts = np.array([0.0, 0.1, 0.35, -0.2])
+    which = rng.integers(0, shifts.size, 200)
+    mats = transfer_matrices(shifts, sigma_bins=0.2, n_positions=n_pos, boundary='clamp')
+    stacked = predict(lp, mats[which], n_shapes=n_shapes)
+    grouped = predict(lp, mats, n_shapes=n_shapes, which=which)
+    np.testing.assert_allclose(grouped, stacked, rtol=0, atol=1e-12)

@@ -114,8 +114,8 @@ def train_tracking_main(argv: list[str] | None = None) -> int:
         '--position-bin',
         type=float,
         default=training.TRACKING_POSITION_BIN,
-        help="[m] width of a position class (2.5 mm: half the paper's groups, so a head between "
-        'two of them is still near a trained one)',
+        help="[m] width of a position class (1.25 mm: a quarter of the paper's groups, so a head held "
+        'anywhere is near a trained class centre)',
     )
     ap.add_argument('--positions', type=int, default=None, help='number of position groups (default: auto)')
     ap.add_argument('--motion-noise', type=float, default=0.0005, help='[m] per whisk, as the node uses it')

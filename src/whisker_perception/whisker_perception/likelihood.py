@@ -91,7 +91,9 @@ class TemperedLikelihood:
             raise ValueError(f'temperature must be > 0 (or None), got {temp}')
         self.temperature: float | None = None if temp is None else float(temp)
         smoothed = smooth_histograms(model.prob, bandwidth_bins=self.bandwidth / model.bin_width)
-        self.log_table = np.ascontiguousarray(np.log(smoothed).reshape(model.n_classes, -1))
+        # One row per flat bin, the classes along it: a whisk's few hundred distinct bins are
+        # gathered as contiguous rows (half the cost of gathering columns of a class-major table).
+        self.log_table_by_bin = np.ascontiguousarray(np.log(smoothed).reshape(model.n_classes, -1).T)
 
     @property
     def n_classes(self) -> int:
@@ -99,7 +101,7 @@ class TemperedLikelihood:
 
     def summed_from_counts(self, uniq: np.ndarray, counts: np.ndarray) -> np.ndarray:
         """Untempered ``sum_i,k log P~_k(y(i)|C)`` of a whisk given as bin counts, ``(C,)``."""
-        return self.log_table[:, uniq] @ counts
+        return counts @ self.log_table_by_bin[uniq]
 
     def summed(self, samples: np.ndarray) -> np.ndarray:
         """Untempered summed log-likelihood of one whisk's samples ``(T, whiskers, 2)``, ``(C,)``."""

@@ -10,14 +10,14 @@ likelihoods, or the paper's stationary sequential Bayes), all sequences at once:
   its recorded displacement between whisks (what the demo and the decision node see).
 * ``aligned`` and ``off_centre``: a head held still at one place, aligned with a class centre or
   half a class off it (on a class boundary of the model): the stationary draws from the whisks
-  within ``window`` (1 mm) of that place. The pair shows what a half-class offset costs.
+  within ``WINDOW`` classes (0.4: 1 mm of 2.5 mm classes) of that place. The pair shows what a
+  half-class offset costs.
 * ``parked_centre`` and ``parked_boundary``: the same pair with a head that really is held at
   one place (bags recorded with the head parked, e.g. by ``generate``): the stationary draws
   from the whisks of one parked bag whose place (from the ground truth, in the model's position
   frame) lies within ``PARKED_BAND`` (1/8 of a class) of a class centre, or of a class boundary.
-  ``aligned`` and ``off_centre`` approximate a parked head by the sweep's whisks within 1 mm of
-  the place; on a boundary those come from two classes (0.4 of a 2.5 mm class), which a head
-  held still never shows.
+  ``aligned`` and ``off_centre`` approximate a parked head by the sweep's whisks near the place;
+  on a boundary those come from two classes, which a head held still never shows.
 * ``between_shapes``: recorded-order windows over objects whose diameter lies between the
   trained ones. No answer is right; a good one names a neighbouring trained diameter, so the
   shape error is measured against the true diameter and ``neighbour_rate`` counts decisions
@@ -53,7 +53,7 @@ PROTOCOLS = (
     'parked_boundary',
     'between_shapes',
 )
-WINDOW = 0.001  # [m] width of the places of the aligned and off-centre protocols
+WINDOW = 0.4  # [classes] width of the places of the aligned and off-centre protocols
 PARKED_BAND = 0.125  # [classes] a parked place this near a class centre (boundary) is at it
 
 
@@ -345,7 +345,7 @@ def run_protocols(
                 n_whisks=n,
                 n_sequences=n_sequences,
                 rng=rng,
-                window=WINDOW,
+                window=WINDOW * data_p.position_bin,
                 offset=0.5 if name == 'off_centre' else 0.0,
             )
         decisions = decide_sequences(data_p, seqs, rule, method=method, motion_noise=motion_noise)

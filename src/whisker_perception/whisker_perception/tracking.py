@@ -128,16 +128,30 @@ def transfer_matrices(
     return out.reshape(shifts.shape + (P, P))
 
 
-def predict(log_posterior: np.ndarray, transfer: np.ndarray, *, n_shapes: int) -> np.ndarray:
+def predict(
+    log_posterior: np.ndarray, transfer: np.ndarray, *, n_shapes: int, which: np.ndarray | None = None
+) -> np.ndarray:
     """Move log posteriors ``(..., C)`` (classes shape-major) through transfer matrices ``(..., P, P)``.
 
-    Returns normalised log posteriors; a row whose mass all left the range becomes uniform.
+    With ``which`` (one index per row of ``(S, C)`` posteriors), ``transfer`` holds the distinct
+    matrices ``(U, P, P)`` and row ``i`` moves through ``transfer[which[i]]``: the rows sharing a
+    matrix are moved in one product, and no ``(S, P, P)`` stack is built (the Monte Carlo's
+    sequences share a few dozen shifts). Returns normalised log posteriors; a row whose mass all
+    left the range becomes uniform.
     """
     lp = np.asarray(log_posterior, dtype=np.float64)
     P = transfer.shape[-1]
     m = np.max(lp, axis=-1, keepdims=True)
     p = np.exp(lp - m).reshape(lp.shape[:-1] + (n_shapes, P))
-    moved = (p @ transfer).reshape(lp.shape)
+    if which is None:
+        moved = (p @ transfer).reshape(lp.shape)
+    else:
+        moved = np.empty_like(p)
+        order = np.argsort(which, kind='stable')
+        starts = np.flatnonzero(np.r_[True, np.diff(which[order]) != 0])
+        for rows in np.split(order, starts[1:]):
+            moved[rows] = p[rows] @ transfer[which[rows[0]]]
+        moved = moved.reshape(lp.shape)
     total = moved.sum(axis=-1, keepdims=True)
     lost = total[..., 0] <= 0
     if lost.any():
@@ -282,7 +296,7 @@ def filter_sequences(
         if k:
             uniq, inv = np.unique(np.round(shifts[:, k], 9), return_inverse=True)
             mats = transfer_matrices(uniq, sigma_bins=sigma_bins, n_positions=P, boundary=boundary)
-            lp = predict(lp, mats[inv], n_shapes=n_shapes)
+            lp = predict(lp, mats, n_shapes=n_shapes, which=inv)
         lp, _ = bayes.update(lp, log_lik[rows[:, k]])
         out[:, k] = lp
     return out

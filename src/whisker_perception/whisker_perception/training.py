@@ -193,9 +193,12 @@ def train_model(
     return model
 
 
-#: [m] Position classes of the tracking method's models: half the paper's 5 mm groups, so a head
-#: between two of the paper's groups is still near a trained class (bags/README.md, reference model).
-TRACKING_POSITION_BIN = 0.0025
+#: [m] Position classes of the tracking method's models: a quarter of the paper's 5 mm groups. A
+#: class histogram pools the whisks of its whole bin; a head held still on a class boundary sees
+#: whisks that match neither neighbour as a whole and is confidently wrong about the shape. With
+#: 2.5 mm classes a head parked on a boundary got the shape right in 51 % of decisions (82 % at a
+#: class centre), with 1.25 mm in 69 % (76 %); docs/results/perception/README.md.
+TRACKING_POSITION_BIN = 0.00125
 
 
 def train_tracking_model(
