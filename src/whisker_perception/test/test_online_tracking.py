@@ -2,6 +2,7 @@
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -153,3 +154,22 @@ def test_evaluate_protocols_tool_writes_every_protocol_with_its_reliability(bags
         assert 0.0 <= r['decided'] <= 1.0 and r['reliability']['n'] == round(r['decided'] * r['sequences'])
     assert cli.evaluate_protocols_main([str(model), str(bags['test']), '-o', str(out), '--deadline', '0']) == 1
     assert 'deadline' in capsys.readouterr().err
+
+
+def test_parked_bags_are_placed_in_the_models_position_frame(bags):
+    model = bags['model']
+    # every synthetic sweep starts at the same place, so the training sweeps' first whisks are
+    # the origin and the test sweep read as parked bag lands where its own sweep labels say
+    assert len(model.metadata['position_origin']) == 3
+    as_sweep = training.scored_test_whisks(model, [bags['test']], progress=False)
+    as_parked = training.scored_test_whisks(model, [bags['test']], parked=[bags['test']], progress=False)
+    n = as_sweep.shape.size
+    assert not as_parked.is_parked()[:n].any() and as_parked.is_parked()[n:].all()
+    np.testing.assert_allclose(as_parked.displacement[n:], as_sweep.displacement, atol=1e-9)
+    np.testing.assert_array_equal(as_parked.log_lik[n:], as_sweep.log_lik)
+
+
+def test_parked_bags_need_a_model_with_a_position_origin(tmp_path):
+    old = Path(__file__).resolve().parent / 'data' / 'format1_model.npz'
+    with pytest.raises(ValueError, match="parked bags need a model .*'position_origin'"):
+        training.scored_test_whisks(old, [tmp_path / 'sweep'], parked=[tmp_path / 'parked'], progress=False)
