@@ -4,10 +4,11 @@
 
 Reads the parked bags of sessions 5300 and 5301 (`parked.yaml`, bags/perception/parked), of
 session 6300 (`parked.yaml` with `seed: 6` and `sessions: 1`, bags/perception/parked_fresh) and
-of sessions 7300 and 7301 (`seed: 7`, bags/perception/parked_fresh2), runs the parked centre and boundary protocols of `whisker_perception.protocols` on each session
-alone (the code `evaluate_protocols --parked` runs) at 0.5 / 10 whisks and 0.8 / 20 whisks, and
-writes `parked_sessions.json` beside this file. OLD_MODEL: a model of 2.5 mm classes trained as
-the reference model (`train_tracking ... --position-bin 0.0025`), for the comparison row.
+of sessions 7300 and 7301 (`seed: 7`, bags/perception/parked_fresh2), runs the parked centre
+and boundary protocols of `whisker_perception.protocols` on each session alone (the code
+`evaluate_protocols --parked` runs) at 0.5 / 10 whisks and 0.8 / 20 whisks, and writes
+`parked_sessions.json` beside this file. OLD_MODEL: a model of 2.5 mm classes trained as the
+reference model (`train_tracking ... --position-bin 0.0025`), for the comparison rows.
 """
 
 from __future__ import annotations
