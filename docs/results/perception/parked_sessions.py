@@ -30,8 +30,6 @@ SESSIONS = {
     7300: ('bags/perception/parked_fresh2/bags', '*_s0_*'),
     7301: ('bags/perception/parked_fresh2/bags', '*_s1_*'),
 }
-# The parked protocols read only the parked bags; the test set needs one sweep bag besides.
-SWEEP = ROOT / 'bags/lepora2012/full/test_hemicylinder_50'
 RULES = ((0.5, 10), (0.8, 20))
 
 
@@ -42,7 +40,7 @@ def main() -> None:
         model = HistogramModel.load(path)
         for session, (folder, pattern) in SESSIONS.items():
             parked = sorted((ROOT / folder).glob(pattern))
-            data = training.scored_test_whisks(model, [SWEEP], parked=parked, progress=False)
+            data = training.scored_test_whisks(model, [], parked=parked, progress=False)
             for threshold, deadline in RULES:
                 rule = StoppingRule(threshold=threshold, deadline_whisks=deadline)
                 res = protocols.run_protocols(data, rule, seed=0, protocols=['parked_centre', 'parked_boundary'])

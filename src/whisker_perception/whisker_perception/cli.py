@@ -181,7 +181,7 @@ def evaluate_protocols_main(argv: list[str] | None = None) -> int:
         'half-class off-centre groups, with a reliability diagram each.',
     )
     ap.add_argument('model', help='model file written by train or train_tracking')
-    ap.add_argument('bags', nargs='+', help='rosbag2 bag directories (test runs, sessions not trained on)')
+    ap.add_argument('bags', nargs='*', help='rosbag2 bag directories of sweeps (test runs, sessions not trained on)')
     ap.add_argument('-o', '--out-dir', required=True)
     ap.add_argument('--method', default='tracking', choices=['tracking', 'lepora2012'])
     ap.add_argument('--threshold', type=float, default=0.5)
@@ -198,6 +198,8 @@ def evaluate_protocols_main(argv: list[str] | None = None) -> int:
         help='bags of the head held at one place (generate with G1 positions): the parked protocols',
     )
     a = ap.parse_args(argv)
+    if not a.bags and not a.parked:
+        ap.error('give test bags of sweeps, parked bags (--parked), or both')
 
     def go() -> None:
         from whisker_perception.stopping import StoppingRule

@@ -302,7 +302,7 @@ def run_protocols(
 
     ``between_shapes`` runs on the whisks of untrained diameters (``shape`` -1), when there are
     any; ``parked_centre`` and ``parked_boundary`` on the parked whisks of trained shapes, when
-    there are any; the other protocols on the rest."""
+    there are any; the other protocols on the rest (when there are sweeps of trained shapes)."""
     unknown = [p for p in protocols if p not in PROTOCOLS]
     if unknown:
         raise ValueError(f'unknown protocol(s) {unknown}: expected some of {PROTOCOLS}')
@@ -318,25 +318,14 @@ def run_protocols(
     )
     out = {}
     for name in protocols:
-        if name == 'between_shapes':
-            if not between.shape.size:
-                continue  # no recording of an untrained diameter among the test whisks
-            seqs = recorded_sequences(between, n_whisks=n)
-            out[name] = summarise(
-                decide_sequences(between, seqs, rule, method=method, motion_noise=motion_noise), data.classes
-            )
+        # Each protocol's recordings; a protocol whose recordings the test bags lack is left out.
+        data_p = between if name == 'between_shapes' else parked if name.startswith('parked_') else trained
+        if not data_p.shape.size:
             continue
-        if name.startswith('parked_'):
-            if not parked.shape.size:
-                continue  # no parked recording among the test bags
-            seqs = parked_sequences(parked, place=name[len('parked_') :], n_whisks=n, n_sequences=n_sequences, rng=rng)
-            out[name] = summarise(
-                decide_sequences(parked, seqs, rule, method=method, motion_noise=motion_noise), data.classes
-            )
-            continue
-        data_p = trained
-        if name == 'recorded_order':
+        if name in ('recorded_order', 'between_shapes'):
             seqs = recorded_sequences(data_p, n_whisks=n)
+        elif name.startswith('parked_'):
+            seqs = parked_sequences(data_p, place=name[len('parked_') :], n_whisks=n, n_sequences=n_sequences, rng=rng)
         elif name == 'stationary':
             seqs = stationary_sequences(data_p, n_whisks=n, n_sequences=n_sequences, rng=rng)
         else:
@@ -348,6 +337,7 @@ def run_protocols(
                 window=WINDOW * data_p.position_bin,
                 offset=0.5 if name == 'off_centre' else 0.0,
             )
-        decisions = decide_sequences(data_p, seqs, rule, method=method, motion_noise=motion_noise)
-        out[name] = summarise(decisions, data.classes)
+        out[name] = summarise(
+            decide_sequences(data_p, seqs, rule, method=method, motion_noise=motion_noise), data.classes
+        )
     return out

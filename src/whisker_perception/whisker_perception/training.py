@@ -113,10 +113,7 @@ def training_set(
     )
     samples, cls_idx, sweep, disp, bag_i, dirs = [], [], [], [], [], []
     sweeps: dict[tuple[int, str], int] = {}
-    firsts: dict[tuple[int, str], tuple[float, float, float]] = {}
-    for b, (_, ws) in enumerate(read):
-        for w in ws:
-            firsts.setdefault((b, w.object_name), w.head_in_object)
+    firsts: dict[tuple[int, str], tuple[float, float, float]] = {}  # each sweep's first whisk (group 0)
     for b, (_, ws) in enumerate(read):
         groups = labels.position_group([w.displacement for w in ws], position_bin)
         for w, g in zip(ws, groups):
@@ -124,6 +121,7 @@ def training_set(
                 samples.append(w.samples)
                 cls_idx.append(table.index(diameters.index(round(w.diameter, 4)), int(g)))
                 sweep.append(sweeps.setdefault((b, w.object_name), len(sweeps)))
+                firsts.setdefault((b, w.object_name), w.head_in_object)
                 disp.append(w.displacement)
                 bag_i.append(b)
                 dirs.append(w.direction)
