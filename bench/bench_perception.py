@@ -12,9 +12,10 @@
    (src/whisker_perception/models/lepora2012_model.npz): tempered smoothed likelihoods + the filter's shift by
    the head's move + Bayes update + stopping on the shape marginal + continuous estimate
    (target < 1 ms). Ratio: against the lepora2012 method's update on the same model and whisk.
-4. 80,000 tracking-filter sequences of 20 whisks with the head moving (tracking.filter_sequences;
-   target < 10 s), with the paper's 120 classes and with the reference model's (1.25 mm
-   position classes: 486). Ratio: against the stationary Monte Carlo of 2. in this run.
+4. 80,000 tracking-filter sequences of 20 whisks with the head moving (tracking.filter_steps,
+   keeping per whisk what a free-response decision watches: the shape marginal's peak; target
+   < 10 s), with the paper's 120 classes and with the reference model's (1.25 mm position
+   classes: 486). Ratio: against the stationary Monte Carlo of 2. in this run.
 """
 
 from __future__ import annotations
@@ -181,11 +182,10 @@ def bench_tracking_montecarlo(rng: np.random.Generator, stationary_seconds: floa
     # 0.5 mm per whisk on 5 mm bins (120 classes): a tenth of a bin (the reference model's finer
     # classes take the same shifts in bins; the cost does not depend on their size)
     shifts = np.round(rng.normal(0.1, 0.05, (n_seq, n_whisks)), 2)
+    best = np.empty((n_seq, n_whisks))  # what a free-response decision watches: the shape marginal's peak
     t = time.perf_counter()
-    for start in range(0, n_seq, 10_000):  # bounded memory: (10k, 20, classes)
-        tracking.filter_sequences(
-            ll, rows[start : start + 10_000], shifts[start : start + 10_000], n_shapes=n_shapes, sigma_bins=0.1
-        )
+    for k, index, post in tracking.filter_steps(ll, rows, shifts, n_shapes=n_shapes, sigma_bins=0.1):
+        best[index, k] = post.reshape(-1, n_shapes, n_pos).sum(axis=2).max(axis=1)
     seconds = time.perf_counter() - t
     return {
         'sequences': n_seq,

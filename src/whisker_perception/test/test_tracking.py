@@ -8,9 +8,11 @@ import pytest
 from whisker_perception import synthetic
 from whisker_perception.classes import ClassTable
 from whisker_perception.tracking import (
+    BOUNDARIES,
     TrackingFilter,
     estimate,
     filter_sequences,
+    filter_steps,
     position_step,
     predict,
     recorded_windows,
@@ -183,13 +185,30 @@ def test_position_step_needs_even_spacing():
     assert position_step(ClassTable(('a',), (0.03,), (0.0025,)), default=0.005) == 0.005
 
 
-def test_grouped_prediction_equals_one_matrix_per_row():
+@pytest.mark.parametrize('boundary', BOUNDARIES)
+def test_batch_filter_in_probabilities_equals_the_online_filter_in_logs(boundary):
+    """Blocks, rows sorted by shift, probabilities, the log fallback: the same posteriors as whisk by whisk."""
     rng = np.random.default_rng(3)
-    n_pos, n_shapes = 30, 3
-    lp = np.log(rng.dirichlet(np.ones(n_shapes * n_pos), size=200))
-    shifts = np.array([0.0, 0.1, 0.35, -0.2])
-    which = rng.integers(0, shifts.size, 200)
-    mats = transfer_matrices(shifts, sigma_bins=0.2, n_positions=n_pos, boundary='clamp')
-    stacked = predict(lp, mats[which], n_shapes=n_shapes)
-    grouped = predict(lp, mats, n_shapes=n_shapes, which=which)
-    np.testing.assert_allclose(grouped, stacked, rtol=0, atol=1e-12)
+    n_pos, n_shapes, n_seq, n = 12, 3, 23, 6
+    table = ClassTable(tuple('abc'), (0.03, 0.04, 0.05), tuple(STEP * (i + 0.5) for i in range(n_pos)))
+    log_lik = rng.normal(0.0, 2.0, (40, n_shapes * n_pos))
+    log_lik[5] -= 2000.0 * (np.arange(n_shapes * n_pos) != 7)  # underflows in probabilities: updated in logs
+    rows = rng.integers(0, 40, (n_seq, n))
+    rows[::4, 3] = 5
+    shifts = rng.choice([0.0, 0.3, -0.7, 1.5, 4.0], (n_seq, n))  # 4 bins: mass carried past the end
+    batch = filter_sequences(log_lik, rows, shifts, n_shapes=n_shapes, sigma_bins=0.4, boundary=boundary)
+    blocks = set()
+    for k, index, post in filter_steps(
+        log_lik, rows, shifts, n_shapes=n_shapes, sigma_bins=0.4, boundary=boundary, block=5
+    ):
+        blocks.add(int(index.min()) // 5)
+        assert sorted(index.tolist()) == list(range(index.min(), index.min() + index.size))
+        np.testing.assert_allclose(post.sum(axis=1), 1.0)
+    assert blocks == set(range(5))
+    for s in range(n_seq):
+        f = TrackingFilter(table, motion_noise=0.4 * STEP, boundary=boundary)
+        for k in range(n):
+            if k:
+                f.predict(shifts[s, k] * STEP)
+            f.update(log_lik[rows[s, k]])
+            np.testing.assert_allclose(np.exp(batch[s, k]), f.posterior, rtol=1e-9, atol=1e-12)

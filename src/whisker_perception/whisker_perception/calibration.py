@@ -44,7 +44,7 @@ import numpy as np
 from whisker_perception.classes import ClassTable
 from whisker_perception.histogram_model import HistogramModel
 from whisker_perception.likelihood import DEFAULT_BANDWIDTH, TemperedLikelihood
-from whisker_perception.tracking import DEFAULT_MOTION_NOISE, filter_sequences, position_step, recorded_windows
+from whisker_perception.tracking import DEFAULT_MOTION_NOISE, filter_steps, position_step, recorded_windows
 
 # [V] Bandwidths tried by cross-validation: none, then 0.5 mV to 8 mV in octaves.
 DEFAULT_BANDWIDTHS = (0.0, 0.0005, 0.001, 0.002, 0.004, 0.008)
@@ -52,6 +52,10 @@ DEFAULT_BANDWIDTHS = (0.0, 0.0005, 0.001, 0.002, 0.004, 0.008)
 # step between window starts.
 DEFAULT_HORIZON = 10
 DEFAULT_STRIDE = 5
+# Probability below which a true class counts as this in the log loss (-log: 690 nats). The batch
+# filter works in probabilities, which a true class can leave only at a temperature the search
+# rejects anyway.
+LOG_LOSS_FLOOR = 1e-300
 
 
 def log_loss(log_posterior: np.ndarray, truth: np.ndarray) -> float:
@@ -107,10 +111,13 @@ def fit_temperature(
     target = truth[rows]
 
     def loss(log_tau: float) -> float:
-        post = filter_sequences(
+        total = 0.0
+        for k, index, post in filter_steps(
             math.exp(log_tau) * summed, rows, shifts, n_shapes=n_shapes, sigma_bins=sigma_bins, boundary=boundary
-        )
-        return log_loss(post, target)
+        ):
+            true_p = post[np.arange(index.size), target[index, k]]
+            total -= float(np.log(np.maximum(true_p, LOG_LOSS_FLOOR)).sum())
+        return total / target.size
 
     xs = np.linspace(math.log(lo), math.log(hi), grid)
     ys = np.array([loss(x) for x in xs])

@@ -42,7 +42,7 @@ import numpy as np
 from whisker_perception.calibration import reliability_table
 from whisker_perception.classes import ClassTable
 from whisker_perception.stopping import StoppingRule
-from whisker_perception.tracking import filter_sequences, recorded_windows
+from whisker_perception.tracking import filter_steps, recorded_windows
 
 PROTOCOLS = (
     'stationary',
@@ -212,23 +212,27 @@ def decide_sequences(
         raise ValueError(f'method must be tracking or lepora2012, got {method!r}')
     # Without motion the filter is the paper's stationary update (tracking tests it).
     moving = method == 'tracking'
-    log_post = filter_sequences(
+    first = np.full(n_seq, -1)
+    p_at = np.empty((n_seq, len(cls)))  # the posterior at the decision (the last whisk's for null)
+    for k, index, post in filter_steps(
         data.log_lik,
         seqs.rows,
         seqs.shifts if moving else np.zeros(seqs.shifts.shape),
         n_shapes=cls.n_shapes,
         sigma_bins=motion_noise / data.position_bin if moving else 0.0,
-    )
-    post = np.exp(log_post).reshape(n_seq, n, cls.n_shapes, cls.n_positions)
-    watched = post.sum(axis=3) if method == 'tracking' else post.reshape(n_seq, n, -1)
-    best = watched.max(axis=2)
-    crossed = best > rule.threshold
-    first = np.where(crossed.any(axis=1), crossed.argmax(axis=1), -1)
+    ):
+        watched = post.reshape(-1, cls.n_shapes, cls.n_positions).sum(axis=2) if moving else post
+        now = (first[index] < 0) & (watched.max(axis=1) > rule.threshold)
+        first[index[now]] = k
+        p_at[index[now]] = post[now]
+        if k == n - 1:
+            undecided = first[index] < 0
+            p_at[index[undecided]] = post[undecided]
     if rule.forced:
         first = np.where(first < 0, n - 1, first)
     at = np.where(first < 0, n - 1, first)
     idx = np.arange(n_seq)
-    p_at = post[idx, at]  # (S, shapes, positions)
+    p_at = p_at.reshape(n_seq, cls.n_shapes, cls.n_positions)
     shape_marginal = p_at.sum(axis=2)
     if method == 'tracking':
         shape = shape_marginal.argmax(axis=1)

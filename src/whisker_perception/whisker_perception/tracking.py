@@ -30,16 +30,18 @@ Prediction, per source position ``i`` and shift ``s = displacement / position_st
   posterior if a move carries all mass out.)
 
 Shifts and noise are the same for every shape, so prediction is one ``(P, P)`` transfer
-matrix applied to the ``(shapes, P)`` posterior. Everything is in probabilities for the
-prediction (scaled by the maximum first, so nothing underflows that matters) and in logs for
-the update. With ``motion_noise = 0`` and no displacement the filter is exactly the paper's
-stationary update.
+matrix applied to the ``(shapes, P)`` posterior. The online filter (:class:`TrackingFilter`,
+one posterior per whisk) is in probabilities for the prediction (scaled by the maximum first,
+so nothing underflows that matters) and in logs for the update; the batch filter of the Monte
+Carlo protocols (:func:`filter_steps`) stays in probabilities and falls back to logs for a row
+whose evidence would underflow, with the same posteriors to rounding. With
+``motion_noise = 0`` and no displacement the filter is exactly the paper's stationary update.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,6 +55,11 @@ from whisker_perception.likelihood import gaussian_taps
 # imperfect position axis.
 DEFAULT_MOTION_NOISE = 0.0005
 BOUNDARIES = ('clamp', 'renormalise')
+# Sequences per block of the batch filter (filter_steps): a (block, classes) float64 block of the
+# reference model's 486 classes is 7.8 MB.
+FILTER_BLOCK = 2000
+# Normaliser below which the batch filter updates a row in logs rather than probabilities.
+_UNDERFLOW = 1e-200
 
 
 def position_step(classes: ClassTable, *, default: float | None = None) -> float:
@@ -128,30 +135,15 @@ def transfer_matrices(
     return out.reshape(shifts.shape + (P, P))
 
 
-def predict(
-    log_posterior: np.ndarray, transfer: np.ndarray, *, n_shapes: int, which: np.ndarray | None = None
-) -> np.ndarray:
+def predict(log_posterior: np.ndarray, transfer: np.ndarray, *, n_shapes: int) -> np.ndarray:
     """Move log posteriors ``(..., C)`` (classes shape-major) through transfer matrices ``(..., P, P)``.
 
-    With ``which`` (one index per row of ``(S, C)`` posteriors), ``transfer`` holds the distinct
-    matrices ``(U, P, P)`` and row ``i`` moves through ``transfer[which[i]]``: the rows sharing a
-    matrix are moved in one product, and no ``(S, P, P)`` stack is built (the Monte Carlo's
-    sequences share a few dozen shifts). Returns normalised log posteriors; a row whose mass all
-    left the range becomes uniform.
+    Returns normalised log posteriors; a row whose mass all left the range becomes uniform.
     """
     lp = np.asarray(log_posterior, dtype=np.float64)
-    P = transfer.shape[-1]
     m = np.max(lp, axis=-1, keepdims=True)
-    p = np.exp(lp - m).reshape(lp.shape[:-1] + (n_shapes, P))
-    if which is None:
-        moved = (p @ transfer).reshape(lp.shape)
-    else:
-        moved = np.empty_like(p)
-        order = np.argsort(which, kind='stable')
-        starts = np.flatnonzero(np.r_[True, np.diff(which[order]) != 0])
-        for rows in np.split(order, starts[1:]):
-            moved[rows] = p[rows] @ transfer[which[rows[0]]]
-        moved = moved.reshape(lp.shape)
+    p = np.exp(lp - m).reshape(lp.shape[:-1] + (n_shapes, transfer.shape[-1]))
+    moved = (p @ transfer).reshape(lp.shape)
     total = moved.sum(axis=-1, keepdims=True)
     lost = total[..., 0] <= 0
     if lost.any():
@@ -268,6 +260,135 @@ class TrackingFilter:
         return estimate(self.posterior, self.classes, step=self.step)
 
 
+def filter_steps(
+    log_lik: np.ndarray,
+    rows: np.ndarray,
+    shifts: np.ndarray,
+    *,
+    n_shapes: int,
+    sigma_bins: float,
+    boundary: str = 'clamp',
+    block: int = FILTER_BLOCK,
+) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
+    """Run many sequences through the filter at once; yield ``(k, index, posterior)`` after each whisk.
+
+    ``log_lik (N, C)`` per-whisk log-likelihoods (already tempered), ``rows (S, n)`` the whisks
+    of each sequence, ``shifts (S, n)`` [bins] the move before each whisk (column 0 is ignored:
+    every sequence starts from the uniform prior). ``posterior (m, C)`` holds the normalised
+    posteriors after whisk ``k`` of the sequences ``index (m,)``.
+
+    The sequences go in blocks of ``block``, each block through all its whisks before the next
+    (blocks of that size stay near the cache, and memory stays ``O(block x C)`` whatever the
+    number of sequences). Within a block the rows are kept sorted by the move they share, so
+    each distinct move is one matrix product on contiguous rows; ``index`` says which sequence
+    each row is. ``posterior`` is overwritten by the next step: copy what is kept.
+
+    The filter runs in probabilities, not logs: per whisk one product with the likelihoods
+    (``exp`` of the log-likelihoods less each whisk's maximum, taken once) and one
+    normalisation, where the log-domain update takes an ``exp`` and a ``log`` per class. A row
+    whose evidence would underflow (normaliser below 1e-200) is updated in logs instead, so the
+    result equals the log-domain update's (:class:`TrackingFilter`) to rounding.
+    """
+    log_lik = np.asarray(log_lik, dtype=np.float64)
+    rows = np.asarray(rows, dtype=np.int64)
+    shifts = np.asarray(shifts, dtype=np.float64)
+    if rows.ndim != 2 or shifts.shape != rows.shape:
+        raise ValueError(f'rows and shifts must be (sequences, whisks) alike, got {rows.shape} and {shifts.shape}')
+    if boundary not in BOUNDARIES:
+        raise ValueError(f'boundary must be one of {BOUNDARIES}, got {boundary!r}')
+    if block < 1:
+        raise ValueError(f'block must be >= 1, got {block}')
+    n_seq, n = rows.shape
+    C = log_lik.shape[1]
+    P = C // n_shapes
+    transfers = _Transfers(sigma_bins=sigma_bins, n_positions=P, boundary=boundary)
+    peak = np.max(log_lik, axis=1, keepdims=True)
+    lik = np.exp(log_lik - np.where(np.isfinite(peak), peak, 0.0))
+    still = sigma_bins == 0 and not np.any(shifts[:, 1:])
+    for start in range(0, n_seq, block):
+        index = np.arange(start, min(start + block, n_seq))
+        prior = np.full((index.size, C), 1.0 / C)
+        post = np.empty_like(prior)
+        for k in range(n):
+            if k and still:  # no move: the posterior is the next prior as it is
+                prior, post = post, prior
+            elif k:
+                order = _move(post, shifts[index, k], transfers, out=prior)
+                index = index[order]
+            _update(prior, log_lik, lik, rows[index, k], out=post)
+            yield k, index, post
+
+
+class _Transfers:
+    """Transfer matrices by shift for :func:`filter_steps`, kept for up to ``limit`` distinct shifts.
+
+    The Monte Carlo's sequences share a few dozen shifts (to 1e-9 bins) over all their blocks
+    and whisks; recorded sweeps have more, and past the limit the rest are built when needed.
+    """
+
+    def __init__(self, *, sigma_bins: float, n_positions: int, boundary: str, limit: int = 1024) -> None:
+        self.sigma_bins, self.n_positions, self.boundary, self.limit = sigma_bins, n_positions, boundary, limit
+        self._kept: dict[float, np.ndarray] = {}
+        self._scratch: np.ndarray | None = None
+
+    def __call__(self, shifts: np.ndarray) -> list[np.ndarray]:
+        """One ``(P, P)`` matrix per shift [bins]."""
+        new = [s for s in dict.fromkeys(shifts.tolist()) if s not in self._kept]
+        built = dict(zip(new, self._build(new))) if new else {}
+        for s, m in built.items():
+            if len(self._kept) < self.limit:
+                self._kept[s] = m
+        return [self._kept[s] if s in self._kept else built[s] for s in shifts.tolist()]
+
+    def scratch(self, shape: tuple[int, ...]) -> np.ndarray:
+        """A work array of ``shape``, reused (fresh arrays of megabytes cost page faults each time)."""
+        if self._scratch is None or self._scratch.shape != shape:
+            self._scratch = np.empty(shape)
+        return self._scratch
+
+    def _build(self, shifts: list[float]) -> np.ndarray:
+        return transfer_matrices(
+            np.array(shifts), sigma_bins=self.sigma_bins, n_positions=self.n_positions, boundary=self.boundary
+        )
+
+
+def _move(post: np.ndarray, shift: np.ndarray, transfers: _Transfers, *, out: np.ndarray) -> np.ndarray:
+    """Prediction of :func:`filter_steps`: ``out`` gets ``post``'s rows moved by ``shift`` [bins], sorted by shift.
+
+    Returns the order of the rows in ``out`` (indices into ``post``). Not normalised: the
+    update normalises (a row all of whose mass left the range becomes uniform here).
+    """
+    P = transfers.n_positions
+    uniq, inv = np.unique(np.round(shift, 9), return_inverse=True)
+    mats = transfers(uniq)
+    if uniq.size == 1:
+        order = np.arange(post.shape[0])
+        np.matmul(post.reshape(-1, P), mats[0], out=out.reshape(-1, P))
+    else:
+        order = np.argsort(inv, kind='stable')
+        src = np.take(post, order, axis=0, out=transfers.scratch(post.shape), mode='clip')
+        cuts = np.flatnonzero(np.diff(inv[order])) + 1
+        for lo, hi in zip(np.r_[0, cuts], np.r_[cuts, order.size]):
+            np.matmul(src[lo:hi].reshape(-1, P), mats[inv[order[lo]]], out=out[lo:hi].reshape(-1, P))
+    if transfers.boundary != 'clamp':
+        lost = ~(out.sum(axis=1) > 0)
+        out[lost] = 1.0
+    return order
+
+
+def _update(prior: np.ndarray, log_lik: np.ndarray, lik: np.ndarray, whisks: np.ndarray, *, out: np.ndarray) -> None:
+    """Update of :func:`filter_steps`: ``out`` = normalised ``prior x lik[whisks]``, in logs where that underflows."""
+    np.take(lik, whisks, axis=0, out=out, mode='clip')  # 'clip': no buffered copy (the indices are valid)
+    out *= prior
+    total = out.sum(axis=1)
+    low = ~(total > _UNDERFLOW)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        out *= (1.0 / total)[:, None]
+        if low.any():
+            joint = np.log(prior[low]) + log_lik[whisks[low]]
+            out[low] = np.exp(joint - bayes.logsumexp(joint)[:, None])
+
+
 def filter_sequences(
     log_lik: np.ndarray,
     rows: np.ndarray,
@@ -277,28 +398,18 @@ def filter_sequences(
     sigma_bins: float,
     boundary: str = 'clamp',
 ) -> np.ndarray:
-    """Run many sequences through the filter at once: log posteriors after each whisk ``(S, n, C)``.
+    """Log posteriors after each whisk ``(S, n, C)`` of :func:`filter_steps` (arguments alike).
 
-    ``log_lik (N, C)`` per-whisk log-likelihoods (already tempered), ``rows (S, n)`` the whisks
-    of each sequence, ``shifts (S, n)`` [bins] the move before each whisk (column 0 is ignored:
-    every sequence starts from the uniform prior).
+    Holds every step of every sequence: for the few sequences of tests and figures. The Monte
+    Carlo protocols keep only what their decisions need (:func:`filter_steps`).
     """
-    rows = np.asarray(rows, dtype=np.int64)
-    shifts = np.asarray(shifts, dtype=np.float64)
-    if rows.ndim != 2 or shifts.shape != rows.shape:
-        raise ValueError(f'rows and shifts must be (sequences, whisks) alike, got {rows.shape} and {shifts.shape}')
-    n_seq, n = rows.shape
-    C = log_lik.shape[1]
-    P = C // n_shapes
-    out = np.empty((n_seq, n, C))
-    lp = np.tile(bayes.uniform_log_prior(C), (n_seq, 1))
-    for k in range(n):
-        if k:
-            uniq, inv = np.unique(np.round(shifts[:, k], 9), return_inverse=True)
-            mats = transfer_matrices(uniq, sigma_bins=sigma_bins, n_positions=P, boundary=boundary)
-            lp = predict(lp, mats, n_shapes=n_shapes, which=inv)
-        lp, _ = bayes.update(lp, log_lik[rows[:, k]])
-        out[:, k] = lp
+    rows = np.asarray(rows)
+    out = np.empty(rows.shape + (np.shape(log_lik)[1],))
+    with np.errstate(divide='ignore'):
+        for k, index, post in filter_steps(
+            log_lik, rows, shifts, n_shapes=n_shapes, sigma_bins=sigma_bins, boundary=boundary
+        ):
+            out[index, k] = np.log(post)
     return out
 
 
