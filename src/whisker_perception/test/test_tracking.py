@@ -13,6 +13,7 @@ from whisker_perception.tracking import (
     estimate,
     filter_sequences,
     filter_steps,
+    first_crossings,
     position_step,
     predict,
     recorded_windows,
@@ -212,3 +213,18 @@ def test_batch_filter_in_probabilities_equals_the_online_filter_in_logs(boundary
                 f.predict(shifts[s, k] * STEP)
             f.update(log_lik[rows[s, k]])
             np.testing.assert_allclose(np.exp(batch[s, k]), f.posterior, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize('watch', ['shape', 'class'])
+def test_first_crossings_stop_where_the_stored_posteriors_first_pass_the_threshold(watch):
+    data = _moving(0.002, seed=5)
+    lp = filter_sequences(data['loglik'], data['rows'], data['shifts'], n_shapes=6, sigma_bins=0.1)
+    post = np.exp(lp)
+    watched = post.reshape(post.shape[:2] + (6, -1)).sum(axis=3) if watch == 'shape' else post
+    crossed = watched.max(axis=2) > 0.7
+    expect = np.where(crossed.any(axis=1), crossed.argmax(axis=1), -1)
+    whisk, at = first_crossings(
+        data['loglik'], data['rows'], data['shifts'], n_shapes=6, sigma_bins=0.1, threshold=0.7, watch=watch
+    )
+    assert (whisk == expect).all() and (whisk >= 0).any() and (whisk < 0).any()
+    np.testing.assert_allclose(at, post[np.arange(len(whisk)), np.where(whisk < 0, post.shape[1] - 1, whisk)])

@@ -42,7 +42,7 @@ import numpy as np
 from whisker_perception.calibration import reliability_table
 from whisker_perception.classes import ClassTable
 from whisker_perception.stopping import StoppingRule
-from whisker_perception.tracking import filter_steps, recorded_windows
+from whisker_perception.tracking import first_crossings, recorded_windows
 
 PROTOCOLS = (
     'stationary',
@@ -212,22 +212,15 @@ def decide_sequences(
         raise ValueError(f'method must be tracking or lepora2012, got {method!r}')
     # Without motion the filter is the paper's stationary update (tracking tests it).
     moving = method == 'tracking'
-    first = np.full(n_seq, -1)
-    p_at = np.empty((n_seq, len(cls)))  # the posterior at the decision (the last whisk's for null)
-    for k, index, post in filter_steps(
+    first, p_at = first_crossings(
         data.log_lik,
         seqs.rows,
         seqs.shifts if moving else np.zeros(seqs.shifts.shape),
         n_shapes=cls.n_shapes,
         sigma_bins=motion_noise / data.position_bin if moving else 0.0,
-    ):
-        watched = post.reshape(-1, cls.n_shapes, cls.n_positions).sum(axis=2) if moving else post
-        now = (first[index] < 0) & (watched.max(axis=1) > rule.threshold)
-        first[index[now]] = k
-        p_at[index[now]] = post[now]
-        if k == n - 1:
-            undecided = first[index] < 0
-            p_at[index[undecided]] = post[undecided]
+        threshold=rule.threshold,
+        watch='shape' if moving else 'class',
+    )
     if rule.forced:
         first = np.where(first < 0, n - 1, first)
     at = np.where(first < 0, n - 1, first)

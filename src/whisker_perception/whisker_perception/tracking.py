@@ -382,7 +382,7 @@ def _update(prior: np.ndarray, log_lik: np.ndarray, lik: np.ndarray, whisks: np.
     out *= prior
     total = out.sum(axis=1)
     low = ~(total > _UNDERFLOW)
-    with np.errstate(divide='ignore', invalid='ignore'):
+    with np.errstate(divide='ignore', invalid='ignore', over='ignore'):  # the low rows are redone below
         out *= (1.0 / total)[:, None]
         if low.any():
             joint = np.log(prior[low]) + log_lik[whisks[low]]
@@ -411,6 +411,43 @@ def filter_sequences(
         ):
             out[index, k] = np.log(post)
     return out
+
+
+def first_crossings(
+    log_lik: np.ndarray,
+    rows: np.ndarray,
+    shifts: np.ndarray,
+    *,
+    n_shapes: int,
+    sigma_bins: float,
+    threshold: float,
+    watch: str = 'shape',
+    boundary: str = 'clamp',
+) -> tuple[np.ndarray, np.ndarray]:
+    """Free-response stops of many sequences (:func:`filter_steps`' arguments): ``(whisk, posterior)``.
+
+    ``whisk (S,)`` is the first whisk after which the watched distribution's peak exceeds
+    ``threshold`` (-1: none within the sequence), ``posterior (S, C)`` the posterior there (the
+    last whisk's for a sequence that never crossed). ``watch``: ``'shape'`` watches the shape
+    marginal (the tracking method), ``'class'`` the class posterior (the paper's).
+    """
+    if watch not in ('shape', 'class'):
+        raise ValueError(f"watch must be 'shape' or 'class', got {watch!r}")
+    rows = np.asarray(rows)
+    n_seq, n = rows.shape
+    first = np.full(n_seq, -1)
+    at = np.empty((n_seq, np.shape(log_lik)[1]))
+    for k, index, post in filter_steps(
+        log_lik, rows, shifts, n_shapes=n_shapes, sigma_bins=sigma_bins, boundary=boundary
+    ):
+        watched = post.reshape(index.size, n_shapes, -1).sum(axis=2) if watch == 'shape' else post
+        now = (first[index] < 0) & (watched.max(axis=1) > threshold)
+        first[index[now]] = k
+        at[index[now]] = post[now]
+        if k == n - 1:
+            never = first[index] < 0
+            at[index[never]] = post[never]
+    return first, at
 
 
 def recorded_windows(

@@ -567,6 +567,8 @@ def evaluate_protocols(
     model = _as_model(model)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    # In sorted order: the draws then do not depend on how a shell's glob (its locale) listed them.
+    test_bags, parked = sorted(map(str, test_bags)), sorted(map(str, parked))
     data = scored_test_whisks(
         model, test_bags, method=method, parked=parked, protraction_joint=protraction_joint, progress=progress
     )
