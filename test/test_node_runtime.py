@@ -162,10 +162,14 @@ def _hammer_ctrl_c(node, *, timeout: float = 30.0) -> int:
 
 
 def test_ctrl_c_twice_ends_every_node_cleanly_and_the_bag_is_complete(graph, probe, tmp_path):
+    from diagnostic_msgs.msg import DiagnosticArray
+
     from whisker_bringup.bag import open_bag
+    from whisker_common.qos import COMMAND
     from whisker_interfaces.msg import WhiskerDeflection
 
     probe.subscribe('whiskers/deflection', WhiskerDeflection)
+    probe.subscribe('/diagnostics', DiagnosticArray, COMMAND)
     bag = tmp_path / 'bag'
     sim = graph.start('whisker_sim', 'sim', params={'real_time_factor': 1.0})
     generator = graph.start('whisker_sim', 'whisk_generator')
@@ -173,11 +177,19 @@ def test_ctrl_c_twice_ends_every_node_cleanly_and_the_bag_is_complete(graph, pro
         'whisker_bringup',
         'recorder',
         args=[str(bag)],
-        params={'topics': ['whiskers/deflection', '/clock'], 'use_sim_time': True},
+        params={'topics': ['whiskers/deflection', '/clock'], 'use_sim_time': True, 'diagnostics_period': 0.2},
     )
+
+    def recorder_wrote() -> bool:  # its own report, not the probe's count: discovery can lag under load
+        for array in probe.messages('/diagnostics'):
+            for status in array.status:
+                if status.hardware_id == f'/{recorder.name}' and status.name == 'recorder: bag':
+                    if int({kv.key: kv.value for kv in status.values}['messages_written']) > 0:
+                        return True
+        return False
+
     probe.wait_for('whiskers/deflection', count=20, timeout=60, graph=graph)
-    assert wait_until(lambda: 'recording /whiskers/deflection [' in recorder.output(), timeout=30), recorder.output()
-    probe.wait_for('whiskers/deflection', count=60, timeout=60, graph=graph)
+    assert wait_until(recorder_wrote, timeout=60), recorder.output()
     _ctrl_c(recorder)
     _ctrl_c(sim)
     codes = {'generator': _hammer_ctrl_c(generator)}
