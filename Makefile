@@ -17,6 +17,7 @@ bench:
 lint:
 	@bash scripts/run.sh ruff check src test bench scripts docs conftest.py
 	@bash scripts/run.sh ruff format --check src test bench scripts docs conftest.py
+	@bash scripts/run.sh python -m mypy -p whisker_common -p whisker_sim -p xy_stage -p whisker_perception -p whisker_bringup
 
 clean:
 	rm -rf ros2_ws/build ros2_ws/install ros2_ws/log

@@ -211,7 +211,8 @@ def model_variation(draws: dict[str, Any]) -> Any:
     known = {f.name for f in dataclasses.fields(WhiskerDraw)}
 
     def whisker(entry: dict[str, Any]) -> WhiskerDraw:
-        return WhiskerDraw(**{k: tuple(v) if isinstance(v, list) else v for k, v in entry.items() if k in known})
+        fields: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in entry.items() if k in known}
+        return WhiskerDraw(**fields)
 
     session = draws['session']
     return ModelVariation(
@@ -319,6 +320,7 @@ def render_bag(
     result = RenderResult(video=out, scene=scene)
     with open_bag(bag_path) as bag:
         joints_topic = _topic(bag, JOINT_STATES)
+        assert joints_topic is not None  # bag_scene checked the bag has one
         pose_topic = _topic(bag, ARM_POSE) if built.head_body is not None else None
         percept_topic = _topic(bag, PERCEPT) if captions else None
         topics = [t for t in (joints_topic, pose_topic, percept_topic) if t is not None]

@@ -47,7 +47,8 @@ def generate_graph_launch_description(graph_name: str, arguments: Sequence[Param
     ``launcher <graph> --viewer``) and one per :class:`ParameterArgument` of ``arguments``
     (default: the value the node gets without it; it wins over both parameters files).
     """
-    from launch import LaunchDescription
+    # Where ROS 2 launch is not installed, mypy resolves `launch` to this package's launch/ folder (mypy_path).
+    from launch import LaunchDescription  # type: ignore[attr-defined]
     from launch.actions import DeclareLaunchArgument, GroupAction, Shutdown
     from launch.conditions import IfCondition
     from launch.substitutions import LaunchConfiguration, PythonExpression

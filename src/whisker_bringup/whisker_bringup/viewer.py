@@ -29,7 +29,7 @@ import struct
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Any, Protocol
+from typing import Any, Literal, Protocol
 
 import numpy as np
 
@@ -82,7 +82,8 @@ def cdr_stamp_ns(data: bytes | memoryview) -> int | None:
         return None
     order = '<' if data[1] & 1 else '>'
     sec, nanosec = struct.unpack_from(order + 'iI', data, 4)
-    return sec * NS_PER_S + nanosec
+    stamp: int = sec * NS_PER_S + nanosec
+    return stamp
 
 
 _STAMP_TYPES = frozenset({'std_msgs/Header', 'Header', 'builtin_interfaces/Time', 'time'})
@@ -222,6 +223,7 @@ class HallDecimator:
             if offset == 0:
                 self._start(block_id, stamp_ns + i * sample_period_ns, part)
             elif self._id == block_id and self._count == offset:
+                assert self._sum is not None and self._low is not None and self._high is not None  # set by _start
                 self._sum += part.sum(axis=0)
                 np.minimum(self._low, part.min(axis=0), out=self._low)
                 np.maximum(self._high, part.max(axis=0), out=self._high)
@@ -229,6 +231,7 @@ class HallDecimator:
             else:
                 self._drop()  # joined mid-block: wait for the next one
             if self._id == block_id and self._count == self.block:
+                assert self._sum is not None and self._low is not None and self._high is not None  # set by _start
                 out.append(
                     HallBlock(
                         stamp_ns=self._stamp,
@@ -333,7 +336,7 @@ class DeflectionReader:
         view = memoryview(data)
         if len(view) < 16:
             raise ValueError(f'not a WhiskerDeflection: {len(view)} bytes')
-        order = '<' if view[1] & 1 else '>'
+        order: Literal['<', '>'] = '<' if view[1] & 1 else '>'
         sec, nanosec, frame_len = struct.unpack_from(order + 'iII', view, 4)
         start = _pad(16 + frame_len, 4)  # whisker_names: count, then the strings
         key = self._names_key
@@ -514,12 +517,12 @@ def marker_primitives(marker: MarkerLike) -> tuple[Primitive, ...] | None:
         # scale.y in ROS: shown as spheres of that width.
         if kind == POINTS:
             size = (size[0], size[1], size[0])
-        colors = [_rgba(c) for c in marker.colors] if len(marker.colors) == len(marker.points) else None
+        point_colors = [_rgba(c) for c in marker.colors] if len(marker.colors) == len(marker.points) else None
         out = []
         for i, p in enumerate(marker.points):
             offset = rotate(orientation, _vec(p))
             centre = (position[0] + offset[0], position[1] + offset[1], position[2] + offset[2])
-            out.append(Primitive(_LISTS[kind], centre, orientation, size, colors[i] if colors else color))
+            out.append(Primitive(_LISTS[kind], centre, orientation, size, point_colors[i] if point_colors else color))
         return tuple(out)
     if kind == TEXT_VIEW_FACING:
         return (Primitive('text', position, orientation, size, color, text=str(marker.text)),)
@@ -658,7 +661,12 @@ def foxglove_scene_update(update: SceneUpdateData) -> Any:
                 frame_id=entity.frame_id,
                 id=entity.id,
                 frame_locked=entity.frame_locked,
-                **prims,
+                cubes=prims['cubes'],
+                spheres=prims['spheres'],
+                cylinders=prims['cylinders'],
+                lines=prims['lines'],
+                triangles=prims['triangles'],
+                texts=prims['texts'],
             )
         )
     deletions = []

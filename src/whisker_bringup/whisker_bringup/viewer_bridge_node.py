@@ -33,6 +33,7 @@ start with one line naming it (exit code 2).
 
 from __future__ import annotations
 
+import functools
 import struct
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -198,7 +199,7 @@ class ViewerBridgeNode(ManagedNode):
                     topic,
                     msg_type,
                     True,
-                    lambda topic=topic: self._qos_of(topic),
+                    functools.partial(self._qos_of, topic),
                     self._forwarder(channel, limiter, stamp_leads(definition)),
                 )
             )
@@ -292,11 +293,12 @@ class ViewerBridgeNode(ManagedNode):
         key = (msg.sample_period, len(msg.whisker_names))
         if key != self._decimator_key:
             try:
-                block = hall_block_samples(self._deflection_rate, msg.sample_period)
+                block_samples = hall_block_samples(self._deflection_rate, msg.sample_period)
             except ValueError as exc:
                 self._warn_once('sample_period', f'{msg.sample_period!r} s sample period: {exc}')
                 return
-            self._decimator, self._decimator_key = HallDecimator(block), key
+            self._decimator, self._decimator_key = HallDecimator(block_samples), key
+        assert self._decimator is not None  # set together with its key
         for block in self._decimator.add(
             msg.hall,
             first_sample_index=msg.first_sample_index,

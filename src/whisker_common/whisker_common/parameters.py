@@ -35,7 +35,7 @@ Rule keys (all optional but ``description``):
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -118,7 +118,7 @@ class ParameterRule:
         if self.choices:
             noun = 'one of ' + ', '.join(self.choices)
         elif self.low is not None or self.high is not None:
-            bound = (lambda v: str(int(v))) if kind == 'int' else _format
+            bound: Callable[[float], str] = (lambda v: str(int(v))) if kind == 'int' else _format
             low = '-inf' if self.low is None else bound(self.low)
             high = 'inf' if self.high is None else bound(self.high)
             noun += f' in [{low}, {high}]'

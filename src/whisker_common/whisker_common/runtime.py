@@ -172,7 +172,7 @@ def run_node(
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         node = make_node()
         own = node.exit_request if isinstance(node, ManagedNode) else None
-        if own is not None and not request.is_set:
+        if isinstance(node, ManagedNode) and not request.is_set:
             node.on_start()
         spinner = executor()
         spinner.add_node(node)

@@ -114,7 +114,8 @@ def read_bag(path: str | Path, *, topics: Sequence[str] = (DEFLECTION, CYCLE, GR
         wanted, conns = _select(reader, topics, path)
         for conn, _, raw in reader.messages(connections=conns):
             kind = wanted[conn.topic]
-            msg = reader.deserialize(raw, conn.msgtype)
+            # Messages are classes rosbags generates at run time from the .msg definitions.
+            msg: Any = reader.deserialize(raw, conn.msgtype)
             if kind == DEFLECTION:
                 names = tuple(msg.whisker_names)
                 if not data.whisker_names:

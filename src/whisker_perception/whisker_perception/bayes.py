@@ -17,7 +17,8 @@ def logsumexp(a: np.ndarray, axis: int = -1) -> np.ndarray:
     a = np.asarray(a, dtype=np.float64)
     m = np.max(a, axis=axis, keepdims=True)
     m = np.where(np.isfinite(m), m, 0.0)
-    return np.squeeze(m, axis=axis) + np.log(np.sum(np.exp(a - m), axis=axis))
+    out: np.ndarray = np.squeeze(m, axis=axis) + np.log(np.sum(np.exp(a - m), axis=axis))
+    return out
 
 
 def uniform_log_prior(n_classes: int) -> np.ndarray:
@@ -59,4 +60,5 @@ class SequentialBayes:
 
     @property
     def posterior(self) -> np.ndarray:
-        return np.exp(self.log_posterior)
+        probability: np.ndarray = np.exp(self.log_posterior)
+        return probability

@@ -8,6 +8,7 @@ distances between the true and the decided class centres.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import overload
 
 import numpy as np
 
@@ -47,7 +48,14 @@ class ClassTable:
     def __len__(self) -> int:
         return self.n_shapes * self.n_positions
 
-    def index(self, shape_index: int, position_index: int) -> int:
+    @overload
+    def index(self, shape_index: int, position_index: int) -> int: ...
+
+    @overload
+    def index(self, shape_index: np.ndarray, position_index: np.ndarray) -> np.ndarray: ...
+
+    def index(self, shape_index: int | np.ndarray, position_index: int | np.ndarray) -> int | np.ndarray:
+        """Class of a shape and a position group (element-wise for arrays of them)."""
         return shape_index * self.n_positions + position_index
 
     @property
@@ -65,12 +73,14 @@ class ClassTable:
     @property
     def centre_diameters(self) -> np.ndarray:
         """[m] Shape diameter of each class."""
-        return np.asarray(self.shape_diameters)[self.shape_index]
+        diameters: np.ndarray = np.asarray(self.shape_diameters)[self.shape_index]
+        return diameters
 
     @property
     def centre_positions(self) -> np.ndarray:
         """[m] Position-group centre of each class."""
-        return np.asarray(self.positions)[self.position_index]
+        positions: np.ndarray = np.asarray(self.positions)[self.position_index]
+        return positions
 
     def to_dict(self) -> dict:
         return {

@@ -10,11 +10,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable
 
 from whisker_perception import training
 
 
-def _run(fn) -> int:
+def _run(fn: Callable[[], object]) -> int:
     try:
         fn()
     except (FileNotFoundError, ValueError) as exc:

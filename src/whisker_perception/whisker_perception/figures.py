@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -12,8 +14,11 @@ import numpy as np
 
 from whisker_perception.classes import ClassTable
 
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
-def _save(fig, path: Path) -> Path:
+
+def _save(fig: Figure, path: Path) -> Path:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -132,7 +137,14 @@ def template_figures(
     return files
 
 
-def reliability_diagram(confidence, correct, *, out: str | Path, bins: int = 10, title: str = '') -> dict:
+def reliability_diagram(
+    confidence: Sequence[float] | np.ndarray,
+    correct: Sequence[bool] | np.ndarray,
+    *,
+    out: str | Path,
+    bins: int = 10,
+    title: str = '',
+) -> dict:
     """Reliability diagram of decisions: PNG at ``out`` and its numbers (returned).
 
     ``confidence`` is the predicted probability of each chosen class, ``correct`` whether the

@@ -79,7 +79,8 @@ class HistogramModel:
     metadata: dict[str, Any] = field(default_factory=dict)
     bandwidth: float = 0.0
     temperature: float | None = None
-    position_axis: tuple[float, float, float] | None = None
+    # An [x, y, z] vector; __post_init__ checks its length and normalises it.
+    position_axis: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.bandwidth) and self.bandwidth >= 0):
@@ -104,16 +105,19 @@ class HistogramModel:
     # ----------------------------------------------------------------------------- shape
     @property
     def n_classes(self) -> int:
-        return self.prob.shape[0]
+        n: int = self.prob.shape[0]
+        return n
 
     @property
     def n_channels(self) -> int:
-        return self.prob.shape[1]
+        n: int = self.prob.shape[1]
+        return n
 
     @property
     def n_bins(self) -> int:
         """Bins per channel inside the training range (without the two out-of-range bins)."""
-        return self.prob.shape[2] - 2
+        width: int = self.prob.shape[2]
+        return width - 2
 
     # ----------------------------------------------------------------------------- scoring
     def channel_values(self, samples: np.ndarray) -> np.ndarray:
@@ -123,14 +127,16 @@ class HistogramModel:
             raise ValueError(
                 f'samples must have shape (T, {len(self.whisker_names)} whiskers, 2 axes), got {samples.shape}'
             )
-        return samples[:, :, list(self.axes)].reshape(samples.shape[0], -1)
+        values: np.ndarray = samples[:, :, list(self.axes)].reshape(samples.shape[0], -1)
+        return values
 
     def bin_indices(self, samples: np.ndarray) -> np.ndarray:
         """Flat bin indices ``channel * (n_bins + 2) + bin`` of every sample, shape ``(T, channels)``."""
         values = self.channel_values(samples)
         b = np.rint(values / self.bin_width).astype(np.int64) - self.bin_lo + 1
         np.clip(b, 0, self.n_bins + 1, out=b)
-        return b + np.arange(self.n_channels) * (self.n_bins + 2)
+        flat: np.ndarray = b + np.arange(self.n_channels) * (self.n_bins + 2)
+        return flat
 
     def bin_counts(self, samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The whisk's distinct flat bin indices and how many samples fall in each (floats).
@@ -146,7 +152,8 @@ class HistogramModel:
     def log_likelihood(self, samples: np.ndarray) -> np.ndarray:
         """Eq. 5: mean over samples and channels of ``log P_k(y|C)``, for every class ``(C,)``."""
         uniq, counts = self.bin_counts(samples)
-        return self._log_prob_flat[:, uniq] @ counts / counts.sum()
+        mean: np.ndarray = self._log_prob_flat[:, uniq] @ counts / counts.sum()
+        return mean
 
     def log_likelihood_matrix(self, whisks: Sequence[np.ndarray]) -> np.ndarray:
         """Per-whisk log-likelihoods of many whisks, ``(whisks, classes)``."""
@@ -160,7 +167,7 @@ class HistogramModel:
     def fit(
         cls,
         whisks: Sequence[np.ndarray],
-        class_index: Sequence[int],
+        class_index: Sequence[int] | np.ndarray,
         *,
         classes: ClassTable,
         whisker_names: Sequence[str],

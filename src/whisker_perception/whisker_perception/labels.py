@@ -23,6 +23,7 @@ Whisks (Lepora 2012 classes):
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -103,17 +104,23 @@ def whisks(bag: BagData, *, protraction_joint: str | None = None) -> list[Whisk]
             names[k],
             float(bag.object_diameter[gi[k]]),
             float(disp[k]),
-            tuple(float(v) for v in dirs[k]),
-            tuple(float(v) for v in heads[k]),
+            _xyz(dirs[k]),
+            _xyz(heads[k]),
         )
         for k, (c, s) in enumerate(keep)
         if names[k]
     ]
 
 
-def position_group(displacement: np.ndarray, position_bin: float) -> np.ndarray:
+def _xyz(v: np.ndarray) -> tuple[float, float, float]:
+    """The three components of a 3-vector as floats."""
+    return (float(v[0]), float(v[1]), float(v[2]))
+
+
+def position_group(displacement: Sequence[float] | np.ndarray, position_bin: float) -> np.ndarray:
     """``floor(displacement / position_bin)`` with the boundary tolerance described above."""
-    return np.floor(np.asarray(displacement) / position_bin + GROUP_TOLERANCE).astype(np.int64)
+    groups: np.ndarray = np.floor(np.asarray(displacement) / position_bin + GROUP_TOLERANCE).astype(np.int64)
+    return groups
 
 
 def auto_n_positions(groups: np.ndarray) -> int:

@@ -22,6 +22,7 @@ likelihood one of the robot rather than of one session:
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 import numpy as np
 
@@ -44,7 +45,8 @@ def gaussian_taps(sigma_bins: float) -> np.ndarray:
     h = max(1, math.ceil(KERNEL_REACH * sigma_bins))
     t = np.arange(-h, h + 1, dtype=np.float64)
     w = np.exp(-0.5 * (t / sigma_bins) ** 2)
-    return w / w.sum()
+    taps: np.ndarray = w / w.sum()
+    return taps
 
 
 def smooth_histograms(prob: np.ndarray, *, bandwidth_bins: float) -> np.ndarray:
@@ -80,7 +82,11 @@ class TemperedLikelihood:
     """
 
     def __init__(
-        self, model: HistogramModel, *, bandwidth: float | None = None, temperature: float | None | str = 'model'
+        self,
+        model: HistogramModel,
+        *,
+        bandwidth: float | None = None,
+        temperature: float | None | Literal['model'] = 'model',
     ) -> None:
         self.model = model
         self.bandwidth = float(model.bandwidth if bandwidth is None else bandwidth)
@@ -101,7 +107,8 @@ class TemperedLikelihood:
 
     def summed_from_counts(self, uniq: np.ndarray, counts: np.ndarray) -> np.ndarray:
         """Untempered ``sum_i,k log P~_k(y(i)|C)`` of a whisk given as bin counts, ``(C,)``."""
-        return counts @ self.log_table_by_bin[uniq]
+        summed: np.ndarray = counts @ self.log_table_by_bin[uniq]
+        return summed
 
     def summed(self, samples: np.ndarray) -> np.ndarray:
         """Untempered summed log-likelihood of one whisk's samples ``(T, whiskers, 2)``, ``(C,)``."""
@@ -114,4 +121,5 @@ class TemperedLikelihood:
     def log_likelihood(self, samples: np.ndarray) -> np.ndarray:
         """The tempered per-whisk log-likelihood of every class, ``(C,)``."""
         uniq, counts = self.model.bin_counts(samples)
-        return self.factor(counts.sum()) * self.summed_from_counts(uniq, counts)
+        tempered: np.ndarray = self.factor(counts.sum()) * self.summed_from_counts(uniq, counts)
+        return tempered

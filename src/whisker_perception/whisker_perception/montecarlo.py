@@ -41,7 +41,8 @@ class Decisions:
 
     @property
     def is_null(self) -> np.ndarray:
-        return self.decided == NULL_CLASS
+        null: np.ndarray = self.decided == NULL_CLASS
+        return null
 
 
 def class_whisk_table(test_class: np.ndarray, n_classes: int) -> tuple[np.ndarray, np.ndarray]:

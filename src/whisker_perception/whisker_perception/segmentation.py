@@ -46,7 +46,8 @@ def sample_times_ns(stamp_ns: int, sample_period_s: float, num_samples: int) -> 
     if not sample_period_s > 0:
         raise ValueError(f'sample_period must be > 0 s, got {sample_period_s}')
     period_ns = sample_period_s * NS_PER_S
-    return stamp_ns + np.rint(np.arange(num_samples) * period_ns).astype(np.int64)
+    times: np.ndarray = stamp_ns + np.rint(np.arange(num_samples) * period_ns).astype(np.int64)
+    return times
 
 
 def unpack_samples(hall_x: np.ndarray, hall_y: np.ndarray, num_whiskers: int, num_samples: int) -> np.ndarray:
@@ -94,8 +95,8 @@ def cycles_from_protraction(times_ns: np.ndarray, angle: np.ndarray, *, first_in
         return []
     above = angle > 0.5 * (lo + hi)
     change = np.flatnonzero(above[1:] != above[:-1]) + 1  # first sample after each crossing
-    downs = [i for i in change if not above[i]]
-    ups = [i for i in change if above[i]]
+    downs = [int(i) for i in change if not above[i]]
+    ups = [int(i) for i in change if above[i]]
     starts: list[int] = []
     for d in downs:
         nxt = next((u for u in ups if u > d), None)

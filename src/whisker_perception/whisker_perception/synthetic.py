@@ -10,6 +10,8 @@ ADC. Separation between classes is set by ``gain`` against ``noise``.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -19,12 +21,13 @@ NS = 1_000_000_000
 
 
 def contact_amplitude(
-    diameter: float, displacement: float, whisker: int, *, n_whiskers: int, span: float, gain: float
-) -> float:
+    diameter: float, displacement: np.ndarray | float, whisker: int, *, n_whiskers: int, span: float, gain: float
+) -> np.ndarray | float:
     """[V] Peak deflection of ``whisker`` at head ``displacement`` over an object of ``diameter``."""
     centre = span * (whisker + 0.5) / n_whiskers
     width = span / n_whiskers
-    return gain * np.exp(-(((displacement - centre) / width) ** 2)) * (diameter / 0.05)
+    amplitude: np.ndarray | float = gain * np.exp(-(((displacement - centre) / width) ** 2)) * (diameter / 0.05)
+    return amplitude
 
 
 def sweep_records(
@@ -101,9 +104,9 @@ def sweep_records(
     return records
 
 
-def write_sweep_bag(path, *, shapes: Sequence[tuple[str, float]], seed: int = 0, **kwargs) -> object:
+def write_sweep_bag(path: str | Path, *, shapes: Sequence[tuple[str, float]], seed: int = 0, **kwargs: Any) -> Path:
     """One bag holding a sweep over each ``(object_name, diameter)`` in turn, back to back."""
-    records = []
+    records: list[tuple[str, int, object]] = []
     t0 = 1.0
     for i, (name, diameter) in enumerate(shapes):
         recs = sweep_records(diameter=diameter, object_name=name, object_index=i, seed=seed + i, t0=t0, **kwargs)

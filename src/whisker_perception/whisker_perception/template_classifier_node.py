@@ -91,6 +91,7 @@ class TemplateClassifierNode(ManagedNode):
     def _classify(self, ev: ContactEvent, onset: int) -> None:
         times, values = self.buffer.arrays()
         names = self.buffer.whisker_names
+        assert names is not None  # the buffer holds samples, so it knows their whiskers
         w = names.index(self.whisker) if self.whisker else int(ev.whisker_index)
         if not 0 <= w < len(names):
             self.get_logger().warning(

@@ -112,7 +112,8 @@ def sse(templates: np.ndarray, trials: np.ndarray) -> np.ndarray:
     if t.shape[1] != x.shape[1]:
         raise ValueError(f'trials have {x.shape[1]} values, templates {t.shape[1]}')
     out = (x * x).sum(1)[:, None] - 2.0 * x @ t.T + (t * t).sum(1)[None, :]
-    return np.maximum(out, 0.0)
+    clipped: np.ndarray = np.maximum(out, 0.0)
+    return clipped
 
 
 def grid_levels(levels: np.ndarray, n: int) -> np.ndarray:
@@ -120,13 +121,15 @@ def grid_levels(levels: np.ndarray, n: int) -> np.ndarray:
     levels = np.unique(np.asarray(levels, dtype=np.float64))
     if not 1 <= n <= levels.size:
         raise ValueError(f'cannot pick {n} of {levels.size} levels')
-    return levels[np.round(np.linspace(0, levels.size - 1, n)).astype(int)]
+    picked: np.ndarray = levels[np.round(np.linspace(0, levels.size - 1, n)).astype(int)]
+    return picked
 
 
 def nearest_level(levels: np.ndarray, values: np.ndarray) -> np.ndarray:
     """Index of the nearest of the sorted ``levels`` for each value."""
     levels = np.asarray(levels)
-    return np.abs(np.asarray(values)[:, None] - levels[None, :]).argmin(axis=1)
+    nearest: np.ndarray = np.abs(np.asarray(values)[:, None] - levels[None, :]).argmin(axis=1)
+    return nearest
 
 
 @dataclass
@@ -161,7 +164,8 @@ class TemplateSet:
 
     @property
     def half_width(self) -> int:
-        return (self.templates.shape[1] - 1) // 2
+        samples: int = self.templates.shape[1]
+        return (samples - 1) // 2
 
     def classify(self, trials: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Winning template index and its SSE for each trial ``(N, samples, 2)``."""
@@ -188,7 +192,9 @@ class TemplateSet:
         n_r = self.radius_levels.size
         si, ri = win // n_r, win % n_r
         residual = x - t[win]
-        steps, derivatives, spans = [], [], []
+        steps: list[int | None] = []
+        derivatives: list[np.ndarray] = []
+        spans: list[tuple[np.ndarray, np.ndarray]] = []
         for levels, index, stride in ((self.speed_levels, si, n_r), (self.radius_levels, ri, 1)):
             if levels.size < 2:
                 steps.append(None)
@@ -227,9 +233,10 @@ class TemplateSet:
 
     def true_template(self, speeds: np.ndarray, radii: np.ndarray) -> np.ndarray:
         """The grid template of each label: nearest speed level and nearest radius level."""
-        return nearest_level(self.speed_levels, speeds) * self.radius_levels.size + nearest_level(
+        index: np.ndarray = nearest_level(self.speed_levels, speeds) * self.radius_levels.size + nearest_level(
             self.radius_levels, radii
         )
+        return index
 
     def save(self, path: str | Path) -> Path:
         path = Path(path)

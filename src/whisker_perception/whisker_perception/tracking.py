@@ -150,7 +150,8 @@ def predict(log_posterior: np.ndarray, transfer: np.ndarray, *, n_shapes: int) -
         moved[lost] = 1.0
         total[lost] = moved.shape[-1]
     with np.errstate(divide='ignore'):
-        return np.log(moved / total)
+        log_moved: np.ndarray = np.log(moved / total)
+        return log_moved
 
 
 @dataclass(frozen=True)
@@ -254,7 +255,8 @@ class TrackingFilter:
 
     @property
     def posterior(self) -> np.ndarray:
-        return np.exp(self.log_posterior)
+        probability: np.ndarray = np.exp(self.log_posterior)
+        return probability
 
     def estimate(self) -> Estimate:
         return estimate(self.posterior, self.classes, step=self.step)
@@ -308,12 +310,12 @@ def filter_steps(
     for start in range(0, n_seq, block):
         index = np.arange(start, min(start + block, n_seq))
         prior = np.full((index.size, C), 1.0 / C)
-        post = np.empty_like(prior)
+        post, scratch = np.empty_like(prior), np.empty_like(prior)  # reused: fresh megabytes cost page faults
         for k in range(n):
             if k and still:  # no move: the posterior is the next prior as it is
                 prior, post = post, prior
             elif k:
-                order = _move(post, shifts[index, k], transfers, out=prior)
+                order = _move(post, shifts[index, k], transfers, out=prior, scratch=scratch)
                 index = index[order]
             _update(prior, log_lik, lik, rows[index, k], out=post)
             yield k, index, post
@@ -329,7 +331,6 @@ class _Transfers:
     def __init__(self, *, sigma_bins: float, n_positions: int, boundary: str, limit: int = 1024) -> None:
         self.sigma_bins, self.n_positions, self.boundary, self.limit = sigma_bins, n_positions, boundary, limit
         self._kept: dict[float, np.ndarray] = {}
-        self._scratch: np.ndarray | None = None
 
     def __call__(self, shifts: np.ndarray) -> list[np.ndarray]:
         """One ``(P, P)`` matrix per shift [bins]."""
@@ -340,22 +341,19 @@ class _Transfers:
                 self._kept[s] = m
         return [self._kept[s] if s in self._kept else built[s] for s in shifts.tolist()]
 
-    def scratch(self, shape: tuple[int, ...]) -> np.ndarray:
-        """A work array of ``shape``, reused (fresh arrays of megabytes cost page faults each time)."""
-        if self._scratch is None or self._scratch.shape != shape:
-            self._scratch = np.empty(shape)
-        return self._scratch
-
     def _build(self, shifts: list[float]) -> np.ndarray:
         return transfer_matrices(
             np.array(shifts), sigma_bins=self.sigma_bins, n_positions=self.n_positions, boundary=self.boundary
         )
 
 
-def _move(post: np.ndarray, shift: np.ndarray, transfers: _Transfers, *, out: np.ndarray) -> np.ndarray:
+def _move(
+    post: np.ndarray, shift: np.ndarray, transfers: _Transfers, *, out: np.ndarray, scratch: np.ndarray
+) -> np.ndarray:
     """Prediction of :func:`filter_steps`: ``out`` gets ``post``'s rows moved by ``shift`` [bins], sorted by shift.
 
-    Returns the order of the rows in ``out`` (indices into ``post``). Not normalised: the
+    Returns the order of the rows in ``out`` (indices into ``post``); ``scratch`` (like ``post``)
+    holds the sorted rows. Not normalised: the
     update normalises (a row all of whose mass left the range becomes uniform here).
     """
     P = transfers.n_positions
@@ -366,7 +364,7 @@ def _move(post: np.ndarray, shift: np.ndarray, transfers: _Transfers, *, out: np
         np.matmul(post.reshape(-1, P), mats[0], out=out.reshape(-1, P))
     else:
         order = np.argsort(inv, kind='stable')
-        src = np.take(post, order, axis=0, out=transfers.scratch(post.shape), mode='clip')
+        src = np.take(post, order, axis=0, out=scratch, mode='clip')
         cuts = np.flatnonzero(np.diff(inv[order])) + 1
         for lo, hi in zip(np.r_[0, cuts], np.r_[cuts, order.size]):
             np.matmul(src[lo:hi].reshape(-1, P), mats[inv[order[lo]]], out=out[lo:hi].reshape(-1, P))
@@ -468,6 +466,7 @@ def recorded_windows(
     disp = np.asarray(displacement, dtype=np.float64)
     if length < 1 or stride < 1:
         raise ValueError('length and stride must be >= 1')
+    rows: list[np.ndarray] | np.ndarray  # the windows' rows, then stacked
     rows = []
     for s in np.unique(sweep):
         idx = np.flatnonzero(sweep == s)

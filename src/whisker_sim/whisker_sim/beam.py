@@ -52,7 +52,10 @@ class BeamSpec:
 
     def radius(self, x: np.ndarray | float) -> np.ndarray | float:
         """Radius at distance ``x`` from the base (linear taper)."""
-        return self.base_radius + (self.tip_radius - self.base_radius) * np.asarray(x) / self.length
+        radius: np.ndarray | float = (
+            self.base_radius + (self.tip_radius - self.base_radius) * np.asarray(x) / self.length
+        )
+        return radius
 
     def second_moment(self, x: np.ndarray | float) -> np.ndarray | float:
         """Area moment of inertia ``pi r^4 / 4`` at ``x``."""
@@ -93,7 +96,7 @@ def discretise(spec: BeamSpec, segments: int) -> Chain:
         raise ValueError(f'segments must be >= 2, got {segments}')
     h = spec.length / segments
     joints = (np.arange(segments) + 0.5) * h
-    stiffness = spec.youngs_modulus * spec.second_moment(joints) / h
+    stiffness = np.asarray(spec.youngs_modulus * spec.second_moment(joints) / h)  # an array: joints is one
     edges = np.concatenate(([0.0], joints, [spec.length]))
     bodies = tuple(_frustum_body(spec, a, b) for a, b in zip(edges[:-1], edges[1:]))
     return Chain(spec=spec, segments=segments, joint_positions=joints, joint_stiffness=stiffness, bodies=bodies)

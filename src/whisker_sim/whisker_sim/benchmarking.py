@@ -39,7 +39,8 @@ def sample_angles(
     """Commanded angle of samples ``first .. first + n - 1``: the way-points interpolated linearly
     at each sample's start (what the sim node's whisk command gives)."""
     times, angles = waypoints
-    return np.interp((first + np.arange(n)) * sample_period_ns, times, angles)
+    commanded: np.ndarray = np.interp((first + np.arange(n)) * sample_period_ns, times, angles)
+    return commanded
 
 
 def whisk_angles(samples: int, sample_period: float) -> np.ndarray:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import copy
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import yaml
 
@@ -41,7 +41,7 @@ def load_robot_config(path: str | Path | None = None) -> dict[str, Any]:
         raise FileNotFoundError(f'robot config file not found: {path}')
     with path.open() as stream:
         try:
-            data = yaml.safe_load(stream)
+            data: dict[str, Any] = yaml.safe_load(stream)
         except yaml.YAMLError as exc:
             raise ConfigError(f'{path}: not valid YAML: {exc}') from exc
     validate_robot_config(data, source=str(path))
@@ -201,7 +201,7 @@ class _Validator:
         self.data = data
         self.source = source
 
-    def fail(self, key: str, problem: str) -> None:
+    def fail(self, key: str, problem: str) -> NoReturn:
         raise ConfigError(f'{self.source}: {key}: {problem}')
 
     def get(self, key: str) -> Any:
@@ -244,7 +244,7 @@ class _Validator:
         return value
 
     def choice(self, key: str, options: tuple[str, ...]) -> str:
-        value = self.get(key)
+        value: str = self.get(key)
         if value not in options:
             self.fail(key, f'must be one of {options}, got {value!r}')
         return value
@@ -261,7 +261,7 @@ class _Validator:
         return [float(item) for item in value]
 
     def matrix(self, key: str, rows: int, cols: int) -> list[list[float]]:
-        value = self.get(key)
+        value: list[list[float]] = self.get(key)
         ok = (
             isinstance(value, list)
             and len(value) == rows

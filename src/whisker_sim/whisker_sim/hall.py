@@ -83,8 +83,10 @@ class HallSensorModel:
         """Noise-free, unquantised, unclipped output ``offset + gain * C @ theta`` [V]."""
         deflection = np.asarray(deflection, dtype=float)
         if self._per_whisker:
-            return self.offset + np.einsum('...wj,wij->...wi', deflection, self._transfer)
-        return self.offset + deflection @ self._transfer.T
+            per_whisker: np.ndarray = self.offset + np.einsum('...wj,wij->...wi', deflection, self._transfer)
+            return per_whisker
+        shared: np.ndarray = self.offset + deflection @ self._transfer.T
+        return shared
 
     def __call__(self, deflection: np.ndarray) -> np.ndarray:
         """Volts for deflections of shape (..., 2) [rad]: noise, quantisation, saturation."""
@@ -94,11 +96,14 @@ class HallSensorModel:
         if self.noise_std > 0:
             volts = volts + self.rng.normal(0.0, self.noise_std, size=volts.shape)
         volts = np.round(volts / self.quantisation) * self.quantisation
-        return np.clip(volts, self.rails[0], self.rails[1], out=volts)
+        clipped: np.ndarray = np.clip(volts, self.rails[0], self.rails[1], out=volts)
+        return clipped
 
     def deflection_of(self, volts: np.ndarray) -> np.ndarray:
         """Invert the noise-free linear map: the deflection [rad] that gives ``volts``."""
         centred = np.asarray(volts, dtype=float) - self.offset
         if self._per_whisker:
-            return np.einsum('wij,...wj->...wi', np.linalg.inv(self._transfer), centred)
-        return np.linalg.solve(self._transfer, centred.T).T
+            per_whisker: np.ndarray = np.einsum('wij,...wj->...wi', np.linalg.inv(self._transfer), centred)
+            return per_whisker
+        shared: np.ndarray = np.linalg.solve(self._transfer, centred.T).T
+        return shared

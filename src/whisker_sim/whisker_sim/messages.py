@@ -90,7 +90,7 @@ class DeflectionMessages:
 
 def _float32_of(values: np.ndarray) -> array.array:
     out = array.array('f')
-    out.frombytes(memoryview(values).cast('B'))
+    out.frombytes(memoryview(values).cast('B'))  # type: ignore[arg-type]  # numpy: ndarray.__buffer__ typed for 3.12+ only
     return out
 
 
@@ -209,7 +209,11 @@ class PoseMessages:
         self.message.header.frame_id = frame_id
 
     def __call__(
-        self, position: Sequence[float], *, stamp_ns: int, orientation: Sequence[float] = (0.0, 0.0, 0.0, 1.0)
+        self,
+        position: Sequence[float] | np.ndarray,
+        *,
+        stamp_ns: int,
+        orientation: Sequence[float] = (0.0, 0.0, 0.0, 1.0),
     ) -> PoseStamped:
         msg = self.message
         set_time(msg.header.stamp, stamp_ns)
@@ -219,7 +223,7 @@ class PoseMessages:
         return msg
 
 
-def _set_point(point: Point, xyz: Sequence[float]) -> None:
+def _set_point(point: Point, xyz: Sequence[float] | np.ndarray) -> None:
     """Set a Point from (x, y[, z]) (z = 0 when absent)."""
     values = [float(v) for v in xyz]
     point.x, point.y = values[0], values[1]
@@ -332,7 +336,7 @@ class MarkerArrayMessages:
     def __call__(
         self,
         polylines: Sequence[np.ndarray],
-        in_contact: Sequence[bool],
+        in_contact: Sequence[bool] | np.ndarray,
         contact_points: np.ndarray,
         scene: Sequence[Mapping[str, Any]],
         *,

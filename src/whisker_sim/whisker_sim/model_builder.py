@@ -653,7 +653,9 @@ class _Builder:
         follicle_pos = np.asarray(cfg['follicle']['position'], float)
         axes = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
         draw = None if self.variation is None else self.variation.whisker(0)
-        mount_pos = follicle_pos if draw is None else follicle_pos + np.asarray(self.variation.mounting_offset)
+        mount_pos = (
+            follicle_pos if self.variation is None else follicle_pos + np.asarray(self.variation.mounting_offset)
+        )
         whisker = self.whisker(
             self.world,
             'w0',

@@ -274,7 +274,8 @@ class SceneRenderer:
                 if g.objtype == geom_type and g.objid in self._whisker_geoms:
                     g.size[0] *= self.whisker_scale  # capsule radius (size[2]: half length)
                     g.size[1] *= self.whisker_scale
-        return renderer.render()
+        frame: np.ndarray = renderer.render()
+        return frame
 
     def close(self) -> None:
         self._renderer.close()
@@ -318,7 +319,8 @@ def _ffmpeg_exe() -> str | None:
     try:
         import imageio_ffmpeg
 
-        return imageio_ffmpeg.get_ffmpeg_exe()
+        exe: str = imageio_ffmpeg.get_ffmpeg_exe()
+        return exe
     except (ImportError, RuntimeError):
         return None
 

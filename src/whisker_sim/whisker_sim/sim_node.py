@@ -106,6 +106,8 @@ def load_variability(profile: str, variability_file: str) -> VariabilityProfile:
 class SimNode(ManagedNode):
     """ROS 2 wrapper of the whisker simulator; see the module docstring."""
 
+    _next_marker: float  # monotonic time [s] the next markers are due (set by _on_scene_changed)
+
     def __init__(self) -> None:
         super().__init__('sim')
         p = declare_parameters(self, PACKAGE, 'sim', on_set=self._on_set_parameters)

@@ -188,17 +188,17 @@ class WhiskerSimulator:
         rig_cfg = self.config['g1_rig' if rig == 'g1' else 'stage_rig']
 
         def jid(name: str) -> int:
-            return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+            return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)  # type: ignore[no-any-return]  # mujoco is untyped
 
         def aid(name: str) -> int:
-            return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
+            return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, name)  # type: ignore[no-any-return]  # mujoco is untyped
 
         def bid(name: str) -> int:
-            return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
+            return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)  # type: ignore[no-any-return]  # mujoco is untyped
 
         if all(w.follicle_joints is not None for w in built.whiskers):
-            self._follicle_qpos = np.array(
-                [[model.jnt_qposadr[jid(j)] for j in w.follicle_joints] for w in built.whiskers], dtype=np.intp
+            self._follicle_qpos: np.ndarray | None = np.array(
+                [[model.jnt_qposadr[jid(j)] for j in w.follicle_joints or ()] for w in built.whiskers], dtype=np.intp
             )
         else:
             self._follicle_qpos = None  # rigid follicle: the magnet never moves
@@ -243,6 +243,7 @@ class WhiskerSimulator:
         self._poly_bodies = np.array([[bid(b) for b in w.segment_bodies] for w in built.whiskers], dtype=np.intp)
         self._poly_offsets = np.array([[0.0] + [w.chain.element_length / 2.0] * self.segments for w in built.whiskers])
         if rig == 'g1':
+            assert built.head_body is not None  # the G1 rig's model has a head
             self._whisk_act = np.array([aid(a) for a in built.protraction_actuators], dtype=np.intp)
             self._whisk_range = tuple(rig_cfg['whisking']['angle_range'])
             # The whisking motors: the servo targets follow the commanded angle (_whisk_hold,
@@ -259,7 +260,7 @@ class WhiskerSimulator:
             self._arm_min = np.array(arm['workspace_min'], float)
             self._arm_max = np.array(arm['workspace_max'], float)
             self._arm_speed = float(arm['max_speed'])
-            self._tracker = LimitedAccelerationTracker(
+            self._tracker: LimitedAccelerationTracker | None = LimitedAccelerationTracker(
                 rig_cfg['head']['home'], max_acceleration=float(arm['max_acceleration'])
             )
         else:
@@ -268,6 +269,9 @@ class WhiskerSimulator:
             self._whisk_hold = np.zeros(0)
             self._tracker = None
             st = rig_cfg['stage']
+            # The stage rig's model has the stage joints, their actuators and the pole.
+            assert built.stage_joints is not None and built.pole_body is not None
+            assert built.stage_position_actuators is not None and built.stage_velocity_actuators is not None
             stage_joints = [jid(j) for j in built.stage_joints]
             self._stage_qpos = np.array(model.jnt_qposadr[stage_joints], dtype=np.intp)
             self._stage_qvel = np.array(model.jnt_dofadr[stage_joints], dtype=np.intp)
@@ -329,6 +333,7 @@ class WhiskerSimulator:
             self.hall = self._hall_model()
         mujoco.mj_resetData(model, data)
         if self.rig == 'g1':
+            assert self._tracker is not None and self._whisk_limiter is not None  # the G1 rig has both
             home = np.array(self.config['g1_rig']['head']['home'], float)
             self._tracker.position = home.copy()
             self._tracker.velocity[:] = 0.0
@@ -467,7 +472,8 @@ class WhiskerSimulator:
     # -- stepping ----------------------------------------------------------------------------
     def step_sample(self) -> np.ndarray:
         """Advance one sample period; return the Hall volts (W, 2)."""
-        return self.step_samples(1)[0]
+        volts: np.ndarray = self.step_samples(1)[0]
+        return volts
 
     def step_samples(
         self,
@@ -528,6 +534,7 @@ class WhiskerSimulator:
             commanded = np.clip(angles, *self._whisk_range)
             if n:
                 self._whisk_hold = commanded[-1].copy()
+            assert self._whisk_limiter is not None  # can_whisk: the G1 rig, which has the limiter
             ctrl_rows, ctrl_columns = self._whisk_limiter.limit(commanded), self._whisk_act
         elif stage_setpoints:
             if self.rig != 'stage':
@@ -665,12 +672,14 @@ class WhiskerSimulator:
         """The arm's repeatability error along a move: from the last move's error at the start to
         this move's at the target, in proportion to the distance covered (no jump)."""
         previous, current, start = self._arm_error
+        assert self._tracker is not None  # called while the G1 head moves
         target = self._tracker.target
         total = float(np.linalg.norm(target - start))
         if total == 0.0:
             return np.broadcast_to(current, head_rows.shape)
         done = np.clip(1.0 - np.linalg.norm(target - head_rows, axis=1) / total, 0.0, 1.0)
-        return previous + done[:, None] * (current - previous)
+        rows: np.ndarray = previous + done[:, None] * (current - previous)
+        return rows
 
     def _batch_buffers(self, nstep: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The rollout's control input and state and sensor outputs for ``nstep`` physics steps."""
@@ -847,19 +856,19 @@ class WhiskerSimulator:
         taken off, like every label: nominal); NaN on the G1 rig."""
         if self.rig != 'stage':
             return np.full(2, math.nan)
-        return self.data.qpos[self._stage_qpos] - self._stage_error
+        return self.data.qpos[self._stage_qpos] - self._stage_error  # type: ignore[no-any-return]  # mujoco is untyped
 
     @property
     def stage_velocity(self) -> np.ndarray:
         if self.rig != 'stage':
             return np.full(2, math.nan)
-        return self.data.qvel[self._stage_qvel].copy()
+        return self.data.qvel[self._stage_qvel].copy()  # type: ignore[no-any-return]  # mujoco is untyped
 
     def base_deflection(self) -> np.ndarray:
         """Noise-free follicle (base) bending angles (W, 2) [rad], Hall axes x and y."""
         if self._follicle_qpos is None:
             return np.zeros((self._n_whiskers, 2))
-        return self.data.qpos[self._follicle_qpos].copy()
+        return self.data.qpos[self._follicle_qpos].copy()  # type: ignore[no-any-return]  # mujoco is untyped
 
     def _touching(self, sensordata: np.ndarray) -> np.ndarray:
         """(W,) whether each whisker's contact sensor counts a contact in ``sensordata``."""
@@ -875,7 +884,7 @@ class WhiskerSimulator:
         if ncon == 0:
             return np.zeros((0, 3))
         involved = self._is_whisker_geom[self.data.contact.geom[:ncon]].any(axis=1)
-        return self.data.contact.pos[:ncon][involved].copy()
+        return self.data.contact.pos[:ncon][involved].copy()  # type: ignore[no-any-return]  # mujoco is untyped
 
     def state(self) -> SampleState:
         """The current state (after the last sample stepped)."""
@@ -963,10 +972,10 @@ class WhiskerSimulator:
 
     def joint_positions(self) -> np.ndarray:
         """Positions of ``joint_names`` (all 1-DoF: rad or m)."""
-        return self.data.qpos[self._joint_qpos].copy()
+        return self.data.qpos[self._joint_qpos].copy()  # type: ignore[no-any-return]  # mujoco is untyped
 
     def joint_velocities(self) -> np.ndarray:
-        return self.data.qvel[self._joint_qvel].copy()
+        return self.data.qvel[self._joint_qvel].copy()  # type: ignore[no-any-return]  # mujoco is untyped
 
     def whisker_polylines(self) -> list[np.ndarray]:
         """World points of each whisker at the element boundaries x = j L / N, j = 0..N: (N+1, 3)."""
@@ -1037,4 +1046,5 @@ def _quat_z_to(axis: np.ndarray) -> np.ndarray:
         return np.array([0.0, 1.0, 0.0, 0.0])
     v = np.cross(z, axis)
     q = np.array([1.0 + c, *v])
-    return q / np.linalg.norm(q)
+    unit: np.ndarray = q / np.linalg.norm(q)
+    return unit

@@ -60,7 +60,8 @@ def spec_of(sim: WhiskerSimulator) -> BeamSpec:
 
 def tip_position(sim: WhiskerSimulator, whisker: int = 0) -> np.ndarray:
     """World position of a whisker's tip."""
-    return sim.whisker_polylines()[whisker][-1]
+    tip: np.ndarray = sim.whisker_polylines()[whisker][-1]
+    return tip
 
 
 def set_tip_force(sim: WhiskerSimulator, force: np.ndarray, whisker: int = 0) -> None:
@@ -233,7 +234,7 @@ def stage_push_and_retract(
     rest = sim.step_samples(50).mean(axis=0)[0]
     dt = sim.sample_period
     n = int(round(duration / dt))
-    out = dict(
+    out: dict[str, Any] = dict(
         hall=np.empty((n, 2)),
         deflection=np.empty((n, 2)),
         touching=np.zeros(n, dtype=bool),
@@ -248,6 +249,7 @@ def stage_push_and_retract(
         if goal is not None and out['reversal'] < 0 and k * dt >= out['onset'] * dt + latency:
             out['reversal'] = k
         if out['reversal'] >= 0:  # back to the retraction goal, top speed
+            assert goal is not None  # the reversal comes after the onset, which set the goal
             remaining = goal - x
             target_v = math.copysign(min(top, math.sqrt(2.0 * accel * abs(remaining))), remaining)
         v += float(np.clip(target_v - v, -accel * dt, accel * dt))

@@ -26,7 +26,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeGuard
 
 import numpy as np
 import yaml
@@ -205,7 +205,7 @@ def _read(path: str | Path | None) -> tuple[str, dict[str, Any]]:
     return str(path), data
 
 
-def _finite(x: Any) -> bool:
+def _finite(x: Any) -> TypeGuard[float]:
     return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
 
@@ -303,6 +303,7 @@ class SessionDraw:
             gains.append((1.0 + v['hall_gain_drift'] * z[0], 1.0 + v['hall_gain_drift'] * z[1]))
             offsets.append((v['hall_offset_drift'] * z[2], v['hall_offset_drift'] * z[3]))
         z = _rng(session_seed, 'session', rig, robot_seed, 1000).standard_normal(7)
+        mounting = v['head_mounting']
         return cls(
             rig=rig,
             session_seed=int(session_seed),
@@ -310,8 +311,8 @@ class SessionDraw:
             hall_offset=tuple(offsets),
             object_offset=(v['object_position'] * z[0], v['object_position'] * z[1], v['object_height'] * z[2]),
             object_yaw=v['object_yaw'] * z[3],
-            mounting_offset=tuple(float(v['head_mounting'] * x) for x in z[4:7]),
-        )  # type: ignore[arg-type]
+            mounting_offset=(float(mounting * z[4]), float(mounting * z[5]), float(mounting * z[6])),
+        )
 
 
 # --------------------------------------------------------------------------------- model
@@ -503,7 +504,7 @@ class Variability:
         session = asdict(self.session)
         session['hall_gain_factor'] = session['hall_gain_factor'][:n]
         session['hall_offset'] = session['hall_offset'][:n]
-        return _plain(
+        description: dict[str, Any] = _plain(
             {
                 'profile': self.profile.name,
                 'rig': self.rig,
@@ -515,6 +516,7 @@ class Variability:
                 'magnitudes': {lv: {k: self.value(lv, k) for k in ks} for lv, ks in MAGNITUDES.items()},
             }
         )
+        return description
 
 
 def _plain(value: Any) -> Any:
@@ -604,7 +606,8 @@ class SensorNoise:
             previous = row
         x = x.reshape(e.shape)
         self.state = x[-1].copy()
-        return x.sum(axis=-1)  # per sample and axis over the poles: the same for any batch
+        pink: np.ndarray = x.sum(axis=-1)  # per sample and axis over the poles: the same for any batch
+        return pink
 
     def _walk(self, steps: np.ndarray) -> np.ndarray:
         """The offset walk (m, W, 2) after each of ``steps`` (m, W, 2): a running sum continued

@@ -41,7 +41,8 @@ MODES = ('open_loop', 'contact_modulated')
 def raised_cosine(start: float, end: float, phase: np.ndarray | float) -> np.ndarray | float:
     """Return ``start + (end - start) * (1 - cos(pi * phase)) / 2`` with ``phase`` clipped to [0, 1]."""
     phase = np.clip(phase, 0.0, 1.0)
-    return start + (end - start) * 0.5 * (1.0 - np.cos(np.pi * phase))
+    value: np.ndarray | float = start + (end - start) * 0.5 * (1.0 - np.cos(np.pi * phase))
+    return value
 
 
 def raised_cosine_rate(start: float, end: float, duration: float, phase: np.ndarray | float) -> np.ndarray | float:
@@ -176,7 +177,8 @@ class Trajectory:
 
     @property
     def times_ns(self) -> np.ndarray:
-        return self.stamp_ns + self.offsets_ns
+        times: np.ndarray = self.stamp_ns + self.offsets_ns
+        return times
 
 
 @dataclass

@@ -201,6 +201,7 @@ class StageController:
             raise RuntimeError('StageController.tick() before any position was measured')
         if not self.acts_at(now):
             finished, self._finished = self._finished, []
+            assert self._last.setpoint is not None  # acts_at() is True until the first setpoint
             return self._last.setpoint, finished
         self._apply_due(now)
         self._check_active(now)
@@ -247,6 +248,8 @@ class StageController:
         """Position and velocity of the motion profile at ``now``."""
         if self._plan is not None:
             return self._plan.sample(now)
+        if self._hold is None:
+            raise RuntimeError('StageController.commanded() before any position was measured')
         return self._hold.copy(), np.zeros(2)
 
     @property
@@ -270,7 +273,11 @@ class StageController:
 
     def target(self) -> np.ndarray:
         """Final target of the current profile (the hold position when idle)."""
-        return self._plan.target.copy() if self._plan is not None else self._hold.copy()
+        if self._plan is not None:
+            return self._plan.target.copy()
+        if self._hold is None:
+            raise RuntimeError('StageController.target() before any position was measured')
+        return self._hold.copy()
 
     # -------------------------------------------------------------- internals
     def _new_id(self) -> int:
@@ -304,12 +311,12 @@ class StageController:
             self._hold = self._plan.target.copy()
             goal.state = GoalState.ACTIVE
             self._active = goal
-        goal = self._active
-        if goal is not None and goal.cancel_time is not None and _due(goal.cancel_time, now):
+        active = self._active
+        if active is not None and active.cancel_time is not None and _due(active.cancel_time, now):
             p, v = self.commanded(now)
             self._plan = brake_plan(p, v, accel=self.limits.max_accel, start_time=now)
             self._hold = self._plan.target.copy()
-            self._finish(goal, GoalState.CANCELLED, 'cancelled by the client', now)
+            self._finish(active, GoalState.CANCELLED, 'cancelled by the client', now)
             self._active = None
 
     def _plan_ended(self, now: float) -> bool:
@@ -317,7 +324,7 @@ class StageController:
 
     def _check_active(self, now: float) -> None:
         goal, plan = self._active, self._plan
-        if goal is None or not self._plan_ended(now):
+        if goal is None or plan is None or not self._plan_ended(now):
             return
         measured = self._measured if self._measured is not None else plan.target
         error = float(np.hypot(*(measured - plan.target)))

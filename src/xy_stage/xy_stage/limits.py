@@ -128,4 +128,5 @@ def stage_section(config: Mapping[str, Any], *, source: str = 'robot config') ->
         if not isinstance(node, Mapping) or key not in node:
             raise KeyError(f'{source}: no section {STAGE_SECTION_PATH!r} with the XY-stage limits')
         node = node[key]
-    return node
+    section: Mapping[str, Any] = node
+    return section

@@ -86,7 +86,8 @@ class ContactDetector:
         if self.resting is None:
             raise RuntimeError('resting output not estimated yet')
         d = np.asarray(hall, dtype=float) - self.resting
-        return np.hypot(d[..., 0], d[..., 1])
+        magnitude: np.ndarray = np.hypot(d[..., 0], d[..., 1])
+        return magnitude
 
     def update(
         self, hall: np.ndarray, *, first_index: int, first_time: float, sample_period: float

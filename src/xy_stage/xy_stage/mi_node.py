@@ -29,7 +29,12 @@ from xy_stage.mi import ONSET, ContactDetector, ContactEventData
 
 
 def retraction_target(
-    position: np.ndarray, direction: np.ndarray | None, *, mode: str, distance: float, target: tuple[float, float]
+    position: np.ndarray | None,
+    direction: np.ndarray | None,
+    *,
+    mode: str,
+    distance: float,
+    target: tuple[float, float],
 ) -> np.ndarray | None:
     """Where to retract to: ``distance`` back against ``direction`` of motion ("reverse"), or ``target``.
 
@@ -117,6 +122,7 @@ class MIControllerNode(ManagedNode):
                 self._command_retraction(event)
 
     def _publish(self, event: ContactEventData, name: str) -> None:
+        assert self._index is not None  # set by _on_deflection before it publishes
         self._contact_pub.publish(contact_event_message(event, whisker_name=name, whisker_index=self._index))
 
     def _command_retraction(self, event: ContactEventData) -> None:

@@ -129,9 +129,11 @@ class XYStageNode(ManagedNode):
                 flight.finished.set_result(goal)
 
     def _pass_on_cancel_requests(self) -> None:
+        now = self._now
+        assert now is not None  # called from _on_pose, after it stored the pose's time
         for flight in self._in_flight.values():
             if flight.handle.is_cancel_requested and not flight.cancel_sent and not flight.goal.done:
-                self.controller.cancel(flight.goal.goal_id, stamp=self._now)
+                self.controller.cancel(flight.goal.goal_id, stamp=now)
                 flight.cancel_sent = True
 
     def _send_feedback(self) -> None:
@@ -150,10 +152,12 @@ class XYStageNode(ManagedNode):
     def _state_msg(self, header) -> StageState:
         """The stage state after a duty cycle, stamped and framed as the pose it acted on."""
         now = self._now
+        assert now is not None  # called from _on_pose, after it stored the pose's time
         c = self.controller
         p, v = c.commanded(now)
         target = c.target()
         measured = c.measured
+        assert measured is not None  # _on_pose measured the pose before the tick
         msg = StageState()
         msg.header.stamp = header.stamp
         msg.header.frame_id = header.frame_id

@@ -66,11 +66,12 @@ class StageGeometry:
             config = load_robot_config()
         rig = config['stage_rig']
         base = rig['follicle']['position']
+        home = rig['stage']['home']
         return cls(
             (float(base[0]), float(base[1])),
             float(rig['whisker']['length']),
             float(rig['pole']['radius']),
-            tuple(float(h) for h in rig['stage']['home']),
+            (float(home[0]), float(home[1])),
         )
 
     def contact_y(self, radial_distance: float) -> float:
@@ -126,7 +127,8 @@ class ControlSettings:
             raise TypeError(f'unknown control settings {sorted(unknown)}; known: {sorted(values)}')
         values.update(overrides)
         ints = ('baseline_samples', 'release_samples')
-        return cls(**{k: int(v) if k in ints else float(v) for k, v in values.items()})
+        settings: dict[str, Any] = {k: int(v) if k in ints else float(v) for k, v in values.items()}
+        return cls(**settings)
 
 
 # ---------------------------------------------------------------------------- the grid
@@ -286,7 +288,8 @@ class TrialRecord:
     def magnitude(self) -> np.ndarray:
         """Deflection magnitude [V] of every sample relative to the resting output."""
         d = self.hall - self.resting
-        return np.hypot(d[:, 0], d[:, 1])
+        magnitude: np.ndarray = np.hypot(d[:, 0], d[:, 1])
+        return magnitude
 
     def aligned(self, half_window: int = 325) -> np.ndarray:
         """The (2 * half_window + 1, 2) samples centred on the peak (Evans: +/-325 ms), edge-padded."""
@@ -516,10 +519,12 @@ class DirectStage:
         """
         ticked = self._control()
         if not self.batched or (until is not None and until.done):
-            return self.sim.step_samples(1)
+            one: np.ndarray = self.sim.step_samples(1)
+            return one
         cap = self.MAX_BATCH if limit is None else max(1, min(int(limit), self.MAX_BATCH))
         m, setpoints = self._tick_ahead(cap, self._duty_samples if ticked else 1, commands=commands)
-        return self.sim.step_samples(m, stage_setpoints=setpoints)
+        batch: np.ndarray = self.sim.step_samples(m, stage_setpoints=setpoints)
+        return batch
 
     def _tick_ahead(
         self, cap: int, guess: int, *, commands: bool
@@ -529,7 +534,7 @@ class DirectStage:
         tick that is not quiet, or that a command after the batch's first sample could reach;
         at most ``cap``) and those ticks' setpoints ``(offset, x, y, vx, vy)``."""
         earliest = self.sim.time_after(1) if commands else math.inf  # stamp of a command after the batch
-        setpoints = []
+        setpoints: list[tuple[int, float, float, float, float]] = []
         m = self._next_tick(0, guess)
         while m < cap:
             t = self.sim.time_after(m)
@@ -722,6 +727,8 @@ def run_trial(
 
 def _quantisation(sim: Any) -> float:
     config = getattr(sim, 'config', None)
+    if config is None:
+        return 0.0
     try:
         return float(config['stage_rig']['hall']['quantisation'])
     except (TypeError, KeyError):

@@ -58,12 +58,13 @@ class TrialRunnerNode(ManagedNode):
 
     def run(self) -> None:
         try:
-            self.get_logger().info(f'running {len(self.specs)} trials')
+            log = self.get_logger()  # type: ignore[no-untyped-call]  # rclpy: Node.get_logger is unannotated
+            log.info(f'running {len(self.specs)} trials')
             records = []
             for spec in self.specs:
                 rec = self.runner.run_trial(spec)
                 records.append(rec)
-                self.get_logger().info(
+                log.info(
                     f'trial {spec.index + 1}/{len(self.specs)}: r {spec.radial_distance * 1e3:.0f} mm, '
                     f'v {spec.speed * 1e3:.0f} mm/s, dir {spec.direction:+d}: '
                     f'peak {rec.peak_magnitude:.3f} V'
@@ -75,7 +76,7 @@ class TrialRunnerNode(ManagedNode):
                 'path': 'ros',
             }
             save_records(self.output, records, metadata=metadata)
-            self.get_logger().info(f'wrote {self.output}')
+            log.info(f'wrote {self.output}')
             self.request_exit()
         except Exception as exc:  # noqa: BLE001 - ends the run with exit code 1
             self.request_exit(EXIT_FAILURE, f'trial run failed: {type(exc).__name__}: {exc}')

@@ -198,6 +198,7 @@ class RosTrialRunner:
             if missing:
                 raise RuntimeError(f'trial {spec.index}: {len(missing)} deflection samples lost (first {missing[0]})')
             hall = np.array([self._samples[k] for k in range(k0, k0 + n)])
+            assert self._t0 is not None  # set by the first deflection message, awaited above
             t_start = self._t0 + k0 * dt
             t_rec = t_start + np.arange(n) * dt
             pose = np.array(self._pose)

@@ -10,12 +10,12 @@ keeps every n-th trial starting at i, so n processes cover the grid exactly once
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict
 
 from xy_stage.trial import ControlSettings, TrialGrid, TrialProtocol, run_trials, save_records
 
-GRIDS = {
+GRIDS: dict[str, Callable[[], TrialGrid]] = {
     'paper': TrialGrid.paper,
     'quick': lambda: TrialGrid.from_ranges((0.08, 0.18), 5, (0.036, 0.216), 4, repeats=1),
 }

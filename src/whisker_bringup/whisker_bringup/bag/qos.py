@@ -124,7 +124,8 @@ _Rosbag2Dumper.add_representer(type(None), lambda dumper, _: dumper.represent_sc
 
 def dump_yaml(data: Any) -> str:
     """YAML text in rosbag2's layout (keys in insertion order)."""
-    return yaml.dump(data, Dumper=_Rosbag2Dumper, default_flow_style=False, sort_keys=False)
+    text: str = yaml.dump(data, Dumper=_Rosbag2Dumper, default_flow_style=False, sort_keys=False)
+    return text
 
 
 def dump_qos_list(profiles: list[dict[str, Any]]) -> str:

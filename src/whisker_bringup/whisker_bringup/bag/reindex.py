@@ -147,7 +147,7 @@ def _rewrite(path: Path, tmp: Path, *, chunk_size: int) -> McapScan:
         if writer is None:
             raise BagError(f'{path}: MCAP file without a header record')
         _register_pending(writer, pending_channels, schema_ids, channel_ids)
-        writer.finish()
+        writer.finish()  # type: ignore[no-untyped-call]  # mcap: Writer.finish is unannotated
         out.flush()
         os.fsync(out.fileno())  # the bytes are on disk (and their space granted) before the rename
     return scan

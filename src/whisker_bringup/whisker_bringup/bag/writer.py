@@ -104,6 +104,7 @@ class DiskFullError(OSError):
 
     def __reduce__(self) -> tuple[Callable[[], DiskFullError], tuple[()]]:
         # Keyword-only arguments: rebuild through a partial so the error survives pickling.
+        assert self.errno is not None  # always set: __init__ passes os_errno on
         return (
             functools.partial(
                 DiskFullError,
@@ -248,6 +249,7 @@ class BagWriter:
             if self.path.is_dir() and not any(self.path.iterdir()):
                 self.path.rmdir()
             free = _free_bytes(self.path.parent)
+            assert exc.errno is not None  # is_disk_full: one of DISK_FULL_ERRNOS
             return DiskFullError(
                 self.path,
                 os_errno=exc.errno,
@@ -430,9 +432,11 @@ class BagWriter:
 
     def _write(self, topic_id: int, log_time_ns: int, data: bytes, publish_time_ns: int | None, sequence: int) -> None:
         f = self._file
+        assert f is not None  # a writer that has not failed has a file open until close()
         if self._max_duration and f.start_ns is not None and log_time_ns - f.start_ns >= self._max_duration:
             self._split()
             f = self._file
+            assert f is not None  # _split opened the next file
         offset = f.stream.position
         f.writer.add_message(
             f.channels[topic_id],
@@ -459,12 +463,13 @@ class BagWriter:
     def _flush(self, *, now: float | None = None) -> None:
         f = self._file
         if f is not None:
-            f.writer.flush()
+            f.writer.flush()  # type: ignore[no-untyped-call]  # mcap: Writer.flush is unannotated
             self._mark_saved(f)
         self._last_flush = time.monotonic() if now is None else now
 
     def _flush_and_split(self, *, now: float) -> None:
         self._flush(now=now)
+        assert self._file is not None  # maybe_flush: only with a file open
         if self._max_size and self._file.stream.tell() >= self._max_size:
             self._split()
 
@@ -474,13 +479,15 @@ class BagWriter:
 
     def _write_custom_data(self) -> None:
         f = self._file
-        f.writer.flush()
+        assert f is not None  # set_custom_data: only with a file open
+        f.writer.flush()  # type: ignore[no-untyped-call]  # mcap: Writer.flush is unannotated
         self._mark_saved(f)
         f.writer.add_metadata('rosbag2', {'serialized_metadata': self._meta.dumps(inner=True)})
         self._mark_saved(f)
 
     def _register_now(self, topic_id: int) -> None:
         f = self._file
+        assert f is not None  # add_topic: only with a file open
         offset = f.stream.position
         self._register(f, topic_id)
         if f.stream.position != offset:  # registering closed a full chunk
@@ -528,6 +535,7 @@ class BagWriter:
         if f is not None:
             self._abandon(f)
         self._update_times()
+        assert exc.errno is not None  # callers pass a disk-full OSError (is_disk_full)
         self._error = DiskFullError(
             self.path,
             os_errno=exc.errno,
@@ -569,7 +577,8 @@ class BagWriter:
         if path.exists() or path.name == METADATA_FILENAME:
             raise FileExistsError(f'{path} already exists; refusing to overwrite it')
         stream = _UnbufferedFile(path)
-        writer = Writer(stream, chunk_size=self._chunk_size, compression=self._compression)
+        # mcap annotates the output as IO[Any]; it calls only write, tell and flush on it.
+        writer = Writer(stream, chunk_size=self._chunk_size, compression=self._compression)  # type: ignore[arg-type]
         f = _OpenFile(path=path, stream=stream, writer=writer)
         self._file = f
         self._meta.files.append(FileInformation(path=path.name))
@@ -578,7 +587,7 @@ class BagWriter:
         writer.add_metadata('rosbag2', {'serialized_metadata': self._meta.dumps(inner=True)})
         for topic_id in range(len(self._meta.topics)):
             self._register(f, topic_id)
-        writer.flush()
+        writer.flush()  # type: ignore[no-untyped-call]  # mcap: Writer.flush is unannotated
         self._mark_saved(f)
 
     def _register(self, f: _OpenFile, topic_id: int) -> None:
@@ -603,7 +612,7 @@ class BagWriter:
         f = self._file
         if f is None:
             return
-        f.writer.flush()
+        f.writer.flush()  # type: ignore[no-untyped-call]  # mcap: Writer.flush is unannotated
         self._mark_saved(f)
         info = self._meta.files[-1]
         info.starting_time_ns = f.start_ns or 0
@@ -611,7 +620,7 @@ class BagWriter:
         info.message_count = f.count
         self._update_times()
         f.writer.add_metadata('rosbag2', {'serialized_metadata': self._meta.dumps(inner=True)})
-        f.writer.finish()
+        f.writer.finish()  # type: ignore[no-untyped-call]  # mcap: Writer.finish is unannotated
         f.stream.close()
         self._file = None
 

@@ -41,7 +41,7 @@ PROFILE = 'realistic'
 def fitted_quantity(experiment: str) -> fidelity.Quantity:
     """The quantity of ``experiment`` that calibration fits (fidelity.yaml, ``fitted: true``)."""
     spec = fidelity.load_spec(experiment)
-    fitted = [q for q in spec['quantities'] if q.fitted]
+    fitted: list[fidelity.Quantity] = [q for q in spec['quantities'] if q.fitted]
     if not fitted:
         raise ConfigError(f'fidelity.yaml: {experiment} has no fitted quantity')
     return fitted[0]

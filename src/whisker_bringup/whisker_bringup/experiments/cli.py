@@ -15,6 +15,7 @@ executor that ``factory()`` returns (any ``concurrent.futures.Executor``).
 from __future__ import annotations
 
 import argparse
+import concurrent.futures as cf
 import importlib
 import sys
 from collections.abc import Sequence
@@ -25,7 +26,7 @@ from whisker_bringup.experiments.pipeline import EXPERIMENTS, run_experiment
 from whisker_bringup.experiments.runner import RunConflictError, RunFailedError
 
 
-def load_executor(spec: str):  # noqa: ANN201 - returns whatever Executor the factory makes
+def load_executor(spec: str) -> cf.Executor:
     """``'pkg.module:factory'`` -> ``factory()``; ValueError with the reason if that fails."""
     module_name, sep, attr = spec.partition(':')
     if not sep or not module_name or not attr:
@@ -34,7 +35,7 @@ def load_executor(spec: str):  # noqa: ANN201 - returns whatever Executor the fa
         factory = getattr(importlib.import_module(module_name), attr)
     except (ImportError, AttributeError) as exc:
         raise ValueError(f'--executor {spec!r}: cannot load it ({exc})') from exc
-    executor = factory()
+    executor: cf.Executor = factory()  # whatever Executor the factory makes
     if not hasattr(executor, 'submit'):
         raise ValueError(f'--executor {spec!r} returned {executor!r}, which is not a concurrent.futures.Executor')
     return executor
@@ -81,6 +82,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.engine == 'ray' and args.executor:
         print('experiment: --engine ray and --executor exclude each other', file=sys.stderr)
         return 2
+    executor: cf.Executor | None
     try:
         if args.engine == 'ray':
             executor = RayExecutor(address=args.address or 'auto')
@@ -96,7 +98,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             executor.shutdown()
 
 
-def _run(args: argparse.Namespace, executor) -> int:  # noqa: ANN001 - any concurrent.futures.Executor
+def _run(args: argparse.Namespace, executor: cf.Executor | None) -> int:
     try:
         result = run_experiment(
             args.name,

@@ -19,7 +19,7 @@ from __future__ import annotations
 import copy
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import yaml
 
@@ -95,6 +95,6 @@ def require(config: dict[str, Any], dotted: str, kind: type | tuple[type, ...], 
         raise ConfigError(f'experiment configuration {dotted!r} must be a number, got {value!r}')
     if not isinstance(value, kind):
         raise ConfigError(f'experiment configuration {dotted!r} has the wrong type: {value!r}')
-    if positive and not value > 0:
+    if positive and not cast(float, value) > 0:  # positive is asked only of numeric kinds
         raise ConfigError(f'experiment configuration {dotted!r} must be > 0, got {value!r}')
     return value

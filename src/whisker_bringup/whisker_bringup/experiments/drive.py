@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -27,6 +28,10 @@ from whisker_sim.messages import cycle_message
 from whisker_sim.stepping import RIG_FRAMES, MessageSlot, RateGate, message_slots
 from whisker_sim.whisk_command import WHOLE_ROW_JOINT, WhiskCommand, parse_trajectory
 from whisker_sim.whisk_pattern import NS_PER_S, EventKind, WhiskParameters, WhiskPattern
+
+if TYPE_CHECKING:
+    from whisker_bringup.experiments.video import FilmedSimulator
+    from whisker_sim.simulator import WhiskerSimulator
 
 
 @dataclass(frozen=True)
@@ -69,7 +74,14 @@ Sink = Callable[[str, object, int], None]
 class GraphStepper:
     """Steps ``sim`` in batches and passes ``(topic, message, log_time_ns)`` to ``sink``."""
 
-    def __init__(self, sim, *, rates: GraphRates, sink: Sink | None, angle_limits: tuple[float, float]) -> None:
+    def __init__(
+        self,
+        sim: WhiskerSimulator | FilmedSimulator,
+        *,
+        rates: GraphRates,
+        sink: Sink | None,
+        angle_limits: tuple[float, float],
+    ) -> None:
         self.sim = sim
         self.rates = rates
         self.sink = sink
@@ -104,6 +116,7 @@ class GraphStepper:
         self._advance_pattern(self.now_ns)
 
     def _advance_pattern(self, now_ns: int, *, batch_end_ns: int | None = None) -> None:
+        assert self.pattern is not None  # callers advance only a started pattern
         events, trajectories = self.pattern.update(now_ns)
         for traj in trajectories:
             if batch_end_ns is not None and traj.stamp_ns + int(traj.offsets_ns[0]) < batch_end_ns:
@@ -186,7 +199,9 @@ class GraphStepper:
         """The messages of one slot of the batch just stepped (``stepped`` samples of it up to the
         slot's end), to the sink; the state topics carry the state after the slot's last sample."""
         sim = self.sim
-        self.sink(
+        sink = self.sink
+        assert sink is not None  # advance publishes only to a sink
+        sink(
             '/whiskers/deflection',
             messages.deflection_message(
                 hall,
@@ -205,13 +220,13 @@ class GraphStepper:
         state = sim.sample_state(stepped)
         if arm_due:
             head = state.head_position
-            self.sink(
+            sink(
                 '/arm/pose',
-                messages.pose_message(head, stamp_ns=slot.end_ns, frame_id=self.rates.world_frame),
+                messages.pose_message(head.tolist(), stamp_ns=slot.end_ns, frame_id=self.rates.world_frame),
                 slot.end_ns,
             )
         if truth_due:
-            self.sink(
+            sink(
                 '/sim/ground_truth',
                 messages.ground_truth_message(
                     sim.ground_truth(state), self.names, stamp_ns=slot.end_ns, frame_id=self.rates.world_frame

@@ -19,13 +19,17 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures as cf
-from typing import Any
+from collections.abc import Callable
+from typing import Any, ParamSpec, TypeVar
 
 from whisker_bringup.experiments.runner import make_executor
 
 ENGINES = ('local', 'ray')
 #: Retries of a Ray task (a crashed worker process or an exception of the run) before it fails.
 DEFAULT_MAX_RETRIES = 2
+
+_P = ParamSpec('_P')
+_T = TypeVar('_T')
 
 
 class RayExecutor(cf.Executor):
@@ -58,22 +62,25 @@ class RayExecutor(cf.Executor):
                 ray.init(**options)
             except (ConnectionError, RuntimeError, ValueError) as exc:
                 raise ValueError(f'cannot reach the Ray cluster at {address!r}: {exc}') from None
-        self._task = ray.remote(num_cpus=num_cpus, max_retries=max_retries, retry_exceptions=True)(_call)
+        # Ray types a remote function by its fixed arity; the variadic _call matches none of them.
+        self._task: Any = ray.remote(num_cpus=num_cpus, max_retries=max_retries, retry_exceptions=True)(_call)
 
     @property
     def cluster_cpus(self) -> int:
         """CPUs of the cluster: the runs it executes at once."""
         return int(self._ray.cluster_resources().get('CPU', 0))
 
-    def submit(self, fn, /, *args, **kwargs):  # noqa: ANN001, ANN201 - the Executor signature
-        return self._task.remote(fn, *args, **kwargs).future()
+    def submit(self, fn: Callable[_P, _T], /, *args: _P.args, **kwargs: _P.kwargs) -> cf.Future[_T]:
+        future: cf.Future[_T] = self._task.remote(fn, *args, **kwargs).future()
+        return future
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
         if self._owns and self._ray.is_initialized():
             self._ray.shutdown()
 
 
-def _call(fn, *args, **kwargs):  # noqa: ANN001, ANN202 - a task runs whatever it is given
+def _call(fn: Callable[_P, _T], *args: _P.args, **kwargs: _P.kwargs) -> _T:
+    """A task runs whatever it is given."""
     return fn(*args, **kwargs)
 
 

@@ -29,7 +29,7 @@ import json
 import math
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -38,6 +38,9 @@ from whisker_bringup.experiments.config import ConfigError, require
 from whisker_bringup.experiments.runner import RunSpec
 from whisker_bringup.experiments.trial_bag import SHARD_FILE
 
+if TYPE_CHECKING:
+    from xy_stage.trial import TrialGrid, TrialProtocol
+
 EXPERIMENT = 'evans2010'
 SPLITS = ('random', 'sessions')
 SESSION_ROLE = 'repeat'  # each repeat of the grid is one recording session
@@ -45,7 +48,7 @@ PLACEMENT_S = 0.45  # [s] simulated time to place the pole for a trial (see expe
 
 
 # ------------------------------------------------------------------------------------ plan
-def trial_grid(config: dict[str, Any]) -> Any:
+def trial_grid(config: dict[str, Any]) -> TrialGrid:
     from xy_stage.trial import TrialGrid
 
     g = config['grid']
@@ -119,11 +122,12 @@ def control_settings(config: dict[str, Any]) -> Any:
         raise ConfigError(f'experiment configuration control: {exc}') from exc
 
 
-def protocol(config: dict[str, Any]) -> Any:
+def protocol(config: dict[str, Any]) -> TrialProtocol:
     from xy_stage.trial import TrialProtocol
 
     try:
-        return TrialProtocol(**{k: float(v) for k, v in config['protocol'].items()})
+        values: dict[str, Any] = {k: float(v) for k, v in config['protocol'].items()}
+        return TrialProtocol(**values)
     except (TypeError, ValueError) as exc:
         raise ConfigError(f'experiment configuration protocol: {exc}') from exc
 
@@ -291,9 +295,11 @@ def off_grid(ts: Any, speeds: np.ndarray, radii: np.ndarray) -> np.ndarray:
 
     def between(levels: np.ndarray, values: np.ndarray) -> np.ndarray:
         on = np.isclose(values[:, None], levels[None, :], atol=1e-9).any(axis=1)
-        return ~on & (values > levels.min()) & (values < levels.max())
+        inside: np.ndarray = ~on & (values > levels.min()) & (values < levels.max())
+        return inside
 
-    return between(ts.speed_levels, speeds) & between(ts.radius_levels, radii)
+    both: np.ndarray = between(ts.speed_levels, speeds) & between(ts.radius_levels, radii)
+    return both
 
 
 def _errors(errors: Any) -> dict:
@@ -311,7 +317,7 @@ def evaluate_set(ts: Any, trials: np.ndarray, speeds: np.ndarray, radii: np.ndar
     from whisker_perception import templates
 
     tol = dict(speed_tol=float(score_cfg['speed_tol']), radius_tol=float(score_cfg['radius_tol']))
-    near = templates.evaluate_set(ts, trials, speeds, radii, **tol)
+    near = templates.evaluate_set(ts, trials, speeds, radii, speed_tol=tol['speed_tol'], radius_tol=tol['radius_tol'])
     ps, pr = near.speed, near.radius
     cs, cr = ts.interpolate(trials, near.winner)
     mid = off_grid(ts, speeds, radii)

@@ -192,7 +192,7 @@ def expected_sim_seconds(config: dict[str, Any]) -> float:
     """Simulated seconds of all runs of ``config`` (sweeps plus approach and settling, about 1 s each)."""
     from whisker_bringup.experiments.drive import whisk_parameters
 
-    per_run = config['sweep']['whisks'] / whisk_parameters(config.get('whisking')).frequency
+    per_run: float = config['sweep']['whisks'] / whisk_parameters(config.get('whisking')).frequency
     return len(plan_runs(config)) * (per_run + float(config['sweep']['settle']) + 1.0)
 
 
@@ -234,7 +234,8 @@ def _trend_checks(res: dict) -> dict[str, bool]:
         return np.array([p[key] for p in pts], dtype=float)
 
     def total(pts: list[dict]) -> np.ndarray:  # shape and position errors relative to their class widths
-        return err(pts, 'shape_error_mm') / 10.0 + err(pts, 'position_error_mm') / 5.0
+        relative: np.ndarray = err(pts, 'shape_error_mm') / 10.0 + err(pts, 'position_error_mm') / 5.0
+        return relative
 
     inter_total = total(inter)
     forced_total, unforced_total = total(forced), total(unforced)

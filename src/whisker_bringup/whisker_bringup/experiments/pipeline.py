@@ -199,6 +199,7 @@ def run_experiment(
         code=code,
         calibration_scale=_calibration_scale(first.config, spec['rig']),
     )
+    assert first.report is not None  # every replicate has a report (checked above)
     fidelity.append_to_report(first.report, files['md'].read_text(), files['png'])
     first.fidelity = files['json']
     return first

@@ -75,7 +75,8 @@ class RunContext:
 
 def dump_yaml(data: Any) -> str:
     """Stable YAML text (sorted keys) so equal configurations give equal hashes."""
-    return yaml.safe_dump(data, default_flow_style=False, sort_keys=True)
+    text: str = yaml.safe_dump(data, default_flow_style=False, sort_keys=True)
+    return text
 
 
 def sha256_text(text: str) -> str:

@@ -40,13 +40,16 @@ import traceback
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ParamSpec, TypeVar
 
 from tqdm import tqdm
 
 DONE_MARKER = 'done.json'
 
 Worker = Callable[['RunSpec', str, Any], dict]
+
+_P = ParamSpec('_P')
+_T = TypeVar('_T')
 
 
 class RunConflictError(RuntimeError):
@@ -113,7 +116,8 @@ def read_marker(run_dir: str | os.PathLike[str]) -> dict | None:
     if not path.is_file():
         return None
     try:
-        return json.loads(path.read_text())
+        marker: dict = json.loads(path.read_text())
+        return marker
     except (OSError, json.JSONDecodeError):
         return None  # a marker torn by a crash counts as unfinished
 
@@ -137,8 +141,8 @@ def _call_worker(worker: Worker, spec: RunSpec, run_dir: str, context: Any) -> t
 class InlineExecutor(cf.Executor):
     """Runs each submitted call at once in this process (``jobs=1``): same code path, no processes."""
 
-    def submit(self, fn, /, *args, **kwargs):  # noqa: ANN001, ANN201 - the Executor signature
-        future: cf.Future = cf.Future()
+    def submit(self, fn: Callable[_P, _T], /, *args: _P.args, **kwargs: _P.kwargs) -> cf.Future[_T]:
+        future: cf.Future[_T] = cf.Future()
         try:
             future.set_result(fn(*args, **kwargs))
         except BaseException as exc:  # noqa: BLE001 - delivered through the future like a pool does
@@ -228,7 +232,9 @@ def execute_runs(
     todo, done = plan_state(runs, root)
     summary = ExecutionSummary(skipped=list(done))
     for name in done:
-        summary.records[name] = read_marker(root / name)
+        marker = read_marker(root / name)
+        assert marker is not None  # plan_state found it finished
+        summary.records[name] = marker
     if max_runs is not None:
         todo = todo[: max(0, int(max_runs))]
     for spec in todo:
@@ -237,7 +243,7 @@ def execute_runs(
             shutil.rmtree(run_dir)
             summary.discarded.append(spec.name)
     own = executor is None
-    pool = make_executor(jobs) if own else executor
+    pool = make_executor(jobs) if executor is None else executor
     # Runs in flight: enough to keep every worker busy; one at a time inline.
     # (an executor passed in, e.g. a cluster's, gets every run at once and does its own queueing).
     if isinstance(pool, InlineExecutor):
@@ -265,8 +271,8 @@ def execute_runs(
             while queue and len(pending) < window:
                 spec = queue.pop(0)
                 pending[pool.submit(_call_worker, worker, spec, str(root / spec.name), context)] = spec
-            done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
-            for future in [f for f in pending if f in done]:  # in submission order
+            completed, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+            for future in [f for f in pending if f in completed]:  # in submission order
                 spec = pending.pop(future)
                 try:
                     stats, wall = future.result()

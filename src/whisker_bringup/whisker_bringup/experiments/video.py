@@ -64,10 +64,11 @@ class FilmedSimulator:
             setattr(self._sim, name, value)
 
     def step_sample(self) -> np.ndarray:
-        return self.step_samples(1)[0]
+        sample: np.ndarray = self.step_samples(1)[0]
+        return sample
 
     def step_samples(self, n: int, **options: Any) -> np.ndarray:
-        hall = self._sim.step_samples(n, **options)
+        hall: np.ndarray = self._sim.step_samples(n, **options)
         if not self.recording or n <= 0:
             return hall
         sim, film = self._sim, self.film
