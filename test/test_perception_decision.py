@@ -20,6 +20,7 @@ from std_srvs.srv import Trigger
 from whisker_common.qos import COMMAND, SENSOR_STREAM
 from whisker_interfaces.msg import GroundTruth, Percept, Posterior, WhiskCycle, WhiskerDeflection
 from whisker_perception import bagio, synthetic, training
+from whisker_perception.calibration import ConfidenceMap
 from whisker_perception.stopping import StoppingRule
 
 SHAPES = [('hemicylinder_30', 0.03), ('hemicylinder_50', 0.05)]
@@ -150,6 +151,7 @@ def test_online_decisions_equal_offline_decisions(data, graph, probe):
     assert math.isfinite(named.position_mean) and named.position_std > 0 and 0 < named.shape_probability <= 1
     null = next(p for p in percepts if p.is_null)
     assert math.isnan(null.position_mean) and math.isnan(null.position_std) and math.isnan(null.shape_probability)
+    assert named.confidence == named.shape_probability and math.isnan(null.confidence)  # the paper's: no map
 
 
 def test_tracking_decisions_follow_the_head_pose_as_offline(data, graph, probe):
@@ -171,6 +173,11 @@ def test_tracking_decisions_follow_the_head_pose_as_offline(data, graph, probe):
             assert p.position_mean == pytest.approx(d['position_mean'], abs=1e-6)
             assert p.position_std == pytest.approx(d['position_std'], abs=1e-6)
             assert p.shape_index == d['shape_index']
+            # the model's confidence map (fitted across its two sessions) at the rule's threshold
+            assert p.confidence == pytest.approx(d['confidence'], abs=1e-6) and 0 < p.confidence < 1
+            assert p.confidence == pytest.approx(
+                ConfidenceMap.of_model(data['tracking_model'])(p.shape_probability, 0.6), abs=1e-9
+            )
 
 
 def test_parameters_validated_at_run_time_and_reset(data, graph, probe):

@@ -40,6 +40,8 @@ def describe_percept(msg: Percept, truth: GroundTruth | None, displacement: floa
             else f'position {msg.position * 1e3:.1f} mm'
         )
         shape_p = f', p(shape)={msg.shape_probability:.2f}' if math.isfinite(msg.shape_probability) else ''
+        if math.isfinite(msg.confidence) and msg.confidence != msg.shape_probability:
+            shape_p += f' (calibrated {msg.confidence:.2f})'
         text = (
             f'percept #{msg.decision_index}: shape {msg.shape_diameter * 1e3:.0f} mm{shape_p}, '
             f'{where}, p={msg.probability:.2f}, {msg.whisks_used} whisks'
@@ -139,6 +141,7 @@ class SweepNode(ManagedNode):
             'position_mean_mm': _mm(msg.position_mean),
             'position_std_mm': _mm(msg.position_std),
             'shape_probability': None if not math.isfinite(msg.shape_probability) else msg.shape_probability,
+            'confidence': None if not math.isfinite(msg.confidence) else msg.confidence,
             'method': msg.method,
         }
         if self.truth is not None:

@@ -37,6 +37,12 @@ float64 position_std
 # marginal). NaN for null decisions.
 float64 shape_probability
 
+# [1] Calibrated probability that the decided shape is right: the tracking method maps the
+# shape marginal at a free-response stop through the model's confidence map (fitted across
+# training sessions at the rule's threshold); otherwise equal to shape_probability. NaN for
+# null decisions.
+float64 confidence
+
 # Perception method: "tracking" (position-tracking filter, smoothed and tempered likelihoods)
 # or "lepora2012" (the paper's stationary update of eq. 5 likelihoods).
 string method

@@ -7,7 +7,10 @@ import pytest
 
 from whisker_perception import bayes, synthetic
 from whisker_perception.calibration import (
+    ConfidenceMap,
     calibrate,
+    fit_confidence_map,
+    fit_platt,
     fit_temperature,
     golden_minimum,
     log_loss,
@@ -18,6 +21,7 @@ from whisker_perception.classes import ClassTable
 from whisker_perception.figures import reliability_diagram
 from whisker_perception.histogram_model import HistogramModel, ModelFileError
 from whisker_perception.likelihood import DEFAULT_BANDWIDTH, TemperedLikelihood, smooth_histograms
+from whisker_perception.tracking import first_crossings
 
 TABLE = ClassTable(shape_names=('a', 'b', 'c', 'd'), shape_diameters=(0.03, 0.04, 0.05, 0.06), positions=(0.0025,))
 MU = 0.010 + 0.006 * np.arange(4)  # [V] class means, 6 mV apart; within a session 0.7 mV spread
@@ -79,6 +83,7 @@ def test_cross_session_bandwidth_generalises_to_new_sessions(seed):
     )
     cal = calibrate(whisks, cls, **opts)
     assert cal.method == 'cross-session' and cal.folds == 3
+    assert ConfidenceMap.from_dict(cal.confidence).thresholds == (0.5, 0.6, 0.7, 0.8, 0.9, 0.95)
     assert cal.bandwidth >= 0.002  # the 1 mV histograms of other sessions do not carry over
     model = HistogramModel.fit(whisks, cls, classes=TABLE, whisker_names=['w0'], axes=(0,))
     tests = [session(rng, off) for off in (0.001, -0.001, 0.003)]  # offsets no training session had
@@ -237,3 +242,49 @@ def test_the_committed_reference_model_is_calibrated_across_sessions():
     assert m.classes.n_positions * TRACKING_POSITION_BIN == pytest.approx(0.1, abs=2 * TRACKING_POSITION_BIN)
     assert len(m.metadata['position_origin']) == 3 and m.position_axis is not None
     TemperedLikelihood(m)
+
+
+def test_platt_fit_recovers_a_known_confidence_law_and_refuses_a_falling_one():
+    rng = np.random.default_rng(5)
+    p = rng.uniform(0.5, 0.999, 20000)
+    logit = np.log(p / (1 - p))
+    truth = rng.random(p.size) < 1 / (1 + np.exp(-(0.8 + 1.7 * logit)))  # under-confident decisions
+    a, b = fit_platt(p, truth)
+    assert a == pytest.approx(0.8, abs=0.1) and b == pytest.approx(1.7, abs=0.1)
+    a0, b0 = fit_platt(p, rng.random(p.size) < 1.2 - p)  # right less often the surer it is
+    assert b0 == 0.0 and 1 / (1 + np.exp(-a0)) == pytest.approx(np.mean(1.2 - p), abs=0.02)
+
+
+def test_confidence_map_interpolates_between_thresholds_and_round_trips():
+    m = ConfidenceMap(thresholds=(0.5, 0.8), intercept=(1.0, 0.0), slope=(1.0, 2.0), decisions=(100, 80), horizon=20)
+    assert m(0.5, 0.8) == pytest.approx(0.5)  # logit 0 at slope 2, intercept 0
+    assert m(0.5, 0.5) == pytest.approx(1 / (1 + np.exp(-1.0)))
+    assert m(0.5, 0.65) == pytest.approx(1 / (1 + np.exp(-0.5)))  # halfway: intercept 0.5
+    assert m(0.5, 0.99) == m(0.5, 0.8) and m(0.7, 0.1) == m(0.7, 0.5)  # the nearest fit beyond the ends
+    assert np.all(np.diff(m(np.linspace(0.5, 0.99, 20), 0.6)) > 0)  # monotone in the posterior
+    assert ConfidenceMap.from_dict(json.loads(json.dumps(m.to_dict()))) == m
+
+
+def test_confidence_map_makes_stops_at_a_low_threshold_as_right_as_they_say():
+    """Stops at 0.5 of an under-confident filter are right more often than they say; the map, fitted on
+    other windows, fixes that."""
+    rng = np.random.default_rng(6)
+    mean_ll, truth = synthetic.loglik_classes(6, 600, separation=0.5, rng=rng, dims=4)
+    exact = 0.5 * 4 * mean_ll  # half the calibrated Gaussian log-likelihood
+    order = np.argsort(truth, kind='stable')
+    rows = order.reshape(-1, 10)
+    half = rows.shape[0] // 2
+    shifts = np.zeros(rows.shape)
+    classes = ClassTable(tuple('abcdef'), tuple(0.03 + 0.01 * i for i in range(6)), (0.0025,))
+    fit_rows, test_rows = rows[::2], rows[1::2]
+    m = fit_confidence_map(exact, truth, fit_rows, shifts[:half], classes=classes, sigma_bins=0.0, thresholds=(0.5,))
+    assert m.decisions[0] >= 50 and m.horizon == 10
+    whisk, post = first_crossings(exact, test_rows, shifts[:half], n_shapes=6, sigma_bins=0.0, threshold=0.5)
+    named = whisk >= 0
+    p = post[named].max(axis=1)
+    ok = post[named].argmax(axis=1) == truth[test_rows[named, 0]]
+    raw = reliability_table(p, ok)
+    mapped = reliability_table(m(p, 0.5), ok)
+    assert raw['accuracy_total'] - raw['mean_confidence_total'] > 0.1, raw  # under-confident as it is
+    assert abs(mapped['accuracy_total'] - mapped['mean_confidence_total']) < 0.03, mapped
+    assert mapped['ece'] < raw['ece']

@@ -38,13 +38,20 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
+from typing import Any
 
 import numpy as np
 
 from whisker_perception.classes import ClassTable
 from whisker_perception.histogram_model import HistogramModel
 from whisker_perception.likelihood import DEFAULT_BANDWIDTH, TemperedLikelihood
-from whisker_perception.tracking import DEFAULT_MOTION_NOISE, filter_steps, position_step, recorded_windows
+from whisker_perception.tracking import (
+    DEFAULT_MOTION_NOISE,
+    filter_steps,
+    first_crossings,
+    position_step,
+    recorded_windows,
+)
 
 # [V] Bandwidths tried by cross-validation: none, then 0.5 mV to 8 mV in octaves.
 DEFAULT_BANDWIDTHS = (0.0, 0.0005, 0.001, 0.002, 0.004, 0.008)
@@ -52,6 +59,11 @@ DEFAULT_BANDWIDTHS = (0.0, 0.0005, 0.001, 0.002, 0.004, 0.008)
 # step between window starts.
 DEFAULT_HORIZON = 10
 DEFAULT_STRIDE = 5
+# Thresholds at which the decided shape's confidence map is fitted (ConfidenceMap), the whisks
+# per window of those decisions (their deadline) and the fewest decisions a fit needs.
+CONFIDENCE_THRESHOLDS = (0.5, 0.6, 0.7, 0.8, 0.9, 0.95)
+CONFIDENCE_HORIZON = 20
+CONFIDENCE_MIN_DECISIONS = 50
 # Probability below which a true class counts as this in the log loss (-log: 690 nats). The batch
 # filter works in probabilities, which a true class can leave only at a temperature the search
 # rejects anyway.
@@ -108,7 +120,7 @@ def fit_temperature(
     lo, hi = bounds
     if not 0 < lo < hi:
         raise ValueError(f'temperature bounds must satisfy 0 < lo < hi, got {bounds}')
-    target = truth[rows]
+    target: np.ndarray = truth[rows]
 
     def loss(log_tau: float) -> float:
         total = 0.0
@@ -142,9 +154,136 @@ class Calibration:
     stride: int
     motion_noise: float
     scores: list[dict] = field(default_factory=list)  # per bandwidth: bandwidth, temperature, log_loss
+    confidence: dict | None = None  # ConfidenceMap.to_dict() of the chosen bandwidth and temperature
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+def _logit(p: np.ndarray | float) -> np.ndarray:
+    q = np.clip(np.asarray(p, dtype=np.float64), 1e-12, 1.0 - 1e-12)
+    logit: np.ndarray = np.log(q) - np.log1p(-q)
+    return logit
+
+
+def fit_platt(probability: np.ndarray, correct: np.ndarray) -> tuple[float, float]:
+    """``(intercept, slope)`` of ``P(correct) = sigmoid(intercept + slope logit(probability))``.
+
+    Maximum likelihood by Newton's method (a 1e-6 ridge keeps it defined when the decisions
+    separate). A negative slope (confidence that says nothing) is refitted as 0: the map is
+    then the decisions' accuracy, whatever their probability.
+    """
+    x = _logit(probability)
+    y = np.asarray(correct, dtype=np.float64)
+    if x.size == 0 or x.shape != y.shape:
+        raise ValueError('probability and correct must be non-empty and alike')
+    X = np.stack([np.ones_like(x), x], axis=1)
+
+    def loss(w: np.ndarray) -> float:  # negative log-likelihood (+ ridge)
+        z = X @ w
+        return float(np.sum(np.logaddexp(0.0, z) - y * z) + 0.5e-6 * w @ w)
+
+    w = np.array([0.0, 1.0])
+    f = loss(w)
+    for _ in range(100):
+        q = 0.5 * (1.0 + np.tanh(0.5 * (X @ w)))  # the sigmoid without overflow
+        grad = X.T @ (q - y) + 1e-6 * w
+        hess = (X * (q * (1.0 - q))[:, None]).T @ X + 1e-6 * np.eye(2)
+        step = np.linalg.solve(hess, grad)
+        t = 1.0
+        while loss(w - t * step) > f and t > 1e-6:  # damped: Newton's full step can overshoot
+            t /= 2
+        w, f_old = w - t * step, f
+        f = loss(w)
+        if np.abs(t * step).max() < 1e-10 or f_old - f < 1e-12 * max(abs(f), 1.0):
+            break
+    if w[1] < 0:
+        acc = float(np.clip(y.mean(), 1e-6, 1.0 - 1e-6))
+        return math.log(acc / (1.0 - acc)), 0.0
+    return float(w[0]), float(w[1])
+
+
+@dataclass(frozen=True)
+class ConfidenceMap:
+    """The decided shape's calibrated probability, from the shape marginal at a free-response stop.
+
+    A single temperature calibrates the posterior over a decision's whole window (log loss), not
+    its value at the whisk where it first crosses a threshold: a stop selects posteriors that
+    have just risen past it, and at a threshold of 0.5 the shape so decided is right more often
+    than the posterior says. This map is fitted, like the temperature, on held-out sessions:
+    per threshold of :data:`CONFIDENCE_THRESHOLDS`, the held-out windows of ``horizon`` whisks
+    are stopped by the rule (unforced, deadline ``horizon``) and a Platt map (:func:`fit_platt`)
+    of the decided shape's posterior against whether it was right is fitted. Between thresholds
+    intercept and slope are interpolated linearly, beyond the ends the nearest fit holds; a
+    threshold with fewer than :data:`CONFIDENCE_MIN_DECISIONS` decisions keeps the identity.
+    """
+
+    thresholds: tuple[float, ...]
+    intercept: tuple[float, ...]
+    slope: tuple[float, ...]
+    decisions: tuple[int, ...]
+    horizon: int
+
+    def __call__(self, probability: np.ndarray | float, threshold: float) -> np.ndarray:
+        """The calibrated probability of decisions made at ``threshold`` with shape posterior ``probability``."""
+        a = np.interp(threshold, self.thresholds, self.intercept)
+        b = np.interp(threshold, self.thresholds, self.slope)
+        calibrated: np.ndarray = 0.5 * (1.0 + np.tanh(0.5 * (a + b * _logit(probability))))
+        return calibrated
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> ConfidenceMap:
+        return cls(
+            thresholds=tuple(float(v) for v in d['thresholds']),
+            intercept=tuple(float(v) for v in d['intercept']),
+            slope=tuple(float(v) for v in d['slope']),
+            decisions=tuple(int(v) for v in d['decisions']),
+            horizon=int(d['horizon']),
+        )
+
+    @classmethod
+    def of_model(cls, model: HistogramModel) -> ConfidenceMap | None:
+        """The model's map (``metadata['calibration']['confidence']``); None for a model without one."""
+        d = (model.metadata.get('calibration') or {}).get('confidence')
+        return None if d is None else cls.from_dict(d)
+
+
+def fit_confidence_map(
+    log_lik: np.ndarray,
+    class_index: np.ndarray,
+    rows: np.ndarray,
+    shifts: np.ndarray,
+    *,
+    classes: ClassTable,
+    sigma_bins: float,
+    thresholds: Sequence[float] = CONFIDENCE_THRESHOLDS,
+    boundary: str = 'clamp',
+) -> ConfidenceMap:
+    """:class:`ConfidenceMap` of held-out windows ``rows``/``shifts`` of tempered ``log_lik (N, C)``."""
+    true_shape = np.asarray(classes.shape_index)[np.asarray(class_index)[rows[:, 0]]]
+    fits, counts = [], []
+    for t in thresholds:
+        whisk, post = first_crossings(
+            log_lik, rows, shifts, n_shapes=classes.n_shapes, sigma_bins=sigma_bins, threshold=t, boundary=boundary
+        )
+        shape_p = post.reshape(len(whisk), classes.n_shapes, -1).sum(axis=2)
+        decided = whisk >= 0
+        shape = shape_p.argmax(axis=1)
+        ok = shape == true_shape
+        p = shape_p[np.arange(len(whisk)), shape]
+        counts.append(int(decided.sum()))
+        enough = counts[-1] >= CONFIDENCE_MIN_DECISIONS and 0 < ok[decided].sum() < counts[-1]
+        fits.append(fit_platt(p[decided], ok[decided]) if enough else (0.0, 1.0))
+    return ConfidenceMap(
+        thresholds=tuple(float(t) for t in thresholds),
+        intercept=tuple(a for a, _ in fits),
+        slope=tuple(b for _, b in fits),
+        decisions=tuple(counts),
+        horizon=int(rows.shape[1]),
+    )
 
 
 def _runs(labels: Sequence[np.ndarray]) -> np.ndarray:
@@ -167,12 +306,12 @@ def within_session_folds(class_index: np.ndarray) -> np.ndarray:
 
 
 def calibrate(
-    whisks: Sequence[np.ndarray],
-    class_index: Sequence[int],
+    whisks: list[np.ndarray],
+    class_index: Sequence[int] | np.ndarray,
     *,
-    session: Sequence[int],
-    sweep: Sequence[int],
-    displacement: Sequence[float],
+    session: Sequence[int] | np.ndarray,
+    sweep: Sequence[int] | np.ndarray,
+    displacement: Sequence[float] | np.ndarray,
     classes: ClassTable,
     whisker_names: Sequence[str],
     axes: Sequence[int] = (0, 1),
@@ -210,7 +349,9 @@ def calibrate(
     # Held-out scores of every whisk, per bandwidth: (bandwidth, N, C), and each whisk's value count.
     summed = np.empty((len(cands), n, len(classes)))
     n_values = np.empty(n)
-    fit_opts = dict(classes=classes, whisker_names=whisker_names, axes=axes, bin_width=bin_width, smoothing=smoothing)
+    fit_opts: dict[str, Any] = dict(
+        classes=classes, whisker_names=whisker_names, axes=axes, bin_width=bin_width, smoothing=smoothing
+    )
     for f in np.unique(fold):
         held = np.flatnonzero(fold == f)
         train = np.flatnonzero(fold != f)
@@ -240,6 +381,19 @@ def calibrate(
         )
         scores.append({'bandwidth': float(bw), 'temperature': tau, 'log_loss': loss})
     best = min(scores, key=lambda s: s['log_loss'])
+    chosen = scores.index(best)
+    d_rows, d_shifts = recorded_windows(
+        runs, disp, length=min(CONFIDENCE_HORIZON, int(np.bincount(runs).max())), stride=stride, step=step
+    )
+    confidence = fit_confidence_map(
+        best['temperature'] * summed[chosen],
+        class_index,
+        d_rows,
+        d_shifts,
+        classes=classes,
+        sigma_bins=motion_noise / step,
+        boundary=boundary,
+    )
     return Calibration(
         bandwidth=best['bandwidth'],
         temperature=best['temperature'],
@@ -250,11 +404,16 @@ def calibrate(
         stride=int(stride),
         motion_noise=float(motion_noise),
         scores=scores,
+        confidence=confidence.to_dict(),
     )
 
 
 def reliability_table(
-    confidence: Sequence[float], correct: Sequence[bool], *, bins: int = 10, min_count: int = 50
+    confidence: Sequence[float] | np.ndarray,
+    correct: Sequence[bool] | np.ndarray,
+    *,
+    bins: int = 10,
+    min_count: int = 50,
 ) -> dict:
     """Predicted probability of the chosen class vs how often it was right, in equal-width bins.
 

@@ -94,13 +94,15 @@ class DecisionNode(ManagedNode):
         p = self.perception
         if p.method != 'tracking':
             return f'method {p.method}'
+        lik = p.likelihood
+        assert lik is not None  # the tracking method scores with one
         temp = (
             'eq. 5 mean (no temperature in the model)'
-            if p.likelihood.temperature is None
-            else f'temperature {p.likelihood.temperature:.3g}'
+            if lik.temperature is None
+            else f'temperature {lik.temperature:.3g}'
         )
         return (
-            f'method tracking: bandwidth {p.likelihood.bandwidth * 1e3:.2f} mV, {temp}, motion noise '
+            f'method tracking: bandwidth {lik.bandwidth * 1e3:.2f} mV, {temp}, motion noise '
             f'{p.motion_noise * 1e3:.2f} mm, position axis {np.round(p.axis, 3).tolist()} ({p.axis_source})'
         )
 
@@ -237,7 +239,7 @@ class DecisionNode(ManagedNode):
         msg.class_index, msg.probability = d.class_index, d.probability
         msg.shape_index, msg.position_index = d.shape_index, d.position_index
         msg.position_mean, msg.position_std = d.position_mean, d.position_std
-        msg.shape_probability = d.shape_probability
+        msg.shape_probability, msg.confidence = d.shape_probability, d.confidence
         if d.is_null:
             msg.class_name, msg.shape_diameter, msg.position = '', math.nan, math.nan
         else:
@@ -251,6 +253,7 @@ class DecisionNode(ManagedNode):
         msg.interrogation_whisks = self.rule.interrogation_whisks
         msg.deadline_whisks = self.rule.deadline_whisks
         msg.forced = self.rule.forced
+        assert self.evidence_start is not None  # set by _integrate at the decision's first whisk
         msg.evidence_start = time_msg(self.evidence_start)
         msg.evidence_end = time_msg(cycle.end_ns)
         self.percept_pub.publish(msg)

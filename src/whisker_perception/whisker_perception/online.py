@@ -17,17 +17,21 @@ Two methods:
 Both stop by the same :class:`~whisker_perception.stopping.StoppingRule` (tracking: on the shape
 marginal; lepora2012: on the class posterior, as the paper) and start the next decision from
 uniform priors. Both report the continuous position (posterior
-mean and standard deviation along the sweep) and the shape marginal of the decided shape.
+mean and standard deviation along the sweep) and the shape marginal of the decided shape;
+tracking also its calibrated probability (``confidence``, :class:`~whisker_perception.calibration.ConfidenceMap`
+of the model, where the model has one).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from whisker_perception.bayes import SequentialBayes
+from whisker_perception.calibration import ConfidenceMap
 from whisker_perception.histogram_model import HistogramModel
 from whisker_perception.likelihood import TemperedLikelihood
 from whisker_perception.stopping import NULL_CLASS, StoppingRule
@@ -39,7 +43,9 @@ METHODS = ('tracking', 'lepora2012')
 DEFAULT_POSITION_AXIS = (-1.0, 0.0, 0.0)
 
 
-def position_axis(model: HistogramModel, override=None) -> tuple[np.ndarray, str]:
+def position_axis(
+    model: HistogramModel, override: Sequence[float] | np.ndarray | None = None
+) -> tuple[np.ndarray, str]:
     """The unit position axis to project head moves on, and where it came from.
 
     ``override`` (a non-zero [x, y, z]) wins; else the model's; else :data:`DEFAULT_POSITION_AXIS`.
@@ -69,6 +75,7 @@ class Decision:
     position_mean: float
     position_std: float
     whisks: int
+    confidence: float = math.nan  # [1] calibrated probability that the decided shape is right
 
 
 @dataclass(frozen=True)
@@ -84,6 +91,9 @@ class WhiskResult:
 class OnlinePerception:
     """Integrates whisks into decisions with one method; see the module docstring."""
 
+    # The running posterior of the current decision (set by reset: one of each method).
+    filter: TrackingFilter | SequentialBayes
+
     def __init__(
         self,
         model: HistogramModel,
@@ -91,7 +101,7 @@ class OnlinePerception:
         *,
         method: str = 'tracking',
         motion_noise: float = DEFAULT_MOTION_NOISE,
-        axis=None,
+        axis: Sequence[float] | np.ndarray | None = None,
     ) -> None:
         if method not in METHODS:
             raise ValueError(f'method must be one of {METHODS}, got {method!r}')
@@ -104,6 +114,7 @@ class OnlinePerception:
         self.axis, self.axis_source = position_axis(model, axis)
         self.step = position_step(model.classes, default=float(model.metadata.get('position_bin', 1.0)))
         self.likelihood = TemperedLikelihood(model) if method == 'tracking' else None
+        self.confidence_map = ConfidenceMap.of_model(model) if method == 'tracking' else None
         self.last_head: np.ndarray | None = None
         self.reset()
 
@@ -114,7 +125,7 @@ class OnlinePerception:
         else:
             self.filter = SequentialBayes(self.model.n_classes)
 
-    def displacement(self, head_position) -> float:
+    def displacement(self, head_position: Sequence[float] | np.ndarray | None) -> float:
         """[m] Move along the position axis since the previous whisk (0 if either is unknown)."""
         if head_position is None:
             return 0.0
@@ -123,7 +134,7 @@ class OnlinePerception:
         self.last_head = here
         return d
 
-    def whisk(self, samples: np.ndarray, head_position=None) -> WhiskResult:
+    def whisk(self, samples: np.ndarray, head_position: Sequence[float] | np.ndarray | None = None) -> WhiskResult:
         """Integrate one whisk's samples ``(T, whiskers, 2)`` taken with the head at ``head_position``.
 
         ``head_position`` [m, world frame] is the head's position at the whisk (None: unknown;
@@ -131,6 +142,8 @@ class OnlinePerception:
         """
         d = self.displacement(head_position)
         if self.method == 'tracking':
+            # The tracking method's likelihood and filter (__init__, reset).
+            assert self.likelihood is not None and isinstance(self.filter, TrackingFilter)
             ll = self.likelihood.log_likelihood(samples)
             if self.filter.whisks:
                 self.filter.predict(d)
@@ -147,13 +160,14 @@ class OnlinePerception:
     def stopping_distribution(self, post: np.ndarray) -> np.ndarray:
         """What the stopping rule looks at: the shape marginal (tracking) or the class posterior."""
         if self.method == 'tracking':
-            return post.reshape(self.model.classes.n_shapes, self.model.classes.n_positions).sum(axis=1)
+            marginal: np.ndarray = post.reshape(self.model.classes.n_shapes, self.model.classes.n_positions).sum(axis=1)
+            return marginal
         return post
 
     def _decision(self, choice: int, post: np.ndarray, whisks: int) -> Decision:
         if choice == NULL_CLASS:
             nan = math.nan
-            return Decision(True, -1, nan, -1, nan, -1, nan, nan, whisks)
+            return Decision(True, -1, nan, -1, nan, -1, nan, nan, whisks, confidence=nan)
         est = estimate(post, self.model.classes, step=self.step)
         classes = self.model.classes
         if self.method == 'tracking':
@@ -163,7 +177,27 @@ class OnlinePerception:
             c = choice
             s, p = int(classes.shape_index[c]), int(classes.position_index[c])
             shape_p = float(post.reshape(classes.n_shapes, classes.n_positions)[s].sum())
-        return Decision(False, int(c), float(post[c]), s, shape_p, p, est.position_mean, est.position_std, whisks)
+        return Decision(
+            False,
+            int(c),
+            float(post[c]),
+            s,
+            shape_p,
+            p,
+            est.position_mean,
+            est.position_std,
+            whisks,
+            confidence=self.confidence(
+                shape_p, crossed=bool(self.stopping_distribution(post).max() > self.rule.threshold)
+            ),
+        )
+
+    def confidence(self, shape_probability: float, *, crossed: bool) -> float:
+        """The decision's calibrated shape probability: the model's :class:`ConfidenceMap` at the
+        rule's threshold for a free-response stop (``crossed``); else the shape marginal as it is."""
+        if self.confidence_map is None or self.rule.paradigm != 'free_response' or not crossed:
+            return float(shape_probability)
+        return float(self.confidence_map(shape_probability, self.rule.threshold))
 
 
 class PoseTrack:
@@ -178,7 +212,7 @@ class PoseTrack:
         self.times: list[int] = []
         self.positions: list[np.ndarray] = []
 
-    def append(self, t_ns: int, position) -> None:
+    def append(self, t_ns: int, position: Sequence[float] | np.ndarray) -> None:
         p = np.asarray(position, dtype=np.float64)
         if p.shape != (3,) or not np.isfinite(p).all():
             raise ValueError(f'a head position is [x, y, z] and finite, got {position}')
@@ -199,7 +233,8 @@ class PoseTrack:
             return self.positions[-1]
         t0, t1 = self.times[i - 1], self.times[i]
         w = (t_ns - t0) / (t1 - t0) if t1 > t0 else 1.0
-        return (1.0 - w) * self.positions[i - 1] + w * self.positions[i]
+        between: np.ndarray = (1.0 - w) * self.positions[i - 1] + w * self.positions[i]
+        return between
 
     def drop_before(self, t_ns: int) -> None:
         """Forget poses older than ``t_ns`` but the last one before it (kept for interpolation)."""

@@ -39,7 +39,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from whisker_perception.calibration import reliability_table
+from whisker_perception.calibration import ConfidenceMap, reliability_table
 from whisker_perception.classes import ClassTable
 from whisker_perception.stopping import StoppingRule
 from whisker_perception.tracking import first_crossings, recorded_windows
@@ -66,7 +66,8 @@ class TestWhisks:
     ``displacement (N,)`` [m] head position along the sweep; ``sweep (N,)`` which recording each
     whisk belongs to (consecutive within a sweep); ``diameter (N,)`` [m] the true diameter
     (default: the shape's); ``parked (N,)`` whether the whisk's recording held the head at one
-    place (default: none did).
+    place (default: none did); ``confidence`` the model's :class:`ConfidenceMap`, which turns the
+    tracking method's decided shape probability into the reported one (None: reported as it is).
     """
 
     log_lik: np.ndarray
@@ -77,6 +78,7 @@ class TestWhisks:
     position_bin: float
     diameter: np.ndarray | None = None
     parked: np.ndarray | None = None
+    confidence: ConfidenceMap | None = None  # the model's map of decided shapes' probabilities
 
     def is_parked(self) -> np.ndarray:
         if self.parked is not None:
@@ -86,7 +88,8 @@ class TestWhisks:
     def true_diameter(self) -> np.ndarray:
         if self.diameter is not None:
             return np.asarray(self.diameter, dtype=np.float64)
-        return np.asarray(self.classes.shape_diameters, dtype=np.float64)[self.shape]
+        diameters: np.ndarray = np.asarray(self.classes.shape_diameters, dtype=np.float64)[self.shape]
+        return diameters
 
     def subset(self, mask: np.ndarray) -> TestWhisks:
         """The whisks where ``mask`` holds, in their order."""
@@ -117,7 +120,8 @@ def _groups(data: TestWhisks, offset: float, window: float | None) -> np.ndarray
     centre moved by ``offset`` bins (0.5: the class boundaries)."""
     x = data.displacement / data.position_bin - offset
     if window is None:
-        return np.floor(x).astype(np.int64)
+        groups: np.ndarray = np.floor(x).astype(np.int64)
+        return groups
     place = np.floor(x)
     near = np.abs(x - place - 0.5) <= 0.5 * window / data.position_bin
     return np.where(near, place, -1).astype(np.int64)
@@ -188,11 +192,12 @@ class SequenceDecisions:
 
     whisk: np.ndarray  # (S,) index of the deciding whisk, -1 for null
     shape: np.ndarray  # (S,) decided shape index, -1 for null
-    probability: np.ndarray  # (S,) the probability the rule decided on
+    probability: np.ndarray  # (S,) the reported probability of the decision (calibrated where the model maps it)
     position_mean: np.ndarray  # (S,) [m] continuous position at the decision (NaN for null)
     true_shape: np.ndarray  # (S,) -1 for a diameter the model was not trained on
     true_position: np.ndarray  # (S,) [m] the head's position at the decision (see decide_sequences)
     true_diameter: np.ndarray  # (S,) [m]
+    raw_probability: np.ndarray | None = None  # (S,) the posterior the rule decided on, before the map
 
 
 def decide_sequences(
@@ -221,6 +226,7 @@ def decide_sequences(
         threshold=rule.threshold,
         watch='shape' if moving else 'class',
     )
+    crossed = first >= 0
     if rule.forced:
         first = np.where(first < 0, n - 1, first)
     at = np.where(first < 0, n - 1, first)
@@ -239,10 +245,14 @@ def decide_sequences(
         prob = flat[idx, c]
         position = cls.centre_positions[c]
     null = first < 0
+    reported = prob
+    if moving and data.confidence is not None:
+        reported = np.where(crossed, data.confidence(prob, rule.threshold), prob)
     return SequenceDecisions(
         whisk=first,
         shape=np.where(null, -1, shape),
-        probability=np.where(null, np.nan, prob),
+        probability=np.where(null, np.nan, reported),
+        raw_probability=np.where(null, np.nan, prob),
         position_mean=np.where(null, np.nan, position),
         true_shape=seqs.shape,
         true_position=(

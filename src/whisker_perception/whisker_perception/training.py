@@ -18,10 +18,10 @@ import dataclasses
 import datetime as dt
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from tqdm import tqdm
@@ -41,8 +41,12 @@ from whisker_perception.classes import ClassTable
 from whisker_perception.histogram_model import HistogramModel
 from whisker_perception.likelihood import DEFAULT_BANDWIDTH
 from whisker_perception.online import OnlinePerception
+from whisker_perception.segmentation import Cycle, segment_by_cycles
 from whisker_perception.stopping import StoppingRule
 from whisker_perception.tracking import DEFAULT_MOTION_NOISE
+
+if TYPE_CHECKING:
+    from whisker_perception.protocols import TestWhisks
 
 DEFAULT_THRESHOLDS = tuple(float(p) for p in np.round(np.arange(0.05, 0.951, 0.05), 2))
 
@@ -52,8 +56,10 @@ def _read(bag: str | Path, protraction_joint: str | None) -> BagData:
     return read_bag(bag, topics=topics)
 
 
-def _bag_whisks(bags: Sequence[str | Path], protraction_joint: str | None, progress: bool, what: str):
-    out = []
+def _bag_whisks(
+    bags: Sequence[str | Path], protraction_joint: str | None, progress: bool, what: str
+) -> list[tuple[BagData, list[labels.Whisk]]]:
+    out: list[tuple[BagData, list[labels.Whisk]]] = []
     for bag in tqdm(list(bags), desc=f'reading {what} bags', unit='bag', disable=not progress):
         data = _read(bag, protraction_joint)
         ws = labels.whisks(data, protraction_joint=protraction_joint)
@@ -82,8 +88,14 @@ class TrainingSet:
     position_origin: tuple[float, float, float]
 
 
+def _vector3(values: Iterable[float]) -> tuple[float, float, float]:
+    """An [x, y, z] vector as a tuple of floats."""
+    x, y, z = (float(v) for v in values)
+    return x, y, z
+
+
 def training_set(
-    read: list,
+    read: list[tuple[BagData, list[labels.Whisk]]],
     *,
     position_bin: float,
     n_positions: int | None,
@@ -134,9 +146,9 @@ def training_set(
         sweep=np.asarray(sweep, dtype=np.int64),
         displacement=np.asarray(disp, dtype=np.float64),
         bag=np.asarray(bag_i, dtype=np.int64),
-        direction=tuple(float(v) for v in mean_dir / norm) if norm > 0 else None,
+        direction=_vector3(mean_dir / norm) if norm > 0 else None,
         whisker_names=tuple(read[0][0].whisker_names),
-        position_origin=tuple(float(v) for v in np.mean(list(firsts.values()), axis=0)),
+        position_origin=_vector3(np.mean(list(firsts.values()), axis=0)),
     )
 
 
@@ -311,7 +323,7 @@ def stream_decisions(
     protraction_joint: str | None = None,
     method: str = 'lepora2012',
     motion_noise: float = DEFAULT_MOTION_NOISE,
-    position_axis=None,
+    position_axis: Sequence[float] | np.ndarray | None = None,
 ) -> list[dict]:
     """Decisions over every whisk of ``bag`` in recorded order, exactly as the decision node makes them.
 
@@ -320,7 +332,7 @@ def stream_decisions(
     position of each whisk from ``sim/ground_truth`` (``head_in_object`` at the whisk's
     mid-time, interpolated: the arm's pose less the object's fixed origin, so the same
     displacements the node gets from ``arm/pose``). Each dict: ``class_index`` (-1 null), ``whisks``, ``first``/``last``
-    (whisk rows), ``probability``, ``shape_index``, ``shape_probability``, ``position_mean``
+    (whisk rows), ``probability``, ``shape_index``, ``shape_probability``, ``confidence``, ``position_mean``
     and ``position_std`` [m] (:class:`~whisker_perception.online.Decision`; NaN or -1 for null
     decisions), ``first_cycle``/``last_cycle`` (cycle indices) and ``last_cycle_start_ns``.
     """
@@ -328,10 +340,11 @@ def stream_decisions(
     data = _read(bag, protraction_joint)
     model.check_whiskers(data.whisker_names, source='model')
     cycles = labels.bag_cycles(data, protraction_joint=protraction_joint)
-    slices = [(c, s) for c, s in zip(cycles, labels.segment_by_cycles(data.times_ns, cycles)) if s.stop > s.start]
+    slices = [(c, s) for c, s in zip(cycles, segment_by_cycles(data.times_ns, cycles)) if s.stop > s.start]
     heads = _head_positions(data, [c for c, _ in slices])
     online = OnlinePerception(model, rule, method=method, motion_noise=motion_noise, axis=position_axis)
-    out, first = [], 0
+    out: list[dict[str, Any]] = []
+    first = 0
     for i, ((_, s), head) in enumerate(zip(slices, heads)):
         d = online.whisk(data.values[s], head).decision
         if d is not None:
@@ -344,19 +357,20 @@ def stream_decisions(
                     'probability': d.probability,
                     'shape_index': d.shape_index,
                     'shape_probability': d.shape_probability,
+                    'confidence': d.confidence,
                     'position_mean': d.position_mean,
                     'position_std': d.position_std,
                 }
             )
             first = i + 1
-    for d in out:
-        d['first_cycle'] = slices[d['first']][0].index
-        d['last_cycle'] = slices[d['last']][0].index
-        d['last_cycle_start_ns'] = slices[d['last']][0].start_ns
+    for rec in out:
+        rec['first_cycle'] = slices[rec['first']][0].index
+        rec['last_cycle'] = slices[rec['last']][0].index
+        rec['last_cycle_start_ns'] = slices[rec['last']][0].start_ns
     return out
 
 
-def _head_positions(data: BagData, cycles: Sequence) -> list[np.ndarray | None]:
+def _head_positions(data: BagData, cycles: Sequence[Cycle]) -> list[np.ndarray | None]:
     """Head position (``head_in_object``) at each cycle's mid-time, interpolated linearly between
     ground-truth messages as the node interpolates ``arm/pose`` (the nearest one before the
     first or after the last); None where unknown (no ground truth, or no object)."""
@@ -376,7 +390,7 @@ def evaluate_tracking(
     rule: StoppingRule,
     method: str = 'tracking',
     motion_noise: float = DEFAULT_MOTION_NOISE,
-    position_axis=None,
+    position_axis: Sequence[float] | np.ndarray | None = None,
     protraction_joint: str | None = None,
     figures: bool = True,
 ) -> dict:
@@ -431,6 +445,7 @@ def evaluate_tracking(
                     'shape_index': -1 if null else int(cls.shape_index[d['class_index']]),
                     'position_m': math.nan if null else float(cls.centre_positions[d['class_index']]),
                     'shape_probability': d.get('shape_probability', math.nan),
+                    'confidence': d.get('confidence', math.nan),
                     'position_mean_m': d.get('position_mean', math.nan),
                     'position_std_m': d.get('position_std', math.nan),
                 }
@@ -457,9 +472,10 @@ def evaluate_tracking(
         if named
         else math.nan,
     }
-    # Reliability of what the rule decided on: the shape marginal (tracking) or the class (lepora2012).
+    # Reliability of what is reported: the decided shape's calibrated probability (tracking) or the
+    # class posterior (lepora2012).
     if method == 'tracking':
-        conf = [r['shape_probability'] for r in named]
+        conf = [r['confidence'] for r in named]
         ok = [r['shape_index'] == r['true_shape'] for r in named]
         what = 'decided shape'
     else:
@@ -486,7 +502,7 @@ def scored_test_whisks(
     parked: Sequence[str | Path] = (),
     protraction_joint: str | None = None,
     progress: bool = True,
-):
+) -> TestWhisks:
     """The whisks of test bags scored once for ``method`` (:class:`whisker_perception.protocols.TestWhisks`):
     tempered smoothed log-likelihoods (tracking) or eq. 5 (lepora2012), true shape (the model's
     diameter within 0.5 mm; -1 for an object between the trained diameters, whose whisks serve
@@ -540,6 +556,7 @@ def scored_test_whisks(
         position_bin=float(model.metadata.get('position_bin', 0.005)),
         diameter=np.array(true_d),
         parked=np.array(still, dtype=bool),
+        confidence=calibration.ConfidenceMap.of_model(model) if method == 'tracking' else None,
     )
 
 
@@ -851,7 +868,8 @@ def labelled_trials(
         parts.append(contact_trials(bags, half_width=half_width, progress=progress))
     if not parts:
         raise ValueError('no bag or trial-record file given')
-    return tuple(np.concatenate([p[i] for p in parts]) for i in range(3))
+    trials, speeds, radii = (np.concatenate([p[i] for p in parts]) for i in range(3))
+    return trials, speeds, radii
 
 
 def _is_record_file(path: str | Path) -> bool:
