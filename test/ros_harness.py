@@ -74,6 +74,17 @@ def wait_until(predicate: Callable[[], bool], *, timeout: float, poll: float = 0
     return True
 
 
+def diagnostics_report(probe: Any, node: Any, name: str) -> dict[str, str]:
+    """The key values of the latest ``/diagnostics`` status ``name`` of ``node`` ({} before the first).
+
+    ``probe`` must subscribe to ``/diagnostics`` (DiagnosticArray) first."""
+    for array in reversed(probe.messages('/diagnostics')):
+        for status in array.status:
+            if status.hardware_id == f'/{node.name}' and status.name == name:
+                return {kv.key: kv.value for kv in status.values}
+    return {}
+
+
 def process_cpu_s(pid: int) -> float:
     """CPU seconds used so far by every thread of process ``pid`` (nanosecond schedstat)."""
     total = 0

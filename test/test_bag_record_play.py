@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 import pytest
-from ros_harness import wait_until
+from ros_harness import diagnostics_report, wait_until
 
 HERE = Path(__file__).resolve()
 TOPIC = '/whiskers/deflection'
@@ -151,18 +151,9 @@ def watch_diagnostics(probe) -> None:
     probe.subscribe('/diagnostics', DiagnosticArray, COMMAND)
 
 
-def report(probe, node, name: str) -> dict[str, str]:
-    """The key values of the latest ``/diagnostics`` status ``name`` of ``node`` ({} before the first)."""
-    for array in reversed(probe.messages('/diagnostics')):
-        for status in array.status:
-            if status.hardware_id == f'/{node.name}' and status.name == name:
-                return {kv.key: kv.value for kv in status.values}
-    return {}
-
-
 def written(probe, rec) -> int:
     """Messages the recorder ``rec`` last reported written (-1 before its first report)."""
-    return int(report(probe, rec, 'recorder: bag').get('messages_written', -1))
+    return int(diagnostics_report(probe, rec, 'recorder: bag').get('messages_written', -1))
 
 
 def wait_running(probe, graph, rec) -> None:
@@ -423,7 +414,7 @@ def test_60s_of_every_sim_topic_at_1khz_loses_nothing(graph, probe, tmp_path):
 
     def simulated_s() -> float:
         assert sim.alive() and rec.alive(), graph.logs()
-        return float(report(probe, sim, 'sim: physics').get('sim_time_s', 0.0))
+        return float(diagnostics_report(probe, sim, 'sim: physics').get('sim_time_s', 0.0))
 
     # About 65 s recorded: the simulator's reports give its time.
     assert wait_until(lambda: simulated_s() >= 66.0, timeout=180, poll=0.5), f'{simulated_s()} s simulated'

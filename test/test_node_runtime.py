@@ -25,7 +25,7 @@ import pytest
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.parameter import Parameter
-from ros_harness import wait_until
+from ros_harness import diagnostics_report, wait_until
 
 from whisker_bringup.launcher import executable_path
 
@@ -181,12 +181,7 @@ def test_ctrl_c_twice_ends_every_node_cleanly_and_the_bag_is_complete(graph, pro
     )
 
     def recorder_wrote() -> bool:  # its own report, not the probe's count: discovery can lag under load
-        for array in probe.messages('/diagnostics'):
-            for status in array.status:
-                if status.hardware_id == f'/{recorder.name}' and status.name == 'recorder: bag':
-                    if int({kv.key: kv.value for kv in status.values}['messages_written']) > 0:
-                        return True
-        return False
+        return int(diagnostics_report(probe, recorder, 'recorder: bag').get('messages_written', 0)) > 0
 
     probe.wait_for('whiskers/deflection', count=20, timeout=60, graph=graph)
     assert wait_until(recorder_wrote, timeout=60), recorder.output()

@@ -47,6 +47,7 @@ from whisker_perception.histogram_model import HistogramModel
 from whisker_perception.likelihood import DEFAULT_BANDWIDTH, TemperedLikelihood
 from whisker_perception.tracking import (
     DEFAULT_MOTION_NOISE,
+    decided_shapes,
     filter_steps,
     first_crossings,
     position_step,
@@ -269,11 +270,9 @@ def fit_confidence_map(
         whisk, post = first_crossings(
             log_lik, rows, shifts, n_shapes=classes.n_shapes, sigma_bins=sigma_bins, threshold=t, boundary=boundary
         )
-        shape_p = post.reshape(len(whisk), classes.n_shapes, -1).sum(axis=2)
+        shape, p = decided_shapes(post, n_shapes=classes.n_shapes)
         decided = whisk >= 0
-        shape = shape_p.argmax(axis=1)
         ok = shape == true_shape
-        p = shape_p[np.arange(len(whisk)), shape]
         counts.append(int(decided.sum()))
         enough = counts[-1] >= CONFIDENCE_MIN_DECISIONS and 0 < ok[decided].sum() < counts[-1]
         fits.append(fit_platt(p[decided], ok[decided]) if enough else (0.0, 1.0))

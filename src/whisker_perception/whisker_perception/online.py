@@ -151,8 +151,10 @@ class OnlinePerception:
             ll = self.model.log_likelihood(samples)
         post = self.filter.update(ll)
         whisks = self.filter.whisks
-        choice = self.rule.check(self.stopping_distribution(post), whisks)
-        decision = None if choice is None else self._decision(choice, post, whisks)
+        watched = self.stopping_distribution(post)
+        choice = self.rule.check(watched, whisks)
+        crossed = bool(watched.max() > self.rule.threshold)
+        decision = None if choice is None else self._decision(choice, post, whisks, crossed=crossed)
         if decision is not None:
             self.reset()
         return WhiskResult(posterior=post, log_likelihood=ll, whisks=whisks, decision=decision)
@@ -164,7 +166,7 @@ class OnlinePerception:
             return marginal
         return post
 
-    def _decision(self, choice: int, post: np.ndarray, whisks: int) -> Decision:
+    def _decision(self, choice: int, post: np.ndarray, whisks: int, *, crossed: bool) -> Decision:
         if choice == NULL_CLASS:
             nan = math.nan
             return Decision(True, -1, nan, -1, nan, -1, nan, nan, whisks, confidence=nan)
@@ -187,9 +189,7 @@ class OnlinePerception:
             est.position_mean,
             est.position_std,
             whisks,
-            confidence=self.confidence(
-                shape_p, crossed=bool(self.stopping_distribution(post).max() > self.rule.threshold)
-            ),
+            confidence=self.confidence(shape_p, crossed=crossed),
         )
 
     def confidence(self, shape_probability: float, *, crossed: bool) -> float:

@@ -42,7 +42,7 @@ import numpy as np
 from whisker_perception.calibration import ConfidenceMap, reliability_table
 from whisker_perception.classes import ClassTable
 from whisker_perception.stopping import StoppingRule
-from whisker_perception.tracking import first_crossings, recorded_windows
+from whisker_perception.tracking import decided_shapes, first_crossings, recorded_windows
 
 PROTOCOLS = (
     'stationary',
@@ -231,12 +231,9 @@ def decide_sequences(
         first = np.where(first < 0, n - 1, first)
     at = np.where(first < 0, n - 1, first)
     idx = np.arange(n_seq)
-    p_at = p_at.reshape(n_seq, cls.n_shapes, cls.n_positions)
-    shape_marginal = p_at.sum(axis=2)
     if method == 'tracking':
-        shape = shape_marginal.argmax(axis=1)
-        prob = shape_marginal[idx, shape]
-        pos_p = p_at.sum(axis=1)
+        shape, prob = decided_shapes(p_at, n_shapes=cls.n_shapes)
+        pos_p = p_at.reshape(n_seq, cls.n_shapes, cls.n_positions).sum(axis=1)
         position = pos_p @ np.asarray(cls.positions, dtype=np.float64)
     else:
         flat = p_at.reshape(n_seq, -1)

@@ -411,6 +411,13 @@ def filter_sequences(
     return out
 
 
+def decided_shapes(posterior: np.ndarray, *, n_shapes: int) -> tuple[np.ndarray, np.ndarray]:
+    """The MAP shape of each posterior ``(S, C)`` (classes shape-major) and its marginal: ``(shape, probability)``."""
+    marginal = np.asarray(posterior).reshape(len(posterior), n_shapes, -1).sum(axis=2)
+    shape = marginal.argmax(axis=1)
+    return shape, marginal[np.arange(len(shape)), shape]
+
+
 def first_crossings(
     log_lik: np.ndarray,
     rows: np.ndarray,
