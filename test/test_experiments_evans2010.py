@@ -88,7 +88,7 @@ def test_each_shard_is_a_bag_of_its_trial_windows(quick: dict) -> None:
         t == (m.first_sample_index + m.num_samples) * 1_000_000 for t, m in by_topic['/whiskers/deflection'][:50]
     )
     hall = np.column_stack([np.concatenate([m.hall_x for m in msgs]), np.concatenate([m.hall_y for m in msgs])])
-    quantisation = load_robot_config()['stage_rig']['hall']['quantisation']
+    quantisation = load_robot_config().stage_rig.hall.quantisation
     ok_plus = ok_minus = 0
     for k, rec in enumerate(records):
         stream = hall[k * 4000 : (k + 1) * 4000]

@@ -78,7 +78,7 @@ def test_a_resting_head_is_skipped_and_gives_the_resting_hall_output():
     b = np.concatenate([fast.step_samples(500) for _ in range(4)])
     assert fast.skipped_samples > 1000 and full.skipped_samples == 0
     assert fast.time == full.time and fast.sample_index == full.sample_index
-    quantum = float(full.config['g1_rig']['hall']['quantisation'])
+    quantum = float(full.config.g1_rig.hall.quantisation)
     assert np.abs(a - b).max() <= 3 * quantum
     assert np.allclose(fast.base_deflection(), full.base_deflection(), atol=1e-5)
     # A command ends it: a whisk after the rest is simulated, as in the full simulation.

@@ -79,7 +79,7 @@ def test_contact_percept_per_trial_with_radial_distance_and_speed(template_file,
         limits=load_stage_limits(config),
         settings=ControlSettings.from_defaults(),
         geometry=StageGeometry.from_robot_config(config),
-        quantisation=config['stage_rig']['hall']['quantisation'],
+        quantisation=config.stage_rig.hall.quantisation,
         timeout=90,
     )
     results = []

@@ -56,7 +56,7 @@ def stage_graph(graph, probe):
         limits=load_stage_limits(config),
         settings=ControlSettings.from_defaults(command_latency=LATENCY, duty_cycle=DUTY, threshold=THRESHOLD),
         geometry=StageGeometry.from_robot_config(config),
-        quantisation=config['stage_rig']['hall']['quantisation'],
+        quantisation=config.stage_rig.hall.quantisation,
         timeout=90,
     )
     return runner

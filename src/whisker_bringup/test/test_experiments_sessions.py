@@ -143,7 +143,7 @@ def realistic_trials() -> dict:
 
 def test_minus_x_trials_are_simulated_then_converted(realistic_trials: dict) -> None:
     plus, minus = realistic_trials['plus'], realistic_trials['minus']
-    quantisation = realistic_trials['sim'].config['stage_rig']['hall']['quantisation']
+    quantisation = realistic_trials['sim'].config.stage_rig.hall.quantisation
     assert minus.mirrored and not plus.mirrored
     # As simulated: the -x push bends the whisker toward -x, the +x push toward +x.
     raw_plus, _, rest_plus = unmirrored_streams(plus, quantisation=quantisation)

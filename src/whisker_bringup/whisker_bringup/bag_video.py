@@ -189,7 +189,7 @@ def bag_scene(bag_path: str | Path, *, object_name: str | None = None) -> BagSce
         from whisker_sim.config import load_robot_config
 
         config = load_robot_config()
-        obj = config['g1_rig']['objects']['default'] if rig == 'g1' else config['stage_rig']['default_object']
+        obj = config.default_object(rig)
     if variability is not None and _is_ideal(variability):
         variability = None
     if segments < 2:

@@ -1,17 +1,11 @@
-"""robot.yaml loading and validation: errors name the file and the key."""
+"""robot.yaml loading and validation into the typed config: errors name the file and the key."""
 
-import copy
+import dataclasses
 
 import pytest
 import yaml
 
-from whisker_sim.config import (
-    ConfigError,
-    load_robot_config,
-    object_names,
-    validate_robot_config,
-    with_overrides,
-)
+from whisker_sim.config import ConfigError, RobotConfig, as_robot_config, default_config_path, load_robot_config
 from whisker_sim.model_builder import build_model
 from whisker_sim.simulator import WhiskerSimulator
 
@@ -19,7 +13,7 @@ CONFIG = load_robot_config()
 
 
 def test_default_config_lists_the_papers_objects():
-    assert object_names(CONFIG, 'g1') == [
+    assert CONFIG.object_names('g1') == [
         'hemicylinder_30',
         'hemicylinder_40',
         'hemicylinder_50',
@@ -31,16 +25,17 @@ def test_default_config_lists_the_papers_objects():
         'hemicylinder_65',
         'none',
     ]
-    assert object_names(CONFIG, 'stage') == ['pole', 'none']
-    assert CONFIG['g1_rig']['whisker']['lengths'] == [0.05, 0.08, 0.115, 0.16]
+    assert CONFIG.object_names('stage') == ['pole', 'none']
+    assert CONFIG.g1_rig.whisker.lengths == (0.05, 0.08, 0.115, 0.16)
+    assert CONFIG.default_object('g1') == 'hemicylinder_50' and CONFIG.default_object('stage') == 'pole'
 
 
 def test_stage_limits_for_the_stage_controller():
-    stage = CONFIG['stage_rig']['stage']
-    assert stage['range_x'][1] - stage['range_x'][0] == pytest.approx(0.35)
-    assert stage['range_y'][1] - stage['range_y'][0] == pytest.approx(0.65)
-    assert stage['max_speed'] == pytest.approx(0.72)
-    assert stage['repeatability'] == pytest.approx(1e-5)
+    stage = CONFIG.stage_rig.stage
+    assert stage.range_x[1] - stage.range_x[0] == pytest.approx(0.35)
+    assert stage.range_y[1] - stage.range_y[0] == pytest.approx(0.65)
+    assert stage.max_speed == pytest.approx(0.72)
+    assert stage.repeatability == pytest.approx(1e-5)
 
 
 def test_missing_file_names_the_path(tmp_path):
@@ -61,7 +56,7 @@ def test_unknown_object_names_it():
 
 
 def test_bad_value_names_file_and_key(tmp_path):
-    data = copy.deepcopy({k: v for k, v in CONFIG.items() if k != '_source'})
+    data = CONFIG.to_dict()
     data['g1_rig']['whisker']['youngs_modulus'] = '2.5e9'  # YAML 1.1 reads this as a string
     path = tmp_path / 'robot.yaml'
     path.write_text(yaml.safe_dump(data))
@@ -71,19 +66,45 @@ def test_bad_value_names_file_and_key(tmp_path):
 
 
 def test_missing_key_and_inconsistent_values():
-    data = copy.deepcopy(CONFIG)
+    data = CONFIG.to_dict()
     del data['stage_rig']['stage']['max_speed']
     with pytest.raises(ConfigError, match=r'stage_rig\.stage\.max_speed: missing'):
-        validate_robot_config(data)
+        RobotConfig.from_dict(data)
     with pytest.raises(ConfigError, match='simulation.timestep'):
-        with_overrides(CONFIG, {'simulation.timestep': 0.0003})  # does not divide 1 ms
+        CONFIG.with_overrides({'simulation.timestep': 0.0003})  # does not divide 1 ms
     with pytest.raises(ConfigError, match='tip_radius'):
-        with_overrides(CONFIG, {'g1_rig.whisker.tip_radius': 0.001})
+        CONFIG.with_overrides({'g1_rig.whisker.tip_radius': 0.001})
     with pytest.raises(ConfigError, match='unknown key'):
-        with_overrides(CONFIG, {'g1_rig.whisker.colour': 'red'})
+        CONFIG.with_overrides({'g1_rig.whisker.colour': 'red'})
 
 
 def test_overrides_do_not_touch_the_original():
-    changed = with_overrides(CONFIG, {'simulation.segments': 12})
-    assert changed['simulation']['segments'] == 12
-    assert CONFIG['simulation']['segments'] == 10
+    changed = CONFIG.with_overrides({'simulation.segments': 12})
+    assert changed.simulation.segments == 12
+    assert CONFIG.simulation.segments == 10
+    assert changed.source.endswith('(with overrides)')
+
+
+def test_typed_config_is_the_file_frozen():
+    raw = yaml.safe_load(default_config_path().read_text())
+    assert CONFIG.to_dict() == raw  # every key of the file, nothing added
+    assert RobotConfig.from_dict(raw) == CONFIG and as_robot_config(raw) == CONFIG
+    assert as_robot_config(None) == CONFIG and as_robot_config(CONFIG) is CONFIG
+    assert isinstance(CONFIG.simulation.segments, int) and isinstance(CONFIG.g1_rig.hall.gain[0], float)
+    assert CONFIG.simulation.substeps == 2
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        CONFIG.g1_rig.head.max_rows = 3  # type: ignore[misc]
+    assert CONFIG.stage_rig.follicle.joint_stiffness == CONFIG.stage_rig.follicle.stiffness
+    rigid = CONFIG.with_overrides({'stage_rig.follicle.rigid': True})
+    assert rigid.stage_rig.follicle.joint_stiffness is None
+
+
+def test_unknown_keys_and_sections_are_refused():
+    raw = CONFIG.to_dict()
+    raw['g1_rig']['head']['colour'] = 'red'
+    with pytest.raises(ConfigError, match=r'g1_rig\.head\.colour: unknown key; g1_rig\.head takes'):
+        RobotConfig.from_dict(raw)
+    raw = CONFIG.to_dict()
+    raw['camera'] = {}
+    with pytest.raises(ConfigError, match='camera: unknown section'):
+        RobotConfig.from_dict(raw)

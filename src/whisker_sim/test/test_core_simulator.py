@@ -14,7 +14,7 @@ from whisker_sim.model_builder import g1_module_geometry
 from whisker_sim.simulator import WhiskerSimulator
 
 CONFIG = load_robot_config()
-NOISE = CONFIG['g1_rig']['hall']['noise_std']
+NOISE = CONFIG.g1_rig.hall.noise_std
 
 
 @pytest.fixture(scope='module')
@@ -35,7 +35,7 @@ def test_g1_api_shapes_and_names(g1):
     lines = g1.whisker_polylines()
     assert len(lines) == 4 and all(line.shape == (g1.segments + 1, 3) for line in lines)
     lengths = [np.linalg.norm(np.diff(line, axis=0), axis=1).sum() for line in lines]
-    assert lengths == pytest.approx(CONFIG['g1_rig']['whisker']['lengths'], rel=0.01)
+    assert lengths == pytest.approx(CONFIG.g1_rig.whisker.lengths, rel=0.01)
     assert {m['shape'] for m in g1.scene_markers()} <= {'cylinder', 'box'}
     assert '<mujoco' in g1.to_xml()
 
@@ -45,8 +45,8 @@ def test_resting_tips_sit_at_the_papers_radial_distances(g1):
     head = g1.head_position
     tips = np.array([line[-1] for line in g1.whisker_polylines()])
     radial = tips[:, 0] - head[0]
-    assert radial == pytest.approx(CONFIG['g1_rig']['head']['tip_radial_distances'], abs=0.002)
-    depth = CONFIG['g1_rig']['head']['tip_plane_depth']
+    assert radial == pytest.approx(CONFIG.g1_rig.head.tip_radial_distances, abs=0.002)
+    depth = CONFIG.g1_rig.head.tip_plane_depth
     assert tips[:, 2] == pytest.approx(head[2] - depth, abs=0.002)  # gravity sags them a little
     _, angles = g1_module_geometry(CONFIG)
     assert np.all((angles > 0.3) & (angles < 1.0))  # all pointing out and down
@@ -113,7 +113,7 @@ def test_arm_and_whisk_command_errors(g1):
     with pytest.raises(ValueError, match='XY stage'):
         g1.set_stage_setpoint(0.0, 0.1)
     g1.set_whisk_angle(5.0)  # clipped to the servo range
-    assert g1.whisk_target[0] == CONFIG['g1_rig']['whisking']['angle_range'][1]
+    assert g1.whisk_target[0] == CONFIG.g1_rig.whisking.angle_range[1]
     g1.set_whisk_angle([0.1, 0.2, 0.3, 0.4])
     assert g1.whisk_target == pytest.approx([0.1, 0.2, 0.3, 0.4])
     g1.step_samples(100)  # the servo targets get there at the motors' pace
@@ -144,7 +144,7 @@ def test_same_seed_same_data_and_different_seed_different_noise(g1):
 
 def test_stage_pole_contact_versus_pole_beyond_the_tip():
     sim = WhiskerSimulator(CONFIG, rig='stage', seed=2)
-    noise = CONFIG['stage_rig']['hall']['noise_std']
+    noise = CONFIG.stage_rig.hall.noise_std
     results = {}
     for radial in (0.12, 0.20):  # the whisker is 185 mm long
         sim.reset()

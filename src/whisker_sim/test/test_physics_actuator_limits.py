@@ -18,23 +18,23 @@ import numpy as np
 import pytest
 
 from whisker_common.package_files import load_defaults
-from whisker_sim.config import ConfigError, load_robot_config, with_overrides
+from whisker_sim.config import ConfigError, load_robot_config
 from whisker_sim.physics_log import LOGGER_NAME, PhysicsWarning, set_physics_log_sink
 from whisker_sim.simulator import WhiskerSimulator
 from whisker_sim.whisk_command import WHOLE_ROW_JOINT, WhiskCommand, WhiskRateLimiter, parse_trajectory
 from whisker_sim.whisk_pattern import WhiskParameters, WhiskPattern
 
 CONFIG = load_robot_config()
-WHISKING = CONFIG['g1_rig']['whisking']
-MAX_SPEED = WHISKING['max_speed']
-MAX_ACCELERATION = WHISKING['max_acceleration']
-LO, HI = WHISKING['angle_range']
-PERIOD = CONFIG['simulation']['sample_period']
+WHISKING = CONFIG.g1_rig.whisking
+MAX_SPEED = WHISKING.max_speed
+MAX_ACCELERATION = WHISKING.max_acceleration
+LO, HI = WHISKING.angle_range
+PERIOD = CONFIG.simulation.sample_period
 PERIOD_NS = round(PERIOD * 1e9)
-QUANTUM = CONFIG['g1_rig']['hall']['quantisation']
+QUANTUM = CONFIG.g1_rig.hall.quantisation
 WHISK_DEFAULTS = load_defaults('whisker_sim', 'whisk_generator')  # the whisk generator's defaults
 # The motors without limits: the simulator as it was before them.
-UNLIMITED = with_overrides(CONFIG, {'g1_rig.whisking.max_speed': 1e12, 'g1_rig.whisking.max_acceleration': 1e18})
+UNLIMITED = CONFIG.with_overrides({'g1_rig.whisking.max_speed': 1e12, 'g1_rig.whisking.max_acceleration': 1e18})
 
 
 def _step(sim: WhiskerSimulator, angles: np.ndarray, block: int = 10) -> np.ndarray:
@@ -84,11 +84,11 @@ def normal_whisking_jump() -> float:
 @pytest.mark.parametrize('value', [0.0, -1.0, math.nan, math.inf, True, '25'])
 def test_motor_limits_must_be_positive_finite_numbers(key, value):
     with pytest.raises(ConfigError, match=f'g1_rig.whisking.{key}'):
-        with_overrides(CONFIG, {f'g1_rig.whisking.{key}': value})
+        CONFIG.with_overrides({f'g1_rig.whisking.{key}': value})
 
 
 def test_motor_limits_are_required():
-    bad = with_overrides(CONFIG, {})
+    bad = CONFIG.to_dict()
     del bad['g1_rig']['whisking']['max_speed']
     with pytest.raises(ConfigError, match='g1_rig.whisking.max_speed: missing'):
         WhiskerSimulator(bad)

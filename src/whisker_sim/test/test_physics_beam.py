@@ -68,8 +68,8 @@ def test_chain_compliance_is_second_order_in_segments():
 
 
 def test_uniform_beam_first_frequency_and_damping_ratio():
-    radius = CONFIG['stage_rig']['whisker']['base_radius']
-    zeta = CONFIG['stage_rig']['whisker']['damping_ratio']
+    radius = CONFIG.stage_rig.whisker.base_radius
+    zeta = CONFIG.stage_rig.whisker.damping_ratio
     sim = clamped_whisker(CONFIG, tip_radius=radius, rigid_follicle=True)
     spec = spec_of(sim)
     force = TIP_DEFLECTION / tip_compliance_integral(spec)
@@ -90,7 +90,7 @@ def test_tapered_whisker_frequency_matches_chain_eigenanalysis():
     damped, zeta = frequency_and_damping(signal, sim.sample_period)
     omega1 = natural_frequencies(sim.built.whiskers[0].chain)[0]
     assert damped / np.sqrt(1.0 - zeta**2) == pytest.approx(omega1 / (2 * np.pi), rel=0.03)
-    assert zeta == pytest.approx(CONFIG['stage_rig']['whisker']['damping_ratio'], rel=0.2)
+    assert zeta == pytest.approx(CONFIG.stage_rig.whisker.damping_ratio, rel=0.2)
 
 
 def test_damping_factor_is_raised_to_the_stability_bound():
@@ -101,7 +101,7 @@ def test_damping_factor_is_raised_to_the_stability_bound():
     sim = WhiskerSimulator(CONFIG, rig='g1', object_name='none')
     shortest, longest = sim.built.whiskers[0], sim.built.whiskers[-1]
     dt = sim.timestep
-    assert shortest.beta == pytest.approx(CONFIG['simulation']['min_beta_timesteps'] * dt)
+    assert shortest.beta == pytest.approx(CONFIG.simulation.min_beta_timesteps * dt)
     omega1 = natural_frequencies(longest.chain)[0]
-    assert longest.beta == pytest.approx(2 * CONFIG['g1_rig']['whisker']['damping_ratio'] / omega1)
+    assert longest.beta == pytest.approx(2 * CONFIG.g1_rig.whisker.damping_ratio / omega1)
     assert longest.beta > dt

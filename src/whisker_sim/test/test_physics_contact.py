@@ -20,8 +20,8 @@ from whisker_sim.simulator import WhiskerSimulator
 from whisker_sim.validation import contact_smoothness, g1_whisk_at, stage_push_and_retract
 
 CONFIG = load_robot_config()
-REST = CONFIG['g1_rig']['hall']['offset'][0]
-RAILS = CONFIG['g1_rig']['hall']['rails']
+REST = CONFIG.g1_rig.hall.offset[0]
+RAILS = CONFIG.g1_rig.hall.rails
 
 
 @pytest.fixture(scope='module')
@@ -71,7 +71,7 @@ def test_fast_retraction_leaves_the_whisker_on_its_side_of_the_pole(stage):
     # retraction and stay bent the wrong way (base angle -0.023 rad at the end).
     out = stage_push_and_retract(stage, radial_distance=0.130, speed=0.144)
     assert out['onset'] >= 0 and not out['slipped']
-    radius = CONFIG['stage_rig']['pole']['radius']
+    radius = CONFIG.stage_rig.pole.radius
     assert out['max_penetration'] < 0.25 * radius
     assert abs(out['deflection'][-1, 0]) < 1e-3  # back at rest, not hooked
     assert out['deflection'][:, 0].max() > 0.02  # it was pushed (+x)

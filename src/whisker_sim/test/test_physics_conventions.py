@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from whisker_sim.config import load_robot_config, with_overrides
+from whisker_sim.config import load_robot_config
 from whisker_sim.simulator import WhiskerSimulator
 from whisker_sim.validation import set_tip_force
 
@@ -23,17 +23,17 @@ def _hall_change(sim, force, samples=400):
 def test_stage_whisker_push_along_world_axes(axis):
     # Stage rig: shaft along world +y; Hall x positive for a push toward world +x,
     # Hall y positive for a push toward world -z.
-    sim = WhiskerSimulator(with_overrides(CONFIG, QUIET), rig='stage', object_name='none')
+    sim = WhiskerSimulator(CONFIG.with_overrides(QUIET), rig='stage', object_name='none')
     direction = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])[axis]
     change = _hall_change(sim, 5e-3 * direction)
     assert change[axis] > 0.05
-    coupling = CONFIG['stage_rig']['hall']['coupling']
+    coupling = CONFIG.stage_rig.hall.coupling
     other = 1 - axis
     assert change[other] == pytest.approx(coupling[other][axis] * change[axis], abs=0.0025)
 
 
 def test_stage_pole_moving_in_plus_x_gives_positive_hall_x():
-    sim = WhiskerSimulator(with_overrides(CONFIG, QUIET), rig='stage')
+    sim = WhiskerSimulator(CONFIG.with_overrides(QUIET), rig='stage')
     rest = sim.step_samples(20).mean(axis=0)
     sim.set_stage_setpoint(-0.01, 0.12, 0.1, 0.0)
     volts = sim.step_samples(300)
@@ -46,7 +46,7 @@ def test_stage_pole_moving_in_plus_x_gives_positive_hall_x():
 def test_g1_whisker_push_along_follicle_axes(axis):
     # G1: follicle-frame +x is the retraction direction, +y = +z x (+x); a push along either
     # gives a positive change of that Hall axis.
-    sim = WhiskerSimulator(with_overrides(CONFIG, QUIET), rig='g1', object_name='none')
+    sim = WhiskerSimulator(CONFIG.with_overrides(QUIET), rig='g1', object_name='none')
     direction = sim.built.whiskers[3].axes[axis]  # the head body is not rotated
     before = sim.step_samples(50).mean(axis=0)
     for _ in range(8):
@@ -58,7 +58,7 @@ def test_g1_whisker_push_along_follicle_axes(axis):
 
 
 def test_g1_protraction_against_object_gives_positive_hall_x():
-    sim = WhiskerSimulator(with_overrides(CONFIG, QUIET), rig='g1', object_name='hemicylinder_50')
+    sim = WhiskerSimulator(CONFIG.with_overrides(QUIET), rig='g1', object_name='hemicylinder_50')
     rest = sim.step_samples(20).mean(axis=0)
     volts = sim.step_samples(400, whisk_angles=np.linspace(0.0, 0.2, 400))
     contacted = sim.in_contact()

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from whisker_sim.config import load_robot_config, object_names
+from whisker_sim.config import load_robot_config
 from whisker_sim.simulator import WhiskerSimulator
 
 CONFIG = load_robot_config()
@@ -20,10 +20,10 @@ def _healthy(sim):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize('object_name', object_names(CONFIG, 'g1'))
+@pytest.mark.parametrize('object_name', CONFIG.object_names('g1'))
 def test_g1_whisking_for_a_minute_over_the_object(object_name):
     sim = WhiskerSimulator(CONFIG, rig='g1', object_name=object_name)
-    home = np.array(CONFIG['g1_rig']['head']['home'])
+    home = np.array(CONFIG.g1_rig.head.home)
     # 2 Hz whisking of 0.3 rad while the head sweeps 100 mm along x and 10 mm down.
     sim.set_arm_target(home + [-0.05, 0.0, 0.0], 0.05)
     sim.step_samples(1000)
@@ -41,7 +41,7 @@ def test_g1_whisking_for_a_minute_over_the_object(object_name):
 @pytest.mark.slow
 def test_stage_trials_for_a_minute():
     sim = WhiskerSimulator(CONFIG, rig='stage')
-    stage = CONFIG['stage_rig']['stage']
+    stage = CONFIG.stage_rig.stage
     rng = np.random.default_rng(1)
     elapsed = 0.0
     while elapsed < SECONDS:
@@ -51,7 +51,7 @@ def test_stage_trials_for_a_minute():
         sim.step_samples(400)
         sim.set_stage_setpoint(-side * 0.03, radial, side * speed, 0.0)
         sim.step_samples(500)  # into the whisker, then 'latency' past contact
-        sim.set_stage_setpoint(-side * 0.03, radial, -side * stage['max_speed'], 0.0)
+        sim.set_stage_setpoint(-side * 0.03, radial, -side * stage.max_speed, 0.0)
         sim.step_samples(300)  # full-speed retraction
         elapsed += 1.2
         _healthy(sim)

@@ -7,8 +7,10 @@ typo fails early with the file and the dotted key in the message instead of deep
 
 from __future__ import annotations
 
-import copy
+import dataclasses
 import math
+import typing
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -19,6 +21,7 @@ from whisker_common.package_files import config_file
 PACKAGE = 'whisker_sim'
 DEFAULT_FILE = 'robot.yaml'
 RIGS = ('g1', 'stage')
+STAGE_OBJECTS = ('pole', 'none')
 
 
 class ConfigError(ValueError):
@@ -30,8 +33,8 @@ def default_config_path() -> Path:
     return config_file(PACKAGE, DEFAULT_FILE)
 
 
-def load_robot_config(path: str | Path | None = None) -> dict[str, Any]:
-    """Read ``path`` (default: the package's robot.yaml), validate it and return the dict.
+def load_robot_config(path: str | Path | None = None) -> RobotConfig:
+    """Read ``path`` (default: the package's robot.yaml), validate it and return the typed config.
 
     Raises FileNotFoundError naming the path if it does not exist, and ConfigError (a
     ValueError) naming the file and the dotted key of the first invalid value.
@@ -41,12 +44,19 @@ def load_robot_config(path: str | Path | None = None) -> dict[str, Any]:
         raise FileNotFoundError(f'robot config file not found: {path}')
     with path.open() as stream:
         try:
-            data: dict[str, Any] = yaml.safe_load(stream)
+            data = yaml.safe_load(stream)
         except yaml.YAMLError as exc:
             raise ConfigError(f'{path}: not valid YAML: {exc}') from exc
-    validate_robot_config(data, source=str(path))
-    data['_source'] = str(path)
-    return data
+    return RobotConfig.from_dict(data, source=str(path))
+
+
+def as_robot_config(config: RobotConfig | dict[str, Any] | str | Path | None) -> RobotConfig:
+    """The typed config of a RobotConfig, a robot.yaml mapping, a file path or None (the package's)."""
+    if isinstance(config, RobotConfig):
+        return config
+    if isinstance(config, dict):
+        return RobotConfig.from_dict(config)
+    return load_robot_config(config)
 
 
 def validate_robot_config(data: Any, *, source: str = '<config>') -> None:
@@ -126,7 +136,7 @@ def validate_robot_config(data: Any, *, source: str = '<config>') -> None:
         v.fail(f'{g}.objects.top_height', 'must be at least the largest diameter (base under the axis)')
     v.positive(f'{g}.objects.length')
     v.vector(f'{g}.objects.position', 2)
-    names = object_names(data, 'g1')
+    names = [hemicylinder_name(d) for d in v.get(f'{g}.objects.diameters')] + ['none']
     if v.get(f'{g}.objects.default') not in names:
         v.fail(f'{g}.objects.default', f'must be one of {names}')
 
@@ -153,17 +163,8 @@ def validate_robot_config(data: Any, *, source: str = '<config>') -> None:
     rx, ry = v.get(f'{st}.range_x'), v.get(f'{st}.range_y')
     if not (rx[0] <= home[0] <= rx[1] and ry[0] <= home[1] <= ry[1]):
         v.fail(f'{st}.home', 'must lie inside range_x x range_y')
-    if v.get(f'{s}.default_object') not in object_names(data, 'stage'):
-        v.fail(f'{s}.default_object', f'must be one of {object_names(data, "stage")}')
-
-
-def object_names(config: dict[str, Any], rig: str) -> list[str]:
-    """Names of the objects of ``rig``: the hemi-cylinders (G1) or the pole (stage), then 'none'."""
-    if rig == 'g1':
-        return [hemicylinder_name(d) for d in config['g1_rig']['objects']['diameters']] + ['none']
-    if rig == 'stage':
-        return ['pole', 'none']
-    raise ValueError(f'unknown rig {rig!r}: expected one of {RIGS}')
+    if v.get(f'{s}.default_object') not in STAGE_OBJECTS:
+        v.fail(f'{s}.default_object', f'must be one of {list(STAGE_OBJECTS)}')
 
 
 def hemicylinder_name(diameter: float) -> str:
@@ -171,25 +172,350 @@ def hemicylinder_name(diameter: float) -> str:
     return f'hemicylinder_{round(diameter * 1000):d}'
 
 
-def with_overrides(config: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
-    """Return a validated deep copy of ``config`` with dotted-key overrides applied.
+# ---------------------------------------------------------------------------- typed sections
+# One frozen dataclass per robot.yaml section, with the file's key names, so that a field's
+# meaning and unit are documented once (robot.yaml) and every layer reads ``config.g1_rig.head.home``
+# instead of indexing a dict. Vectors are tuples (immutable); ``to_dict`` gives the file's layout.
 
-    ``with_overrides(cfg, {'stage_rig.whisker.tip_radius': 0.001})`` is how variants (for
-    example a uniform beam) are made without copying the file.
+Vector = tuple[float, ...]
+Pair = tuple[float, float]
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True, kw_only=True)
+class _Section:
+    """Conversion between a robot.yaml mapping and the typed section."""
+
+    @classmethod
+    def _from_mapping(cls, data: Any, key: str, source: str) -> Any:
+        if not isinstance(data, dict):
+            raise ConfigError(f'{source}: {key}: must be a mapping')
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise ConfigError(f'{source}: {key}.{unknown[0]}: unknown key; {key} takes {sorted(names)}')
+        hints = typing.get_type_hints(cls)
+        values: dict[str, Any] = {}
+        for name in names:
+            if name not in data:
+                raise ConfigError(f'{source}: {key}.{name}: missing')
+            values[name] = _convert(hints[name], data[name], f'{key}.{name}', source)
+        return cls(**values)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The section as robot.yaml lays it out (lists for vectors), e.g. for provenance."""
+        return {f.name: _plain(getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+
+def _convert(kind: Any, value: Any, key: str, source: str) -> Any:
+    if isinstance(kind, type) and issubclass(kind, _Section):
+        return kind._from_mapping(value, key, source)
+    if typing.get_origin(kind) is tuple:
+        args = typing.get_args(kind)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(args[0], item, key, source) for item in value)
+        if len(value) != len(args):
+            raise ConfigError(f'{source}: {key}: must have {len(args)} entries, got {value!r}')
+        return tuple(_convert(a, item, key, source) for a, item in zip(args, value))
+    if kind is float:
+        return float(value)
+    if kind is int:
+        return int(value)
+    return value  # str, bool: checked by the validator
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, _Section):
+        return value.to_dict()
+    if isinstance(value, tuple):
+        return [_plain(item) for item in value]
+    return value
+
+
+@dataclass(frozen=True, kw_only=True)
+class FastForwardConfig(_Section):
+    """When the simulator may skip physics through free space (``simulation.fast_forward``)."""
+
+    sleep_tolerance: float  # [rad/s, m/s] MuJoCo's opt.sleep_tolerance
+    rest_speed: float  # [rad/s, m/s] every awake joint slower than this: at rest
+    rest_acceleration: float  # [rad/s^2, m/s^2]
+    check_samples: int  # how often a batch with nothing commanded to move checks for rest
+
+
+@dataclass(frozen=True, kw_only=True)
+class ContactConfig(_Section):
+    """Whisker-object contact (``simulation.contact``)."""
+
+    friction: float
+    solref: Pair  # time constant [s], damping ratio
+    solimp: Vec3
+    margin: float  # [m]
+
+
+@dataclass(frozen=True, kw_only=True)
+class SimulationConfig(_Section):
+    """Physics and sampling shared by both rigs (``simulation``)."""
+
+    timestep: float  # physics step [s]; divides sample_period
+    sample_period: float  # Hall-effect sampling period [s]
+    integrator: str
+    cone: str
+    segments: int  # rigid segments per whisker N
+    gravity: Vec3  # [m/s^2]
+    min_beta_timesteps: float
+    settle_time: float  # [s]
+    fast_forward: FastForwardConfig
+    min_inertia: float  # [kg m^2]
+    contact: ContactConfig
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per sample."""
+        return int(round(self.sample_period / self.timestep))
+
+
+@dataclass(frozen=True, kw_only=True)
+class WhiskerMaterialConfig(_Section):
+    """A tapered whisker's cross-section and material (``<rig>.whisker``)."""
+
+    base_radius: float  # [m]
+    tip_radius: float  # [m]
+    youngs_modulus: float  # [Pa]
+    density: float  # [kg/m^3]
+    damping_ratio: float  # of the first bending mode
+
+
+@dataclass(frozen=True, kw_only=True)
+class G1WhiskerConfig(WhiskerMaterialConfig):
+    """The G1 head's whiskers: one length per module of a row, front (bottom) to back."""
+
+    lengths: Vector  # [m]
+
+
+@dataclass(frozen=True, kw_only=True)
+class StageWhiskerConfig(WhiskerMaterialConfig):
+    """The stage rig's single whisker."""
+
+    length: float  # [m]
+
+
+@dataclass(frozen=True, kw_only=True)
+class FollicleConfig(_Section):
+    """The compliant follicle at a whisker's base (``<rig>.follicle``)."""
+
+    stiffness: float  # rotational stiffness per axis [N m/rad]
+    rigid: bool  # no follicle joint (validation of the beam alone)
+
+    @property
+    def joint_stiffness(self) -> float | None:
+        """The follicle joints' stiffness, None for a rigid follicle (no joint)."""
+        return None if self.rigid else self.stiffness
+
+
+@dataclass(frozen=True, kw_only=True)
+class StageFollicleConfig(FollicleConfig):
+    """The stage rig's follicle, fixed in the world."""
+
+    position: Vec3  # [m]
+
+
+@dataclass(frozen=True, kw_only=True)
+class HallConfig(_Section):
+    """A whisker's two-axis Hall-effect sensor (``<rig>.hall``), see :mod:`whisker_sim.hall`."""
+
+    gain: Pair  # [V/rad] per axis (x, y)
+    offset: Pair  # [V] at zero deflection
+    coupling: tuple[Pair, Pair]  # 2 x 2, row = output axis
+    noise_std: float  # [V]
+    quantisation: float  # ADC step [V]
+    rails: Pair  # saturation [V], (low, high)
+
+
+@dataclass(frozen=True, kw_only=True)
+class HeadConfig(_Section):
+    """The G1 head: a truncated cone carrying rows of whisker modules (``g1_rig.head``)."""
+
+    bottom_radius: float  # [m]
+    top_radius: float  # [m]
+    height: float  # [m]
+    tip_plane_depth: float  # [m]
+    tip_radial_distances: Vector  # [m], one per whisker of a row
+    module_mass: float  # [kg]
+    max_rows: int
+    home: Vec3  # head position at reset [m]
+
+
+@dataclass(frozen=True, kw_only=True)
+class WhiskingConfig(_Section):
+    """The G1 modules' protraction drives (``g1_rig.whisking``)."""
+
+    drive_inertia: float  # [kg m^2]
+    kp: float  # [N m/rad]
+    damping_ratio: float
+    angle_range: Pair  # protraction limits [rad], (low, high)
+    max_speed: float  # [rad/s]
+    max_acceleration: float  # [rad/s^2]
+
+
+@dataclass(frozen=True, kw_only=True)
+class ArmConfig(_Section):
+    """The arm that carries the G1 head (``g1_rig.arm``)."""
+
+    workspace_min: Vec3  # [m]
+    workspace_max: Vec3  # [m]
+    max_speed: float  # [m/s]
+    max_acceleration: float  # [m/s^2]
+
+
+@dataclass(frozen=True, kw_only=True)
+class ObjectsConfig(_Section):
+    """The hemi-cylinders on the G1 table (``g1_rig.objects``)."""
+
+    diameters: Vector  # [m]
+    top_height: float  # [m]
+    length: float  # along the cylinder axis [m]
+    position: Pair  # (x, y) of the axis centre [m]
+    default: str
+
+    @property
+    def names(self) -> list[str]:
+        """The objects' names, in the order of ``diameters``."""
+        return [hemicylinder_name(d) for d in self.diameters]
+
+
+@dataclass(frozen=True, kw_only=True)
+class PoleConfig(_Section):
+    """The stage rig's vertical pole (``stage_rig.pole``)."""
+
+    radius: float  # [m]
+    height: float  # [m]
+
+
+@dataclass(frozen=True, kw_only=True)
+class StageConfig(_Section):
+    """The XY stage that moves the pole (``stage_rig.stage``)."""
+
+    range_x: Pair  # [m], (low, high)
+    range_y: Pair  # [m], (low, high)
+    max_speed: float  # per axis [m/s]
+    max_acceleration: float  # per axis [m/s^2]
+    repeatability: float  # +/- [m]
+    home: Pair  # pole position at reset [m]
+    carriage_mass: float  # [kg]
+    servo_frequency: float  # [Hz]
+    extrapolation_horizon: float  # [s]
+
+
+@dataclass(frozen=True, kw_only=True)
+class G1RigConfig(_Section):
+    """The G1 rig: a whiskered head on an arm over a table of hemi-cylinders (``g1_rig``)."""
+
+    whisker: G1WhiskerConfig
+    follicle: FollicleConfig
+    hall: HallConfig
+    head: HeadConfig
+    whisking: WhiskingConfig
+    arm: ArmConfig
+    objects: ObjectsConfig
+
+    @property
+    def default_object(self) -> str:
+        return self.objects.default
+
+    @property
+    def object_names(self) -> list[str]:
+        """The rig's objects, then 'none'."""
+        return self.objects.names + ['none']
+
+
+@dataclass(frozen=True, kw_only=True)
+class StageRigConfig(_Section):
+    """The stage rig: one whisker, a pole moved by an XY stage (``stage_rig``)."""
+
+    whisker: StageWhiskerConfig
+    follicle: StageFollicleConfig
+    hall: HallConfig
+    pole: PoleConfig
+    stage: StageConfig
+    default_object: str
+
+    @property
+    def object_names(self) -> list[str]:
+        """The rig's objects, then 'none'."""
+        return list(STAGE_OBJECTS)
+
+
+@dataclass(frozen=True, kw_only=True)
+class RobotConfig(_Section):
+    """The validated robot description (robot.yaml); built by :func:`load_robot_config`.
+
+    ``source`` names the file (or '<config dict>') for messages; it is not part of the
+    description (not compared, not in :meth:`to_dict`).
     """
-    out = copy.deepcopy(config)
-    for dotted, value in overrides.items():
-        node = out
-        keys = dotted.split('.')
-        for key in keys[:-1]:
-            if not isinstance(node.get(key), dict):
-                raise ConfigError(f'override {dotted!r}: no section {key!r}')
-            node = node[key]
-        if keys[-1] not in node:
-            raise ConfigError(f'override {dotted!r}: unknown key {keys[-1]!r}')
-        node[keys[-1]] = value
-    validate_robot_config(out, source=f'{config.get("_source", "<config>")} (with overrides)')
-    return out
+
+    simulation: SimulationConfig
+    g1_rig: G1RigConfig
+    stage_rig: StageRigConfig
+    source: str = dataclasses.field(default='<config>', compare=False)
+
+    @classmethod
+    def from_dict(cls, data: Any, *, source: str = '<config dict>') -> RobotConfig:
+        """Validate a robot.yaml mapping and build the typed config; ConfigError names the key."""
+        validate_robot_config(data, source=source)
+        built: RobotConfig = cls._from_mapping(data, 'robot', source)
+        return dataclasses.replace(built, source=source)
+
+    @classmethod
+    def _from_mapping(cls, data: Any, key: str, source: str) -> Any:
+        hints = typing.get_type_hints(cls)
+        names = ('simulation', 'g1_rig', 'stage_rig')
+        unknown = sorted(set(data) - set(names))
+        if unknown:
+            raise ConfigError(f'{source}: {unknown[0]}: unknown section; robot.yaml has {list(names)}')
+        return cls(**{n: _convert(hints[n], data[n], n, source) for n in names})
+
+    def to_dict(self) -> dict[str, Any]:
+        """The description as robot.yaml lays it out (without ``source``)."""
+        return {
+            'simulation': self.simulation.to_dict(),
+            'g1_rig': self.g1_rig.to_dict(),
+            'stage_rig': self.stage_rig.to_dict(),
+        }
+
+    def rig(self, rig: str) -> G1RigConfig | StageRigConfig:
+        """The section of ``rig`` ('g1' or 'stage')."""
+        if rig == 'g1':
+            return self.g1_rig
+        if rig == 'stage':
+            return self.stage_rig
+        raise ValueError(f'unknown rig {rig!r}: expected one of {RIGS}')
+
+    def object_names(self, rig: str) -> list[str]:
+        """Names of the objects of ``rig``: the hemi-cylinders (G1) or the pole (stage), then 'none'."""
+        return self.rig(rig).object_names
+
+    def default_object(self, rig: str) -> str:
+        """The object a simulator of ``rig`` starts with when none is named."""
+        return self.rig(rig).default_object
+
+    def with_overrides(self, overrides: dict[str, Any]) -> RobotConfig:
+        """A validated copy with dotted-key overrides applied.
+
+        ``config.with_overrides({'stage_rig.whisker.tip_radius': 0.001})`` is how variants (for
+        example a uniform beam) are made without copying the file.
+        """
+        out = self.to_dict()
+        for dotted, value in overrides.items():
+            node = out
+            keys = dotted.split('.')
+            for key in keys[:-1]:
+                if not isinstance(node.get(key), dict):
+                    raise ConfigError(f'override {dotted!r}: no section {key!r}')
+                node = node[key]
+            if keys[-1] not in node:
+                raise ConfigError(f'override {dotted!r}: unknown key {keys[-1]!r}')
+            node[keys[-1]] = value
+        return RobotConfig.from_dict(out, source=f'{self.source} (with overrides)')
 
 
 class _Validator:

@@ -19,9 +19,12 @@ offset drift before quantisation; the white noise stream is the same with or wit
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from whisker_sim.config import HallConfig
 
 
 class HallSensorModel:
@@ -63,15 +66,15 @@ class HallSensorModel:
         self.rng = np.random.default_rng(seed)
 
     @classmethod
-    def from_config(cls, hall: dict[str, Any], *, seed: int | None = 0) -> HallSensorModel:
-        """Build from a ``<rig>.hall`` section of robot.yaml."""
+    def from_config(cls, hall: HallConfig, *, seed: int | None = 0) -> HallSensorModel:
+        """Build from the ``<rig>.hall`` section of the robot config."""
         return cls(
-            gain=hall['gain'],
-            offset=hall['offset'],
-            coupling=hall['coupling'],
-            noise_std=hall['noise_std'],
-            quantisation=hall['quantisation'],
-            rails=hall['rails'],
+            gain=hall.gain,
+            offset=hall.offset,
+            coupling=hall.coupling,
+            noise_std=hall.noise_std,
+            quantisation=hall.quantisation,
+            rails=hall.rails,
             seed=seed,
         )
 

@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from whisker_sim.beam import BeamSpec, Chain, damping_beta, discretise, integrator_beta
-from whisker_sim.config import load_robot_config, object_names
+from whisker_sim.config import RobotConfig, as_robot_config
 from whisker_sim.variability import ModelVariation, WhiskerDraw
 
 WHISKERS_PER_ROW = 4
@@ -155,18 +155,18 @@ def _camera(
     _sub(parent, 'camera', name=name, pos=pos, xyaxes=xyaxes, fovy=fovy)
 
 
-def beam_spec(config: dict[str, Any], rig: str, length: float) -> BeamSpec:
+def beam_spec(config: RobotConfig, rig: str, length: float) -> BeamSpec:
     """The BeamSpec of a whisker of ``length`` on ``rig`` from the config."""
-    section = config['g1_rig' if rig == 'g1' else 'stage_rig']
-    w, f = section['whisker'], section['follicle']
+    section = config.rig(rig)
+    w = section.whisker
     return BeamSpec(
         length=float(length),
-        base_radius=float(w['base_radius']),
-        tip_radius=float(w['tip_radius']),
-        youngs_modulus=float(w['youngs_modulus']),
-        density=float(w['density']),
-        damping_ratio=float(w['damping_ratio']),
-        follicle_stiffness=None if f['rigid'] else float(f['stiffness']),
+        base_radius=w.base_radius,
+        tip_radius=w.tip_radius,
+        youngs_modulus=w.youngs_modulus,
+        density=w.density,
+        damping_ratio=w.damping_ratio,
+        follicle_stiffness=section.follicle.joint_stiffness,
     )
 
 
@@ -185,7 +185,7 @@ def varied_beam(spec: BeamSpec, draw: WhiskerDraw | None) -> BeamSpec:
     )
 
 
-def g1_module_geometry(config: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+def g1_module_geometry(config: RobotConfig) -> tuple[np.ndarray, np.ndarray]:
     """Base positions (x, z) in the row plane and depression angles of the G1 whisker row.
 
     Each module sits on the cone's generator (from the bottom rim up) where the whisker, of its
@@ -193,20 +193,20 @@ def g1_module_geometry(config: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
     whisker points from its base to that point. (Straight whiskers normal to the cone cannot
     put the tips 30 mm apart: their spacing would be at least the length differences, 30-45 mm.)
     """
-    head = config['g1_rig']['head']
-    lengths = config['g1_rig']['whisker']['lengths']
-    rb, rt, height = head['bottom_radius'], head['top_radius'], head['height']
+    head = config.g1_rig.head
+    lengths = config.g1_rig.whisker.lengths
+    rb, rt, height = head.bottom_radius, head.top_radius, head.height
     slant = math.hypot(rt - rb, height)
     t = np.array([rt - rb, height]) / slant
     bases, angles = [], []
-    for length, d in zip(lengths, head['tip_radial_distances']):
-        tip = np.array([d, -head['tip_plane_depth']])
+    for length, d in zip(lengths, head.tip_radial_distances):
+        tip = np.array([d, -head.tip_plane_depth])
         w = np.array([rb, 0.0]) - tip
         b, c = 2.0 * w @ t, w @ w - length**2
         disc = b * b - 4.0 * c
         if disc < 0:
             raise ValueError(
-                f'{config.get("_source", "robot config")}: g1_rig: a {length} m whisker cannot '
+                f'{config.source}: g1_rig: a {length} m whisker cannot '
                 f'reach its tip point {tip.tolist()} from the head cone'
             )
         s = (-b + math.sqrt(disc)) / 2.0
@@ -220,7 +220,7 @@ def g1_module_geometry(config: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
 class _Builder:
     def __init__(
         self,
-        config: dict[str, Any],
+        config: RobotConfig,
         rig: str,
         object_name: str,
         rows: int,
@@ -235,21 +235,21 @@ class _Builder:
         self.rows = rows
         self.segments = segments
         self.timestep = timestep
-        sim = config['simulation']
-        self.min_inertia = float(sim['min_inertia'])
-        self.min_beta_timesteps = float(sim['min_beta_timesteps'])
+        sim = config.simulation
+        self.min_inertia = sim.min_inertia
+        self.min_beta_timesteps = sim.min_beta_timesteps
         # Damping the integrator adds by itself (``discrete``: implicit stiffness, ``h K``); the
         # joints get the rest, so every mode keeps the configured damping ratio.
-        self.integrator_beta = integrator_beta(sim['integrator'], timestep)
+        self.integrator_beta = integrator_beta(sim.integrator, timestep)
         self.root = ET.Element('mujoco', model=f'whisker_{rig}_{object_name}')
         _sub(self.root, 'compiler', angle='radian', autolimits='true')
         _sub(
             self.root,
             'option',
             timestep=timestep,
-            integrator=sim['integrator'],
-            cone=sim['cone'],
-            gravity=sim['gravity'],
+            integrator=sim.integrator,
+            cone=sim.cone,
+            gravity=sim.gravity,
         )
         visual = _sub(self.root, 'visual')
         _sub(visual, 'global', offwidth=1280, offheight=960)
@@ -292,7 +292,7 @@ class _Builder:
             rgba='1 1 1 1',
             specular='0.05',
         )
-        contact = sim['contact']
+        contact = sim.contact
         default = _sub(self.root, 'default')
         wd = _sub(default, 'default', **{'class': 'whisker'})
         _sub(
@@ -302,10 +302,10 @@ class _Builder:
             contype=_WHISKER_CONTYPE,
             conaffinity=0,
             condim=3,
-            friction=[contact['friction'], 0.005, 0.0001],
-            solref=contact['solref'],
-            solimp=contact['solimp'],
-            margin=contact['margin'],
+            friction=[contact.friction, 0.005, 0.0001],
+            solref=contact.solref,
+            solimp=contact.solimp,
+            margin=contact.margin,
             material='whisker',
             group=1,
         )
@@ -316,10 +316,10 @@ class _Builder:
             contype=0,
             conaffinity=_WHISKER_CONTYPE,
             condim=3,
-            friction=[contact['friction'], 0.005, 0.0001],
-            solref=contact['solref'],
-            solimp=contact['solimp'],
-            margin=contact['margin'],
+            friction=[contact.friction, 0.005, 0.0001],
+            solref=contact.solref,
+            solimp=contact.solimp,
+            margin=contact.margin,
             material='object',
             group=0,
         )
@@ -378,10 +378,10 @@ class _Builder:
         if module_mass is not None:
             whisker_inertia = sum(b.mass * b.com**2 + b.inertia_perp for b in chain.bodies)
             module_inertia = module_mass * 0.01**2 / 6.0  # a 1 cm cube
-            wcfg = self.config['g1_rig']['whisking']
-            kp = float(wcfg['kp'])
-            drive_inertia = float(wcfg['drive_inertia'])
-            kv = 2.0 * float(wcfg['damping_ratio']) * math.sqrt(kp * (drive_inertia + module_inertia + whisker_inertia))
+            wcfg = self.config.g1_rig.whisking
+            kp = wcfg.kp
+            drive_inertia = wcfg.drive_inertia
+            kv = 2.0 * wcfg.damping_ratio * math.sqrt(kp * (drive_inertia + module_inertia + whisker_inertia))
             kv = max(kv - self.integrator_beta * kp, 0.0)  # the integrator's own h kp
             info.protraction_joint = f'{name}_protraction'
             _sub(
@@ -390,7 +390,7 @@ class _Builder:
                 name=info.protraction_joint,
                 type='hinge',
                 axis='0 -1 0',
-                range=wcfg['angle_range'],
+                range=wcfg.angle_range,
                 armature=drive_inertia,
                 damping=0.0,
             )
@@ -412,7 +412,7 @@ class _Builder:
                 joint=info.protraction_joint,
                 kp=kp,
                 kv=kv,
-                ctrlrange=wcfg['angle_range'],
+                ctrlrange=wcfg.angle_range,
             )
             self.protraction_actuators.append(actuator)
         follicle = _sub(mount, 'body', name=f'{name}_follicle')
@@ -475,18 +475,18 @@ class _Builder:
 
     # -- rigs ----------------------------------------------------------------------------
     def g1(self) -> BuiltModel:
-        g1 = self.config['g1_rig']
-        head_cfg = g1['head']
-        max_rows = int(head_cfg['max_rows'])
+        g1 = self.config.g1_rig
+        head_cfg = g1.head
+        max_rows = head_cfg.max_rows
         if not 1 <= self.rows <= max_rows:
             raise ValueError(f'rows must be 1..{max_rows} (g1_rig.head.max_rows), got {self.rows}')
         self.protraction_actuators: list[str] = []
-        head = _sub(self.world, 'body', name='head', mocap='true', pos=head_cfg['home'])
+        head = _sub(self.world, 'body', name='head', mocap='true', pos=head_cfg.home)
         self.asset.append(
             ET.Element(
                 'mesh',
                 name='head_cone',
-                vertex=_fmt(_cone_vertices(head_cfg['bottom_radius'], head_cfg['top_radius'], head_cfg['height'])),
+                vertex=_fmt(_cone_vertices(head_cfg.bottom_radius, head_cfg.top_radius, head_cfg.height)),
             )
         )
         _sub(head, 'geom', name='head_cone', type='mesh', mesh='head_cone', **{'class': 'visual'})
@@ -495,7 +495,7 @@ class _Builder:
                 name='head',
                 shape='cone',
                 body='head',
-                size=[head_cfg['bottom_radius'], head_cfg['top_radius'], head_cfg['height']],
+                size=[head_cfg.bottom_radius, head_cfg.top_radius, head_cfg.height],
             )
         )
         bases, angles = g1_module_geometry(self.config)  # placed for the nominal lengths
@@ -505,7 +505,7 @@ class _Builder:
             alpha = row * ROW_AZIMUTH_STEP
             ca, sa = math.cos(alpha), math.sin(alpha)
             rot = np.array([[ca, -sa, 0.0], [sa, ca, 0.0], [0.0, 0.0, 1.0]])
-            for k, (length, (bx, bz), phi) in enumerate(zip(g1['whisker']['lengths'], bases, angles)):
+            for k, (length, (bx, bz), phi) in enumerate(zip(g1.whisker.lengths, bases, angles)):
                 axes = (
                     np.array(
                         [[math.sin(phi), 0.0, math.cos(phi)], [0.0, -1.0, 0.0], [math.cos(phi), 0.0, -math.sin(phi)]]
@@ -523,7 +523,7 @@ class _Builder:
                         varied_beam(beam_spec(self.config, 'g1', length), draw),
                         pos=pos,
                         axes=axes,
-                        module_mass=float(head_cfg['module_mass']),
+                        module_mass=head_cfg.module_mass,
                         rest_curvature=0.0 if draw is None else draw.rest_curvature,
                     )
                 )
@@ -545,13 +545,13 @@ class _Builder:
 
     def g1_cameras(self, head: ET.Element) -> None:
         """The G1 rig's named cameras (see :data:`CAMERAS`), placed from the rig's geometry."""
-        head_cfg = self.config['g1_rig']['head']
-        home = np.asarray(head_cfg['home'], float)
-        top = float(self.config['g1_rig']['objects']['top_height'])
-        reach = float(max(head_cfg['tip_radial_distances']))
-        depth = float(head_cfg['tip_plane_depth'])
+        head_cfg = self.config.g1_rig.head
+        home = np.asarray(head_cfg.home, float)
+        top = self.config.g1_rig.objects.top_height
+        reach = max(head_cfg.tip_radial_distances)
+        depth = head_cfg.tip_plane_depth
         # From the back of the head 50 mm behind home to the tips 50 mm ahead of it.
-        near, far = home[0] - float(head_cfg['top_radius']) - 0.05, home[0] + reach + 0.05
+        near, far = home[0] - head_cfg.top_radius - 0.05, home[0] + reach + 0.05
         middle = 0.5 * (near + far)
         _camera(
             self.world,
@@ -570,22 +570,22 @@ class _Builder:
             elevation_deg=8.0,
             fovy=30.0,
         )
-        tips = np.array([0.5 * (float(head_cfg['bottom_radius']) + reach), 0.0, -depth])
+        tips = np.array([0.5 * (head_cfg.bottom_radius + reach), 0.0, -depth])
         _camera(head, 'g1_whiskers', tips, distance=0.3, azimuth_deg=-75.0, elevation_deg=22.0)
 
     def g1_object(self) -> ObjectInfo:
-        objects = self.config['g1_rig']['objects']
-        names = object_names(self.config, 'g1')
-        x0, y0 = objects['position']
-        top = float(objects['top_height'])
+        objects = self.config.g1_rig.objects
+        names = objects.names
+        x0, y0 = objects.position
+        top = objects.top_height
         if self.object_name == 'none':
             return ObjectInfo(
                 name='none', index=-1, diameter=math.nan, origin=np.array([x0, y0, 0.0]), top_height=math.nan
             )
         index = names.index(self.object_name)
-        diameter = float(objects['diameters'][index])
+        diameter = objects.diameters[index]
         radius = diameter / 2.0
-        half_len = float(objects['length']) / 2.0
+        half_len = objects.length / 2.0
         if self.variation is None:
             body = _sub(self.world, 'body', name='object', pos=[x0, y0, 0.0])
         else:  # placed by hand each session: position, height and yaw errors
@@ -646,11 +646,11 @@ class _Builder:
         )
 
     def stage(self) -> BuiltModel:
-        cfg = self.config['stage_rig']
+        cfg = self.config.stage_rig
         if self.rows != 1:
             raise ValueError(f'the stage rig has one whisker: rows must be 1, got {self.rows}')
         self.protraction_actuators = []
-        follicle_pos = np.asarray(cfg['follicle']['position'], float)
+        follicle_pos = np.asarray(cfg.follicle.position, float)
         axes = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
         draw = None if self.variation is None else self.variation.whisker(0)
         mount_pos = (
@@ -659,7 +659,7 @@ class _Builder:
         whisker = self.whisker(
             self.world,
             'w0',
-            varied_beam(beam_spec(self.config, 'stage', cfg['whisker']['length']), draw),
+            varied_beam(beam_spec(self.config, 'stage', cfg.whisker.length), draw),
             pos=mount_pos,
             axes=axes,
             module_mass=None,
@@ -683,17 +683,17 @@ class _Builder:
                 size=[0.016, 0.024, 0.016],
             )
         )
-        st = cfg['stage']
-        mass = float(st['carriage_mass'])
-        omega = 2.0 * math.pi * float(st['servo_frequency'])
+        st = cfg.stage
+        mass = st.carriage_mass
+        omega = 2.0 * math.pi * st.servo_frequency
         present = self.object_name == 'pole'
         bx = _sub(self.world, 'body', name='stage_x')
-        _sub(bx, 'joint', name='stage_x', type='slide', axis='1 0 0', range=st['range_x'])
+        _sub(bx, 'joint', name='stage_x', type='slide', axis='1 0 0', range=st.range_x)
         _sub(bx, 'inertial', pos='0 0 0', mass=mass, diaginertia=[mass * 1e-3] * 3)
         by = _sub(bx, 'body', name='pole')
-        _sub(by, 'joint', name='stage_y', type='slide', axis='0 1 0', range=st['range_y'])
+        _sub(by, 'joint', name='stage_y', type='slide', axis='0 1 0', range=st.range_y)
         _sub(by, 'inertial', pos='0 0 0', mass=mass, diaginertia=[mass * 1e-3] * 3)
-        radius, height = float(cfg['pole']['radius']), float(cfg['pole']['height'])
+        radius, height = cfg.pole.radius, cfg.pole.height
         if present:
             # The pole as clamped on the carriage this session (x, y placement error).
             px, py = (0.0, 0.0) if self.variation is None else self.variation.object_offset[:2]
@@ -723,7 +723,7 @@ class _Builder:
                 name=f'stage_{axis}_position',
                 joint=f'stage_{axis}',
                 kp=m_eff * omega**2,
-                ctrlrange=st[f'range_{axis}'],
+                ctrlrange=st.range_x if axis == 'x' else st.range_y,
             )
             _sub(
                 self.actuator,
@@ -731,7 +731,7 @@ class _Builder:
                 name=f'stage_{axis}_velocity',
                 joint=f'stage_{axis}',
                 kv=2.0 * m_eff * omega - self.integrator_beta * m_eff * omega**2,  # less h kp
-                ctrlrange=[-1.5 * st['max_speed'], 1.5 * st['max_speed']],
+                ctrlrange=[-1.5 * st.max_speed, 1.5 * st.max_speed],
             )
         obj = ObjectInfo(
             name=self.object_name,
@@ -741,7 +741,7 @@ class _Builder:
             top_height=height if present else math.nan,
             geoms=['pole'] if present else [],
         )
-        length = float(cfg['whisker']['length'])
+        length = cfg.whisker.length
         middle = follicle_pos + np.array([0.0, 0.5 * length, -0.01])
         _camera(self.world, 'stage_overview', middle, distance=0.27, azimuth_deg=-140.0, elevation_deg=32.0)
         _sub(
@@ -778,7 +778,7 @@ def _cone_vertices(bottom_radius: float, top_radius: float, height: float, sides
 
 
 def build_model(
-    config: dict[str, Any] | None = None,
+    config: RobotConfig | None = None,
     *,
     rig: str = 'g1',
     object_name: str | None = None,
@@ -795,22 +795,22 @@ def build_model(
 
     Raises ValueError naming the problem for an unknown rig or object, bad rows or segments.
     """
-    config = load_robot_config() if config is None else config
+    config = as_robot_config(config)
     if rig not in ('g1', 'stage'):
         raise ValueError(f"unknown rig {rig!r}: expected 'g1' or 'stage'")
-    names = object_names(config, rig)
+    names = config.object_names(rig)
     if object_name is None:
-        object_name = config['g1_rig']['objects']['default'] if rig == 'g1' else config['stage_rig']['default_object']
+        object_name = config.default_object(rig)
     if object_name not in names:
         raise ValueError(f'unknown object {object_name!r} for rig {rig!r}: expected one of {names}')
-    sim = config['simulation']
-    segments = int(sim['segments'] if segments is None else segments)
+    sim = config.simulation
+    segments = int(sim.segments if segments is None else segments)
     if segments < 2:
         raise ValueError(f'segments must be >= 2, got {segments}')
-    timestep = float(sim['timestep'] if timestep is None else timestep)
-    ratio = float(sim['sample_period']) / timestep
+    timestep = float(sim.timestep if timestep is None else timestep)
+    ratio = sim.sample_period / timestep
     if timestep <= 0 or abs(ratio - round(ratio)) > 1e-9:
-        raise ValueError(f'timestep {timestep} must be > 0 and divide the sample period {sim["sample_period"]}')
+        raise ValueError(f'timestep {timestep} must be > 0 and divide the sample period {sim.sample_period}')
     builder = _Builder(config, rig, object_name, int(rows), segments, timestep, variation)
     built = builder.g1() if rig == 'g1' else builder.stage()
     # Per whisker, a contact sensor counting the contacts of its subtree (every contact of a
@@ -836,7 +836,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument('--timestep', type=float)
     parser.add_argument('--out', help='output MJCF file (default: stdout)')
     args = parser.parse_args(argv)
-    config = load_robot_config(args.config)
+    config = as_robot_config(args.config)
     built = build_model(
         config,
         rig=args.rig,

@@ -455,7 +455,7 @@ class SimNode(ManagedNode):
         return self._sim.sample_index * self._sample_period_ns
 
     def _whisk_limits(self) -> tuple[float, float]:
-        lo, hi = self._sim.config['g1_rig']['whisking']['angle_range']
+        lo, hi = self._sim.config.g1_rig.whisking.angle_range
         return float(lo), float(hi)
 
     # ----------------------------------------------------------------- hand-over from callbacks

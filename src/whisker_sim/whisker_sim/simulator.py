@@ -46,7 +46,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from whisker_sim.config import load_robot_config, object_names, validate_robot_config
+from whisker_sim.config import RobotConfig, as_robot_config
 from whisker_sim.hall import HallSensorModel
 from whisker_sim.kinematics import LimitedAccelerationTracker
 from whisker_sim.model_builder import BuiltModel, build_model
@@ -109,7 +109,7 @@ class WhiskerSimulator:
 
     def __init__(
         self,
-        config: dict[str, Any] | str | Path | None = None,
+        config: RobotConfig | dict[str, Any] | str | Path | None = None,
         *,
         rig: str = 'g1',
         object_name: str | None = None,
@@ -123,22 +123,14 @@ class WhiskerSimulator:
         variability_file: str | Path | None = None,
         fast_forward: bool = False,
     ) -> None:
-        if config is None or isinstance(config, (str, Path)):
-            config = load_robot_config(config)
-        else:
-            validate_robot_config(config, source=str(config.get('_source', '<config dict>')))
-        self.config = config
-        self.sample_period = float(config['simulation']['sample_period'])
+        self.config = as_robot_config(config)
+        self.sample_period = self.config.simulation.sample_period
         self._segments = segments
         self._timestep = timestep
         self.seed = seed
         self._variability_file = variability_file
         self.fast_forward = bool(fast_forward)
-        forward = config['simulation']['fast_forward']
-        self._sleep_tolerance = float(forward['sleep_tolerance'])
-        self._rest_speed = float(forward['rest_speed'])
-        self._rest_acceleration = float(forward['rest_acceleration'])
-        self._rest_check_samples = int(forward['check_samples'])
+        self._rest_rules = self.config.simulation.fast_forward
         self.skipped_samples = 0  # samples fast-forwarded without physics since construction
         self.variability = Variability.create(
             variability, rig=rig, robot_seed=robot_seed, session_seed=session_seed, path=variability_file
@@ -172,7 +164,7 @@ class WhiskerSimulator:
             # stayed slower than the tolerance sleeps, skipped by the physics until a contact with
             # an awake tree (the moving pole) or a force wakes it.
             model.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
-            model.opt.sleep_tolerance = self._sleep_tolerance
+            model.opt.sleep_tolerance = self._rest_rules.sleep_tolerance
         data = mujoco.MjData(model)
         self.built: BuiltModel = built
         self.model, self.data = model, data
@@ -185,7 +177,6 @@ class WhiskerSimulator:
         self._substeps = int(round(self.sample_period / self.timestep))
         self.whisker_names = [w.name for w in built.whiskers]
         n_w = len(built.whiskers)
-        rig_cfg = self.config['g1_rig' if rig == 'g1' else 'stage_rig']
 
         def jid(name: str) -> int:
             return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)  # type: ignore[no-any-return]  # mujoco is untyped
@@ -245,30 +236,31 @@ class WhiskerSimulator:
         if rig == 'g1':
             assert built.head_body is not None  # the G1 rig's model has a head
             self._whisk_act = np.array([aid(a) for a in built.protraction_actuators], dtype=np.intp)
-            self._whisk_range = tuple(rig_cfg['whisking']['angle_range'])
+            g1 = self.config.g1_rig
+            self._whisk_range = g1.whisking.angle_range
             # The whisking motors: the servo targets follow the commanded angle (_whisk_hold,
             # held between trajectories) at no more than their speed and acceleration.
             self._whisk_limiter: WhiskRateLimiter | None = WhiskRateLimiter(
                 len(built.whiskers),
-                max_speed=float(rig_cfg['whisking']['max_speed']),
-                max_acceleration=float(rig_cfg['whisking']['max_acceleration']),
+                max_speed=g1.whisking.max_speed,
+                max_acceleration=g1.whisking.max_acceleration,
                 period=self.sample_period,
             )
             self._whisk_hold = np.zeros(len(built.whiskers))
             self._head_mocap = int(model.body_mocapid[bid(built.head_body)])
-            arm = rig_cfg['arm']
-            self._arm_min = np.array(arm['workspace_min'], float)
-            self._arm_max = np.array(arm['workspace_max'], float)
-            self._arm_speed = float(arm['max_speed'])
+            arm = g1.arm
+            self._arm_min = np.array(arm.workspace_min, float)
+            self._arm_max = np.array(arm.workspace_max, float)
+            self._arm_speed = arm.max_speed
             self._tracker: LimitedAccelerationTracker | None = LimitedAccelerationTracker(
-                rig_cfg['head']['home'], max_acceleration=float(arm['max_acceleration'])
+                np.asarray(g1.head.home, float), max_acceleration=arm.max_acceleration
             )
         else:
             self._whisk_act = np.zeros(0, dtype=np.intp)
             self._whisk_limiter = None
             self._whisk_hold = np.zeros(0)
             self._tracker = None
-            st = rig_cfg['stage']
+            st = self.config.stage_rig.stage
             # The stage rig's model has the stage joints, their actuators and the pole.
             assert built.stage_joints is not None and built.pole_body is not None
             assert built.stage_position_actuators is not None and built.stage_velocity_actuators is not None
@@ -278,19 +270,19 @@ class WhiskerSimulator:
             self._stage_pos_act = np.array([aid(a) for a in built.stage_position_actuators], dtype=np.intp)
             self._stage_vel_act = np.array([aid(a) for a in built.stage_velocity_actuators], dtype=np.intp)
             self._stage_ctrl = np.concatenate([self._stage_pos_act, self._stage_vel_act])
-            self._stage_lo = np.array([st['range_x'][0], st['range_y'][0]], float)
-            self._stage_hi = np.array([st['range_x'][1], st['range_y'][1]], float)
+            self._stage_lo = np.array([st.range_x[0], st.range_y[0]], float)
+            self._stage_hi = np.array([st.range_x[1], st.range_y[1]], float)
             self._stage_range = (tuple(self._stage_lo.tolist()), tuple(self._stage_hi.tolist()))
             # A setpoint may lie up to 1e-12 m outside the range (rounding of a profile's end).
             self._stage_range_checked = (
                 tuple(float(v) for v in self._stage_lo - 1e-12),
                 tuple(float(v) for v in self._stage_hi + 1e-12),
             )
-            self._stage_speed = float(st['max_speed'])
-            self._stage_horizon = float(st['extrapolation_horizon'])
+            self._stage_speed = st.max_speed
+            self._stage_horizon = st.extrapolation_horizon
             self._pole_body = bid(built.pole_body)
         self._stage_ff_active = False  # stage rig: a setpoint's feed-forward velocity is playing
-        self._hall_config = rig_cfg['hall']
+        self._hall_config = self.config.rig(rig).hall
         self._n_whiskers = n_w
         self.hall = self._hall_model()
         self._nominal_friction = model.geom_friction.copy()
@@ -309,9 +301,9 @@ class WhiskerSimulator:
         hall = self._hall_config
         return HallSensorModel(
             **self.variability.hall_parameters(hall, self._n_whiskers),
-            noise_std=hall['noise_std'],
-            quantisation=hall['quantisation'],
-            rails=hall['rails'],
+            noise_std=hall.noise_std,
+            quantisation=hall.quantisation,
+            rails=hall.rails,
             seed=self.seed,
             extra_noise=self.variability.sensor_noise(self._n_whiskers, self.sample_period),
         )
@@ -334,7 +326,7 @@ class WhiskerSimulator:
         mujoco.mj_resetData(model, data)
         if self.rig == 'g1':
             assert self._tracker is not None and self._whisk_limiter is not None  # the G1 rig has both
-            home = np.array(self.config['g1_rig']['head']['home'], float)
+            home = np.array(self.config.g1_rig.head.home, float)
             self._tracker.position = home.copy()
             self._tracker.velocity[:] = 0.0
             self._tracker.set_target(home, self._arm_speed)
@@ -343,7 +335,7 @@ class WhiskerSimulator:
             self._whisk_hold = np.zeros(self._n_whiskers)
             self._whisk_limiter.reset(0.0)
         else:
-            home = np.array(self.config['stage_rig']['stage']['home'], float)
+            home = np.array(self.config.stage_rig.stage.home, float)
             data.qpos[self._stage_qpos] = home
             data.ctrl[self._stage_pos_act] = home
             data.ctrl[self._stage_vel_act] = 0.0
@@ -352,7 +344,7 @@ class WhiskerSimulator:
             self._stage_set_time = 0.0
             self._stage_ff_active = False
         mujoco.mj_forward(model, data)
-        settle = float(self.config['simulation']['settle_time'])
+        settle = self.config.simulation.settle_time
         steps = int(round(settle / self.timestep))
         if steps:
             mujoco.mj_step(model, data, nstep=steps)
@@ -467,7 +459,7 @@ class WhiskerSimulator:
     @property
     def object_names(self) -> list[str]:
         """The objects this rig accepts."""
-        return object_names(self.config, self.rig)
+        return self.config.object_names(self.rig)
 
     # -- stepping ----------------------------------------------------------------------------
     def step_sample(self) -> np.ndarray:
@@ -604,7 +596,7 @@ class WhiskerSimulator:
             self._physics(control, states, sensordata, 0, held_from)
             done = held_from
         held = control[0, -1, self._ctrl_in_control : self._ctrl_in_control + self.model.nu]
-        chunk = self._rest_check_samples * self._substeps
+        chunk = self._rest_rules.check_samples * self._substeps
         while done < nstep:
             if self._at_rest(held):
                 self._hold_at_rest(states, sensordata, done)
@@ -649,8 +641,8 @@ class WhiskerSimulator:
             return False
         awake = data.dof_awake_ind[: data.nv_awake]  # a sleeping tree is at rest, its qacc stale
         return bool(
-            np.abs(data.qvel[awake]).max(initial=0.0) <= self._rest_speed
-            and np.abs(data.qacc[awake]).max(initial=0.0) <= self._rest_acceleration
+            np.abs(data.qvel[awake]).max(initial=0.0) <= self._rest_rules.rest_speed
+            and np.abs(data.qacc[awake]).max(initial=0.0) <= self._rest_rules.rest_acceleration
         )
 
     def _hold_at_rest(self, states: np.ndarray, sensordata: np.ndarray, start: int) -> None:

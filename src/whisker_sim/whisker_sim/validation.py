@@ -18,13 +18,13 @@ import mujoco
 import numpy as np
 
 from whisker_sim.beam import BeamSpec
-from whisker_sim.config import with_overrides
+from whisker_sim.config import RobotConfig
 from whisker_sim.model_builder import beam_spec
 from whisker_sim.simulator import WhiskerSimulator
 
 
 def clamped_whisker(
-    config: dict[str, Any],
+    config: RobotConfig,
     *,
     length: float | None = None,
     base_radius: float | None = None,
@@ -49,13 +49,13 @@ def clamped_whisker(
         if value is not None:
             overrides[f'stage_rig.whisker.{key}'] = value
     return WhiskerSimulator(
-        with_overrides(config, overrides), rig='stage', object_name='none', segments=segments, seed=seed
+        config.with_overrides(overrides), rig='stage', object_name='none', segments=segments, seed=seed
     )
 
 
 def spec_of(sim: WhiskerSimulator) -> BeamSpec:
     """The BeamSpec of the stage-rig whisker of ``sim``."""
-    return beam_spec(sim.config, 'stage', sim.config['stage_rig']['whisker']['length'])
+    return beam_spec(sim.config, 'stage', sim.config.stage_rig.whisker.length)
 
 
 def tip_position(sim: WhiskerSimulator, whisker: int = 0) -> np.ndarray:
@@ -154,10 +154,8 @@ def g1_whisk_at(
     retracted), then whisks ``seconds`` of a raised cosine (``raised_cosine_whisk``).
     """
     sim.reset()
-    home = np.asarray(sim.config['g1_rig']['head']['home'], dtype=float)
-    sim.set_arm_target(
-        (home + np.asarray(offset, dtype=float)).tolist(), float(sim.config['g1_rig']['arm']['max_speed'])
-    )
+    home = np.asarray(sim.config.g1_rig.head.home, dtype=float)
+    sim.set_arm_target((home + np.asarray(offset, dtype=float)).tolist(), sim.config.g1_rig.arm.max_speed)
     hold = int(round(approach / sim.sample_period))
     sim.step_samples(hold, whisk_angles=np.full(hold, setpoint - 0.5 * amplitude))
     n = int(round(seconds / sim.sample_period))
@@ -222,10 +220,10 @@ def stage_push_and_retract(
     the pole) and
     ``max_penetration`` [m] (deepest whisker-pole contact distance, positive inside).
     """
-    stage = sim.config['stage_rig']['stage']
-    accel, top = float(stage['max_acceleration']), float(stage['max_speed'])
+    stage = sim.config.stage_rig.stage
+    accel, top = stage.max_acceleration, stage.max_speed
     base = sim.built.whiskers[0].base_position
-    radius = float(sim.config['stage_rig']['pole']['radius'])
+    radius = sim.config.stage_rig.pole.radius
     sim.reset()
     x = float(base[0]) - direction * (start_gap + radius)
     y = float(base[1]) + radial_distance

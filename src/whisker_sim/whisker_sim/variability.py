@@ -26,12 +26,15 @@ import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, TypeGuard
+from typing import TYPE_CHECKING, Any, TypeGuard
 
 import numpy as np
 import yaml
 
 from whisker_common.package_files import config_file
+
+if TYPE_CHECKING:
+    from whisker_sim.config import HallConfig
 
 PACKAGE = 'whisker_sim'
 DEFAULT_FILE = 'variability.yaml'
@@ -416,7 +419,7 @@ class Variability:
             mounting_offset=s.mounting_offset,
         )
 
-    def hall_parameters(self, hall: Mapping[str, Any], n_whiskers: int) -> dict[str, np.ndarray]:
+    def hall_parameters(self, hall: HallConfig, n_whiskers: int) -> dict[str, np.ndarray]:
         """Per-whisker gain (W, 2), offset (W, 2) and coupling (W, 2, 2) from a ``<rig>.hall`` section.
 
         gain = nominal x robot factor x session drift; offset = nominal + robot + session;
@@ -425,16 +428,16 @@ class Variability:
         gain = np.empty((n_whiskers, 2))
         offset = np.empty((n_whiskers, 2))
         coupling = np.empty((n_whiskers, 2, 2))
-        base_c = np.asarray(hall['coupling'], dtype=float)
+        base_c = np.asarray(hall.coupling, dtype=float)
         for i in range(n_whiskers):
             w = self.robot.whiskers[i]
             gain[i] = (
-                np.asarray(hall['gain'], float)
+                np.asarray(hall.gain, float)
                 * np.asarray(w.hall_gain_factor)
                 * np.asarray(self.session.hall_gain_factor[i])
             )
             offset[i] = (
-                np.asarray(hall['offset'], float) + np.asarray(w.hall_offset) + np.asarray(self.session.hall_offset[i])
+                np.asarray(hall.offset, float) + np.asarray(w.hall_offset) + np.asarray(self.session.hall_offset[i])
             )
             c = base_c + np.array([[0.0, w.hall_coupling[0]], [w.hall_coupling[1], 0.0]])
             ca, sa = math.cos(w.magnet_angle), math.sin(w.magnet_angle)

@@ -43,7 +43,7 @@ class WhiskGeneratorNode(ManagedNode):
         if 'use_sim_time' not in self._parameter_overrides:
             self.set_parameters([Parameter('use_sim_time', value=True)])
         p = declare_parameters(self, PACKAGE, 'whisk_generator', on_set=self._on_set_parameters)
-        lo, hi = load_robot_config()['g1_rig']['whisking']['angle_range']
+        lo, hi = load_robot_config().g1_rig.whisking.angle_range
         self._angle_range = (float(lo), float(hi))
         try:
             shape = self._shape(p)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
+from whisker_sim.config import RobotConfig
 from xy_stage.limits import GoalRejected, StageLimits, load_stage_limits
 from xy_stage.trial import (
     ControlSettings,
@@ -33,16 +34,14 @@ LIMITS = StageLimits((-0.175, 0.175), (-0.1, 0.55), 0.72, 5.0, 1e-5)
 
 
 def test_limits_from_robot_yaml():
-    config = yaml.safe_load(ROBOT_YAML.read_text())
+    config = RobotConfig.from_dict(yaml.safe_load(ROBOT_YAML.read_text()))
     lim = load_stage_limits(config)
     assert lim.x_range[1] - lim.x_range[0] == pytest.approx(0.350)
     assert lim.y_range[1] - lim.y_range[0] == pytest.approx(0.650)
     assert lim.max_speed == pytest.approx(0.72) and lim.repeatability == pytest.approx(1e-5)
-    del config['stage_rig']['stage']['max_acceleration']
-    with pytest.raises(KeyError, match="missing key 'max_acceleration'"):
-        load_stage_limits(config)
-    with pytest.raises(KeyError, match='stage_rig.stage'):
-        load_stage_limits({'g1_rig': {}})
+    assert load_stage_limits() == lim
+    faster = config.with_overrides({'stage_rig.stage.max_speed': 0.5})
+    assert load_stage_limits(faster).max_speed == 0.5
 
 
 def test_limits_reasons():

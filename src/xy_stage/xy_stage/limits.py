@@ -9,9 +9,11 @@ goals against them; the controller and the trial protocol both use it.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from whisker_sim.config import RobotConfig, StageConfig
 
 
 class GoalRejected(ValueError):
@@ -75,58 +77,21 @@ class StageLimits:
         return self.target_reason(x, y) is None
 
     @classmethod
-    def from_mapping(cls, section: Mapping[str, Any], *, source: str = 'stage limits') -> StageLimits:
-        """Build from a mapping with ``range_x``, ``range_y`` ([min, max] m), ``max_speed``,
-        ``max_acceleration`` and ``repeatability`` (the keys of robot.yaml's ``stage_rig.stage``);
-        errors name ``source`` and the key."""
-
-        def get(key: str) -> Any:
-            if key not in section:
-                raise KeyError(f'{source}: missing key {key!r} (have {sorted(section)})')
-            return section[key]
-
-        def pair(key: str) -> tuple[float, float]:
-            value = get(key)
-            if not (isinstance(value, (list, tuple)) and len(value) == 2):
-                raise ValueError(f'{source}: {key!r} must be [min, max] in m, got {value!r}')
-            return float(value[0]), float(value[1])
-
-        try:
-            return cls(
-                pair('range_x'),
-                pair('range_y'),
-                float(get('max_speed')),
-                float(get('max_acceleration')),
-                float(get('repeatability')),
-            )
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f'{source}: {exc}') from exc
+    def from_config(cls, stage: StageConfig) -> StageLimits:
+        """The limits of the robot config's ``stage_rig.stage`` section."""
+        return cls(
+            (stage.range_x[0], stage.range_x[1]),
+            (stage.range_y[0], stage.range_y[1]),
+            stage.max_speed,
+            stage.max_acceleration,
+            stage.repeatability,
+        )
 
 
-def load_stage_limits(config: Mapping[str, Any] | None = None) -> StageLimits:
-    """Read the stage limits from the robot configuration (default: whisker_sim's ``robot.yaml``).
-
-    Raises KeyError naming the file and the missing key when the stage-rig section lacks one.
-    """
-    source = 'robot config'
+def load_stage_limits(config: RobotConfig | None = None) -> StageLimits:
+    """The stage limits of a robot configuration (default: whisker_sim's ``robot.yaml``)."""
     if config is None:
         from whisker_sim.config import load_robot_config
 
         config = load_robot_config()
-        source = 'whisker_sim/config/robot.yaml'
-    section = stage_section(config, source=source)
-    return StageLimits.from_mapping(section, source=f'{source} [{STAGE_SECTION_PATH}]')
-
-
-STAGE_SECTION_PATH = 'stage_rig.stage'
-
-
-def stage_section(config: Mapping[str, Any], *, source: str = 'robot config') -> Mapping[str, Any]:
-    """The stage-limits section of the robot configuration."""
-    node: Any = config
-    for key in STAGE_SECTION_PATH.split('.'):
-        if not isinstance(node, Mapping) or key not in node:
-            raise KeyError(f'{source}: no section {STAGE_SECTION_PATH!r} with the XY-stage limits')
-        node = node[key]
-    section: Mapping[str, Any] = node
-    return section
+    return StageLimits.from_config(config.stage_rig.stage)

@@ -41,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from whisker_sim.config import RobotConfig
 from xy_stage.controller import GoalState, StageController, StageGoal
 from xy_stage.limits import StageLimits, load_stage_limits
 from xy_stage.mi import ONSET, ContactDetector
@@ -59,20 +60,16 @@ class StageGeometry:
     home: tuple[float, float]
 
     @classmethod
-    def from_robot_config(cls, config: Mapping[str, Any] | None = None) -> StageGeometry:
+    def from_robot_config(cls, config: RobotConfig | None = None) -> StageGeometry:
+        """The stage rig's geometry (default: whisker_sim's ``robot.yaml``)."""
         if config is None:
             from whisker_sim.config import load_robot_config
 
             config = load_robot_config()
-        rig = config['stage_rig']
-        base = rig['follicle']['position']
-        home = rig['stage']['home']
-        return cls(
-            (float(base[0]), float(base[1])),
-            float(rig['whisker']['length']),
-            float(rig['pole']['radius']),
-            (float(home[0]), float(home[1])),
-        )
+        rig = config.stage_rig
+        base = rig.follicle.position
+        home = rig.stage.home
+        return cls((base[0], base[1]), rig.whisker.length, rig.pole.radius, (home[0], home[1]))
 
     def contact_y(self, radial_distance: float) -> float:
         """Stage y at which the pole axis crosses the whisker at ``radial_distance`` from the base."""
@@ -726,13 +723,9 @@ def run_trial(
 
 
 def _quantisation(sim: Any) -> float:
+    """The simulator's ADC step [V]; 0 for a stand-in without a robot config."""
     config = getattr(sim, 'config', None)
-    if config is None:
-        return 0.0
-    try:
-        return float(config['stage_rig']['hall']['quantisation'])
-    except (TypeError, KeyError):
-        return 0.0
+    return config.stage_rig.hall.quantisation if isinstance(config, RobotConfig) else 0.0
 
 
 def run_trials(

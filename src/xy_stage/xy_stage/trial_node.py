@@ -48,7 +48,7 @@ class TrialRunnerNode(ManagedNode):
             settings=self.settings,
             geometry=StageGeometry.from_robot_config(config),
             protocol=self.protocol,
-            quantisation=float(config['stage_rig']['hall']['quantisation']),
+            quantisation=config.stage_rig.hall.quantisation,
             timeout=float(p['timeout']),
         )
         self._worker = threading.Thread(target=self.run, name='trials', daemon=True)

@@ -14,7 +14,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -22,6 +22,9 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Circle, Polygon, Rectangle, Wedge  # noqa: E402
+
+if TYPE_CHECKING:
+    from whisker_sim.config import HeadConfig, RobotConfig
 
 WHISKER_COLOURS = ('tab:blue', 'tab:orange', 'tab:green', 'tab:red')
 
@@ -39,7 +42,7 @@ def fig2_object(config: dict[str, Any]) -> str:
     return 'hemicylinder_50' if 'hemicylinder_50' in objects else objects[len(objects) // 2]
 
 
-def _draw_scene_side(ax: Any, markers: list[dict], head_cfg: dict, head_pos: np.ndarray) -> None:
+def _draw_scene_side(ax: Any, markers: list[dict], head_cfg: HeadConfig, head_pos: np.ndarray) -> None:
     """Objects (x-z side view) from scene markers, the head as its truncated cone."""
     for m in markers:
         if m['name'] == 'head':
@@ -71,7 +74,7 @@ def _draw_scene_side(ax: Any, markers: list[dict], head_cfg: dict, head_pos: np.
                         zorder=1,
                     )
                 )
-    rb, rt, h = head_cfg['bottom_radius'], head_cfg['top_radius'], head_cfg['height']
+    rb, rt, h = head_cfg.bottom_radius, head_cfg.top_radius, head_cfg.height
     hx, hz = head_pos[0], head_pos[2]
     ax.add_patch(
         Polygon(
@@ -84,7 +87,7 @@ def _draw_scene_side(ax: Any, markers: list[dict], head_cfg: dict, head_pos: np.
 
 
 def rig_picture(
-    sim: Any, *, start: np.ndarray, end: np.ndarray, whisk: Any, head: dict[str, Any], path: Path, settle_s: float = 0.4
+    sim: Any, *, start: np.ndarray, end: np.ndarray, whisk: Any, head: HeadConfig, path: Path, settle_s: float = 0.4
 ) -> Path:
     """Side views of the simulated G1 rig ``sim`` at the sweep's ``start``, middle and ``end``
     [m, world frame], whiskers retracted and protracted to ``whisk``'s angles (WhiskParameters);
@@ -231,12 +234,12 @@ def null_map(null: dict[str, Any], classes: Any, path: Path) -> Path:
     return _save(fig, path)
 
 
-def stage_rig_picture(config_robot: dict[str, Any], record: Any, path: Path) -> Path:
+def stage_rig_picture(robot: RobotConfig, record: Any, path: Path) -> Path:
     """Top view of the stage rig: the whisker at rest and the pole positions over one trial."""
-    geometry = config_robot['stage_rig']
-    base = np.asarray(geometry['follicle']['position'], dtype=float)
-    length = float(geometry['whisker']['length'])
-    radius = float(geometry['pole']['radius'])
+    geometry = robot.stage_rig
+    base = np.asarray(geometry.follicle.position, dtype=float)
+    length = geometry.whisker.length
+    radius = geometry.pole.radius
     fig, ax = plt.subplots(figsize=(6, 6))
     ax.plot([base[0], base[0]], [base[1], base[1] + length], 'k', lw=2, label='whisker at rest')
     stage = np.asarray(record.stage, dtype=float)

@@ -48,7 +48,7 @@ import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, TypeGuard
+from typing import TYPE_CHECKING, Any, TypeGuard
 
 import numpy as np
 import yaml
@@ -62,6 +62,9 @@ from whisker_bringup.experiments.runner import (
     default_jobs,
     execute_runs,
 )
+
+if TYPE_CHECKING:
+    from whisker_sim.config import RobotConfig
 
 EXPERIMENT = 'generate'
 RIGS = ('g1', 'stage')
@@ -172,7 +175,7 @@ def _axis_values(key: str, value: Any) -> list[float]:
     return [round(start + i * step, 9) for i in range(count)]
 
 
-def _g1_positions(value: Any, robot: Mapping[str, Any]) -> tuple[tuple[float, ...], ...]:
+def _g1_positions(value: Any, robot: RobotConfig) -> tuple[tuple[float, ...], ...]:
     """Head offsets from the home pose: a list of [x, y, z], or a grid {x: ..., y: ..., z: ...}."""
     if isinstance(value, list):
         if not value:
@@ -196,9 +199,9 @@ def _g1_positions(value: Any, robot: Mapping[str, Any]) -> tuple[tuple[float, ..
         raise SpecError('positions', f'must be a list of head offsets or a grid {{x, y, z}} (G1 rig), got {value!r}')
     if len(set(positions)) != len(positions):
         raise SpecError('positions', 'repeats a head offset')
-    arm = robot['g1_rig']['arm']
-    low, high = np.asarray(arm['workspace_min'], float), np.asarray(arm['workspace_max'], float)
-    home = np.asarray(robot['g1_rig']['head']['home'], float)
+    arm = robot.g1_rig.arm
+    low, high = np.asarray(arm.workspace_min, float), np.asarray(arm.workspace_max, float)
+    home = np.asarray(robot.g1_rig.head.home, float)
     for name, offset in zip(where, positions):
         target = home + np.asarray(offset)
         if np.any(target < low) or np.any(target > high):
@@ -220,7 +223,7 @@ def _stage_range(grid: Mapping[str, Any], key: str, *, low: float, high: float, 
     return lo, hi
 
 
-def _stage_positions(value: Any, robot: Mapping[str, Any]) -> tuple[tuple[float, ...], ...]:
+def _stage_positions(value: Any, robot: RobotConfig) -> tuple[tuple[float, ...], ...]:
     """The evans2010-style trial grid: radial distances x speeds x directions (both ends included)."""
     from xy_stage.limits import load_stage_limits
     from xy_stage.trial import DIRECTIONS, TrialGrid
@@ -230,8 +233,8 @@ def _stage_positions(value: Any, robot: Mapping[str, Any]) -> tuple[tuple[float,
     unknown = sorted(str(k) for k in value if k not in STAGE_GRID_KEYS)
     if unknown:
         raise SpecError(f'positions.{unknown[0]}', f'is not a key of the stage grid: expected {list(STAGE_GRID_KEYS)}')
-    length = float(robot['stage_rig']['whisker']['length'])
-    max_speed = float(load_stage_limits(robot).max_speed)
+    length = robot.stage_rig.whisker.length
+    max_speed = load_stage_limits(robot).max_speed
     ranges = {}
     for prefix, high, unit in (('radial', length, 'm (along the whisker)'), ('speed', max_speed, 'm/s')):
         lo, hi = _stage_range(value, f'{prefix}_range', low=0.0, high=high, unit=unit)
@@ -281,7 +284,7 @@ def parse_spec(data: Any) -> DatasetSpec:
     the other rig, an unknown rig, object or profile, an empty or malformed position grid, a
     head outside the arm's workspace, counts below 1, a negative seed.
     """
-    from whisker_sim.config import load_robot_config, object_names
+    from whisker_sim.config import load_robot_config
     from whisker_sim.variability import profile_names
 
     if not isinstance(data, Mapping):
@@ -300,7 +303,7 @@ def parse_spec(data: Any) -> DatasetSpec:
                 raise SpecError(key, f'is a field of the {other} rig only, not of {rig!r}')
     doc: dict[str, Any] = {**COMMON_FIELDS, **RIG_FIELDS[rig], **dict(data)}
     robot = load_robot_config(None)
-    known = object_names(robot, rig)
+    known = robot.object_names(rig)
     objects = doc['objects']
     if not isinstance(objects, list) or not objects:
         raise SpecError('objects', f'must be a non-empty list of object names of the {rig} rig: {known}')
@@ -327,7 +330,7 @@ def parse_spec(data: Any) -> DatasetSpec:
         )
     extra: dict[str, Any] = {}
     if rig == 'g1':
-        extra['rows'] = _integer(doc, 'rows', minimum=1, maximum=int(robot['g1_rig']['head']['max_rows']))
+        extra['rows'] = _integer(doc, 'rows', minimum=1, maximum=robot.g1_rig.head.max_rows)
         extra['whisks'] = _integer(doc, 'whisks', minimum=1)
     else:
         extra['protocol'] = _protocol(doc['protocol'])
@@ -439,7 +442,7 @@ def _g1_shard(spec: RunSpec, run_dir: str, context: provenance.RunContext) -> di
     )
     pattern = whisk_parameters(None)
     rates = GraphRates.sim_defaults()
-    stepper = GraphStepper(sim, rates=rates, sink=None, angle_limits=tuple(robot['g1_rig']['whisking']['angle_range']))
+    stepper = GraphStepper(sim, rates=rates, sink=None, angle_limits=robot.g1_rig.whisking.angle_range)
     target = sim.head_position + np.asarray(p['offset'], dtype=float)
     stepper.hold(pattern.retracted_angle)
     # As lepora2012 starts a sweep: moved with the whiskers retracted, settled, nothing recorded.

@@ -147,7 +147,7 @@ def record_sweep(spec: RunSpec, run_dir: str, context: provenance.RunContext) ->
     )
     params = whisk_parameters(config.get('whisking'))
     rates = GraphRates.sim_defaults()
-    limits = tuple(robot['g1_rig']['whisking']['angle_range'])
+    limits = robot.g1_rig.whisking.angle_range
     start, end, duration = sweep_geometry(config, sim.head_position, float(p['start_shift']))
     stepper = GraphStepper(sim, rates=rates, sink=None, angle_limits=limits)
     stepper.hold(params.retracted_angle)
@@ -367,7 +367,7 @@ def fig2_rig(config: dict[str, Any]) -> dict[str, Any]:
         'start': start,
         'end': end,
         'whisk': whisk_parameters(config.get('whisking')),
-        'head': robot['g1_rig']['head'],
+        'head': robot.g1_rig.head,
     }
 
 

@@ -28,9 +28,12 @@ import platform
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
+
+if TYPE_CHECKING:
+    from whisker_sim.config import RobotConfig
 
 UNKNOWN = 'unknown'
 
@@ -101,7 +104,7 @@ def run_metadata(
     seed: int,
     config: dict[str, Any],
     run_params: dict[str, Any],
-    robot_config: dict[str, Any] | None = None,
+    robot_config: RobotConfig | None = None,
     code: dict[str, str] | None = None,
     variability: dict[str, Any] | None = None,
 ) -> dict[str, str]:
@@ -125,7 +128,7 @@ def run_metadata(
         'created': datetime.datetime.now(datetime.timezone.utc).isoformat(timespec='seconds'),
     }
     if robot_config is not None:
-        robot_text = dump_yaml(robot_config)
+        robot_text = dump_yaml(robot_config.to_dict())
         meta['robot_config'] = robot_text
         meta['robot_config_sha256'] = sha256_text(robot_text)
     if variability is not None:

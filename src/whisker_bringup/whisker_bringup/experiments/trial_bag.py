@@ -24,11 +24,14 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from whisker_bringup.experiments.recording import GraphBag
+
+if TYPE_CHECKING:
+    from whisker_sim.config import RobotConfig
 
 TOPICS = ['/whiskers/deflection', '/xy_stage/pose', '/mi/contact']
 #: The records of a shard beside its bag (``xy_stage.trial.save_records``).
@@ -141,7 +144,7 @@ def write_shard(
     records: Sequence[Any],
     *,
     sim: Any,
-    robot: Mapping[str, Any],
+    robot: RobotConfig,
     metadata: Mapping[str, str],
 ) -> dict[str, int]:
     """A stage-rig shard: ``records`` as a trial bag at the new directory ``path`` (the sim node's
@@ -157,7 +160,7 @@ def write_shard(
         out,
         records,
         whisker_name=sim.whisker_names[0],
-        quantisation=float(robot['stage_rig']['hall']['quantisation']),
+        quantisation=robot.stage_rig.hall.quantisation,
         samples_per_message=int(load_defaults('whisker_sim', 'sim')['samples_per_message']),
         custom_data=metadata,
     )

@@ -170,7 +170,7 @@ def lepora2012_whisk_video(
         filmed,
         rates=GraphRates.sim_defaults(),
         sink=None,
-        angle_limits=tuple(sim.config['g1_rig']['whisking']['angle_range']),
+        angle_limits=sim.config.g1_rig.whisking.angle_range,
     )
     stepper.hold(params.retracted_angle)
     target = sim.head_position + np.asarray(offset, dtype=float)
