@@ -148,16 +148,41 @@ def layout_file(panels: dict[str, dict[str, Any]], tree: Any) -> dict[str, Any]:
     }
 
 
+def posterior_plot() -> dict[str, Any]:
+    """The posterior over the percept classes against the class index (the live demo and the bag
+    layout both show it, from the same topic)."""
+    return plot(
+        'Posterior over percept classes (class index)',
+        [('/perception/posterior.probabilities', 'posterior')],
+        x_axis='index',
+    )
+
+
+def g1_tree(upper: str, lower: str, *, scene_percent: float) -> dict[str, Any]:
+    """The panel tree of the G1 layouts: the 3D scene left (``scene_percent`` of the width); right,
+    Hall x over Hall y above the ``upper`` over ``lower`` plots beside the raw percepts.
+
+    One arrangement for the live demo and the recorded bag, so the two look alike.
+    """
+    return split(
+        'row',
+        '3D!scene',
+        split(
+            'column',
+            split('column', 'Plot!hall_x', 'Plot!hall_y'),
+            split('row', split('column', upper, lower), 'RawMessages!percept', 60.0),
+            55.0,
+        ),
+        scene_percent,
+    )
+
+
 def live_demo() -> dict[str, Any]:
     panels = {
         '3D!scene': three_d({SCENE: {}}, target=(-0.11, 0.0, 0.1), distance=0.45),
         'Plot!hall_x': plot('Hall x [V] (block mean)', [(f'{HALL}.whiskers.{w}.x', f'{w} x') for w in G1_WHISKERS]),
         'Plot!hall_y': plot('Hall y [V] (block mean)', [(f'{HALL}.whiskers.{w}.y', f'{w} y') for w in G1_WHISKERS]),
-        'Plot!posterior': plot(
-            'Posterior over percept classes (class index)',
-            [('/perception/posterior.probabilities', 'posterior')],
-            x_axis='index',
-        ),
+        'Plot!posterior': posterior_plot(),
         'Plot!percept': plot(
             'Percepts',
             [
@@ -168,17 +193,7 @@ def live_demo() -> dict[str, Any]:
         ),
         'RawMessages!percept': raw('/perception/percept'),
     }
-    tree = split(
-        'row',
-        '3D!scene',
-        split(
-            'column',
-            split('column', 'Plot!hall_x', 'Plot!hall_y'),
-            split('row', split('column', 'Plot!posterior', 'Plot!percept'), 'RawMessages!percept', 60.0),
-            55.0,
-        ),
-        55.0,
-    )
+    tree = g1_tree('Plot!posterior', 'Plot!percept', scene_percent=55.0)
     return layout_file(panels, tree)
 
 
@@ -242,24 +257,10 @@ def bag() -> dict[str, Any]:
         'Plot!head': plot(
             'Head position [m]', [('/arm/pose.pose.position.x', 'x'), ('/arm/pose.pose.position.z', 'z')], window_s=None
         ),
-        'Plot!posterior': plot(
-            'Posterior over percept classes (class index)',
-            [('/perception/posterior.probabilities', 'posterior')],
-            x_axis='index',
-        ),
+        'Plot!posterior': posterior_plot(),
         'RawMessages!percept': raw('/perception/percept'),
     }
-    tree = split(
-        'row',
-        '3D!scene',
-        split(
-            'column',
-            split('column', 'Plot!hall_x', 'Plot!hall_y'),
-            split('row', split('column', 'Plot!head', 'Plot!posterior'), 'RawMessages!percept', 60.0),
-            55.0,
-        ),
-        45.0,
-    )
+    tree = g1_tree('Plot!head', 'Plot!posterior', scene_percent=45.0)
     return layout_file(panels, tree)
 
 

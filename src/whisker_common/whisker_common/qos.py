@@ -25,44 +25,26 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 SENSOR_STREAM_DEPTH = 5000
 
-SENSOR_STREAM = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=SENSOR_STREAM_DEPTH,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
 
-COMMAND = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=100,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+def _keep_last(
+    depth: int,
+    *,
+    reliability: ReliabilityPolicy = ReliabilityPolicy.RELIABLE,
+    durability: DurabilityPolicy = DurabilityPolicy.VOLATILE,
+) -> QoSProfile:
+    """A keep-last profile of ``depth`` (reliable and volatile unless told otherwise): every profile
+    of the stack keeps the last messages, so each one below is only what sets it apart."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=reliability, durability=durability)
 
-CONTROL_FEEDBACK = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
 
-LATCHED = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+SENSOR_STREAM = _keep_last(SENSOR_STREAM_DEPTH)
 
-CLOCK = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=SENSOR_STREAM_DEPTH,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+COMMAND = _keep_last(100)
 
-VIEWER = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1000,
-    reliability=ReliabilityPolicy.BEST_EFFORT,
-    durability=DurabilityPolicy.VOLATILE,
-)
+CONTROL_FEEDBACK = _keep_last(1)
+
+LATCHED = _keep_last(1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+CLOCK = _keep_last(SENSOR_STREAM_DEPTH)
+
+VIEWER = _keep_last(1000, reliability=ReliabilityPolicy.BEST_EFFORT)

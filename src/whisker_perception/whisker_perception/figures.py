@@ -25,6 +25,30 @@ def _save(fig: Figure, path: Path) -> Path:
     return path
 
 
+def null_map_figure(grid: np.ndarray, classes: ClassTable, *, half_bin_mm: float, xlabel: str, title: str) -> Figure:
+    """The figure of ``grid``, the null-decision rate of each class (shapes x head positions):
+    black for a high rate, rows labelled by the shape's diameter, a colour bar.
+
+    ``half_bin_mm`` [mm] widens the image half a position bin beyond the first and last class
+    centres. The paper's Fig. 8, drawn here and in the experiment report, so both read alike.
+    """
+    fig, ax = plt.subplots(figsize=(7, 3))
+    pos = np.asarray(classes.positions) * 1000
+    im = ax.imshow(
+        grid,
+        cmap='gray_r',
+        vmin=0,
+        vmax=1,
+        aspect='auto',
+        origin='lower',
+        extent=(pos[0] - half_bin_mm, pos[-1] + half_bin_mm, -0.5, classes.n_shapes - 0.5),
+    )
+    ax.set_yticks(range(classes.n_shapes), [f'{d * 1000:.0f}' for d in classes.shape_diameters])
+    ax.set(xlabel=xlabel, ylabel='diameter (mm)', title=title)
+    fig.colorbar(im, ax=ax, label='null rate')
+    return fig
+
+
 def lepora_figures(res: dict, classes: ClassTable, out: Path) -> list[Path]:
     """Figs. 4-8 of Lepora et al. 2012 from :func:`montecarlo.evaluate_suite` results."""
     files = []
@@ -77,24 +101,13 @@ def lepora_figures(res: dict, classes: ClassTable, out: Path) -> list[Path]:
     if 'null_by_class' in res:
         rate = np.array([np.nan if r is None else r for r in res['null_by_class']['rate']], dtype=float)
         grid = rate.reshape(classes.n_shapes, classes.n_positions)
-        fig, ax = plt.subplots(figsize=(7, 3))
-        pos = np.asarray(classes.positions) * 1000
-        im = ax.imshow(
+        fig = null_map_figure(
             grid,
-            cmap='gray_r',
-            vmin=0,
-            vmax=1,
-            aspect='auto',
-            origin='lower',
-            extent=(pos[0] - 2.5, pos[-1] + 2.5, -0.5, classes.n_shapes - 0.5),
-        )
-        ax.set_yticks(range(classes.n_shapes), [f'{d * 1000:.0f}' for d in classes.shape_diameters])
-        ax.set(
+            classes,
+            half_bin_mm=2.5,
             xlabel='head position (mm)',
-            ylabel='diameter (mm)',
             title=f'null decisions, p = {res["null_by_class"]["threshold"]:.1f}',
         )
-        fig.colorbar(im, ax=ax, label='null rate')
         files.append(_save(fig, out / 'null_by_position.png'))
     return files
 

@@ -11,6 +11,24 @@ from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
 
+def _controller_node(executable: str, argument: str) -> Node:
+    """The xy_stage node ``executable`` (named after it) on simulated time, its parameter
+    ``argument`` [float] set from the launch argument of the same name: the stage controller and
+    the MI controller are started alike."""
+    return Node(
+        package='xy_stage',
+        executable=executable,
+        name=executable,
+        output='screen',
+        parameters=[
+            {
+                'use_sim_time': True,
+                argument: ParameterValue(LaunchConfiguration(argument), value_type=float),
+            }
+        ],
+    )
+
+
 def generate_launch_description() -> LaunchDescription:
     args = [
         DeclareLaunchArgument(
@@ -39,28 +57,6 @@ def generate_launch_description() -> LaunchDescription:
             }
         ],
     )
-    stage = Node(
-        package='xy_stage',
-        executable='xy_stage',
-        name='xy_stage',
-        output='screen',
-        parameters=[
-            {
-                'use_sim_time': True,
-                'command_latency': ParameterValue(LaunchConfiguration('command_latency'), value_type=float),
-            }
-        ],
-    )
-    mi = Node(
-        package='xy_stage',
-        executable='mi_controller',
-        name='mi_controller',
-        output='screen',
-        parameters=[
-            {
-                'use_sim_time': True,
-                'threshold': ParameterValue(LaunchConfiguration('threshold'), value_type=float),
-            }
-        ],
-    )
+    stage = _controller_node('xy_stage', 'command_latency')
+    mi = _controller_node('mi_controller', 'threshold')
     return LaunchDescription([*args, sim, stage, mi])

@@ -4,29 +4,29 @@ import numpy as np
 import pytest
 
 from xy_stage.peak_map import ambiguous_pairs, peak_map, plot_peak_map
-from xy_stage.trial import TrialSpec, finish_record
+from xy_stage.trial import TrialSpec
 
 
-def _rec(r, v, peak, direction=1):
-    hall = np.full((10, 2), 2.5)
-    hall[4, 0] += peak * direction
-    return finish_record(
-        spec=TrialSpec(0, r, v, direction, 0, 0),
-        hall=hall,
-        resting=np.array([2.5, 2.5]),
-        stage=np.zeros((10, 2)),
-        deflection=np.full((10, 2), np.nan),
-        onset_index=4,
-        retract_index=-1,
-        sample_period=0.001,
-        quantisation=0.001,
-        threshold=0.05,
-        command_latency=0.3,
-    )
+@pytest.fixture
+def rec(stage_record):
+    """A maker of 10-sample trial records whose Hall x peaks by ``peak`` at the onset (sample 4)."""
+
+    def make(r, v, peak, direction=1):
+        hall = np.full((10, 2), 2.5)
+        hall[4, 0] += peak * direction
+        return stage_record(
+            TrialSpec(0, r, v, direction, 0, 0),
+            hall,
+            resting=np.array([2.5, 2.5]),
+            deflection=np.full((10, 2), np.nan),
+            onset_index=4,
+        )
+
+    return make
 
 
-def test_peak_map_averages_cells_and_marks_empty_ones():
-    recs = [_rec(0.1, 0.05, 0.2), _rec(0.1, 0.05, 0.4, -1), _rec(0.2, 0.05, 0.1), _rec(0.2, 0.1, 0.3)]
+def test_peak_map_averages_cells_and_marks_empty_ones(rec):
+    recs = [rec(0.1, 0.05, 0.2), rec(0.1, 0.05, 0.4, -1), rec(0.2, 0.05, 0.1), rec(0.2, 0.1, 0.3)]
     radii, speeds, values = peak_map(recs)
     assert radii.tolist() == [0.1, 0.2] and speeds.tolist() == [0.05, 0.1]
     assert values[0, 0] == pytest.approx(0.3)  # mean of 0.2 and the mirrored 0.4
@@ -52,6 +52,6 @@ def test_ambiguous_pairs_find_near_slow_equal_to_far_fast():
     assert ambiguous_pairs(radii, speeds, np.arange(1.0, 10.0).reshape(3, 3), rel_tol=0.05) == []
 
 
-def test_plot_writes_png(tmp_path):
-    out = plot_peak_map([_rec(0.1, 0.05, 0.2), _rec(0.2, 0.1, 0.3)], tmp_path / 'm.png')
+def test_plot_writes_png(tmp_path, rec):
+    out = plot_peak_map([rec(0.1, 0.05, 0.2), rec(0.2, 0.1, 0.3)], tmp_path / 'm.png')
     assert out.read_bytes()[:4] == b'\x89PNG'

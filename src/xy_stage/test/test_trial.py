@@ -17,7 +17,6 @@ from xy_stage.trial import (
     TrialProtocol,
     TrialSpec,
     approach_target,
-    finish_record,
     load_records,
     route,
     run_trial,
@@ -93,24 +92,13 @@ def test_route_goes_around_the_tip_only_when_crossing():
     assert route((-0.014, 0.3), (0.014, 0.25), GEOM, PROTO) == [(0.014, 0.25)]
 
 
-def test_mirroring_reflects_hall_x_about_quantised_rest():
+def test_mirroring_reflects_hall_x_about_quantised_rest(stage_record):
     n = 10
     hall = np.tile([2.5004, 2.6], (n, 1))
     hall[5, 0] = 2.400  # a -x trial bends the whisker toward -x
     spec = TrialSpec(0, 0.1, 0.1, -1, 0, 0)
-    rec = finish_record(
-        spec=spec,
-        hall=hall,
-        resting=np.array([2.5004, 2.6]),
-        stage=np.zeros((n, 2)),
-        deflection=np.tile([-0.0025, 0.0], (n, 1)),
-        onset_index=5,
-        retract_index=-1,
-        sample_period=0.001,
-        quantisation=0.001,
-        threshold=0.05,
-        command_latency=0.3,
-    )
+    rest = np.array([2.5004, 2.6])
+    rec = stage_record(spec, hall, resting=rest, deflection=np.tile([-0.0025, 0.0], (n, 1)), onset_index=5)
     assert rec.mirrored
     assert rec.hall[5, 0] == pytest.approx(2.6, abs=1e-6)  # 2 * 2.500 - 2.400
     assert rec.hall[0, 0] == pytest.approx(2.4996, abs=1e-6)
@@ -122,19 +110,7 @@ def test_mirroring_reflects_hall_x_about_quantised_rest():
     raw_hall, raw_bend, raw_rest = unmirrored_streams(rec, quantisation=0.001)
     assert np.abs(raw_hall - hall).max() < 1e-6 and np.abs(raw_bend[:, 0] + 0.0025).max() < 1e-9
     assert raw_rest == pytest.approx([2.5004, 2.6], abs=1e-9)
-    plus = finish_record(
-        spec=TrialSpec(0, 0.1, 0.1, 1, 0, 0),
-        hall=hall,
-        resting=np.array([2.5004, 2.6]),
-        stage=np.zeros((n, 2)),
-        deflection=np.zeros((n, 2)),
-        onset_index=5,
-        retract_index=-1,
-        sample_period=0.001,
-        quantisation=0.001,
-        threshold=0.05,
-        command_latency=0.3,
-    )
+    plus = stage_record(TrialSpec(0, 0.1, 0.1, 1, 0, 0), hall, resting=rest, deflection=np.zeros((n, 2)), onset_index=5)
     assert np.abs(unmirrored_streams(plus, quantisation=0.001)[0] - hall).max() < 1e-6
 
 
@@ -276,22 +252,10 @@ def test_batched_direct_path_gives_the_sample_by_sample_record(latency, directio
     assert batched.calls < single.calls / (5 if latency < 0.01 else 50)
 
 
-def test_save_and_load_roundtrip(tmp_path):
+def test_save_and_load_roundtrip(tmp_path, stage_record):
     hall = np.tile([2.5, 2.5], (20, 1))
     spec = TrialSpec(0, 0.1, 0.2, 1, 1, 0)
-    rec = finish_record(
-        spec=spec,
-        hall=hall,
-        resting=np.array([2.5, 2.5]),
-        stage=np.zeros((20, 2)),
-        deflection=np.full((20, 2), math.nan),
-        onset_index=-1,
-        retract_index=-1,
-        sample_period=0.001,
-        quantisation=0.001,
-        threshold=0.05,
-        command_latency=0.3,
-    )
+    rec = stage_record(spec, hall, resting=np.array([2.5, 2.5]), deflection=np.full((20, 2), math.nan), onset_index=-1)
     path = save_records(tmp_path / 't.npz', [rec, rec], metadata={'seed': 3})
     back, meta = load_records(path)
     assert meta == {'seed': 3} and len(back) == 2

@@ -39,6 +39,12 @@ def fig2_object(config: dict[str, Any]) -> str:
     return 'hemicylinder_50' if 'hemicylinder_50' in objects else objects[len(objects) // 2]
 
 
+def _side_outline(pos: np.ndarray, size: np.ndarray, colour: str) -> Rectangle:
+    """The x-z side view of a shape centred at ``pos`` with full extents ``size`` [m]: its bounding
+    rectangle, under the head and the whiskers (a box, and a cylinder not seen end-on)."""
+    return Rectangle((pos[0] - size[0] / 2, pos[2] - size[2] / 2), size[0], size[2], color=colour, zorder=1)
+
+
 def _draw_scene_side(ax: Any, markers: list[dict], head_cfg: dict, head_pos: np.ndarray) -> None:
     """Objects (x-z side view) from scene markers, the head as its truncated cone."""
     for m in markers:
@@ -46,15 +52,7 @@ def _draw_scene_side(ax: Any, markers: list[dict], head_cfg: dict, head_pos: np.
             continue
         pos, size = np.asarray(m['position']), np.asarray(m['size'])
         if m['shape'] == 'box':
-            ax.add_patch(
-                Rectangle(
-                    (pos[0] - size[0] / 2, pos[2] - size[2] / 2),
-                    size[0],
-                    size[2],
-                    color='lightsteelblue',
-                    zorder=1,
-                )
-            )
+            ax.add_patch(_side_outline(pos, size, 'lightsteelblue'))
         elif m['shape'] == 'cylinder':
             w, x, y, z = np.asarray(m['orientation'], dtype=float)
             # Cylinder axis (local z) in world coordinates, from the (w, x, y, z) quaternion.
@@ -62,15 +60,7 @@ def _draw_scene_side(ax: Any, markers: list[dict], head_cfg: dict, head_pos: np.
             if abs(axis[1]) > 0.9:  # axis along y: seen end-on, a disc (the hemi-cylinder's upper half)
                 ax.add_patch(Wedge((pos[0], pos[2]), size[0] / 2, 0, 180, color='steelblue', zorder=1))
             else:
-                ax.add_patch(
-                    Rectangle(
-                        (pos[0] - size[0] / 2, pos[2] - size[2] / 2),
-                        size[0],
-                        size[2],
-                        color='steelblue',
-                        zorder=1,
-                    )
-                )
+                ax.add_patch(_side_outline(pos, size, 'steelblue'))
     rb, rt, h = head_cfg['bottom_radius'], head_cfg['top_radius'], head_cfg['height']
     hx, hz = head_pos[0], head_pos[2]
     ax.add_patch(
@@ -208,26 +198,18 @@ def example_posteriors(log_lik: np.ndarray, truth: np.ndarray, classes: Any, pat
 
 def null_map(null: dict[str, Any], classes: Any, path: Path) -> Path:
     """The paper's Fig. 8: null-decision rate of each test class, shapes x head positions (black: high)."""
+    from whisker_perception.figures import null_map_figure
+
     grid = np.asarray(null['rate'], dtype=float).reshape(classes.n_shapes, classes.n_positions)
     pos = np.asarray(classes.positions) * 1000
     half = (pos[1] - pos[0]) / 2 if len(pos) > 1 else 2.5
-    fig, ax = plt.subplots(figsize=(7, 3))
-    im = ax.imshow(
+    fig = null_map_figure(
         grid,
-        cmap='gray_r',
-        vmin=0,
-        vmax=1,
-        aspect='auto',
-        origin='lower',
-        extent=(pos[0] - half, pos[-1] + half, -0.5, classes.n_shapes - 0.5),
-    )
-    ax.set_yticks(range(classes.n_shapes), [f'{d * 1000:.0f}' for d in classes.shape_diameters])
-    ax.set(
+        classes,
+        half_bin_mm=half,
         xlabel='head position along the sweep (mm)',
-        ylabel='diameter (mm)',
         title=f'null decisions, unforced, p = {null["threshold"]:.2f}',
     )
-    fig.colorbar(im, ax=ax, label='null rate')
     return _save(fig, path)
 
 

@@ -81,6 +81,22 @@ def provenance_section(config: dict[str, Any], bags_root: Path, out_dir: Path, c
     )
 
 
+def _finish_report(parts: list[str], summary: dict[str, Any], out_dir: Path, *, unit: str, files: str) -> Path:
+    """Close a report and write it as ``<out_dir>/report.md``: the paper's trends as checked, the
+    cost (``unit``: what one job of the experiment is) and the list of ``files`` the run wrote.
+
+    Every experiment report ends with these three sections in this order; each part of ``parts``
+    becomes one line or more (a newline is added where a part lacks its own).
+    """
+    parts.append('\n## Trends of the paper, checked\n')
+    parts.append(table(['trend', 'holds'], [[k.replace('_', ' '), v] for k, v in summary['trends'].items()]))
+    parts.append('\n' + cost_section(summary['timing'], unit=unit))
+    parts.append(f'\n## Files\n\n{files}\n')
+    path = out_dir / 'report.md'
+    path.write_text(''.join(p if p.endswith('\n') else p + '\n' for p in parts))
+    return path
+
+
 # ---------------------------------------------------------------------------- Lepora 2012
 PAPER_LEPORA = {
     'interrogation_min_shape_error_mm': 4.0,
@@ -174,17 +190,15 @@ def write_lepora_report(
     comp = summary['paper_comparison']
     rows = [[label, PAPER_LEPORA.get(key, '—'), comp.get(key)] for key, label in LEPORA_ROWS]
     parts.append(table(['quantity', 'paper', 'simulation'], rows))
-    parts.append('\n## Trends of the paper, checked\n')
-    parts.append(table(['trend', 'holds'], [[k.replace('_', ' '), v] for k, v in summary['trends'].items()]))
-    parts.append('\n' + cost_section(summary['timing'], unit='run'))
-    parts.append(
-        '\n## Files\n\n`results.json` (every curve), `interrogation.csv`, `free_response.csv`, '
+    return _finish_report(
+        parts,
+        summary,
+        out_dir,
+        unit='run',
+        files='`results.json` (every curve), `interrogation.csv`, `free_response.csv`, '
         '`reaction_times.csv`, `null_by_class.csv`, `model.npz` (the trained histogram model), '
-        '`summary.json` (the numbers above).\n'
+        '`summary.json` (the numbers above).',
     )
-    path = out_dir / 'report.md'
-    path.write_text(''.join(p if p.endswith('\n') else p + '\n' for p in parts))
-    return path
 
 
 # ---------------------------------------------------------------------------- Evans 2010
@@ -335,14 +349,12 @@ def write_evans_report(
         'templates (13 x 50), and that performance decreases as templates are removed.\n'
     )
     parts.append(estimator_section(summary['results'], tol))
-    parts.append('\n## Trends of the paper, checked\n')
-    parts.append(table(['trend', 'holds'], [[k.replace('_', ' '), v] for k, v in summary['trends'].items()]))
-    parts.append('\n' + cost_section(summary['timing'], unit='shard'))
-    parts.append(
-        '\n## Files\n\n`summary.json` (the numbers above), `test_trials.csv` (true and classified values '
+    return _finish_report(
+        parts,
+        summary,
+        out_dir,
+        unit='shard',
+        files='`summary.json` (the numbers above), `test_trials.csv` (true and classified values '
         'of every test trial, every set), `templates_<set>.npz` (template files the template_classifier '
-        'node loads), `template_map_<set>.png`, `template_error_by_radius_<set>.png`.\n'
+        'node loads), `template_map_<set>.png`, `template_error_by_radius_<set>.png`.',
     )
-    path = out_dir / 'report.md'
-    path.write_text(''.join(p if p.endswith('\n') else p + '\n' for p in parts))
-    return path

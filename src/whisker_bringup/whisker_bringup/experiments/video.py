@@ -141,6 +141,22 @@ def render_film(
     return video.path, written
 
 
+def _render_labelled(
+    film: Film, model: Any, output: str | Path, label: str, *, camera: str, stills: int, **render: Any
+) -> tuple[Path, list[Path]]:
+    """:func:`render_film` with the caption of the experiment videos: the film's time, then ``label``
+    (what the run is), under every frame; returns (video, stills)."""
+    return render_film(
+        film,
+        model,
+        output,
+        camera=camera,
+        stills=stills,
+        caption=lambda t: f't = {t:5.2f} s   {label}',
+        **render,
+    )
+
+
 def lepora2012_whisk_video(
     output: str | Path,
     *,
@@ -182,15 +198,7 @@ def lepora2012_whisk_video(
     while stepper.cycles_ended < whisks:
         stepper.advance()
     label = f'lepora2012: {object_name}, head {1e3 * offset[0]:+.0f} mm, whisking at {params.frequency:g} Hz'
-    return render_film(
-        filmed.film,
-        sim.model,
-        output,
-        camera=camera,
-        stills=stills,
-        caption=lambda t: f't = {t:5.2f} s   {label}',
-        **render,
-    )
+    return _render_labelled(filmed.film, sim.model, output, label, camera=camera, stills=stills, **render)
 
 
 def evans2010_trial_video(
@@ -223,12 +231,4 @@ def evans2010_trial_video(
     label = (
         f'evans2010: pole at {1e3 * radial_distance:.0f} mm, {1e3 * speed:.0f} mm/s, {"+" if direction > 0 else "-"}x'
     )
-    return render_film(
-        filmed.film,
-        sim.model,
-        output,
-        camera=camera,
-        stills=stills,
-        caption=lambda t: f't = {t:5.2f} s   {label}',
-        **render,
-    )
+    return _render_labelled(filmed.film, sim.model, output, label, camera=camera, stills=stills, **render)
