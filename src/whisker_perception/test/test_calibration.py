@@ -218,6 +218,75 @@ def test_format_1_model_files_still_load(tmp_path):
         HistogramModel.load(path)
 
 
+GOOD_CONFIDENCE = {
+    'thresholds': [0.5, 0.8],
+    'intercept': [0.1, 0.0],
+    'slope': [1.5, 1.0],
+    'decisions': [90, 70],
+    'horizon': 20,
+}
+MALFORMED_CONFIDENCE = [
+    ([0.5, 0.8], 'is [0.5, 0.8]'),
+    ({k: v for k, v in GOOD_CONFIDENCE.items() if k != 'slope'}, 'lacks slope'),
+    ({**GOOD_CONFIDENCE, 'intercept': 0.1}, 'has intercept 0.1'),
+    ({**GOOD_CONFIDENCE, 'decisions': [90, 'many']}, "has decisions [90, 'many']"),
+    ({**GOOD_CONFIDENCE, 'slope': [1.5]}, 'has lists of lengths [2, 2, 1, 2]'),
+    ({**GOOD_CONFIDENCE, 'thresholds': [0.8, 0.5]}, 'has thresholds [0.8, 0.5], not increasing'),
+    ({**GOOD_CONFIDENCE, 'horizon': None}, 'has horizon None'),
+]
+
+
+def _model_with_confidence(tmp_path, confidence):
+    """A model file whose metadata carries ``confidence`` as its calibration's confidence map."""
+    model, _ = _model()
+    model.metadata['calibration'] = {'method': 'cross-session', 'confidence': confidence}
+    return model.save(tmp_path / 'model.npz')
+
+
+@pytest.mark.parametrize('confidence, problem', MALFORMED_CONFIDENCE)
+def test_a_malformed_confidence_map_is_a_one_line_model_file_error(tmp_path, confidence, problem):
+    path = _model_with_confidence(tmp_path, confidence)
+    with pytest.raises(ModelFileError) as err:
+        HistogramModel.load(path)
+    message = str(err.value)
+    assert '\n' not in message
+    assert message.startswith(f'{path}: metadata.calibration.confidence {problem}')
+    assert message.endswith(
+        "it must be a mapping of 'thresholds' (increasing), 'intercept' and 'slope' (lists of "
+        "numbers) and 'decisions' (a list of integers), all of one length of at least 1, and "
+        "'horizon' (an integer)"
+    )
+    with pytest.raises(ValueError, match='metadata.calibration.confidence'):
+        ConfidenceMap.from_dict(confidence)
+    good = HistogramModel.load(_model_with_confidence(tmp_path, GOOD_CONFIDENCE))
+    assert ConfidenceMap.of_model(good) == ConfidenceMap.from_dict(GOOD_CONFIDENCE)
+
+
+def test_a_calibration_entry_that_is_not_a_mapping_is_a_one_line_model_file_error(tmp_path):
+    model, _ = _model()
+    model.metadata['calibration'] = 'cross-session'
+    path = model.save(tmp_path / 'model.npz')
+    with pytest.raises(ModelFileError, match="^[^\n]*: metadata.calibration is 'cross-session'; it must be a mapping$"):
+        HistogramModel.load(path)
+
+
+def test_the_decision_node_started_with_a_malformed_confidence_map_exits_with_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    path = _model_with_confidence(tmp_path, {**GOOD_CONFIDENCE, 'decisions': None})
+    run = subprocess.run(
+        [sys.executable, '-m', 'whisker_perception.decision_node', '--ros-args', '-p', f'model_path:={path}'],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    lines = [line for line in (run.stdout + run.stderr).splitlines() if line.strip()]
+    assert run.returncode == 2 and len(lines) == 1, run.stdout + run.stderr
+    assert lines[0].startswith(f"[decision] error: cannot use model_path '{path}': {path}: ")
+    assert 'metadata.calibration.confidence has decisions None; it must be a mapping' in lines[0]
+
+
 def test_a_format_1_model_file_still_loads():
     from pathlib import Path
 

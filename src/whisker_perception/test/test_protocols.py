@@ -13,6 +13,21 @@ STEP = 0.005
 DIAMETERS = (0.03, 0.04, 0.05, 0.06)
 N_POS = 12
 TEMPER = 1.0
+SPAN = N_POS * STEP  # [m] the trained position range
+
+
+def scored(
+    diameter: float, positions: np.ndarray, *, classes: ClassTable, rng: np.random.Generator, noise: float = 0.012
+) -> np.ndarray:
+    """Log-likelihoods ``(whisks, classes)`` of whisks of ``diameter`` at ``positions`` [m], their contact
+    features drawn with ``noise``: the Gaussian log-density around each class centre's features. Every
+    synthetic whisk here is scored so, the sweeps' and the parked recordings' alike."""
+    means = contact_features(
+        np.repeat(DIAMETERS, N_POS), np.tile(classes.positions, len(DIAMETERS)), n_whiskers=8, span=SPAN
+    )
+    obs = contact_features(diameter, positions, n_whiskers=8, span=SPAN) + rng.normal(0.0, noise, (positions.size, 8))
+    ll: np.ndarray = -0.5 * (((obs[:, None, :] - means[None]) / noise) ** 2).sum(axis=-1) * TEMPER
+    return ll
 
 
 def sweeps(
@@ -22,19 +37,14 @@ def sweeps(
     each class scores a whisk by the Gaussian log-density around its centre's features. Sweeps of
     the ``untrained`` diameters follow (shape -1)."""
     rng = np.random.default_rng(seed)
-    span = N_POS * STEP
     classes = ClassTable(
         tuple(f'd{round(d * 1000)}' for d in DIAMETERS), DIAMETERS, tuple((np.arange(N_POS) + 0.5) * STEP)
     )
-    means = contact_features(
-        np.repeat(DIAMETERS, N_POS), np.tile(classes.positions, len(DIAMETERS)), n_whiskers=8, span=span
-    )
     ll, shape, disp, sweep, diam = [], [], [], [], []
-    pos = np.arange(0.0, span - 1e-9, speed)
+    pos = np.arange(0.0, SPAN - 1e-9, speed)
     runs = [(s, d) for _ in range(repeats) for s, d in enumerate(DIAMETERS)] + [(-1, d) for d in untrained]
     for k, (s, d) in enumerate(runs):
-        obs = contact_features(d, pos, n_whiskers=8, span=span) + rng.normal(0.0, noise, (pos.size, 8))
-        ll.append(-0.5 * (((obs[:, None, :] - means[None]) / noise) ** 2).sum(axis=-1) * TEMPER)
+        ll.append(scored(d, pos, classes=classes, rng=rng, noise=noise))
         shape += [s] * pos.size
         disp.append(pos)
         sweep += [k] * pos.size
@@ -130,19 +140,13 @@ def with_parked(data: protocols.TestWhisks, *, places: np.ndarray, whisks: int =
     """``data`` followed by parked recordings: ``whisks`` whisks at each place of ``places`` [m]
     (fresh noise, the head still) for every trained shape, marked parked."""
     rng = np.random.default_rng(seed)
-    span = N_POS * STEP
     classes = data.classes
-    means = contact_features(
-        np.repeat(DIAMETERS, N_POS), np.tile(classes.positions, len(DIAMETERS)), n_whiskers=8, span=span
-    )
     ll, shape, disp, sweep = [data.log_lik], [data.shape], [data.displacement], [data.sweep]
     k = int(data.sweep.max()) + 1
-    noise = 0.012
     for s, d in enumerate(DIAMETERS):
         for place in places:
             pos = np.full(whisks, place)
-            obs = contact_features(d, pos, n_whiskers=8, span=span) + rng.normal(0.0, noise, (whisks, 8))
-            ll.append(-0.5 * (((obs[:, None, :] - means[None]) / noise) ** 2).sum(axis=-1) * TEMPER)
+            ll.append(scored(d, pos, classes=classes, rng=rng))
             shape.append(np.full(whisks, s))
             disp.append(pos)
             sweep.append(np.full(whisks, k))

@@ -36,8 +36,10 @@ the choice was right (the reliability diagram's numbers; the figure is
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+import reprlib
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
+from numbers import Integral, Real
 from typing import Any
 
 import numpy as np
@@ -69,6 +71,11 @@ CONFIDENCE_MIN_DECISIONS = 50
 # filter works in probabilities, which a true class can leave only at a temperature the search
 # rejects anyway.
 LOG_LOSS_FLOOR = 1e-300
+# What a model file's confidence map (metadata.calibration.confidence) must be: ConfidenceMap.to_dict().
+CONFIDENCE_MAP_FORM = (
+    "a mapping of 'thresholds' (increasing), 'intercept' and 'slope' (lists of numbers) and 'decisions' "
+    "(a list of integers), all of one length of at least 1, and 'horizon' (an integer)"
+)
 
 
 def log_loss(log_posterior: np.ndarray, truth: np.ndarray) -> float:
@@ -204,6 +211,11 @@ def fit_platt(probability: np.ndarray, correct: np.ndarray) -> tuple[float, floa
     return float(w[0]), float(w[1])
 
 
+def _is_number(value: object, kind: type) -> bool:
+    """Whether a value read from a file is a ``kind`` of number (``numbers.Real``, ``numbers.Integral``), not a bool."""
+    return isinstance(value, kind) and not isinstance(value, bool)
+
+
 @dataclass(frozen=True)
 class ConfidenceMap:
     """The decided shape's calibrated probability, from the shape marginal at a free-response stop.
@@ -236,7 +248,34 @@ class ConfidenceMap:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, d: dict) -> ConfidenceMap:
+    def from_dict(cls, d: Any) -> ConfidenceMap:
+        """The map :meth:`to_dict` wrote, as a model file stores it (``metadata.calibration.confidence``).
+
+        It is read from a file, so anything else raises ValueError: one line naming
+        ``metadata.calibration.confidence``, what is wrong and what is allowed
+        (:data:`CONFIDENCE_MAP_FORM`), not a KeyError or TypeError from inside the conversion.
+        """
+
+        def malformed(problem: str) -> ValueError:
+            return ValueError(f'metadata.calibration.confidence {problem}; it must be {CONFIDENCE_MAP_FORM}')
+
+        if not isinstance(d, Mapping):
+            raise malformed(f'is {reprlib.repr(d)}')
+        lists = {'thresholds': Real, 'intercept': Real, 'slope': Real, 'decisions': Integral}
+        missing = [k for k in (*lists, 'horizon') if k not in d]
+        if missing:
+            raise malformed(f'lacks {", ".join(missing)}')
+        for key, kind in lists.items():
+            values = d[key]
+            if not isinstance(values, list | tuple) or not all(_is_number(v, kind) for v in values):
+                raise malformed(f'has {key} {reprlib.repr(values)}')
+        lengths = [len(d[k]) for k in lists]
+        if len(set(lengths)) != 1 or lengths[0] == 0:
+            raise malformed(f'has lists of lengths {lengths} ({", ".join(lists)})')
+        if any(b <= a for a, b in zip(d['thresholds'], d['thresholds'][1:])):
+            raise malformed(f'has thresholds {reprlib.repr(d["thresholds"])}, not increasing')
+        if not _is_number(d['horizon'], Integral):
+            raise malformed(f'has horizon {reprlib.repr(d["horizon"])}')
         return cls(
             thresholds=tuple(float(v) for v in d['thresholds']),
             intercept=tuple(float(v) for v in d['intercept']),
@@ -247,8 +286,15 @@ class ConfidenceMap:
 
     @classmethod
     def of_model(cls, model: HistogramModel) -> ConfidenceMap | None:
-        """The model's map (``metadata['calibration']['confidence']``); None for a model without one."""
-        d = (model.metadata.get('calibration') or {}).get('confidence')
+        """The model's map (``metadata['calibration']['confidence']``); None for a model without one.
+
+        ValueError, one line, for a malformed one (:meth:`from_dict`); :meth:`HistogramModel.load`
+        says so as the model file's error.
+        """
+        calibration = model.metadata.get('calibration') or {}
+        if not isinstance(calibration, Mapping):
+            raise ValueError(f'metadata.calibration is {reprlib.repr(calibration)}; it must be a mapping')
+        d = calibration.get('confidence')
         return None if d is None else cls.from_dict(d)
 
 

@@ -11,8 +11,10 @@ import argparse
 import json
 import sys
 from collections.abc import Callable
+from typing import TypedDict
 
 from whisker_perception import training
+from whisker_perception.stopping import StoppingRule
 
 
 def _run(fn: Callable[[], object]) -> int:
@@ -24,15 +26,78 @@ def _run(fn: Callable[[], object]) -> int:
     return 0
 
 
-def train_main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog='train', description='Train the Lepora 2012 histogram model from bags.')
-    ap.add_argument('bags', nargs='+', help='rosbag2 bag directories (training runs)')
+class _HistogramOptions(TypedDict):
+    """The keyword arguments of :func:`training.train_model` and :func:`training.train_tracking_model`
+    that :func:`_add_histogram_options` reads from the command line."""
+
+    axes: list[int]
+    bin_width: float
+    smoothing: float
+    position_bin: float
+    n_positions: int | None
+
+
+def _add_histogram_options(ap: argparse.ArgumentParser, *, position_bin: float, position_bin_help: str) -> None:
+    """Add the options both training commands share: the model file to write, the channels, the
+    histograms and the position classes (``position_bin``: the command's default width).
+
+    One place for them, so the two commands cannot drift apart in what they mean."""
     ap.add_argument('-o', '--out', required=True, help='model file to write (.npz)')
     ap.add_argument('--axes', default='xy', choices=['x', 'y', 'xy'], help='Hall axes used as channels')
     ap.add_argument('--bin-width', type=float, default=0.001, help='[V] histogram bin width (1 mV)')
     ap.add_argument('--smoothing', type=float, default=1e-3, help='uniform mixture weight for empty bins')
-    ap.add_argument('--position-bin', type=float, default=0.005, help='[m] width of a position group')
+    ap.add_argument('--position-bin', type=float, default=position_bin, help=position_bin_help)
     ap.add_argument('--positions', type=int, default=None, help='number of position groups (default: auto)')
+
+
+def _histogram_options(a: argparse.Namespace) -> _HistogramOptions:
+    """The training keyword arguments of the options :func:`_add_histogram_options` added (axes as indices)."""
+    return _HistogramOptions(
+        axes=[{'x': 0, 'y': 1}[c] for c in a.axes],
+        bin_width=a.bin_width,
+        smoothing=a.smoothing,
+        position_bin=a.position_bin,
+        n_positions=a.positions,
+    )
+
+
+class _DecisionOptions(TypedDict):
+    """The keyword arguments of :func:`training.evaluate_tracking` and :func:`training.evaluate_protocols`
+    that :func:`_add_decision_options` reads from the command line."""
+
+    out_dir: str
+    rule: StoppingRule
+    method: str
+    motion_noise: float
+
+
+def _add_decision_options(ap: argparse.ArgumentParser, *, deadline_help: str, forced_help: str) -> None:
+    """Add the options both online-evaluation commands share: the output directory, the method, the
+    free-response rule and the motion noise; ``deadline_help`` and ``forced_help`` say what the
+    deadline means to the command."""
+    ap.add_argument('-o', '--out-dir', required=True)
+    ap.add_argument('--method', default='tracking', choices=['tracking', 'lepora2012'])
+    ap.add_argument('--threshold', type=float, default=0.5)
+    ap.add_argument('--deadline', type=int, default=10, help=deadline_help)
+    ap.add_argument('--forced', action='store_true', help=forced_help)
+    ap.add_argument('--motion-noise', type=float, default=0.0005, help='[m] per whisk')
+
+
+def _decision_options(a: argparse.Namespace) -> _DecisionOptions:
+    """The evaluation keyword arguments of the options :func:`_add_decision_options` added (the rule a
+    free-response one); ValueError for a rule that is not allowed."""
+    return _DecisionOptions(
+        out_dir=a.out_dir,
+        rule=StoppingRule(paradigm='free_response', threshold=a.threshold, deadline_whisks=a.deadline, forced=a.forced),
+        method=a.method,
+        motion_noise=a.motion_noise,
+    )
+
+
+def train_main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog='train', description='Train the Lepora 2012 histogram model from bags.')
+    ap.add_argument('bags', nargs='+', help='rosbag2 bag directories (training runs)')
+    _add_histogram_options(ap, position_bin=0.005, position_bin_help='[m] width of a position group')
     ap.add_argument(
         '--protraction-joint',
         default=None,
@@ -41,16 +106,7 @@ def train_main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
 
     def go() -> None:
-        m = training.train_model(
-            a.bags,
-            out=a.out,
-            axes=[{'x': 0, 'y': 1}[c] for c in a.axes],
-            bin_width=a.bin_width,
-            smoothing=a.smoothing,
-            position_bin=a.position_bin,
-            n_positions=a.positions,
-            protraction_joint=a.protraction_joint,
-        )
+        m = training.train_model(a.bags, out=a.out, protraction_joint=a.protraction_joint, **_histogram_options(a))
         print(
             f'{a.out}: {m.n_classes} classes ({m.classes.n_shapes} shapes x {m.classes.n_positions} positions), '
             f'{m.metadata["train_whisks"]} training whisks'
@@ -107,18 +163,12 @@ def train_tracking_main(argv: list[str] | None = None) -> int:
         metavar='BAG',
         help='the training bags of one recording session (repeat for each session)',
     )
-    ap.add_argument('-o', '--out', required=True, help='model file to write (.npz)')
-    ap.add_argument('--axes', default='xy', choices=['x', 'y', 'xy'], help='Hall axes used as channels')
-    ap.add_argument('--bin-width', type=float, default=0.001, help='[V] histogram bin width (1 mV)')
-    ap.add_argument('--smoothing', type=float, default=1e-3, help='uniform mixture weight for empty bins')
-    ap.add_argument(
-        '--position-bin',
-        type=float,
-        default=training.TRACKING_POSITION_BIN,
-        help="[m] width of a position class (1.25 mm: a quarter of the paper's groups, so a head held "
-        'anywhere is near a trained class centre)',
+    _add_histogram_options(
+        ap,
+        position_bin=training.TRACKING_POSITION_BIN,
+        position_bin_help="[m] width of a position class (1.25 mm: a quarter of the paper's groups, so a head "
+        'held anywhere is near a trained class centre)',
     )
-    ap.add_argument('--positions', type=int, default=None, help='number of position groups (default: auto)')
     ap.add_argument('--motion-noise', type=float, default=0.0005, help='[m] per whisk, as the node uses it')
     ap.add_argument('--protraction-joint', default=None)
     a = ap.parse_args(argv)
@@ -127,13 +177,9 @@ def train_tracking_main(argv: list[str] | None = None) -> int:
         m = training.train_tracking_model(
             a.session,
             out=a.out,
-            axes=[{'x': 0, 'y': 1}[c] for c in a.axes],
-            bin_width=a.bin_width,
-            smoothing=a.smoothing,
-            position_bin=a.position_bin,
-            n_positions=a.positions,
             motion_noise=a.motion_noise,
             protraction_joint=a.protraction_joint,
+            **_histogram_options(a),
         )
         cal = m.metadata['calibration']
         print(
@@ -152,23 +198,13 @@ def evaluate_tracking_main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument('model', help='model file written by train or train_tracking')
     ap.add_argument('bags', nargs='+', help='rosbag2 bag directories (test runs)')
-    ap.add_argument('-o', '--out-dir', required=True)
-    ap.add_argument('--method', default='tracking', choices=['tracking', 'lepora2012'])
-    ap.add_argument('--threshold', type=float, default=0.5)
-    ap.add_argument('--deadline', type=int, default=10, help='deadline in whisks (0: none)')
-    ap.add_argument('--forced', action='store_true', help='the MAP class at the deadline (default: null)')
-    ap.add_argument('--motion-noise', type=float, default=0.0005, help='[m] per whisk')
+    _add_decision_options(
+        ap, deadline_help='deadline in whisks (0: none)', forced_help='the MAP class at the deadline (default: null)'
+    )
     a = ap.parse_args(argv)
 
     def go() -> None:
-        from whisker_perception.stopping import StoppingRule
-
-        rule = StoppingRule(
-            paradigm='free_response', threshold=a.threshold, deadline_whisks=a.deadline, forced=a.forced
-        )
-        r = training.evaluate_tracking(
-            a.model, a.bags, out_dir=a.out_dir, rule=rule, method=a.method, motion_noise=a.motion_noise
-        )
+        r = training.evaluate_tracking(a.model, a.bags, **_decision_options(a))
         print(json.dumps({k: v for k, v in r.items() if k != 'reliability'}, indent=1))
 
     return _run(go)
@@ -183,12 +219,11 @@ def evaluate_protocols_main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument('model', help='model file written by train or train_tracking')
     ap.add_argument('bags', nargs='*', help='rosbag2 bag directories of sweeps (test runs, sessions not trained on)')
-    ap.add_argument('-o', '--out-dir', required=True)
-    ap.add_argument('--method', default='tracking', choices=['tracking', 'lepora2012'])
-    ap.add_argument('--threshold', type=float, default=0.5)
-    ap.add_argument('--deadline', type=int, default=10, help='deadline in whisks (>= 1): the sequence length')
-    ap.add_argument('--forced', action='store_true', help='the MAP at the deadline (default: null)')
-    ap.add_argument('--motion-noise', type=float, default=0.0005, help='[m] per whisk')
+    _add_decision_options(
+        ap,
+        deadline_help='deadline in whisks (>= 1): the sequence length',
+        forced_help='the MAP at the deadline (default: null)',
+    )
     ap.add_argument('--sequences', type=int, default=5000, help='stationary sequences per protocol')
     ap.add_argument('--seed', type=int, default=0)
     ap.add_argument(
@@ -203,21 +238,13 @@ def evaluate_protocols_main(argv: list[str] | None = None) -> int:
         ap.error('give test bags of sweeps, parked bags (--parked), or both')
 
     def go() -> None:
-        from whisker_perception.stopping import StoppingRule
-
-        rule = StoppingRule(
-            paradigm='free_response', threshold=a.threshold, deadline_whisks=a.deadline, forced=a.forced
-        )
         r = training.evaluate_protocols(
             a.model,
             a.bags,
-            out_dir=a.out_dir,
-            rule=rule,
-            method=a.method,
-            motion_noise=a.motion_noise,
             sequences=a.sequences,
             seed=a.seed,
             parked=a.parked,
+            **_decision_options(a),
         )
         print(training.protocols_table(r))
 

@@ -149,12 +149,8 @@ class DecisionNode(ManagedNode):
                     f"the deflection stream has {len(names)} whiskers; scoring the model's "
                     f'{list(self.model.whisker_names)} (picked by name)'
                 )
-        try:
-            self.buffer.append_message(msg)
-        except ValueError as exc:
-            self.get_logger().error(f'dropping a whiskers/deflection message: {exc}')
-            return
-        self._process()
+        if self.buffer.append_or_drop(msg, self.get_logger()):
+            self._process()
 
     @staticmethod
     def _model_channels(model: HistogramModel, names: tuple[str, ...], path: str) -> np.ndarray | None:

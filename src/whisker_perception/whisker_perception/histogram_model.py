@@ -57,6 +57,37 @@ class ModelFileError(ValueError):
     """A model file that cannot be used; the message names the file and the problem."""
 
 
+def npz_save_path(path: str | Path) -> Path:
+    """The file ``np.savez_compressed`` writes for ``path`` (``.npz`` appended unless it ends so), its folder made.
+
+    numpy appends the suffix itself; the package's file writers (models, template sets) return
+    the path actually written, so the caller can report and reload it.
+    """
+    path = Path(path)
+    if path.suffix != '.npz':
+        path = path.with_name(path.name + '.npz')
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def read_npz(
+    path: Path, keys: Sequence[str], *, kind: str, error: type[ValueError] = ValueError
+) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """The JSON ``header`` and the arrays ``keys`` of one of the package's ``.npz`` files (models, template sets).
+
+    Whatever keeps the file from being read (not a zip, a missing entry, a header that is not
+    JSON) raises ``error``, one line naming the file as a ``kind`` file; whether the header is
+    of a format the caller reads is the caller's to check.
+    """
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            header = json.loads(str(data['header']))
+            arrays = {k: data[k] for k in keys}
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError) as exc:
+        raise error(f'{path}: not a readable {kind} file ({exc})') from exc
+    return header, arrays
+
+
 @dataclass
 class HistogramModel:
     """Class-conditional histograms of every channel, ready to score whisks.
@@ -238,10 +269,7 @@ class HistogramModel:
     # ----------------------------------------------------------------------------- files
     def save(self, path: str | Path) -> Path:
         """Write the model as one ``.npz``: the arrays plus a JSON ``metadata`` entry."""
-        path = Path(path)
-        if path.suffix != '.npz':
-            path = path.with_name(path.name + '.npz')
-        path.parent.mkdir(parents=True, exist_ok=True)
+        path = npz_save_path(path)
         header = {
             'format': FORMAT,
             'classes': self.classes.to_dict(),
@@ -262,27 +290,26 @@ class HistogramModel:
 
     @classmethod
     def load(cls, path: str | Path) -> HistogramModel:
-        """Read a model written by :meth:`save`; :class:`ModelFileError` names the file and problem."""
+        """Read a model written by :meth:`save`; :class:`ModelFileError` names the file and problem.
+
+        That includes a malformed confidence map in the metadata
+        (:meth:`~whisker_perception.calibration.ConfidenceMap.of_model`), so a node or tool started
+        with such a file stops with that one line.
+        """
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f'model file not found: {path}')
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                header = json.loads(str(data['header']))
-                bin_lo = data['bin_lo']
-                prob = data['prob'].astype(np.float64)
-        except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError) as exc:
-            raise ModelFileError(f'{path}: not a readable histogram model file ({exc})') from exc
+        header, arrays = read_npz(path, ('bin_lo', 'prob'), kind='histogram model', error=ModelFileError)
         if header.get('format') not in READABLE_FORMATS:
             raise ModelFileError(f'{path}: format {header.get("format")!r}, expected one of {READABLE_FORMATS}')
         try:
-            return cls(
+            model = cls(
                 classes=ClassTable.from_dict(header['classes']),
                 whisker_names=tuple(header['whisker_names']),
                 axes=tuple(header['axes']),
                 bin_width=float(header['bin_width']),
-                bin_lo=bin_lo,
-                prob=prob,
+                bin_lo=arrays['bin_lo'],
+                prob=arrays['prob'].astype(np.float64),
                 smoothing=float(header['smoothing']),
                 metadata=header.get('metadata', {}),
                 bandwidth=float(header.get('bandwidth', 0.0)),
@@ -291,6 +318,15 @@ class HistogramModel:
             )
         except (KeyError, ValueError, TypeError) as exc:
             raise ModelFileError(f'{path}: inconsistent histogram model ({exc})') from exc
+        # The confidence map in the metadata is read when the model is used; a malformed one is
+        # this file's fault, said here. (Imported here: calibration builds on this module.)
+        from whisker_perception.calibration import ConfidenceMap
+
+        try:
+            ConfidenceMap.of_model(model)
+        except ValueError as exc:
+            raise ModelFileError(f'{path}: {exc}') from exc
+        return model
 
     def whisker_indices(self, whisker_names: Sequence[str], *, source: str = 'model') -> np.ndarray:
         """Where the model's whiskers are in a stream's ``whisker_names``, in the model's order.

@@ -7,7 +7,7 @@ time (:class:`DeflectionBuffer`). They run through :func:`whisker_common.runtime
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from whisker_common.package_files import share_dir
 from whisker_common.stamps import time_ns
@@ -21,6 +21,12 @@ REFERENCE_MODEL_NAME = 'lepora2012_model.npz'
 def reference_model_path() -> Path:
     """The installed reference model: the decision node's model when ``model_path`` is ''."""
     return share_dir('whisker_perception') / 'models' / REFERENCE_MODEL_NAME
+
+
+class Logger(Protocol):
+    """What :meth:`DeflectionBuffer.append_or_drop` needs of a node's logger."""
+
+    def error(self, message: str) -> Any: ...
 
 
 class DeflectionBuffer(SampleBuffer):
@@ -37,3 +43,16 @@ class DeflectionBuffer(SampleBuffer):
         times = sample_times_ns(time_ns(msg.header.stamp), float(msg.sample_period), n)
         self.append(names, times, unpack_samples(msg.hall_x, msg.hall_y, len(names), n))
         self.period_ns = round(float(msg.sample_period) * 1e9)
+
+    def append_or_drop(self, msg: Any, logger: Logger) -> bool:
+        """Append a message's samples (:meth:`append_message`); a malformed one is logged and dropped.
+
+        Both nodes go on with the stream past a bad message rather than stop; returns whether the
+        message was taken (and there is anything new to process).
+        """
+        try:
+            self.append_message(msg)
+        except ValueError as exc:
+            logger.error(f'dropping a whiskers/deflection message: {exc}')
+            return False
+        return True

@@ -35,7 +35,7 @@ from whisker_perception.calibration import ConfidenceMap
 from whisker_perception.histogram_model import HistogramModel
 from whisker_perception.likelihood import TemperedLikelihood
 from whisker_perception.stopping import NULL_CLASS, StoppingRule
-from whisker_perception.tracking import DEFAULT_MOTION_NOISE, TrackingFilter, estimate, position_step
+from whisker_perception.tracking import DEFAULT_MOTION_NOISE, Estimate, TrackingFilter, estimate, position_step
 
 METHODS = ('tracking', 'lepora2012')
 # World-frame position axis for model files that do not record one (format 1): the direction of
@@ -63,17 +63,15 @@ def position_axis(
 
 
 @dataclass(frozen=True)
-class Decision:
-    """One decision; class fields are -1 and the rest NaN for a null decision."""
+class Decision(Estimate):
+    """One decision of the stopping rule: what the posterior said at the stop, after ``whisks`` whisks.
+
+    The fields of :class:`~whisker_perception.tracking.Estimate` (for lepora2012 the class is the
+    one the rule chose, with its shape and position); class fields are -1 and the rest NaN for a
+    null decision.
+    """
 
     is_null: bool
-    class_index: int
-    probability: float
-    shape_index: int
-    shape_probability: float
-    position_index: int
-    position_mean: float
-    position_std: float
     whisks: int
     confidence: float = math.nan  # [1] calibrated probability that the decided shape is right
 
@@ -169,7 +167,18 @@ class OnlinePerception:
     def _decision(self, choice: int, post: np.ndarray, whisks: int, *, crossed: bool) -> Decision:
         if choice == NULL_CLASS:
             nan = math.nan
-            return Decision(True, -1, nan, -1, nan, -1, nan, nan, whisks, confidence=nan)
+            return Decision(
+                is_null=True,
+                class_index=-1,
+                probability=nan,
+                shape_index=-1,
+                shape_probability=nan,
+                position_index=-1,
+                position_mean=nan,
+                position_std=nan,
+                whisks=whisks,
+                confidence=nan,
+            )
         est = estimate(post, self.model.classes, step=self.step)
         classes = self.model.classes
         if self.method == 'tracking':
@@ -180,15 +189,15 @@ class OnlinePerception:
             s, p = int(classes.shape_index[c]), int(classes.position_index[c])
             shape_p = float(post.reshape(classes.n_shapes, classes.n_positions)[s].sum())
         return Decision(
-            False,
-            int(c),
-            float(post[c]),
-            s,
-            shape_p,
-            p,
-            est.position_mean,
-            est.position_std,
-            whisks,
+            is_null=False,
+            class_index=int(c),
+            probability=float(post[c]),
+            shape_index=s,
+            shape_probability=shape_p,
+            position_index=p,
+            position_mean=est.position_mean,
+            position_std=est.position_std,
+            whisks=whisks,
             confidence=self.confidence(shape_p, crossed=crossed),
         )
 

@@ -56,12 +56,8 @@ class TemplateClassifierNode(ManagedNode):
         if self.whisker and self.whisker not in names:
             self.request_exit(EXIT_FAILURE, f'parameter whisker {self.whisker!r} is not in the stream {list(names)}')
             return
-        try:
-            self.buffer.append_message(msg)
-        except ValueError as exc:
-            self.get_logger().error(f'dropping a whiskers/deflection message: {exc}')
-            return
-        self._process()
+        if self.buffer.append_or_drop(msg, self.get_logger()):
+            self._process()
 
     def _on_contact(self, msg: ContactEvent) -> None:
         if msg.kind == ContactEvent.KIND_ONSET:

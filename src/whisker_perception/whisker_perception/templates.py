@@ -31,12 +31,13 @@ Units: speed [m/s], radial distance [m], deflection [V].
 from __future__ import annotations
 
 import json
-import zipfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from whisker_perception.histogram_model import npz_save_path, read_npz
 
 FORMAT = 'whisker_perception.templates/1'
 ESTIMATORS = ('nearest', 'interpolated')
@@ -239,10 +240,7 @@ class TemplateSet:
         return index
 
     def save(self, path: str | Path) -> Path:
-        path = Path(path)
-        if path.suffix != '.npz':
-            path = path.with_name(path.name + '.npz')
-        path.parent.mkdir(parents=True, exist_ok=True)
+        path = npz_save_path(path)
         header = {'format': FORMAT, 'name': self.name, 'metadata': self.metadata}
         np.savez_compressed(
             path,
@@ -258,12 +256,7 @@ class TemplateSet:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f'template file not found: {path}')
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                header = json.loads(str(data['header']))
-                arrays = {k: data[k] for k in ('templates', 'speed_levels', 'radius_levels')}
-        except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError) as exc:
-            raise ValueError(f'{path}: not a readable template file ({exc})') from exc
+        header, arrays = read_npz(path, ('templates', 'speed_levels', 'radius_levels'), kind='template')
         if header.get('format') != FORMAT:
             raise ValueError(f'{path}: format {header.get("format")!r}, expected {FORMAT!r}')
         return cls(name=header['name'], metadata=header.get('metadata', {}), **arrays)

@@ -197,12 +197,13 @@ def estimate(posterior: np.ndarray, classes: ClassTable, *, step: float | None =
     )
 
 
-class TrackingFilter:
+class TrackingFilter(bayes.SequentialBayes):
     """The running posterior of one decision: uniform at the start; predict by the head's move, update.
 
     ``predict(displacement)`` [m along the position axis since the previous whisk] before each
     ``update(log_likelihood)`` but the first of a decision (a prediction before any update only
-    moves a uniform posterior).
+    moves a uniform posterior). The update, the reset and the posterior are the paper's
+    (:class:`~whisker_perception.bayes.SequentialBayes`): only the prediction is the tracking's own.
     """
 
     def __init__(
@@ -221,15 +222,7 @@ class TrackingFilter:
         self.step = position_step(classes, default=step if step is not None else 1.0)
         self.motion_noise = float(motion_noise)
         self.boundary = boundary
-        self.reset()
-
-    @property
-    def n_classes(self) -> int:
-        return len(self.classes)
-
-    def reset(self) -> None:
-        self.log_posterior = bayes.uniform_log_prior(self.n_classes)
-        self.whisks = 0
+        super().__init__(len(classes))
 
     def predict(self, displacement: float) -> np.ndarray:
         """Move the posterior by ``displacement`` [m] (positive: towards higher positions)."""
@@ -243,20 +236,6 @@ class TrackingFilter:
         )
         self.log_posterior = predict(self.log_posterior, m, n_shapes=self.classes.n_shapes)
         return self.posterior
-
-    def update(self, log_likelihood: np.ndarray) -> np.ndarray:
-        """Integrate one whisk's log-likelihoods ``(C,)`` (eq. 1); return the posterior."""
-        log_likelihood = np.asarray(log_likelihood, dtype=np.float64)
-        if log_likelihood.shape != (self.n_classes,):
-            raise ValueError(f'expected {self.n_classes} log-likelihoods, got shape {log_likelihood.shape}')
-        self.log_posterior, _ = bayes.update(self.log_posterior, log_likelihood)
-        self.whisks += 1
-        return self.posterior
-
-    @property
-    def posterior(self) -> np.ndarray:
-        probability: np.ndarray = np.exp(self.log_posterior)
-        return probability
 
     def estimate(self) -> Estimate:
         return estimate(self.posterior, self.classes, step=self.step)

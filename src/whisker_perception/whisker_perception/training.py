@@ -158,6 +158,32 @@ LABEL_RULE = (
 )
 
 
+def _fit_training_set(
+    ts: TrainingSet,
+    *,
+    axes: Sequence[int],
+    bin_width: float,
+    smoothing: float,
+    metadata: dict[str, Any],
+) -> HistogramModel:
+    """The histograms of a :class:`TrainingSet` (:meth:`HistogramModel.fit` of its whisks and classes).
+
+    Both training methods make their histograms so, the sweeps' mean direction stored as the
+    model's position axis; the tracking method sets bandwidth and temperature afterwards.
+    """
+    return HistogramModel.fit(
+        ts.samples,
+        ts.class_index,
+        classes=ts.table,
+        whisker_names=ts.whisker_names,
+        axes=axes,
+        bin_width=bin_width,
+        smoothing=smoothing,
+        metadata=metadata,
+        position_axis=ts.direction,
+    )
+
+
 def train_model(
     bags: Sequence[str | Path],
     *,
@@ -187,17 +213,7 @@ def train_model(
         'label_rule': LABEL_RULE,
         'train_whisks': len(ts.samples),
     }
-    model = HistogramModel.fit(
-        ts.samples,
-        ts.class_index,
-        classes=ts.table,
-        whisker_names=ts.whisker_names,
-        axes=axes,
-        bin_width=bin_width,
-        smoothing=smoothing,
-        metadata=meta,
-        position_axis=ts.direction,
-    )
+    model = _fit_training_set(ts, axes=axes, bin_width=bin_width, smoothing=smoothing, metadata=meta)
     if out is not None:
         model.save(out)
     return model
@@ -272,17 +288,7 @@ def train_tracking_model(
         'method': 'tracking',
         'calibration': cal.to_dict(),
     }
-    model = HistogramModel.fit(
-        ts.samples,
-        ts.class_index,
-        classes=ts.table,
-        whisker_names=ts.whisker_names,
-        axes=axes,
-        bin_width=bin_width,
-        smoothing=smoothing,
-        metadata=meta,
-        position_axis=ts.direction,
-    )
+    model = _fit_training_set(ts, axes=axes, bin_width=bin_width, smoothing=smoothing, metadata=meta)
     model = dataclasses.replace(model, bandwidth=cal.bandwidth, temperature=cal.temperature)
     if out is not None:
         model.save(out)
