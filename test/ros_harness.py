@@ -2,7 +2,7 @@
 
 * :class:`NodeProcess` starts one node executable exactly as ``ros2 run <pkg> <exe>`` would
   find it (``<prefix>/lib/<pkg>/<exe>`` of the prefix whose ament index lists the package,
-  :func:`whisker_bringup.launcher.executable_path`), as its own process
+  :func:`whisker_common.package_files.package_executable`), as its own process
   group, with parameters given as a dict or a parameters file; its output goes to a log file
   that is printed when a test fails.
 * :class:`Graph` owns every process a test starts and always stops them (SIGINT, then
@@ -23,8 +23,9 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
-from whisker_bringup.launcher import executable_path, param_argument
+from whisker_bringup.launcher import param_argument
 from whisker_common.launcher_link import child_environment
+from whisker_common.package_files import installed_share, package_executable
 
 STOP_GRACE_S = 8.0
 
@@ -34,9 +35,8 @@ def project_typestore() -> Any:
     from the installed ``.msg`` files: for reading the project's bags with an independent reader."""
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-    share = Path(executable_path('whisker_bringup', 'demo')).parents[3] / 'whisker_interfaces' / 'share'
     typestore = get_typestore(Stores.ROS2_JAZZY)
-    for msg_file in sorted((share / 'whisker_interfaces' / 'msg').glob('*.msg')):
+    for msg_file in sorted((installed_share('whisker_interfaces') / 'msg').glob('*.msg')):
         typestore.register(get_types_from_msg(msg_file.read_text(), f'whisker_interfaces/msg/{msg_file.stem}'))
     return typestore
 
@@ -52,7 +52,7 @@ def node_command(
     args: Iterable[str] = (),
 ) -> list[str]:
     """The command line ``ros2 run <package> <executable> [args] --ros-args ...`` executes."""
-    cmd = [str(executable_path(package, executable)), *args, '--ros-args']
+    cmd = [str(package_executable(package, executable)), *args, '--ros-args']
     if name:
         cmd += ['-r', f'__node:={name}']
     if params_file is not None:

@@ -32,9 +32,9 @@ def alive(pid: int) -> bool:
 
 
 def start_launcher(graph, *args: str):
-    from ros_harness import executable_path
+    from ros_harness import package_executable
 
-    cmd = [str(executable_path('whisker_bringup', 'launcher')), *args]
+    cmd = [str(package_executable('whisker_bringup', 'launcher')), *args]
     return graph.start_command('launcher', cmd)
 
 
@@ -66,9 +66,9 @@ def test_launcher_runs_the_g1_graph_and_leaves_no_process(graph, probe, how):
 def test_launcher_names_an_unknown_graph_and_override(graph):
     import subprocess
 
-    from ros_harness import executable_path
+    from ros_harness import package_executable
 
-    exe = str(executable_path('whisker_bringup', 'launcher'))
+    exe = str(package_executable('whisker_bringup', 'launcher'))
     bad_graph = subprocess.run([exe, 'no_such_graph'], capture_output=True, text=True, timeout=60)
     assert bad_graph.returncode == 2
     assert "no graph 'no_such_graph'" in bad_graph.stderr and 'demo' in bad_graph.stderr

@@ -9,7 +9,7 @@ from pathlib import Path
 
 
 def test_demo_perceives_records_and_reports(tmp_path):
-    from ros_harness import executable_path, project_typestore
+    from ros_harness import package_executable, project_typestore
     from rosbags.highlevel import AnyReader
 
     from whisker_bringup.bag import open_bag
@@ -17,7 +17,7 @@ def test_demo_perceives_records_and_reports(tmp_path):
     bag_dir = tmp_path / 'demo_bag'
     result = subprocess.run(
         # The video (about a minute of rendering) is checked below on a part of the bag.
-        [str(executable_path('whisker_bringup', 'demo')), '--out', str(bag_dir), '--timeout', '240', '--no-video'],
+        [str(package_executable('whisker_bringup', 'demo')), '--out', str(bag_dir), '--timeout', '240', '--no-video'],
         capture_output=True,
         text=True,
         timeout=300,

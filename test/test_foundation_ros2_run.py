@@ -52,9 +52,9 @@ def test_package_is_in_the_ament_index(package):
 
 @pytest.mark.parametrize(('package', 'executable'), EXECUTABLES, ids=[f'{p}/{e}' for p, e in EXECUTABLES])
 def test_executable_is_where_ros2_run_looks(package, executable):
-    from ros_harness import executable_path
+    from ros_harness import package_executable
 
     path = INSTALL / package / 'lib' / package / executable
     assert path.is_file(), f'{path} missing'
     assert os.access(path, os.X_OK), f'{path} is not executable'
-    assert executable_path(package, executable) == path
+    assert package_executable(package, executable) == path

@@ -13,7 +13,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from whisker_bringup.launcher import executable_path
+from whisker_common.package_files import package_executable
 from whisker_perception import templates, training
 from xy_stage.trial import TrialGrid, run_trials, save_records
 
@@ -34,7 +34,10 @@ def record_files(tmp_path_factory):
 
 def _run(exe: str, *args) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [str(executable_path('whisker_perception', exe)), *map(str, args)], capture_output=True, text=True, timeout=120
+        [str(package_executable('whisker_perception', exe)), *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
 
 

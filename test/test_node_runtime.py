@@ -27,7 +27,7 @@ from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.parameter import Parameter
 from ros_harness import diagnostics_report, wait_until
 
-from whisker_bringup.launcher import executable_path
+from whisker_common.package_files import package_executable
 
 BAD_START_PARAMETERS = [
     ('whisker_sim', 'sim', {'timestep': math.nan}, "parameter 'timestep' = nan is not allowed"),
@@ -210,7 +210,7 @@ def test_node_ends_with_a_parent_that_is_not_the_launcher(graph, probe, how, tmp
     from whisker_interfaces.msg import WhiskerDeflection
 
     probe.subscribe('whiskers/deflection', WhiskerDeflection)
-    sim = str(executable_path('whisker_sim', 'sim'))
+    sim = str(package_executable('whisker_sim', 'sim'))
     parent = graph.start_command(
         'parent', [sys.executable, '-c', PARENT, sim, '--ros-args', '-p', 'real_time_factor:=1.0']
     )

@@ -28,19 +28,9 @@ import yaml
 
 from whisker_bringup.graph import GraphSpec, NodeSpec, available_graphs, load_graph, with_viewer
 from whisker_common.launcher_link import child_environment, end_with_launcher
+from whisker_common.package_files import package_executable
 
 STOP_SEQUENCE = ((signal.SIGINT, 10.0), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0))
-
-
-def executable_path(package: str, executable: str) -> Path:
-    """``<prefix>/lib/<package>/<executable>`` as ``ros2 run`` finds it through the ament index."""
-    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
-        if prefix and Path(prefix, 'share', 'ament_index', 'resource_index', 'packages', package).is_file():
-            path = Path(prefix, 'lib', package, executable)
-            if path.is_file():
-                return path
-            raise FileNotFoundError(f'package {package} ({prefix}) has no executable {executable}')
-    raise FileNotFoundError(f'package {package} not found on AMENT_PREFIX_PATH: source env.sh first')
 
 
 def parse_overrides(items: Iterable[str]) -> dict[str, dict[str, Any]]:
@@ -65,7 +55,7 @@ def node_command(
     spec: NodeSpec, params_files: Sequence[Path], overrides: dict[str, Any], extra_ros_args: Sequence[str]
 ) -> list[str]:
     cmd = [
-        str(executable_path(spec.package, spec.executable)),
+        str(package_executable(spec.package, spec.executable)),
         *spec.arguments,
         '--ros-args',
         '-r',

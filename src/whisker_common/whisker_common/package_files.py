@@ -1,8 +1,10 @@
-"""Find a package's installed data files (config/, launch/) without needing ROS.
+"""Find a package's data files (config/, launch/), installed share directory and executables.
 
-Looks in the source tree next to the Python package first (a source checkout or a
-``--symlink-install`` build), then in the install prefix's ``share/<package>`` found from the
-module's location, then through the ament index when ``ament_index_python`` is importable.
+:func:`share_dir` looks in the source tree next to the Python package first (a source checkout
+or a ``--symlink-install`` build), then in the install prefix's ``share/<package>`` found from
+the module's location, then through the ament index. :func:`installed_share` and
+:func:`package_executable` ask the ament index (``ament_index_python``, the lookup ``ros2 run``
+and ``ros2 pkg prefix`` use), so an overlay workspace wins over the one below it.
 """
 
 from __future__ import annotations
@@ -36,6 +38,34 @@ def share_dir(package: str) -> Path:
         except (LookupError, ValueError):
             pass
     raise FileNotFoundError(f'cannot find the share directory of package {package!r}')
+
+
+def installed_share(package: str) -> Path:
+    """``<prefix>/share/<package>`` of the ament prefix that registers ``package``."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+    try:
+        return Path(get_package_share_directory(package))
+    except PackageNotFoundError:
+        raise FileNotFoundError(
+            f'package {package} is not in the ament index (AMENT_PREFIX_PATH): source env.sh first'
+        ) from None
+
+
+def package_executable(package: str, name: str) -> Path:
+    """``<prefix>/lib/<package>/<name>``: the executable ``ros2 run <package> <name>`` starts."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+    try:
+        prefix = get_package_prefix(package)
+    except PackageNotFoundError:
+        raise FileNotFoundError(
+            f'package {package} is not in the ament index (AMENT_PREFIX_PATH): source env.sh first'
+        ) from None
+    path = Path(prefix, 'lib', package, name)
+    if not path.is_file():
+        raise FileNotFoundError(f'package {package} ({prefix}) has no executable {name}')
+    return path
 
 
 def config_file(package: str, name: str) -> Path:

@@ -1,14 +1,13 @@
 """Read (and write) rosbag2 bags of the whisker stack with rosbags, independent of any recorder.
 
 The whisker_interfaces message definitions are registered from the installed ``.msg`` files
-(``<prefix>/share/whisker_interfaces/msg/*.msg`` of the first prefix on AMENT_PREFIX_PATH that
-has them) into a ROS 2 Jazzy typestore. Topics are matched by name suffix, so bags recorded
+(``<prefix>/share/whisker_interfaces/msg/*.msg`` of the prefix the ament index gives for the
+package) into a ROS 2 Jazzy typestore. Topics are matched by name suffix, so bags recorded
 under a namespace (``/robot1/whiskers/deflection``) read the same.
 """
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -17,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from whisker_common.package_files import installed_share
 from whisker_common.stamps import time_ns
 from whisker_perception.segmentation import Cycle, sample_times_ns, unpack_samples
 
@@ -38,15 +38,11 @@ KIND_ONSET = 0
 
 
 def interface_msg_dir() -> Path:
-    """The installed ``share/whisker_interfaces/msg`` directory."""
-    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
-        d = Path(prefix, 'share', 'whisker_interfaces', 'msg')
-        if prefix and d.is_dir() and any(d.glob('*.msg')):
-            return d
-    raise FileNotFoundError(
-        'whisker_interfaces .msg files not found under any AMENT_PREFIX_PATH prefix '
-        '(source env.sh / the workspace setup first)'
-    )
+    """The installed ``share/whisker_interfaces/msg`` directory (from the ament index)."""
+    d = installed_share('whisker_interfaces') / 'msg'
+    if not any(d.glob('*.msg')):
+        raise FileNotFoundError(f'no whisker_interfaces .msg files in {d}: is the workspace built?')
+    return d
 
 
 @lru_cache(maxsize=1)

@@ -4,7 +4,7 @@ A rosbag2 MCAP schema (encoding ``ros2msg``) holds the full text of a message ty
 ``.msg`` file, then, for every type it depends on (depth first, each type once, the
 dependencies of one file in sorted order), a line of 80 ``=``, a line ``MSG: pkg/Type`` and
 that type's ``.msg`` text. This module builds that text exactly as rosbag2's MCAP storage
-plugin does, from ``share/<pkg>/msg/<Type>.msg`` of the ament prefixes on AMENT_PREFIX_PATH,
+plugin does, from ``share/<pkg>/msg/<Type>.msg`` of the prefix the ament index gives for ``pkg``,
 and reads the RIHS01 type hash from the ``share/<pkg>/msg/<Type>.json`` type description
 that rosidl installs next to it.
 """
@@ -12,10 +12,11 @@ that rosidl installs next to it.
 from __future__ import annotations
 
 import json
-import os
 import re
 from functools import lru_cache
 from pathlib import Path
+
+from whisker_common.package_files import installed_share
 
 SEPARATOR = '=' * 80 + '\n'
 
@@ -54,22 +55,15 @@ def split_type_name(type_name: str) -> tuple[str, str, str]:
     return match.group(1), (match.group(2) or 'msg/').rstrip('/'), match.group(3)
 
 
-def share_directories(package: str) -> list[Path]:
-    """Every ``<prefix>/share/<package>`` on AMENT_PREFIX_PATH, in path order."""
-    found = []
-    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
-        if prefix and Path(prefix, 'share', package).is_dir():
-            found.append(Path(prefix, 'share', package))
-    return found
-
-
 def interface_file(type_name: str, suffix: str) -> Path:
     """Path of ``share/<pkg>/<msg|srv>/<Type><suffix>`` for ``type_name``."""
     package, namespace, name = split_type_name(type_name)
-    for share in share_directories(package):
-        path = share / namespace / f'{name}{suffix}'
-        if path.is_file():
-            return path
+    try:
+        path = installed_share(package) / namespace / f'{name}{suffix}'
+    except FileNotFoundError:
+        path = None
+    if path is not None and path.is_file():
+        return path
     raise DefinitionNotFoundError(
         f'no {namespace}/{name}{suffix} of package {package!r} under AMENT_PREFIX_PATH '
         f'({type_name}); is the package built and the workspace sourced?'

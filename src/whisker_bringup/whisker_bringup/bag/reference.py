@@ -22,19 +22,9 @@ import time
 from pathlib import Path
 
 from whisker_bringup.bag.reader import open_bag
+from whisker_common.package_files import package_executable
 
 MAX_REFERENCE_BYTES = 2 * 1024 * 1024
-
-
-def executable(package: str, name: str) -> Path:
-    """``<prefix>/lib/<package>/<name>`` of the first ament prefix registering ``package``."""
-    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
-        marker = Path(prefix, 'share', 'ament_index', 'resource_index', 'packages', package)
-        if prefix and marker.is_file():
-            path = Path(prefix, 'lib', package, name)
-            if path.is_file():
-                return path
-    raise FileNotFoundError(f'no executable {name} of package {package} on AMENT_PREFIX_PATH (is env.sh sourced?)')
 
 
 def code_version() -> str:
@@ -137,7 +127,7 @@ def record_reference(
     )
     recorder = _start(
         [
-            str(executable('whisker_bringup', 'recorder')),
+            str(package_executable('whisker_bringup', 'recorder')),
             str(output),
             '--ros-args',
             '-p',
@@ -154,14 +144,14 @@ def record_reference(
     )
     time.sleep(2.0)
     generator = _start(
-        [str(executable('whisker_sim', 'whisk_generator')), '--ros-args', '-p', 'use_sim_time:=true'],
+        [str(package_executable('whisker_sim', 'whisk_generator')), '--ros-args', '-p', 'use_sim_time:=true'],
         log_dir,
         'whisk_generator',
     )
     time.sleep(1.0)
     sim = _start(
         [
-            str(executable('whisker_sim', 'sim')),
+            str(package_executable('whisker_sim', 'sim')),
             '--ros-args',
             '-p',
             'rig:=g1',
