@@ -62,6 +62,14 @@ def as_robot_config(config: RobotConfig | dict[str, Any] | str | Path | None) ->
 def validate_robot_config(data: Any, *, source: str = '<config>') -> None:
     """Check the structure and the values of a robot configuration dict (see robot.yaml)."""
     v = _Validator(data, source)
+    _check_simulation(v)
+    _check_whiskers_and_sensors(v)
+    _check_g1_rig(v)
+    _check_stage_rig(v)
+
+
+def _check_simulation(v: _Validator) -> None:
+    """Physics, sampling, fast-forward and contact settings shared by both rigs."""
     sim = 'simulation'
     v.positive(f'{sim}.timestep')
     v.positive(f'{sim}.sample_period')
@@ -85,6 +93,9 @@ def validate_robot_config(data: Any, *, source: str = '<config>') -> None:
     v.vector(f'{sim}.contact.solimp', 3)
     v.nonnegative(f'{sim}.contact.margin')
 
+
+def _check_whiskers_and_sensors(v: _Validator) -> None:
+    """The sections both rigs have: whisker, follicle, Hall sensor."""
     for rig in ('g1_rig', 'stage_rig'):
         w = f'{rig}.whisker'
         v.positive(f'{w}.base_radius')
@@ -106,6 +117,9 @@ def validate_robot_config(data: Any, *, source: str = '<config>') -> None:
         if rails[0] >= rails[1]:
             v.fail(f'{h}.rails', 'must be [low, high] with low < high')
 
+
+def _check_g1_rig(v: _Validator) -> None:
+    """The G1 head, its whisking drives, the arm and the hemi-cylinders."""
     g = 'g1_rig'
     lengths = v.vector(f'{g}.whisker.lengths', None, positive=True)
     tips = v.vector(f'{g}.head.tip_radial_distances', len(lengths), positive=True)
@@ -140,6 +154,9 @@ def validate_robot_config(data: Any, *, source: str = '<config>') -> None:
     if v.get(f'{g}.objects.default') not in names:
         v.fail(f'{g}.objects.default', f'must be one of {names}')
 
+
+def _check_stage_rig(v: _Validator) -> None:
+    """The stage rig's whisker, pole and XY stage."""
     s = 'stage_rig'
     v.positive(f'{s}.whisker.length')
     v.vector(f'{s}.follicle.position', 3)
