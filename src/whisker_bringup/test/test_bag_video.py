@@ -15,7 +15,7 @@ import pytest
 from whisker_bringup import bag_video
 from whisker_bringup.bag import BagError, BagWriter
 from whisker_sim import rendering
-from whisker_sim.model_builder import build_model
+from whisker_sim.model_builder import build_model, model_bytes
 from whisker_sim.simulator import WhiskerSimulator
 
 REFERENCE = Path(__file__).resolve().parents[3] / 'bags' / 'reference' / 'g1_hemicylinder_50'
@@ -37,7 +37,7 @@ def test_the_published_draws_rebuild_the_session_model_exactly():
     )
     variation = bag_video.model_variation(sim.describe_variability())
     rebuilt = build_model(rig='g1', object_name='hemicylinder_60', variation=variation)
-    assert rebuilt.xml == sim.built.xml
+    assert model_bytes(rebuilt.compile()) == model_bytes(sim.built.compile())
 
 
 def test_a_bag_without_joint_states_names_the_topic(tmp_path):

@@ -233,7 +233,7 @@ def build_scene(scene: BagScene) -> tuple[Any, Any, Any]:
     built = build_model(
         rig=scene.rig, object_name=scene.object_name, rows=scene.rows, segments=scene.segments, variation=variation
     )
-    model = mujoco.MjModel.from_xml_string(built.xml)
+    model = built.compile()
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     return built, model, data
@@ -315,7 +315,7 @@ def render_bag(
     }
     head_mocap = -1
     if built.head_body is not None:
-        head_mocap = int(model.body_mocapid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, built.head_body)])
+        head_mocap = int(model.body(built.head_body).mocapid[0])
     out = Path(output) if output is not None else default_output(bag_path)
     result = RenderResult(video=out, scene=scene)
     with open_bag(bag_path) as bag:

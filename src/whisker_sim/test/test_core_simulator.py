@@ -10,7 +10,7 @@ import pytest
 
 from whisker_sim.config import load_robot_config
 from whisker_sim.kinematics import LimitedAccelerationTracker
-from whisker_sim.model_builder import g1_module_geometry
+from whisker_sim.model_builder import build_model, g1_module_geometry, model_bytes
 from whisker_sim.simulator import WhiskerSimulator
 
 CONFIG = load_robot_config()
@@ -294,6 +294,19 @@ def test_set_scene_switches_rig_and_object_without_a_new_instance():
     assert sim.object_name == 'hemicylinder_50' and len(sim.whisker_names) == 8
     with pytest.raises(ValueError, match='rows'):
         sim.set_scene(rows=7)
+
+
+@pytest.mark.parametrize('rig', ['g1', 'stage'])
+def test_composed_model_and_its_mjcf_text_are_the_same_model(rig):
+    built = build_model(rig=rig, rows=2 if rig == 'g1' else 1)
+    composed = built.compile()
+    assert model_bytes(built.compile()) == model_bytes(composed)  # composing is deterministic
+    dumped = mujoco.MjModel.from_xml_string(built.xml)  # the MJCF text: 6 significant digits
+    assert bytes(dumped.names) == bytes(composed.names)
+    for field in ('body_pos', 'body_mass', 'jnt_stiffness', 'dof_damping', 'geom_size', 'actuator_gainprm'):
+        assert np.allclose(getattr(dumped, field), getattr(composed, field), rtol=1e-5, atol=1e-12), field
+    assert composed.nu == (8 if rig == 'g1' else 4)  # 2 rows x 4 whisking motors; 2 stage axes x 2
+    assert composed.joint(built.whiskers[0].beam_joints[0][0]).type == mujoco.mjtJoint.mjJNT_HINGE
 
 
 def test_model_dump_from_the_command_line(tmp_path):

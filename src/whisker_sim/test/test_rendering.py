@@ -58,7 +58,7 @@ def test_backend_is_chosen_and_the_reason_is_one_line():
 @pytest.mark.parametrize('rig', ['g1', 'stage'])
 def test_each_rig_has_its_named_cameras(rig):
     built = build_model(rig=rig)
-    model = mujoco.MjModel.from_xml_string(built.xml)
+    model = built.compile()
     names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)]
     assert names == list(CAMERAS[rig]) == built.cameras
     assert rendering.default_camera(model) == CAMERAS[rig][0]

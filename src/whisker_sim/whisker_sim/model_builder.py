@@ -1,4 +1,4 @@
-"""Build the MuJoCo model (MJCF) of a rig and object from robot.yaml, by code.
+"""Compose the MuJoCo model of a rig and object from robot.yaml, in code (``mujoco.MjSpec``).
 
 Two rigs, one generator, no hand-written variants:
 
@@ -31,11 +31,11 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from whisker_sim.beam import BeamSpec, Chain, damping_beta, discretise, integrator_beta
@@ -45,6 +45,15 @@ from whisker_sim.variability import ModelVariation, WhiskerDraw
 WHISKERS_PER_ROW = 4
 ROW_AZIMUTH_STEP = math.pi / 3.0
 _WHISKER_CONTYPE = 2
+_INTEGRATORS = {
+    'euler': mujoco.mjtIntegrator.mjINT_EULER,
+    'implicit': mujoco.mjtIntegrator.mjINT_IMPLICIT,
+    'implicitfast': mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+    'rk4': mujoco.mjtIntegrator.mjINT_RK4,
+    'discrete': mujoco.mjtIntegrator.mjINT_DISCRETE,
+}
+_CONES = {'pyramidal': mujoco.mjtCone.mjCONE_PYRAMIDAL, 'elliptic': mujoco.mjtCone.mjCONE_ELLIPTIC}
+_CONTACT_FOUND = 1  # a contact sensor's data 'found': 1 while the subtree has a contact
 
 #: The named cameras of each rig's model (whisker_sim.rendering reads them by name), first the
 #: one a video of the rig uses unless told otherwise:
@@ -94,9 +103,9 @@ class ObjectInfo:
 
 @dataclass
 class BuiltModel:
-    """Generated MJCF and the names and geometry the simulator indexes into."""
+    """The composed model (an ``MjSpec``) and the names and geometry the simulator indexes into."""
 
-    xml: str
+    spec: mujoco.MjSpec
     rig: str
     object: ObjectInfo
     rows: int
@@ -112,13 +121,59 @@ class BuiltModel:
     scene_shapes: list[dict[str, Any]] = field(default_factory=list)
     cameras: list[str] = field(default_factory=list)  # named cameras, the rig's default first
 
+    def compile(self) -> mujoco.MjModel:
+        """A new ``MjModel`` of this model."""
+        return self.spec.compile()
 
-def _fmt(values: Any) -> str:
-    return ' '.join(f'{float(v):.9g}' for v in np.ravel(values))
+    @property
+    def xml(self) -> str:
+        """The model as MJCF text, to inspect it or load it elsewhere: MuJoCo writes numbers with 6
+        significant digits, so the text is the same model to that precision, not bit for bit."""
+        return str(self.spec.to_xml())
 
 
-def _sub(parent: ET.Element, tag: str, **attrs: Any) -> ET.Element:
-    return ET.SubElement(parent, tag, {k: (v if isinstance(v, str) else _fmt(v)) for k, v in attrs.items()})
+def model_bytes(model: mujoco.MjModel) -> bytes:
+    """``model`` as MuJoCo's binary model file (MJB): two models are the same model, to the bit,
+    when their bytes are equal."""
+    buffer = np.zeros(mujoco.mj_sizeModel(model), np.uint8)
+    mujoco.mj_saveModel(model, None, buffer)
+    return buffer.tobytes()
+
+
+def _num(value: float) -> float:
+    """``value`` to 9 significant digits: the precision the model's numbers have always had (the
+    MJCF text of earlier versions carried them so), which keeps models and results bit-identical."""
+    return float(f'{float(value):.9g}')
+
+
+def _nums(values: Any) -> list[float]:
+    """:func:`_num` of each entry of ``values`` (any array-like), flattened."""
+    return [_num(v) for v in np.ravel(np.asarray(values, dtype=float))]
+
+
+def _linear(coefficient: float) -> list[float]:
+    """A joint's stiffness or damping vector: the linear ``coefficient``, no higher-order terms."""
+    return [_num(coefficient), 0.0, 0.0]
+
+
+def _set(element: Any, **values: Any) -> None:
+    """Set spec attributes (a default class's geom, for one) by keyword; a shorter vector sets the
+    leading entries and keeps MuJoCo's defaults for the rest (as MJCF does: solimp's width...)."""
+    for name, value in values.items():
+        current = getattr(element, name)
+        if isinstance(current, np.ndarray) and np.ndim(value) == 1 and len(value) < current.size:
+            current = current.copy()
+            current[: len(value)] = value
+            value = current
+        setattr(element, name, value)
+
+
+def _inertial(body: mujoco.MjsBody, *, pos: Any, mass: float, diaginertia: Any) -> None:
+    """A body's explicit inertia: centre of mass ``pos`` in the body frame, principal moments."""
+    body.explicitinertial = True
+    body.ipos = _nums(pos)
+    body.mass = _num(mass)
+    body.inertia = _nums(diaginertia)
 
 
 def look_at(target: Any, *, distance: float, azimuth: float, elevation: float) -> tuple[np.ndarray, np.ndarray]:
@@ -139,7 +194,7 @@ def look_at(target: Any, *, distance: float, azimuth: float, elevation: float) -
 
 
 def _camera(
-    parent: ET.Element,
+    parent: mujoco.MjsBody,
     name: str,
     target: Any,
     *,
@@ -152,7 +207,9 @@ def _camera(
     pos, xyaxes = look_at(
         target, distance=distance, azimuth=math.radians(azimuth_deg), elevation=math.radians(elevation_deg)
     )
-    _sub(parent, 'camera', name=name, pos=pos, xyaxes=xyaxes, fovy=fovy)
+    camera = parent.add_camera(name=name, pos=_nums(pos), fovy=_num(fovy))
+    camera.alt.type = mujoco.mjtOrientation.mjORIENTATION_XYAXES
+    camera.alt.xyaxes = _nums(xyaxes)
 
 
 def beam_spec(config: RobotConfig, rig: str, length: float) -> BeamSpec:
@@ -241,110 +298,105 @@ class _Builder:
         # Damping the integrator adds by itself (``discrete``: implicit stiffness, ``h K``); the
         # joints get the rest, so every mode keeps the configured damping ratio.
         self.integrator_beta = integrator_beta(sim.integrator, timestep)
-        self.root = ET.Element('mujoco', model=f'whisker_{rig}_{object_name}')
-        _sub(self.root, 'compiler', angle='radian', autolimits='true')
-        _sub(
-            self.root,
-            'option',
-            timestep=timestep,
-            integrator=sim.integrator,
-            cone=sim.cone,
-            gravity=sim.gravity,
-        )
-        visual = _sub(self.root, 'visual')
-        _sub(visual, 'global', offwidth=1280, offheight=960)
-        _sub(visual, 'headlight', ambient='0.2 0.2 0.2', diffuse='0.35 0.35 0.35', specular='0.1 0.1 0.1')
-        self.asset = _sub(self.root, 'asset')
+        spec = mujoco.MjSpec()
+        self.spec = spec
+        spec.modelname = f'whisker_{rig}_{object_name}'
+        spec.compiler.degree = False  # angles in radians
+        spec.compiler.autolimits = True  # a joint or actuator with a range is limited
+        spec.option.timestep = _num(timestep)
+        spec.option.integrator = _INTEGRATORS[sim.integrator]
+        spec.option.cone = _CONES[sim.cone]
+        spec.option.gravity = _nums(sim.gravity)
+        spec.visual.global_.offwidth = 1280
+        spec.visual.global_.offheight = 960
+        spec.visual.headlight.ambient = [0.2, 0.2, 0.2]
+        spec.visual.headlight.diffuse = [0.35, 0.35, 0.35]
+        spec.visual.headlight.specular = [0.1, 0.1, 0.1]
         # Rendering only (whisker_sim.rendering): a sky gradient and a 5 cm checker on the table
         # for scale. Textures, lights and cameras change no physics.
-        _sub(
-            self.asset,
-            'texture',
+        texture, builtin = mujoco.mjtTexture, mujoco.mjtBuiltin
+        spec.add_texture(
             name='sky',
-            type='skybox',
-            builtin='gradient',
-            rgb1='0.93 0.95 0.98',
-            rgb2='0.62 0.68 0.78',
+            type=texture.mjTEXTURE_SKYBOX,
+            builtin=builtin.mjBUILTIN_GRADIENT,
+            rgb1=[0.93, 0.95, 0.98],
+            rgb2=[0.62, 0.68, 0.78],
             width=256,
             height=256,
         )
-        _sub(
-            self.asset,
-            'texture',
+        spec.add_texture(
             name='table_grid',
-            type='2d',
-            builtin='checker',
-            rgb1='0.78 0.78 0.80',
-            rgb2='0.70 0.70 0.73',
+            type=texture.mjTEXTURE_2D,
+            builtin=builtin.mjBUILTIN_CHECKER,
+            rgb1=[0.78, 0.78, 0.80],
+            rgb2=[0.70, 0.70, 0.73],
             width=256,
             height=256,
         )
-        _sub(self.asset, 'material', name='whisker', rgba='0.15 0.15 0.15 1')
-        _sub(self.asset, 'material', name='object', rgba='0.85 0.6 0.2 1')
-        _sub(self.asset, 'material', name='head', rgba='0.95 0.85 0.1 1')
-        _sub(
-            self.asset,
-            'material',
-            name='table',
-            texture='table_grid',
-            texrepeat='20 20',
-            texuniform='true',
-            rgba='1 1 1 1',
-            specular='0.05',
-        )
+        spec.add_material(name='whisker', rgba=[0.15, 0.15, 0.15, 1.0])
+        spec.add_material(name='object', rgba=[0.85, 0.6, 0.2, 1.0])
+        spec.add_material(name='head', rgba=[0.95, 0.85, 0.1, 1.0])
+        table = spec.add_material(name='table', texrepeat=[20.0, 20.0], texuniform=True, rgba=[1.0, 1.0, 1.0, 1.0])
+        table.specular = 0.05
+        table.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = 'table_grid'
         contact = sim.contact
-        default = _sub(self.root, 'default')
-        wd = _sub(default, 'default', **{'class': 'whisker'})
-        _sub(
-            wd,
-            'geom',
-            type='capsule',
+        surface = dict(
+            condim=3,
+            friction=[_num(contact.friction), 0.005, 0.0001],
+            solref=_nums(contact.solref),
+            solimp=_nums(contact.solimp),
+            margin=_num(contact.margin),
+        )
+        self.whisker_class = spec.add_default('whisker', spec.default)
+        _set(
+            self.whisker_class.geom,
+            type=mujoco.mjtGeom.mjGEOM_CAPSULE,
             contype=_WHISKER_CONTYPE,
             conaffinity=0,
-            condim=3,
-            friction=[contact.friction, 0.005, 0.0001],
-            solref=contact.solref,
-            solimp=contact.solimp,
-            margin=contact.margin,
             material='whisker',
             group=1,
+            **surface,
         )
-        od = _sub(default, 'default', **{'class': 'object'})
-        _sub(
-            od,
-            'geom',
-            contype=0,
-            conaffinity=_WHISKER_CONTYPE,
-            condim=3,
-            friction=[contact.friction, 0.005, 0.0001],
-            solref=contact.solref,
-            solimp=contact.solimp,
-            margin=contact.margin,
-            material='object',
-            group=0,
+        self.object_class = spec.add_default('object', spec.default)
+        _set(self.object_class.geom, contype=0, conaffinity=_WHISKER_CONTYPE, material='object', group=0, **surface)
+        self.visual_class = spec.add_default('visual', spec.default)
+        _set(self.visual_class.geom, contype=0, conaffinity=0, group=2, material='head')
+        self.world = spec.worldbody
+        directional = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
+        self.world.add_light(
+            name='top', pos=[0.0, 0.0, 1.5], dir=[0.0, 0.0, -1.0], type=directional, diffuse=[0.55, 0.55, 0.55]
         )
-        vd = _sub(default, 'default', **{'class': 'visual'})
-        _sub(vd, 'geom', contype=0, conaffinity=0, group=2, material='head')
-        self.world = _sub(self.root, 'worldbody')
-        _sub(self.world, 'light', name='top', pos='0 0 1.5', dir='0 0 -1', directional='true', diffuse='0.55 0.55 0.55')
-        _sub(
-            self.world,
-            'light',
+        self.world.add_light(
             name='fill',
-            pos='-0.6 -0.8 0.6',
-            dir='0.6 0.8 -0.5',
-            directional='true',
-            castshadow='false',
-            diffuse='0.3 0.3 0.3',
+            pos=[-0.6, -0.8, 0.6],
+            dir=[0.6, 0.8, -0.5],
+            type=directional,
+            castshadow=False,
+            diffuse=[0.3, 0.3, 0.3],
         )
-        _sub(self.world, 'geom', name='table', type='plane', size='1 1 0.01', material='table', **{'class': 'object'})
-        self.actuator = _sub(self.root, 'actuator')
+        self.world.add_geom(
+            self.object_class, name='table', type=mujoco.mjtGeom.mjGEOM_PLANE, size=[1.0, 1.0, 0.01], material='table'
+        )
         self.scene_shapes: list[dict[str, Any]] = []
+
+    def _joint_actuator(self, name: str, joint: str, *, ctrlrange: Any) -> mujoco.MjsActuator:
+        actuator = self.spec.add_actuator(name=name, target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        actuator.ctrlrange = _nums(ctrlrange)
+        return actuator
+
+    def _position_servo(self, name: str, joint: str, *, kp: float, kv: float | None, ctrlrange: Any) -> None:
+        """A position servo on ``joint``: force ``kp (ctrl - q) - kv qdot``, ``ctrl`` in ``ctrlrange``
+        (``kv`` None: no damping term, as an MJCF ``position`` without ``kv``)."""
+        actuator = self._joint_actuator(name, joint, ctrlrange=ctrlrange)
+        if kv is None:
+            actuator.set_to_position(kp=_num(kp))
+        else:
+            actuator.set_to_position(kp=_num(kp), kv=_num(kv))
 
     # -- whiskers ------------------------------------------------------------------------
     def whisker(
         self,
-        parent: ET.Element,
+        parent: mujoco.MjsBody,
         name: str,
         spec: BeamSpec,
         *,
@@ -374,7 +426,8 @@ class _Builder:
             protraction_joint=None,
             follicle_joints=None,
         )
-        mount = _sub(parent, 'body', name=f'{name}_module', pos=pos, xyaxes=np.concatenate([axes[0], axes[1]]))
+        hinge = mujoco.mjtJoint.mjJNT_HINGE
+        mount = parent.add_body(name=f'{name}_module', pos=_nums(pos), xyaxes=_nums(np.concatenate([axes[0], axes[1]])))
         if module_mass is not None:
             whisker_inertia = sum(b.mass * b.com**2 + b.inertia_perp for b in chain.bodies)
             module_inertia = module_mass * 0.01**2 / 6.0  # a 1 cm cube
@@ -384,59 +437,33 @@ class _Builder:
             kv = 2.0 * wcfg.damping_ratio * math.sqrt(kp * (drive_inertia + module_inertia + whisker_inertia))
             kv = max(kv - self.integrator_beta * kp, 0.0)  # the integrator's own h kp
             info.protraction_joint = f'{name}_protraction'
-            _sub(
-                mount,
-                'joint',
+            mount.add_joint(
                 name=info.protraction_joint,
-                type='hinge',
-                axis='0 -1 0',
-                range=wcfg.angle_range,
-                armature=drive_inertia,
-                damping=0.0,
+                type=hinge,
+                axis=[0.0, -1.0, 0.0],
+                range=_nums(wcfg.angle_range),
+                armature=_num(drive_inertia),
+                damping=_linear(0.0),
             )
-            _sub(mount, 'inertial', pos='0 0 -0.005', mass=module_mass, diaginertia=[module_inertia] * 3)
-            _sub(
-                mount,
-                'geom',
+            _inertial(mount, pos=[0.0, 0.0, -0.005], mass=module_mass, diaginertia=[module_inertia] * 3)
+            mount.add_geom(
+                self.visual_class,
                 name=f'{name}_module_geom',
-                type='cylinder',
-                size='0.004 0.005',
-                pos='0 0 -0.005',
-                **{'class': 'visual'},
+                type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                size=[0.004, 0.005, 0.0],
+                pos=[0.0, 0.0, -0.005],
             )
             actuator = f'{name}_whisk'
-            _sub(
-                self.actuator,
-                'position',
-                name=actuator,
-                joint=info.protraction_joint,
-                kp=kp,
-                kv=kv,
-                ctrlrange=wcfg.angle_range,
-            )
+            self._position_servo(actuator, info.protraction_joint, kp=kp, kv=kv, ctrlrange=wcfg.angle_range)
             self.protraction_actuators.append(actuator)
-        follicle = _sub(mount, 'body', name=f'{name}_follicle')
+        follicle = mount.add_body(name=f'{name}_follicle')
         if spec.follicle_stiffness is not None:
             k = spec.follicle_stiffness
             info.follicle_joints = (f'{name}_follicle_x', f'{name}_follicle_y')
-            _sub(
-                follicle,
-                'joint',
-                name=info.follicle_joints[0],
-                type='hinge',
-                axis='0 1 0',
-                stiffness=k,
-                damping=joint_beta * k,
-            )
-            _sub(
-                follicle,
-                'joint',
-                name=info.follicle_joints[1],
-                type='hinge',
-                axis='-1 0 0',
-                stiffness=k,
-                damping=joint_beta * k,
-            )
+            for joint, axis in zip(info.follicle_joints, ([0.0, 1.0, 0.0], [-1.0, 0.0, 0.0])):
+                follicle.add_joint(
+                    name=joint, type=hinge, axis=axis, stiffness=_linear(k), damping=_linear(joint_beta * k)
+                )
         body_el = follicle
         info.segment_bodies.append(f'{name}_follicle')
         for index, body in enumerate(chain.bodies):
@@ -445,30 +472,29 @@ class _Builder:
                 parent_start = chain.bodies[index - 1].start
                 spacing = body.start - parent_start
                 if rest_curvature:
-                    body_el = _sub(
-                        body_el, 'body', name=seg, pos=[0.0, 0.0, spacing], euler=[0.0, rest_curvature * spacing, 0.0]
+                    body_el = body_el.add_body(
+                        name=seg, pos=_nums([0.0, 0.0, spacing]), euler=_nums([0.0, rest_curvature * spacing, 0.0])
                     )
                 else:
-                    body_el = _sub(body_el, 'body', name=seg, pos=[0.0, 0.0, spacing])
+                    body_el = body_el.add_body(name=seg, pos=_nums([0.0, 0.0, spacing]))
                 k = float(chain.joint_stiffness[index - 1])
                 jx, jy = f'{seg}_x', f'{seg}_y'
                 c = joint_beta * k
-                _sub(body_el, 'joint', name=jx, type='hinge', axis='0 1 0', stiffness=k, damping=c)
-                _sub(body_el, 'joint', name=jy, type='hinge', axis='-1 0 0', stiffness=k, damping=c)
+                body_el.add_joint(name=jx, type=hinge, axis=[0.0, 1.0, 0.0], stiffness=_linear(k), damping=_linear(c))
+                body_el.add_joint(name=jy, type=hinge, axis=[-1.0, 0.0, 0.0], stiffness=_linear(k), damping=_linear(c))
                 info.beam_joints.append((jx, jy))
                 info.segment_bodies.append(seg)
             length = body.end - body.start
             ip = max(body.inertia_perp, self.min_inertia)
             ia = max(body.inertia_axial, self.min_inertia)
-            _sub(body_el, 'inertial', pos=[0.0, 0.0, body.com - body.start], mass=body.mass, diaginertia=[ip, ip, ia])
+            _inertial(body_el, pos=[0.0, 0.0, body.com - body.start], mass=body.mass, diaginertia=[ip, ip, ia])
             geom = f'{name}_g{index}'
-            _sub(
-                body_el,
-                'geom',
+            body_el.add_geom(
+                self.whisker_class,
                 name=geom,
-                fromto=[0.0, 0.0, 0.0, 0.0, 0.0, length],
-                size=body.mean_radius,
-                **{'class': 'whisker'},
+                type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                fromto=_nums([0.0, 0.0, 0.0, 0.0, 0.0, length]),
+                size=[_num(body.mean_radius), 0.0, 0.0],
             )
             info.geoms.append(geom)
         return info
@@ -481,15 +507,10 @@ class _Builder:
         if not 1 <= self.rows <= max_rows:
             raise ValueError(f'rows must be 1..{max_rows} (g1_rig.head.max_rows), got {self.rows}')
         self.protraction_actuators: list[str] = []
-        head = _sub(self.world, 'body', name='head', mocap='true', pos=head_cfg.home)
-        self.asset.append(
-            ET.Element(
-                'mesh',
-                name='head_cone',
-                vertex=_fmt(_cone_vertices(head_cfg.bottom_radius, head_cfg.top_radius, head_cfg.height)),
-            )
-        )
-        _sub(head, 'geom', name='head_cone', type='mesh', mesh='head_cone', **{'class': 'visual'})
+        head = self.world.add_body(name='head', mocap=True, pos=_nums(head_cfg.home))
+        vertices = _cone_vertices(head_cfg.bottom_radius, head_cfg.top_radius, head_cfg.height)
+        self.spec.add_mesh(name='head_cone', uservert=_nums(vertices))
+        head.add_geom(self.visual_class, name='head_cone', type=mujoco.mjtGeom.mjGEOM_MESH, meshname='head_cone')
         self.scene_shapes.append(
             dict(
                 name='head',
@@ -530,7 +551,7 @@ class _Builder:
         obj = self.g1_object()
         self.g1_cameras(head)
         return BuiltModel(
-            xml='',
+            spec=self.spec,
             rig='g1',
             object=obj,
             rows=self.rows,
@@ -543,7 +564,7 @@ class _Builder:
             cameras=list(CAMERAS['g1']),
         )
 
-    def g1_cameras(self, head: ET.Element) -> None:
+    def g1_cameras(self, head: mujoco.MjsBody) -> None:
         """The G1 rig's named cameras (see :data:`CAMERAS`), placed from the rig's geometry."""
         head_cfg = self.config.g1_rig.head
         home = np.asarray(head_cfg.home, float)
@@ -587,35 +608,27 @@ class _Builder:
         radius = diameter / 2.0
         half_len = objects.length / 2.0
         if self.variation is None:
-            body = _sub(self.world, 'body', name='object', pos=[x0, y0, 0.0])
+            body = self.world.add_body(name='object', pos=_nums([x0, y0, 0.0]))
         else:  # placed by hand each session: position, height and yaw errors
             dx, dy, dz = self.variation.object_offset
-            body = _sub(
-                self.world,
-                'body',
-                name='object',
-                pos=[x0 + dx, y0 + dy, dz],
-                euler=[0.0, 0.0, self.variation.object_yaw],
+            body = self.world.add_body(
+                name='object', pos=_nums([x0 + dx, y0 + dy, dz]), euler=_nums([0.0, 0.0, self.variation.object_yaw])
             )
         base_h = (top - radius) / 2.0
-        _sub(
-            body,
-            'geom',
+        body.add_geom(
+            self.object_class,
             name='object_base',
-            type='box',
-            pos=[0.0, 0.0, base_h],
-            size=[radius, half_len, base_h],
-            **{'class': 'object'},
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            pos=_nums([0.0, 0.0, base_h]),
+            size=_nums([radius, half_len, base_h]),
         )
-        _sub(
-            body,
-            'geom',
+        body.add_geom(
+            self.object_class,
             name='object_surface',
-            type='cylinder',
-            pos=[0.0, 0.0, top - radius],
-            xyaxes='1 0 0 0 0 1',
-            size=[radius, half_len],
-            **{'class': 'object'},
+            type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+            pos=_nums([0.0, 0.0, top - radius]),
+            xyaxes=[1.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+            size=_nums([radius, half_len, 0.0]),
         )
         self.scene_shapes.append(
             dict(
@@ -665,14 +678,12 @@ class _Builder:
             module_mass=None,
             rest_curvature=0.0 if draw is None else draw.rest_curvature,
         )
-        _sub(
-            self.world,
-            'geom',
+        self.world.add_geom(
+            self.visual_class,
             name='follicle_case',
-            type='box',
-            size='0.008 0.012 0.008',
-            pos=follicle_pos - np.array([0.0, 0.013, 0.0]),
-            **{'class': 'visual'},
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[0.008, 0.012, 0.008],
+            pos=_nums(follicle_pos - np.array([0.0, 0.013, 0.0])),
         )
         self.scene_shapes.append(
             dict(
@@ -687,24 +698,23 @@ class _Builder:
         mass = st.carriage_mass
         omega = 2.0 * math.pi * st.servo_frequency
         present = self.object_name == 'pole'
-        bx = _sub(self.world, 'body', name='stage_x')
-        _sub(bx, 'joint', name='stage_x', type='slide', axis='1 0 0', range=st.range_x)
-        _sub(bx, 'inertial', pos='0 0 0', mass=mass, diaginertia=[mass * 1e-3] * 3)
-        by = _sub(bx, 'body', name='pole')
-        _sub(by, 'joint', name='stage_y', type='slide', axis='0 1 0', range=st.range_y)
-        _sub(by, 'inertial', pos='0 0 0', mass=mass, diaginertia=[mass * 1e-3] * 3)
+        slide = mujoco.mjtJoint.mjJNT_SLIDE
+        bx = self.world.add_body(name='stage_x')
+        bx.add_joint(name='stage_x', type=slide, axis=[1.0, 0.0, 0.0], range=_nums(st.range_x))
+        _inertial(bx, pos=[0.0, 0.0, 0.0], mass=mass, diaginertia=[mass * 1e-3] * 3)
+        by = bx.add_body(name='pole')
+        by.add_joint(name='stage_y', type=slide, axis=[0.0, 1.0, 0.0], range=_nums(st.range_y))
+        _inertial(by, pos=[0.0, 0.0, 0.0], mass=mass, diaginertia=[mass * 1e-3] * 3)
         radius, height = cfg.pole.radius, cfg.pole.height
         if present:
             # The pole as clamped on the carriage this session (x, y placement error).
             px, py = (0.0, 0.0) if self.variation is None else self.variation.object_offset[:2]
-            _sub(
-                by,
-                'geom',
+            by.add_geom(
+                self.object_class,
                 name='pole',
-                type='cylinder',
-                size=[radius, height / 2.0],
-                pos=[px, py, height / 2.0],
-                **{'class': 'object'},
+                type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                size=_nums([radius, height / 2.0, 0.0]),
+                pos=_nums([px, py, height / 2.0]),
             )
             self.scene_shapes.append(
                 dict(
@@ -717,22 +727,19 @@ class _Builder:
                 )
             )
         for axis, m_eff in (('x', 2.0 * mass), ('y', mass)):
-            _sub(
-                self.actuator,
-                'position',
-                name=f'stage_{axis}_position',
-                joint=f'stage_{axis}',
+            self._position_servo(
+                f'stage_{axis}_position',
+                f'stage_{axis}',
                 kp=m_eff * omega**2,
+                kv=None,  # its damping is the velocity actuator's
                 ctrlrange=st.range_x if axis == 'x' else st.range_y,
             )
-            _sub(
-                self.actuator,
-                'velocity',
-                name=f'stage_{axis}_velocity',
-                joint=f'stage_{axis}',
-                kv=2.0 * m_eff * omega - self.integrator_beta * m_eff * omega**2,  # less h kp
-                ctrlrange=[-1.5 * st.max_speed, 1.5 * st.max_speed],
+            velocity = self._joint_actuator(
+                f'stage_{axis}_velocity', f'stage_{axis}', ctrlrange=[-1.5 * st.max_speed, 1.5 * st.max_speed]
             )
+            velocity.set_to_velocity(
+                kv=_num(2.0 * m_eff * omega - self.integrator_beta * m_eff * omega**2)
+            )  # less h kp
         obj = ObjectInfo(
             name=self.object_name,
             index=0 if present else -1,
@@ -744,16 +751,11 @@ class _Builder:
         length = cfg.whisker.length
         middle = follicle_pos + np.array([0.0, 0.5 * length, -0.01])
         _camera(self.world, 'stage_overview', middle, distance=0.27, azimuth_deg=-140.0, elevation_deg=32.0)
-        _sub(
-            self.world,
-            'camera',
-            name='stage_top',
-            pos=middle + np.array([0.0, 0.0, 0.5]),
-            xyaxes='1 0 0 0 1 0',
-            fovy=30.0,
-        )
+        top = self.world.add_camera(name='stage_top', pos=_nums(middle + np.array([0.0, 0.0, 0.5])), fovy=30.0)
+        top.alt.type = mujoco.mjtOrientation.mjORIENTATION_XYAXES
+        top.alt.xyaxes = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0]
         return BuiltModel(
-            xml='',
+            spec=self.spec,
             rig='stage',
             object=obj,
             rows=1,
@@ -787,7 +789,7 @@ def build_model(
     timestep: float | None = None,
     variation: ModelVariation | None = None,
 ) -> BuiltModel:
-    """Generate the MJCF of ``rig`` with ``object_name`` (None: the rig's default object).
+    """Compose the model of ``rig`` with ``object_name`` (None: the rig's default object).
 
     ``variation`` (``Variability.model_variation()``) builds one robot and session: each
     module's beam and rest shape, the head's (follicle case's) mounting error, the object's
@@ -816,17 +818,20 @@ def build_model(
     # Per whisker, a contact sensor counting the contacts of its subtree (every contact of a
     # whisker geom: they collide with objects and the table only). Sensors are evaluated in
     # every step, so a batch of steps also records when each whisker touched.
-    sensors = _sub(builder.root, 'sensor')
     for w in built.whiskers:
         w.contact_sensor = f'{w.name}_contact'
-        _sub(sensors, 'contact', name=w.contact_sensor, subtree1=w.segment_bodies[0], data='found', num=1)
-    ET.indent(builder.root)
-    built.xml = ET.tostring(builder.root, encoding='unicode')
+        builder.spec.add_sensor(
+            name=w.contact_sensor,
+            type=mujoco.mjtSensor.mjSENS_CONTACT,
+            objtype=mujoco.mjtObj.mjOBJ_XBODY,  # the subtree of the whisker's follicle body
+            objname=w.segment_bodies[0],
+            intprm=[_CONTACT_FOUND, 0, 1],  # data: found (1 if any); no reduction; one slot
+        )
     return built
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Command line: write the generated MJCF of a rig and object to a file (or stdout)."""
+    """Command line: write the model of a rig and object as MJCF to a file (or stdout)."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--config', help='robot.yaml (default: the package one)')
     parser.add_argument('--rig', choices=('g1', 'stage'), default='g1')

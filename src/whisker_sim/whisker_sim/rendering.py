@@ -148,9 +148,10 @@ def _probe_frame() -> tuple[np.ndarray, str]:
     """An 8 x 8 frame of a sphere and the GL renderer's name (raises whatever GL raises)."""
     import mujoco
 
-    model = mujoco.MjModel.from_xml_string(
-        '<mujoco><worldbody><light pos="0 0 1"/><geom type="sphere" size="0.1"/></worldbody></mujoco>'
-    )
+    spec = mujoco.MjSpec()
+    spec.worldbody.add_light(pos=[0.0, 0.0, 1.0])
+    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.1, 0.0, 0.0])
+    model = spec.compile()
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     with mujoco.Renderer(model, 8, 8) as renderer:

@@ -37,7 +37,7 @@ and stage positions) are what the robot's encoders and the experimenter know: no
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -57,6 +57,12 @@ from whisker_sim.whisk_command import WhiskRateLimiter, WhiskTrajectory
 __all__ = ['BatchReadings', 'PhysicsWarning', 'SampleState', 'WhiskerSimulator']
 
 _NAN3 = np.full(3, math.nan)
+
+
+def _ids(element: Callable[[str], Any], names: Iterable[str]) -> np.ndarray:
+    """Indices of the named model elements, in order: ``element`` is a named accessor such as
+    ``model.joint`` (a KeyError naming the element if the builder and the simulator disagree)."""
+    return np.array([int(element(name).id) for name in names], dtype=np.intp)
 
 
 @dataclass(frozen=True)
@@ -158,7 +164,7 @@ class WhiskerSimulator:
             timestep=self._timestep,
             variation=self.variability.model_variation(),
         )
-        model = mujoco.MjModel.from_xml_string(built.xml)
+        model = built.compile()
         if self.fast_forward:
             # MuJoCo's island sleeping: a tree without actuators (the stage rig's whisker) that has
             # stayed slower than the tolerance sleeps, skipped by the physics until a contact with
@@ -177,19 +183,9 @@ class WhiskerSimulator:
         self._substeps = int(round(self.sample_period / self.timestep))
         self.whisker_names = [w.name for w in built.whiskers]
         n_w = len(built.whiskers)
-
-        def jid(name: str) -> int:
-            return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)  # type: ignore[no-any-return]  # mujoco is untyped
-
-        def aid(name: str) -> int:
-            return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, name)  # type: ignore[no-any-return]  # mujoco is untyped
-
-        def bid(name: str) -> int:
-            return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)  # type: ignore[no-any-return]  # mujoco is untyped
-
         if all(w.follicle_joints is not None for w in built.whiskers):
             self._follicle_qpos: np.ndarray | None = np.array(
-                [[model.jnt_qposadr[jid(j)] for j in w.follicle_joints or ()] for w in built.whiskers], dtype=np.intp
+                [model.jnt_qposadr[_ids(model.joint, w.follicle_joints or ())] for w in built.whiskers], dtype=np.intp
             )
         else:
             self._follicle_qpos = None  # rigid follicle: the magnet never moves
@@ -220,79 +216,84 @@ class WhiskerSimulator:
         self._is_whisker_geom = np.zeros(model.ngeom, dtype=bool)
         for w in built.whiskers:
             for g in w.geoms:
-                self._is_whisker_geom[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, g)] = True
+                self._is_whisker_geom[model.geom(g).id] = True
         self._contact_columns = np.array(
-            [
-                model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, w.contact_sensor)]
-                for w in built.whiskers
-            ],
+            [model.sensor(w.contact_sensor).adr[0] for w in built.whiskers],
             dtype=np.intp,
         )
         self._last_batch: tuple[int, np.ndarray, np.ndarray, np.ndarray | None] | None = None
         # Polyline: the element boundaries x = j h (j = 0..N); x = 0 is the follicle origin, x = (j+1) h
         # lies h/2 beyond the spring of segment j (the last one: the tip).
-        self._poly_bodies = np.array([[bid(b) for b in w.segment_bodies] for w in built.whiskers], dtype=np.intp)
+        self._poly_bodies = np.array([_ids(model.body, w.segment_bodies) for w in built.whiskers], dtype=np.intp)
         self._poly_offsets = np.array([[0.0] + [w.chain.element_length / 2.0] * self.segments for w in built.whiskers])
         if rig == 'g1':
-            assert built.head_body is not None  # the G1 rig's model has a head
-            self._whisk_act = np.array([aid(a) for a in built.protraction_actuators], dtype=np.intp)
-            g1 = self.config.g1_rig
-            self._whisk_range = g1.whisking.angle_range
-            # The whisking motors: the servo targets follow the commanded angle (_whisk_hold,
-            # held between trajectories) at no more than their speed and acceleration.
-            self._whisk_limiter: WhiskRateLimiter | None = WhiskRateLimiter(
-                len(built.whiskers),
-                max_speed=g1.whisking.max_speed,
-                max_acceleration=g1.whisking.max_acceleration,
-                period=self.sample_period,
-            )
-            self._whisk_hold = np.zeros(len(built.whiskers))
-            self._head_mocap = int(model.body_mocapid[bid(built.head_body)])
-            arm = g1.arm
-            self._arm_min = np.array(arm.workspace_min, float)
-            self._arm_max = np.array(arm.workspace_max, float)
-            self._arm_speed = arm.max_speed
-            self._tracker: LimitedAccelerationTracker | None = LimitedAccelerationTracker(
-                np.asarray(g1.head.home, float), max_acceleration=arm.max_acceleration
-            )
+            self._bind_g1(built)
         else:
-            self._whisk_act = np.zeros(0, dtype=np.intp)
-            self._whisk_limiter = None
-            self._whisk_hold = np.zeros(0)
-            self._tracker = None
-            st = self.config.stage_rig.stage
-            # The stage rig's model has the stage joints, their actuators and the pole.
-            assert built.stage_joints is not None and built.pole_body is not None
-            assert built.stage_position_actuators is not None and built.stage_velocity_actuators is not None
-            stage_joints = [jid(j) for j in built.stage_joints]
-            self._stage_qpos = np.array(model.jnt_qposadr[stage_joints], dtype=np.intp)
-            self._stage_qvel = np.array(model.jnt_dofadr[stage_joints], dtype=np.intp)
-            self._stage_pos_act = np.array([aid(a) for a in built.stage_position_actuators], dtype=np.intp)
-            self._stage_vel_act = np.array([aid(a) for a in built.stage_velocity_actuators], dtype=np.intp)
-            self._stage_ctrl = np.concatenate([self._stage_pos_act, self._stage_vel_act])
-            self._stage_lo = np.array([st.range_x[0], st.range_y[0]], float)
-            self._stage_hi = np.array([st.range_x[1], st.range_y[1]], float)
-            self._stage_range = (tuple(self._stage_lo.tolist()), tuple(self._stage_hi.tolist()))
-            # A setpoint may lie up to 1e-12 m outside the range (rounding of a profile's end).
-            self._stage_range_checked = (
-                tuple(float(v) for v in self._stage_lo - 1e-12),
-                tuple(float(v) for v in self._stage_hi + 1e-12),
-            )
-            self._stage_speed = st.max_speed
-            self._stage_horizon = st.extrapolation_horizon
-            self._pole_body = bid(built.pole_body)
+            self._bind_stage(built)
         self._stage_ff_active = False  # stage rig: a setpoint's feed-forward velocity is playing
         self._hall_config = self.config.rig(rig).hall
         self._n_whiskers = n_w
         self.hall = self._hall_model()
         self._nominal_friction = model.geom_friction.copy()
         # The follicles' stiffness as built (this robot's modules); a stage trial's creep scales it.
-        self._follicle_joints = np.array(
-            [jid(j) for w in built.whiskers for j in (w.follicle_joints or ())], dtype=np.intp
-        )
+        self._follicle_joints = _ids(model.joint, [j for w in built.whiskers for j in (w.follicle_joints or ())])
         self._nominal_follicle_stiffness = model.jnt_stiffness[self._follicle_joints].copy()
         self._arm_error = (np.zeros(3), np.zeros(3), self._tracker.position.copy() if self._tracker else None)
         self._scene_shapes = self._scene_shapes_in_bodies()
+
+    def _bind_g1(self, built: BuiltModel) -> None:
+        """The G1 rig's actuated parts: whisking motors and their limits, the head on its arm."""
+        model = self.model
+        assert built.head_body is not None  # the G1 rig's model has a head
+        self._whisk_act = _ids(model.actuator, built.protraction_actuators)
+        g1 = self.config.g1_rig
+        self._whisk_range = g1.whisking.angle_range
+        # The whisking motors: the servo targets follow the commanded angle (_whisk_hold,
+        # held between trajectories) at no more than their speed and acceleration.
+        self._whisk_limiter: WhiskRateLimiter | None = WhiskRateLimiter(
+            len(built.whiskers),
+            max_speed=g1.whisking.max_speed,
+            max_acceleration=g1.whisking.max_acceleration,
+            period=self.sample_period,
+        )
+        self._whisk_hold = np.zeros(len(built.whiskers))
+        self._head_mocap = int(model.body(built.head_body).mocapid[0])
+        arm = g1.arm
+        self._arm_min = np.array(arm.workspace_min, float)
+        self._arm_max = np.array(arm.workspace_max, float)
+        self._arm_speed = arm.max_speed
+        self._tracker: LimitedAccelerationTracker | None = LimitedAccelerationTracker(
+            np.asarray(g1.head.home, float), max_acceleration=arm.max_acceleration
+        )
+
+    def _bind_stage(self, built: BuiltModel) -> None:
+        """The stage rig's actuated parts: the XY stage's joints and servos, and the pole."""
+        model = self.model
+        self._whisk_act = np.zeros(0, dtype=np.intp)
+        self._whisk_limiter = None
+        self._whisk_hold = np.zeros(0)
+        self._tracker = None
+        st = self.config.stage_rig.stage
+        # The stage rig's model has the stage joints, their actuators and the pole.
+        assert built.stage_joints is not None and built.pole_body is not None
+        assert built.stage_position_actuators is not None and built.stage_velocity_actuators is not None
+        stage_joints = _ids(model.joint, built.stage_joints)
+        self._stage_qpos = np.array(model.jnt_qposadr[stage_joints], dtype=np.intp)
+        self._stage_qvel = np.array(model.jnt_dofadr[stage_joints], dtype=np.intp)
+        self._stage_pos_act = _ids(model.actuator, built.stage_position_actuators)
+        self._stage_vel_act = _ids(model.actuator, built.stage_velocity_actuators)
+        self._stage_ctrl = np.concatenate([self._stage_pos_act, self._stage_vel_act])
+        self._stage_lo = np.array([st.range_x[0], st.range_y[0]], float)
+        self._stage_hi = np.array([st.range_x[1], st.range_y[1]], float)
+        self._stage_range = (tuple(self._stage_lo.tolist()), tuple(self._stage_hi.tolist()))
+        # A setpoint may lie up to 1e-12 m outside the range (rounding of a profile's end).
+        self._stage_range_checked = (
+            tuple(float(v) for v in self._stage_lo - 1e-12),
+            tuple(float(v) for v in self._stage_hi + 1e-12),
+        )
+        self._stage_speed = st.max_speed
+        self._stage_horizon = st.extrapolation_horizon
+        self._pole_body = int(model.body(built.pole_body).id)
 
     def _hall_model(self) -> HallSensorModel:
         """The Hall sensors of this robot and session (the nominal ones on the ideal profile)."""
@@ -1000,7 +1001,7 @@ class WhiskerSimulator:
         """Per scene shape: name, body id, marker shape, size, and its pose in the body (fixed per model)."""
         shapes = []
         for s in self.built.scene_shapes:
-            body = 0 if s['body'] == 'world' else mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, s['body'])
+            body = 0 if s['body'] == 'world' else int(self.model.body(s['body']).id)
             if s['shape'] == 'cone':  # head: its enveloping cylinder
                 rb, rt, height = s['size']
                 shapes.append(

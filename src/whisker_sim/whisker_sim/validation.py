@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import mujoco
 import numpy as np
 
 from whisker_sim.beam import BeamSpec
@@ -67,7 +66,7 @@ def tip_position(sim: WhiskerSimulator, whisker: int = 0) -> np.ndarray:
 def set_tip_force(sim: WhiskerSimulator, force: np.ndarray, whisker: int = 0) -> None:
     """Apply ``force`` [N] (world frame) at a whisker's tip, replacing any earlier applied force."""
     name = sim.built.whiskers[whisker].segment_bodies[-1]
-    body = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_BODY, name)
+    body = int(sim.model.body(name).id)
     force = np.asarray(force, dtype=float)
     arm = tip_position(sim, whisker) - sim.data.xipos[body]
     sim.data.xfrc_applied[:] = 0.0

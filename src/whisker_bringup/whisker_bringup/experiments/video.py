@@ -110,7 +110,7 @@ def render_film(
         raise ValueError('render_film: the film has no frame (nothing was stepped while recording)')
     data = mujoco.MjData(model)
     head = -1
-    head_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, 'head')
+    head_body = int(model.body('head').id)
     if head_body >= 0 and model.body_mocapid[head_body] >= 0:
         head = int(model.body_mocapid[head_body])
     addresses = np.array(model.jnt_qposadr, dtype=np.intp)  # joint_positions: the model's joint order
