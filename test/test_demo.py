@@ -8,6 +8,10 @@ import subprocess
 from pathlib import Path
 
 
+def by_topic(reader, topic):
+    return [c for c in reader.connections if c.topic == topic]
+
+
 def test_demo_perceives_records_and_reports(tmp_path):
     from ros_harness import package_executable, project_typestore
     from rosbags.highlevel import AnyReader
@@ -40,15 +44,14 @@ def test_demo_perceives_records_and_reports(tmp_path):
             reader.deserialize(raw, connection.msgtype)
             counts[connection.topic] = counts.get(connection.topic, 0) + 1
         percepts = [
-            reader.deserialize(raw, c.msgtype)
-            for c, _, raw in reader.messages([c for c in reader.connections if c.topic == '/perception/percept'])
+            reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(by_topic(reader, '/perception/percept'))
         ]
-        cycle_ends = sum(
-            reader.deserialize(raw, c.msgtype).event == 2
-            for c, _, raw in reader.messages(  # EVENT_CYCLE_END
-                [c for c in reader.connections if c.topic == '/whisk/cycle']
-            )
-        )
+        cycles = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(by_topic(reader, '/whisk/cycle'))]
+        cycle_ends = [c.index for c in cycles if c.event == 2]  # EVENT_CYCLE_END
+        posterior_whisks = [
+            reader.deserialize(raw, c.msgtype).whisk_index
+            for c, _, raw in reader.messages(by_topic(reader, '/perception/posterior'))
+        ]
     # The graph keeps whisking while the sweep node writes its summary and the launcher stops the
     # nodes, so the bag may hold a decision or two more than the summary: never fewer, and the
     # summary's decisions are the bag's first ones.
@@ -57,11 +60,13 @@ def test_demo_perceives_records_and_reports(tmp_path):
         p['decision_index'] for p in summary['percepts']
     ]
     # The 100 s sweep at 1 kHz in batches of 10 samples (the recorder joins a few simulated
-    # seconds after the simulator starts at twice real time), and a posterior for every whisk the
-    # bag holds but those at its ends: the decision node subscribes after the recorder and it is
-    # stopped with it, a few whisks on either side (at most 5 s of the 100 s sweep).
+    # seconds after the simulator starts at twice real time), and a posterior for every whisk that
+    # ended while the decision node ran: it subscribes after the recorder and is stopped with it,
+    # so how many whisks it misses at the bag's ends depends on how fast the processes start.
     assert counts['/whiskers/deflection'] >= 9_000
-    assert cycle_ends >= 170 and counts['/perception/posterior'] >= cycle_ends - 10
+    assert len(cycle_ends) >= 170 and len(posterior_whisks) >= 150
+    first, last = posterior_whisks[0], posterior_whisks[-1]
+    assert posterior_whisks == [i for i in cycle_ends if first <= i <= last]
     assert counts['/clock'] >= counts['/whiskers/deflection'] - 10
     assert sum(p.is_null for p in percepts[: summary['decisions']]) == summary['null_decisions']
     # The simulated robot is the realistic one; its session's draws are in the bag and its metadata.

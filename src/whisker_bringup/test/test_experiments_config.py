@@ -11,6 +11,7 @@ import yaml
 
 from whisker_bringup.experiments import evans2010, lepora2012, provenance
 from whisker_bringup.experiments.config import ConfigError, load_experiment_config, merge
+from whisker_sim.config import RobotConfig, load_robot_config
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -60,6 +61,7 @@ def test_seed_override_and_unknown_keys(tmp_path: Path) -> None:
 
 def test_run_metadata_carries_seed_config_and_code_version() -> None:
     config = load_experiment_config('lepora2012', 'quick')
+    robot = load_robot_config()
     meta = provenance.run_metadata(
         experiment='lepora2012',
         variant='quick',
@@ -67,9 +69,12 @@ def test_run_metadata_carries_seed_config_and_code_version() -> None:
         seed=12,
         config=config,
         run_params={'object': 'x'},
-        robot_config={'a': 1},
+        robot_config=robot,
     )
     assert meta['seed'] == '12'
+    assert RobotConfig.from_dict(yaml.safe_load(meta['robot_config'])) == robot  # the description, read back
+    assert meta['robot_config_sha256'] == hashlib.sha256(meta['robot_config'].encode()).hexdigest()
+    assert robot.source not in meta['robot_config']  # where the file was is not part of it
     assert yaml.safe_load(meta['config']) == config
     assert meta['config_sha256'] == hashlib.sha256(meta['config'].encode()).hexdigest()
 
