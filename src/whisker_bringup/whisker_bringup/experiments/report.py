@@ -261,15 +261,8 @@ def estimator_section(results: list[dict[str, Any]], tol: dict[str, Any]) -> str
     )
 
 
-def write_evans_report(
-    config: dict[str, Any],
-    summary: dict[str, Any],
-    *,
-    out_dir: Path,
-    bags_root: Path,
-    figure_files: dict[str, Any],
-) -> Path:
-    """``<out_dir>/report.md`` of an evans2010 run."""
+def _evans_setup(config: dict[str, Any], summary: dict[str, Any]) -> str:
+    """The paragraph saying what was run: the grid, the trials, the split and the score."""
     g = config['grid']
     tol = config['score']
     split = (
@@ -277,9 +270,7 @@ def write_evans_report(
         if config['split'] == 'sessions'
         else 'half of each cell at random, from both sessions'
     )
-    parts = [
-        f'# Evans et al. 2010 in simulation (`{config["variant"]}` variant)\n',
-        provenance_section(config, bags_root, out_dir, summary['code']),
+    return (
         f'\n{g["radial_count"]} radial distances '
         f'({g["radial_range"][0] * 1000:g}-{g["radial_range"][1] * 1000:g} mm) x '
         f'{g["speed_count"]} speeds ({g["speed_range"][0] * 1000:g}-{g["speed_range"][1] * 1000:g} mm/s) x '
@@ -289,26 +280,12 @@ def write_evans_report(
         f'{summary["train_trials"]} training and {summary["test_trials"]} test trials ({split}; '
         'each repeat is one recording session). Score: fraction of test trials classified within '
         f'{tol["speed_tol"] * 1000:g} mm/s of speed and {tol["radius_tol"] * 1000:g} mm of radial '
-        'distance.\n',
-        '\n## The simulated rig and its signals\n',
-        image(figure_files['rig'], out_dir, 'stage rig'),
-        image(figure_files['examples'], out_dir, 'aligned example trials'),
-        '\n## Peak deflection is ambiguous (Fig. 2)\n',
-        image(figure_files['peak_map'], out_dir, 'peak deflection map'),
-        image(figure_files['peak_map_bend'], out_dir, 'peak base deflection map'),
-        '\n## Classification (Fig. 5)\n',
-        'Fraction classified within tolerance per cell, every template set:\n\n',
-        image(figure_files['accuracy_maps'], out_dir, 'accuracy maps'),
-        '\nClassified speed and radial distance of every test input, arranged by its true values '
-        "(the paper's Fig. 5):\n\n",
-    ]
-    for name, paths in figure_files['per_set'].items():
-        parts.append(f'**{name}**\n\n' + image(paths[0], out_dir, f'classified values, {name}'))
-    parts += [
-        '\n## Mean error by radial distance (Fig. 4)\n',
-        image(figure_files['error_by_radius'], out_dir, 'error by radial distance'),
-        '\n## Beside the paper\n',
-    ]
+        'distance.\n'
+    )
+
+
+def _evans_beside_paper(summary: dict[str, Any]) -> str:
+    """Every template set's score and errors beside the paper's set of the same rank."""
     rows = []
     hand = [r for r in summary['results'] if not r['name'].endswith('-em')]
     for i, r in enumerate(summary['results']):
@@ -338,7 +315,43 @@ def write_evans_report(
         'mean speed error (mm/s)',
         'mean radial error (mm)',
     ]
-    parts.append(table(header, rows))
+    return table(header, rows)
+
+
+def write_evans_report(
+    config: dict[str, Any],
+    summary: dict[str, Any],
+    *,
+    out_dir: Path,
+    bags_root: Path,
+    figure_files: dict[str, Any],
+) -> Path:
+    """``<out_dir>/report.md`` of an evans2010 run."""
+    tol = config['score']
+    parts = [
+        f'# Evans et al. 2010 in simulation (`{config["variant"]}` variant)\n',
+        provenance_section(config, bags_root, out_dir, summary['code']),
+        _evans_setup(config, summary),
+        '\n## The simulated rig and its signals\n',
+        image(figure_files['rig'], out_dir, 'stage rig'),
+        image(figure_files['examples'], out_dir, 'aligned example trials'),
+        '\n## Peak deflection is ambiguous (Fig. 2)\n',
+        image(figure_files['peak_map'], out_dir, 'peak deflection map'),
+        image(figure_files['peak_map_bend'], out_dir, 'peak base deflection map'),
+        '\n## Classification (Fig. 5)\n',
+        'Fraction classified within tolerance per cell, every template set:\n\n',
+        image(figure_files['accuracy_maps'], out_dir, 'accuracy maps'),
+        '\nClassified speed and radial distance of every test input, arranged by its true values '
+        "(the paper's Fig. 5):\n\n",
+    ]
+    for name, paths in figure_files['per_set'].items():
+        parts.append(f'**{name}**\n\n' + image(paths[0], out_dir, f'classified values, {name}'))
+    parts += [
+        '\n## Mean error by radial distance (Fig. 4)\n',
+        image(figure_files['error_by_radius'], out_dir, 'error by radial distance'),
+        '\n## Beside the paper\n',
+    ]
+    parts.append(_evans_beside_paper(summary))
     if config['variant'] != 'full':
         parts.append(
             "\nThis variant's grid is coarser than the paper's: its sets stand in for the paper's sets "

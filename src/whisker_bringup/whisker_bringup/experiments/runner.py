@@ -203,6 +203,68 @@ def plan_state(runs: Sequence[RunSpec], root: str | os.PathLike[str]) -> tuple[l
     return todo, done
 
 
+def _clear_run(run_dir: Path) -> bool:
+    """Delete what a partial or failed attempt left in ``run_dir``; True if there was anything."""
+    if run_dir.exists() or run_dir.is_symlink():
+        shutil.rmtree(run_dir)
+        return True
+    return False
+
+
+def _finish_run(run_dir: Path, spec: RunSpec, stats: Any, wall: float, attempts: int | None) -> dict[str, Any]:
+    """Mark ``spec``'s run finished (its marker file) and return the marker's record."""
+    record = {
+        'run': spec.name,
+        'params': _jsonable(spec.params),
+        'stats': stats,
+        'wall_s': wall,
+        'finished': time.strftime('%Y-%m-%dT%H:%M:%S%z'),
+    }
+    if attempts is not None:
+        record['attempts'] = attempts
+    run_dir.mkdir(exist_ok=True)
+    write_marker(run_dir, record)
+    return record
+
+
+class _Progress:
+    """The progress of one :func:`execute_runs`: a bar with ETA on a terminal; elsewhere (a log
+    file, CI) a plain line every tenth of the runs."""
+
+    def __init__(self, *, desc: str, total: int, done: int, todo: int, progress: bool | None) -> None:
+        self.desc, self.total, self.done, self.todo = desc, total, done, todo
+        self.bar = tqdm(
+            total=total,
+            initial=done,
+            desc=desc,
+            unit='run',
+            disable=(None if progress is None else not progress),
+            dynamic_ncols=True,
+        )
+        self.log_lines = progress is None and self.bar.disable and bool(todo)
+        self.log_every = max(1, todo // 10)
+        self.started = time.monotonic()
+
+    def write(self, line: str) -> None:
+        self.bar.write(line)
+
+    def executed(self, count: int) -> None:
+        """The ``count``-th run of this call finished."""
+        self.bar.update(1)
+        if self.log_lines and (count % self.log_every == 0 or count == self.todo):
+            _log_progress(
+                self.desc,
+                executed=count,
+                todo=self.todo,
+                finished=self.done + count,
+                total=self.total,
+                elapsed_s=time.monotonic() - self.started,
+            )
+
+    def close(self) -> None:
+        self.bar.close()
+
+
 def execute_runs(
     runs: Iterable[RunSpec],
     worker: Worker,
@@ -237,11 +299,7 @@ def execute_runs(
         summary.records[name] = marker
     if max_runs is not None:
         todo = todo[: max(0, int(max_runs))]
-    for spec in todo:
-        run_dir = root / spec.name
-        if run_dir.exists() or run_dir.is_symlink():
-            shutil.rmtree(run_dir)
-            summary.discarded.append(spec.name)
+    summary.discarded.extend(spec.name for spec in todo if _clear_run(root / spec.name))
     own = executor is None
     pool = make_executor(jobs) if executor is None else executor
     # Runs in flight: enough to keep every worker busy; one at a time inline.
@@ -252,18 +310,7 @@ def execute_runs(
         window = 2 * jobs if own else max(1, len(todo))
     failures: dict[str, str] = {}
     attempts: dict[str, int] = {}
-    bar = tqdm(
-        total=len(runs),
-        initial=len(done),
-        desc=desc,
-        unit='run',
-        disable=(None if progress is None else not progress),
-        dynamic_ncols=True,
-    )
-    # Not on a terminal (a log file, CI): a plain line every tenth of the runs instead of the bar.
-    log_lines = progress is None and bar.disable and bool(todo)
-    log_every = max(1, len(todo) // 10)
-    started = time.monotonic()
+    shown = _Progress(desc=desc, total=len(runs), done=len(done), todo=len(todo), progress=progress)
     pending: dict[cf.Future, RunSpec] = {}
     queue = list(todo)
     try:
@@ -279,43 +326,21 @@ def execute_runs(
                 except Exception as exc:  # noqa: BLE001 - reported together at the end
                     attempts[spec.name] = attempts.get(spec.name, 1) + 1
                     if attempts[spec.name] <= retries + 1:
-                        bar.write(
+                        shown.write(
                             f'run {spec.name} failed: {exc!r}; '
                             f'retrying (attempt {attempts[spec.name]} of {retries + 1})'
                         )
-                        run_dir = root / spec.name
-                        if run_dir.exists() or run_dir.is_symlink():
-                            shutil.rmtree(run_dir)
+                        _clear_run(root / spec.name)
                         queue.append(spec)
                         continue
                     failures[spec.name] = ''.join(traceback.format_exception(exc))
                     tries = f' ({retries + 1} attempts)' if retries else ''
-                    bar.write(f'run {spec.name} failed{tries}: {exc!r}')
+                    shown.write(f'run {spec.name} failed{tries}: {exc!r}')
                     continue
-                record = {
-                    'run': spec.name,
-                    'params': _jsonable(spec.params),
-                    'stats': stats,
-                    'wall_s': wall,
-                    'finished': time.strftime('%Y-%m-%dT%H:%M:%S%z'),
-                }
-                if spec.name in attempts:
-                    record['attempts'] = attempts[spec.name]
-                (root / spec.name).mkdir(exist_ok=True)
-                write_marker(root / spec.name, record)
+                record = _finish_run(root / spec.name, spec, stats, wall, attempts.get(spec.name))
                 summary.executed.append(spec.name)
                 summary.records[spec.name] = record
-                bar.update(1)
-                n_done = len(summary.executed)
-                if log_lines and (n_done % log_every == 0 or n_done == len(todo)):
-                    _log_progress(
-                        desc,
-                        executed=n_done,
-                        todo=len(todo),
-                        finished=len(summary.skipped) + n_done,
-                        total=len(runs),
-                        elapsed_s=time.monotonic() - started,
-                    )
+                shown.executed(len(summary.executed))
     except BaseException:
         for future in pending:
             future.cancel()
@@ -323,7 +348,7 @@ def execute_runs(
             pool.shutdown(wait=False, cancel_futures=True)
         raise
     finally:
-        bar.close()
+        shown.close()
     if own:
         pool.shutdown(wait=True)
     if failures:
