@@ -25,20 +25,17 @@ from typing import Any
 
 from whisker_bringup.launcher import param_argument
 from whisker_common.launcher_link import child_environment
-from whisker_common.package_files import installed_share, package_executable
+from whisker_common.package_files import package_executable
 
 STOP_GRACE_S = 8.0
 
 
 def project_typestore() -> Any:
-    """A rosbags typestore (ROS 2 Jazzy) that also knows every whisker_interfaces message, read
-    from the installed ``.msg`` files: for reading the project's bags with an independent reader."""
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    """The project's one rosbags typestore (ROS 2 Jazzy and every whisker_interfaces message, from
+    the installed ``.msg`` files): the tests read the bags with rosbags' reader, not the project's."""
+    from whisker_perception.bagio import typestore
 
-    typestore = get_typestore(Stores.ROS2_JAZZY)
-    for msg_file in sorted((installed_share('whisker_interfaces') / 'msg').glob('*.msg')):
-        typestore.register(get_types_from_msg(msg_file.read_text(), f'whisker_interfaces/msg/{msg_file.stem}'))
-    return typestore
+    return typestore()
 
 
 def node_command(

@@ -20,7 +20,7 @@ from std_srvs.srv import Trigger
 from whisker_common.qos import COMMAND, SENSOR_STREAM
 from whisker_interfaces.msg import GroundTruth, Percept, Posterior, WhiskCycle, WhiskerDeflection
 from whisker_perception import bagio, synthetic, training
-from whisker_perception.calibration import ConfidenceMap
+from whisker_perception.confidence import ConfidenceMap
 from whisker_perception.stopping import StoppingRule
 
 SHAPES = [('hemicylinder_30', 0.03), ('hemicylinder_50', 0.05)]

@@ -7,10 +7,8 @@ import pytest
 
 from whisker_perception import bayes, synthetic
 from whisker_perception.calibration import (
-    ConfidenceMap,
     calibrate,
     fit_confidence_map,
-    fit_platt,
     fit_temperature,
     golden_minimum,
     log_loss,
@@ -18,6 +16,7 @@ from whisker_perception.calibration import (
     within_session_folds,
 )
 from whisker_perception.classes import ClassTable
+from whisker_perception.confidence import ConfidenceMap, fit_platt
 from whisker_perception.figures import reliability_diagram
 from whisker_perception.histogram_model import HistogramModel, ModelFileError
 from whisker_perception.likelihood import DEFAULT_BANDWIDTH, TemperedLikelihood, smooth_histograms

@@ -47,6 +47,7 @@ from typing import Any
 import numpy as np
 
 from whisker_perception.classes import ClassTable
+from whisker_perception.confidence import ConfidenceMap
 
 FORMAT = 'whisker_perception.histogram_model/2'
 # Formats :meth:`HistogramModel.load` reads: 1 lacks bandwidth, temperature and position axis.
@@ -293,7 +294,7 @@ class HistogramModel:
         """Read a model written by :meth:`save`; :class:`ModelFileError` names the file and problem.
 
         That includes a malformed confidence map in the metadata
-        (:meth:`~whisker_perception.calibration.ConfidenceMap.of_model`), so a node or tool started
+        (:meth:`~whisker_perception.confidence.ConfidenceMap.of_model`), so a node or tool started
         with such a file stops with that one line.
         """
         path = Path(path)
@@ -319,9 +320,7 @@ class HistogramModel:
         except (KeyError, ValueError, TypeError) as exc:
             raise ModelFileError(f'{path}: inconsistent histogram model ({exc})') from exc
         # The confidence map in the metadata is read when the model is used; a malformed one is
-        # this file's fault, said here. (Imported here: calibration builds on this module.)
-        from whisker_perception.calibration import ConfidenceMap
-
+        # this file's fault, said here.
         try:
             ConfidenceMap.of_model(model)
         except ValueError as exc:

@@ -18,7 +18,7 @@ Both stop by the same :class:`~whisker_perception.stopping.StoppingRule` (tracki
 marginal; lepora2012: on the class posterior, as the paper) and start the next decision from
 uniform priors. Both report the continuous position (posterior
 mean and standard deviation along the sweep) and the shape marginal of the decided shape;
-tracking also its calibrated probability (``confidence``, :class:`~whisker_perception.calibration.ConfidenceMap`
+tracking also its calibrated probability (``confidence``, :class:`~whisker_perception.confidence.ConfidenceMap`
 of the model, where the model has one).
 """
 
@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from whisker_perception.bayes import SequentialBayes
-from whisker_perception.calibration import ConfidenceMap
+from whisker_perception.confidence import ConfidenceMap
 from whisker_perception.histogram_model import HistogramModel
 from whisker_perception.likelihood import TemperedLikelihood
 from whisker_perception.stopping import NULL_CLASS, StoppingRule

@@ -39,8 +39,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from whisker_perception.calibration import ConfidenceMap, reliability_table
+from whisker_perception.calibration import reliability_table
 from whisker_perception.classes import ClassTable
+from whisker_perception.confidence import ConfidenceMap
 from whisker_perception.stopping import StoppingRule
 from whisker_perception.tracking import decided_shapes, first_crossings, recorded_windows
 

@@ -38,6 +38,7 @@ from whisker_perception.bagio import (
     read_bag,
 )
 from whisker_perception.classes import ClassTable
+from whisker_perception.confidence import ConfidenceMap
 from whisker_perception.histogram_model import HistogramModel
 from whisker_perception.likelihood import DEFAULT_BANDWIDTH
 from whisker_perception.online import OnlinePerception
@@ -562,7 +563,7 @@ def scored_test_whisks(
         position_bin=float(model.metadata.get('position_bin', 0.005)),
         diameter=np.array(true_d),
         parked=np.array(still, dtype=bool),
-        confidence=calibration.ConfidenceMap.of_model(model) if method == 'tracking' else None,
+        confidence=ConfidenceMap.of_model(model) if method == 'tracking' else None,
     )
 
 
