@@ -39,7 +39,7 @@ import mujoco
 import numpy as np
 
 from whisker_sim.beam import BeamSpec, Chain, damping_beta, discretise, integrator_beta
-from whisker_sim.config import RobotConfig, as_robot_config
+from whisker_sim.config import ContactConfig, RobotConfig, SimulationConfig, as_robot_config
 from whisker_sim.variability import ModelVariation, WhiskerDraw
 
 WHISKERS_PER_ROW = 4
@@ -274,6 +274,97 @@ def g1_module_geometry(config: RobotConfig) -> tuple[np.ndarray, np.ndarray]:
     return np.array(bases), np.array(angles)
 
 
+def _new_spec(name: str, sim: SimulationConfig, timestep: float) -> mujoco.MjSpec:
+    """An empty model ``name``: compiler settings, physics options, offscreen size and headlight."""
+    spec = mujoco.MjSpec()
+    spec.modelname = name
+    spec.compiler.degree = False  # angles in radians
+    spec.compiler.autolimits = True  # a joint or actuator with a range is limited
+    spec.option.timestep = _num(timestep)
+    spec.option.integrator = _INTEGRATORS[sim.integrator]
+    spec.option.cone = _CONES[sim.cone]
+    spec.option.gravity = _nums(sim.gravity)
+    spec.visual.global_.offwidth = 1280
+    spec.visual.global_.offheight = 960
+    spec.visual.headlight.ambient = [0.2, 0.2, 0.2]
+    spec.visual.headlight.diffuse = [0.35, 0.35, 0.35]
+    spec.visual.headlight.specular = [0.1, 0.1, 0.1]
+    return spec
+
+
+def _add_appearance(spec: mujoco.MjSpec) -> None:
+    """Textures and materials, for rendering only (whisker_sim.rendering): a sky gradient and a
+    5 cm checker on the table for scale. Textures, lights and cameras change no physics."""
+    texture, builtin = mujoco.mjtTexture, mujoco.mjtBuiltin
+    spec.add_texture(
+        name='sky',
+        type=texture.mjTEXTURE_SKYBOX,
+        builtin=builtin.mjBUILTIN_GRADIENT,
+        rgb1=[0.93, 0.95, 0.98],
+        rgb2=[0.62, 0.68, 0.78],
+        width=256,
+        height=256,
+    )
+    spec.add_texture(
+        name='table_grid',
+        type=texture.mjTEXTURE_2D,
+        builtin=builtin.mjBUILTIN_CHECKER,
+        rgb1=[0.78, 0.78, 0.80],
+        rgb2=[0.70, 0.70, 0.73],
+        width=256,
+        height=256,
+    )
+    spec.add_material(name='whisker', rgba=[0.15, 0.15, 0.15, 1.0])
+    spec.add_material(name='object', rgba=[0.85, 0.6, 0.2, 1.0])
+    spec.add_material(name='head', rgba=[0.95, 0.85, 0.1, 1.0])
+    table = spec.add_material(name='table', texrepeat=[20.0, 20.0], texuniform=True, rgba=[1.0, 1.0, 1.0, 1.0])
+    table.specular = 0.05
+    table.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = 'table_grid'
+
+
+def _add_classes(spec: mujoco.MjSpec, contact: ContactConfig) -> tuple[Any, Any, Any]:
+    """The geom classes ``whisker`` (colliding with objects only), ``object`` and ``visual`` (no contacts)."""
+    surface = dict(
+        condim=3,
+        friction=[_num(contact.friction), 0.005, 0.0001],
+        solref=_nums(contact.solref),
+        solimp=_nums(contact.solimp),
+        margin=_num(contact.margin),
+    )
+    whisker = spec.add_default('whisker', spec.default)
+    _set(
+        whisker.geom,
+        type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+        contype=_WHISKER_CONTYPE,
+        conaffinity=0,
+        material='whisker',
+        group=1,
+        **surface,
+    )
+    obj = spec.add_default('object', spec.default)
+    _set(obj.geom, contype=0, conaffinity=_WHISKER_CONTYPE, material='object', group=0, **surface)
+    visual = spec.add_default('visual', spec.default)
+    _set(visual.geom, contype=0, conaffinity=0, group=2, material='head')
+    return whisker, obj, visual
+
+
+def _add_lights_and_table(world: mujoco.MjsBody, object_class: Any) -> None:
+    """Two directional lights and the table plane (an object: whiskers touch it)."""
+    directional = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
+    world.add_light(name='top', pos=[0.0, 0.0, 1.5], dir=[0.0, 0.0, -1.0], type=directional, diffuse=[0.55, 0.55, 0.55])
+    world.add_light(
+        name='fill',
+        pos=[-0.6, -0.8, 0.6],
+        dir=[0.6, 0.8, -0.5],
+        type=directional,
+        castshadow=False,
+        diffuse=[0.3, 0.3, 0.3],
+    )
+    world.add_geom(
+        object_class, name='table', type=mujoco.mjtGeom.mjGEOM_PLANE, size=[1.0, 1.0, 0.01], material='table'
+    )
+
+
 class _Builder:
     def __init__(
         self,
@@ -298,85 +389,11 @@ class _Builder:
         # Damping the integrator adds by itself (``discrete``: implicit stiffness, ``h K``); the
         # joints get the rest, so every mode keeps the configured damping ratio.
         self.integrator_beta = integrator_beta(sim.integrator, timestep)
-        spec = mujoco.MjSpec()
-        self.spec = spec
-        spec.modelname = f'whisker_{rig}_{object_name}'
-        spec.compiler.degree = False  # angles in radians
-        spec.compiler.autolimits = True  # a joint or actuator with a range is limited
-        spec.option.timestep = _num(timestep)
-        spec.option.integrator = _INTEGRATORS[sim.integrator]
-        spec.option.cone = _CONES[sim.cone]
-        spec.option.gravity = _nums(sim.gravity)
-        spec.visual.global_.offwidth = 1280
-        spec.visual.global_.offheight = 960
-        spec.visual.headlight.ambient = [0.2, 0.2, 0.2]
-        spec.visual.headlight.diffuse = [0.35, 0.35, 0.35]
-        spec.visual.headlight.specular = [0.1, 0.1, 0.1]
-        # Rendering only (whisker_sim.rendering): a sky gradient and a 5 cm checker on the table
-        # for scale. Textures, lights and cameras change no physics.
-        texture, builtin = mujoco.mjtTexture, mujoco.mjtBuiltin
-        spec.add_texture(
-            name='sky',
-            type=texture.mjTEXTURE_SKYBOX,
-            builtin=builtin.mjBUILTIN_GRADIENT,
-            rgb1=[0.93, 0.95, 0.98],
-            rgb2=[0.62, 0.68, 0.78],
-            width=256,
-            height=256,
-        )
-        spec.add_texture(
-            name='table_grid',
-            type=texture.mjTEXTURE_2D,
-            builtin=builtin.mjBUILTIN_CHECKER,
-            rgb1=[0.78, 0.78, 0.80],
-            rgb2=[0.70, 0.70, 0.73],
-            width=256,
-            height=256,
-        )
-        spec.add_material(name='whisker', rgba=[0.15, 0.15, 0.15, 1.0])
-        spec.add_material(name='object', rgba=[0.85, 0.6, 0.2, 1.0])
-        spec.add_material(name='head', rgba=[0.95, 0.85, 0.1, 1.0])
-        table = spec.add_material(name='table', texrepeat=[20.0, 20.0], texuniform=True, rgba=[1.0, 1.0, 1.0, 1.0])
-        table.specular = 0.05
-        table.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = 'table_grid'
-        contact = sim.contact
-        surface = dict(
-            condim=3,
-            friction=[_num(contact.friction), 0.005, 0.0001],
-            solref=_nums(contact.solref),
-            solimp=_nums(contact.solimp),
-            margin=_num(contact.margin),
-        )
-        self.whisker_class = spec.add_default('whisker', spec.default)
-        _set(
-            self.whisker_class.geom,
-            type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-            contype=_WHISKER_CONTYPE,
-            conaffinity=0,
-            material='whisker',
-            group=1,
-            **surface,
-        )
-        self.object_class = spec.add_default('object', spec.default)
-        _set(self.object_class.geom, contype=0, conaffinity=_WHISKER_CONTYPE, material='object', group=0, **surface)
-        self.visual_class = spec.add_default('visual', spec.default)
-        _set(self.visual_class.geom, contype=0, conaffinity=0, group=2, material='head')
-        self.world = spec.worldbody
-        directional = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
-        self.world.add_light(
-            name='top', pos=[0.0, 0.0, 1.5], dir=[0.0, 0.0, -1.0], type=directional, diffuse=[0.55, 0.55, 0.55]
-        )
-        self.world.add_light(
-            name='fill',
-            pos=[-0.6, -0.8, 0.6],
-            dir=[0.6, 0.8, -0.5],
-            type=directional,
-            castshadow=False,
-            diffuse=[0.3, 0.3, 0.3],
-        )
-        self.world.add_geom(
-            self.object_class, name='table', type=mujoco.mjtGeom.mjGEOM_PLANE, size=[1.0, 1.0, 0.01], material='table'
-        )
+        self.spec = _new_spec(f'whisker_{rig}_{object_name}', sim, timestep)
+        _add_appearance(self.spec)
+        self.whisker_class, self.object_class, self.visual_class = _add_classes(self.spec, sim.contact)
+        self.world = self.spec.worldbody
+        _add_lights_and_table(self.world, self.object_class)
         self.scene_shapes: list[dict[str, Any]] = []
 
     def _joint_actuator(self, name: str, joint: str, *, ctrlrange: Any) -> mujoco.MjsActuator:
@@ -426,39 +443,66 @@ class _Builder:
             protraction_joint=None,
             follicle_joints=None,
         )
-        hinge = mujoco.mjtJoint.mjJNT_HINGE
         mount = parent.add_body(name=f'{name}_module', pos=_nums(pos), xyaxes=_nums(np.concatenate([axes[0], axes[1]])))
         if module_mass is not None:
-            whisker_inertia = sum(b.mass * b.com**2 + b.inertia_perp for b in chain.bodies)
-            module_inertia = module_mass * 0.01**2 / 6.0  # a 1 cm cube
-            wcfg = self.config.g1_rig.whisking
-            kp = wcfg.kp
-            drive_inertia = wcfg.drive_inertia
-            kv = 2.0 * wcfg.damping_ratio * math.sqrt(kp * (drive_inertia + module_inertia + whisker_inertia))
-            kv = max(kv - self.integrator_beta * kp, 0.0)  # the integrator's own h kp
-            info.protraction_joint = f'{name}_protraction'
-            mount.add_joint(
-                name=info.protraction_joint,
-                type=hinge,
-                axis=[0.0, -1.0, 0.0],
-                range=_nums(wcfg.angle_range),
-                armature=_num(drive_inertia),
-                damping=_linear(0.0),
-            )
-            _inertial(mount, pos=[0.0, 0.0, -0.005], mass=module_mass, diaginertia=[module_inertia] * 3)
-            mount.add_geom(
-                self.visual_class,
-                name=f'{name}_module_geom',
-                type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                size=[0.004, 0.005, 0.0],
-                pos=[0.0, 0.0, -0.005],
-            )
-            actuator = f'{name}_whisk'
-            self._position_servo(actuator, info.protraction_joint, kp=kp, kv=kv, ctrlrange=wcfg.angle_range)
-            self.protraction_actuators.append(actuator)
+            self._protraction_drive(mount, info, module_mass=module_mass)
+        self._follicle_and_shaft(
+            mount,
+            info,
+            follicle_stiffness=spec.follicle_stiffness,
+            joint_beta=joint_beta,
+            rest_curvature=rest_curvature,
+        )
+        return info
+
+    def _protraction_drive(self, mount: mujoco.MjsBody, info: WhiskerInfo, *, module_mass: float) -> None:
+        """A G1 module's protraction hinge, its mass and its position servo (critically damped
+        with the module's and the whisker's inertia about the hinge)."""
+        name, chain = info.name, info.chain
+        hinge = mujoco.mjtJoint.mjJNT_HINGE
+        whisker_inertia = sum(b.mass * b.com**2 + b.inertia_perp for b in chain.bodies)
+        module_inertia = module_mass * 0.01**2 / 6.0  # a 1 cm cube
+        wcfg = self.config.g1_rig.whisking
+        kp = wcfg.kp
+        drive_inertia = wcfg.drive_inertia
+        kv = 2.0 * wcfg.damping_ratio * math.sqrt(kp * (drive_inertia + module_inertia + whisker_inertia))
+        kv = max(kv - self.integrator_beta * kp, 0.0)  # the integrator's own h kp
+        info.protraction_joint = f'{name}_protraction'
+        mount.add_joint(
+            name=info.protraction_joint,
+            type=hinge,
+            axis=[0.0, -1.0, 0.0],
+            range=_nums(wcfg.angle_range),
+            armature=_num(drive_inertia),
+            damping=_linear(0.0),
+        )
+        _inertial(mount, pos=[0.0, 0.0, -0.005], mass=module_mass, diaginertia=[module_inertia] * 3)
+        mount.add_geom(
+            self.visual_class,
+            name=f'{name}_module_geom',
+            type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+            size=[0.004, 0.005, 0.0],
+            pos=[0.0, 0.0, -0.005],
+        )
+        actuator = f'{name}_whisk'
+        self._position_servo(actuator, info.protraction_joint, kp=kp, kv=kv, ctrlrange=wcfg.angle_range)
+        self.protraction_actuators.append(actuator)
+
+    def _follicle_and_shaft(
+        self,
+        mount: mujoco.MjsBody,
+        info: WhiskerInfo,
+        *,
+        follicle_stiffness: float | None,
+        joint_beta: float,
+        rest_curvature: float,
+    ) -> None:
+        """The follicle (two rotational springs, none if rigid) and the whisker's segment chain."""
+        name, chain = info.name, info.chain
+        hinge = mujoco.mjtJoint.mjJNT_HINGE
         follicle = mount.add_body(name=f'{name}_follicle')
-        if spec.follicle_stiffness is not None:
-            k = spec.follicle_stiffness
+        if follicle_stiffness is not None:
+            k = follicle_stiffness
             info.follicle_joints = (f'{name}_follicle_x', f'{name}_follicle_y')
             for joint, axis in zip(info.follicle_joints, ([0.0, 1.0, 0.0], [-1.0, 0.0, 0.0])):
                 follicle.add_joint(
@@ -497,7 +541,6 @@ class _Builder:
                 size=[_num(body.mean_radius), 0.0, 0.0],
             )
             info.geoms.append(geom)
-        return info
 
     # -- rigs ----------------------------------------------------------------------------
     def g1(self) -> BuiltModel:
@@ -694,6 +737,28 @@ class _Builder:
                 size=[0.016, 0.024, 0.016],
             )
         )
+        obj = self._stage_carriage()
+        self._stage_cameras(follicle_pos)
+        return BuiltModel(
+            spec=self.spec,
+            rig='stage',
+            object=obj,
+            rows=1,
+            segments=self.segments,
+            timestep=self.timestep,
+            whiskers=[whisker],
+            stage_joints=('stage_x', 'stage_y'),
+            stage_position_actuators=('stage_x_position', 'stage_y_position'),
+            stage_velocity_actuators=('stage_x_velocity', 'stage_y_velocity'),
+            pole_body='pole',
+            scene_shapes=self.scene_shapes,
+            cameras=list(CAMERAS['stage']),
+        )
+
+    def _stage_carriage(self) -> ObjectInfo:
+        """The XY stage: two slide axes, each with a position servo and a velocity feed-forward
+        actuator (critically damped at the servo frequency), carrying the pole if present."""
+        cfg = self.config.stage_rig
         st = cfg.stage
         mass = st.carriage_mass
         omega = 2.0 * math.pi * st.servo_frequency
@@ -748,27 +813,17 @@ class _Builder:
             top_height=height if present else math.nan,
             geoms=['pole'] if present else [],
         )
+        return obj
+
+    def _stage_cameras(self, follicle_pos: np.ndarray) -> None:
+        """The stage rig's named cameras (see :data:`CAMERAS`), aimed at the whisker's middle."""
+        cfg = self.config.stage_rig
         length = cfg.whisker.length
         middle = follicle_pos + np.array([0.0, 0.5 * length, -0.01])
         _camera(self.world, 'stage_overview', middle, distance=0.27, azimuth_deg=-140.0, elevation_deg=32.0)
         top = self.world.add_camera(name='stage_top', pos=_nums(middle + np.array([0.0, 0.0, 0.5])), fovy=30.0)
         top.alt.type = mujoco.mjtOrientation.mjORIENTATION_XYAXES
         top.alt.xyaxes = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0]
-        return BuiltModel(
-            spec=self.spec,
-            rig='stage',
-            object=obj,
-            rows=1,
-            segments=self.segments,
-            timestep=self.timestep,
-            whiskers=[whisker],
-            stage_joints=('stage_x', 'stage_y'),
-            stage_position_actuators=('stage_x_position', 'stage_y_position'),
-            stage_velocity_actuators=('stage_x_velocity', 'stage_y_velocity'),
-            pole_body='pole',
-            scene_shapes=self.scene_shapes,
-            cameras=list(CAMERAS['stage']),
-        )
 
 
 def _cone_vertices(bottom_radius: float, top_radius: float, height: float, sides: int = 32) -> np.ndarray:
