@@ -189,26 +189,7 @@ class WhiskerSimulator:
             )
         else:
             self._follicle_qpos = None  # rigid follicle: the magnet never moves
-        # step_samples hands each batch to mujoco.rollout, which starts from a reset mjData: the
-        # full physics state to start from, and per step the controls, the applied forces (kept
-        # as they are: tests and users push whiskers through them) and, on the G1 rig, the
-        # head's mocap position.
-        st = mujoco.mjtState
-        self._qpos_in_state = mujoco.mj_stateSize(model, st.mjSTATE_TIME)
-        self._control_spec = int(st.mjSTATE_CTRL | st.mjSTATE_QFRC_APPLIED | st.mjSTATE_XFRC_APPLIED)
-        if rig == 'g1':
-            self._control_spec |= int(st.mjSTATE_MOCAP_POS)
-        # Components are laid out in the order of their bits: the mocap block follows the lower ones.
-        self._mocap_in_control = mujoco.mj_stateSize(model, self._control_spec & (int(st.mjSTATE_MOCAP_POS) - 1))
-        self._ctrl_in_control = mujoco.mj_stateSize(model, self._control_spec & (int(st.mjSTATE_CTRL) - 1))
-        self._state_now = np.empty((1, mujoco.mj_stateSize(model, st.mjSTATE_FULLPHYSICS)))
-        self._control_now = np.empty(mujoco.mj_stateSize(model, self._control_spec))
-        self._warmstart_now = np.empty((1, model.nv))
-        # One rollout object (no thread pool: it steps on the calling thread) and its input and
-        # output arrays per batch length, reused batch after batch: with them the rollout runs
-        # with skip_checks, and a batch costs no Python work beyond filling the controls.
-        self._rollout = rollout.Rollout(nthread=0)
-        self._rollout_buffers: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._prepare_rollout()
         self.joint_names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, i) for i in range(model.njnt)]
         self._joint_qpos = np.array(model.jnt_qposadr, dtype=np.intp)
         self._joint_qvel = np.array(model.jnt_dofadr, dtype=np.intp)
@@ -240,6 +221,30 @@ class WhiskerSimulator:
         self._nominal_follicle_stiffness = model.jnt_stiffness[self._follicle_joints].copy()
         self._arm_error = (np.zeros(3), np.zeros(3), self._tracker.position.copy() if self._tracker else None)
         self._scene_shapes = self._scene_shapes_in_bodies()
+
+    def _prepare_rollout(self) -> None:
+        """The state and control layout and the reusable buffers of :meth:`step_samples`' rollouts."""
+        model = self.model
+        # step_samples hands each batch to mujoco.rollout, which starts from a reset mjData: the
+        # full physics state to start from, and per step the controls, the applied forces (kept
+        # as they are: tests and users push whiskers through them) and, on the G1 rig, the
+        # head's mocap position.
+        st = mujoco.mjtState
+        self._qpos_in_state = mujoco.mj_stateSize(model, st.mjSTATE_TIME)
+        self._control_spec = int(st.mjSTATE_CTRL | st.mjSTATE_QFRC_APPLIED | st.mjSTATE_XFRC_APPLIED)
+        if self.rig == 'g1':
+            self._control_spec |= int(st.mjSTATE_MOCAP_POS)
+        # Components are laid out in the order of their bits: the mocap block follows the lower ones.
+        self._mocap_in_control = mujoco.mj_stateSize(model, self._control_spec & (int(st.mjSTATE_MOCAP_POS) - 1))
+        self._ctrl_in_control = mujoco.mj_stateSize(model, self._control_spec & (int(st.mjSTATE_CTRL) - 1))
+        self._state_now = np.empty((1, mujoco.mj_stateSize(model, st.mjSTATE_FULLPHYSICS)))
+        self._control_now = np.empty(mujoco.mj_stateSize(model, self._control_spec))
+        self._warmstart_now = np.empty((1, model.nv))
+        # One rollout object (no thread pool: it steps on the calling thread) and its input and
+        # output arrays per batch length, reused batch after batch: with them the rollout runs
+        # with skip_checks, and a batch costs no Python work beyond filling the controls.
+        self._rollout = rollout.Rollout(nthread=0)
+        self._rollout_buffers: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def _bind_g1(self, built: BuiltModel) -> None:
         """The G1 rig's actuated parts: whisking motors and their limits, the head on its arm."""
