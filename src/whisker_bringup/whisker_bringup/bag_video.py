@@ -275,6 +275,50 @@ def default_output(bag_path: str | Path) -> Path:
     return path.parent / f'{path.name}.mp4'
 
 
+class _RecordedPose:
+    """Puts recorded joint states and head poses into the rebuilt model's ``data``, by joint name."""
+
+    def __init__(self, model: Any, data: Any, head_body: str | None) -> None:
+        import mujoco
+
+        self.data = data
+        self.qpos_of = {
+            mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j): int(model.jnt_qposadr[j]) for j in range(model.njnt)
+        }
+        self.head_mocap = -1 if head_body is None else int(model.body(head_body).mocapid[0])
+        self.names: list[str] | None = None
+        self.columns = np.zeros(0, dtype=np.intp)
+        self.qpos_addr = np.zeros(0, dtype=np.intp)
+
+    def set_joints(self, msg: Any, *, where: str) -> None:
+        """The positions of a JointState; its joint list is matched to the model when it changes."""
+        names = list(msg.name)
+        if names != self.names:
+            pairs = [(i, self.qpos_of[n]) for i, n in enumerate(names) if n in self.qpos_of]
+            if not pairs:
+                raise BagError(f'{where}: no joint is in the rebuilt model (names {names[:3]}...)')
+            self.names = names
+            self.columns = np.array([i for i, _ in pairs], dtype=np.intp)
+            self.qpos_addr = np.array([a for _, a in pairs], dtype=np.intp)
+        self.data.qpos[self.qpos_addr] = np.asarray(msg.position, dtype=float)[self.columns]
+
+    def set_head(self, msg: Any) -> None:
+        """The head's position from a PoseStamped (the G1 rig's mocap head)."""
+        if self.head_mocap >= 0:
+            p = msg.pose.position
+            self.data.mocap_pos[self.head_mocap] = (p.x, p.y, p.z)
+
+
+def _render_span(bag: Any, joints_topic: str, *, start_s: float, duration_s: float | None) -> tuple[int, int, int]:
+    """The first joint state's time, and the span to render from it, ``[t0, t_end]`` [ns]."""
+    times = [log_time for log_time, *_ in _raw_messages(bag, [joints_topic])]
+    if not times:
+        raise BagError(f'{bag.path}: {joints_topic} holds no message')
+    t0 = times[0] + round(start_s * NS_PER_S)
+    t_end = times[-1] if duration_s is None else min(times[-1], t0 + round(duration_s * NS_PER_S))
+    return times[0], t0, t_end
+
+
 def render_bag(
     bag_path: str | Path,
     *,
@@ -308,14 +352,7 @@ def render_bag(
     started = time.monotonic()
     scene = bag_scene(bag_path, object_name=object_name)
     built, model, data = build_scene(scene)
-    import mujoco
-
-    joint_index = {
-        mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j): int(model.jnt_qposadr[j]) for j in range(model.njnt)
-    }
-    head_mocap = -1
-    if built.head_body is not None:
-        head_mocap = int(model.body(built.head_body).mocapid[0])
+    pose = _RecordedPose(model, data, built.head_body)
     out = Path(output) if output is not None else default_output(bag_path)
     result = RenderResult(video=out, scene=scene)
     with open_bag(bag_path) as bag:
@@ -324,27 +361,19 @@ def render_bag(
         pose_topic = _topic(bag, ARM_POSE) if built.head_body is not None else None
         percept_topic = _topic(bag, PERCEPT) if captions else None
         topics = [t for t in (joints_topic, pose_topic, percept_topic) if t is not None]
-        count = bag.topics[joints_topic].message_count
         decoders = _Decoders()
-        times = [log_time for log_time, *_ in _raw_messages(bag, [joints_topic])]
-        if not times:
-            raise BagError(f'{bag.path}: {joints_topic} holds no message')
-        t0 = times[0] + round(start_s * NS_PER_S)
-        t_end = times[-1] if duration_s is None else min(times[-1], t0 + round(duration_s * NS_PER_S))
+        first, t0, t_end = _render_span(bag, joints_topic, start_s=start_s, duration_s=duration_s)
         step = NS_PER_S / fps
         total = 0 if t_end < t0 else int((t_end - t0) // step) + 1
         if total == 0:
             raise ValueError(
                 f'{bag.path}: nothing to render from {start_s} s (the joint states span '
-                f'{(times[-1] - times[0]) / NS_PER_S:.2f} s, {count} messages)'
+                f'{(t_end - first) / NS_PER_S:.2f} s, {bag.topics[joints_topic].message_count} messages)'
             )
         keep = set(np.linspace(0, total - 1, min(stills, total)).round().astype(int).tolist()) if stills else set()
         stills_dir = out.parent / f'{out.stem}_frames'
         latest: dict[str, tuple[Any, str, bytes]] = {}
         percept: tuple[int, Any] | None = None
-        joint_names: list[str] | None = None
-        qpos_addr = np.zeros(0, dtype=np.intp)
-        columns = np.zeros(0, dtype=np.intp)
         frame_index = 0
         with (
             rendering.SceneRenderer(
@@ -370,22 +399,11 @@ def render_bag(
                         latest[topic] = (schema, encoding, payload)
                     pending = next(messages, None)
                 if joints_topic in latest:
-                    msg = decoders.decode(*latest[joints_topic])
-                    names = list(msg.name)
-                    if names != joint_names:
-                        joint_names = names
-                        pairs = [(i, joint_index[n]) for i, n in enumerate(names) if n in joint_index]
-                        if not pairs:
-                            raise BagError(
-                                f'{bag.path}: no joint of {joints_topic} is in the rebuilt '
-                                f'{scene.rig} model (names {names[:3]}...)'
-                            )
-                        columns = np.array([i for i, _ in pairs], dtype=np.intp)
-                        qpos_addr = np.array([a for _, a in pairs], dtype=np.intp)
-                    data.qpos[qpos_addr] = np.asarray(msg.position, dtype=float)[columns]
-                if pose_topic is not None and pose_topic in latest and head_mocap >= 0:
-                    p = decoders.decode(*latest[pose_topic]).pose.position
-                    data.mocap_pos[head_mocap] = (p.x, p.y, p.z)
+                    pose.set_joints(
+                        decoders.decode(*latest[joints_topic]), where=f'{bag.path}: {joints_topic} ({scene.rig} rig)'
+                    )
+                if pose_topic is not None and pose_topic in latest:
+                    pose.set_head(decoders.decode(*latest[pose_topic]))
                 renderer.update_kinematics()
                 frame = renderer.render()
                 if captions:
@@ -394,12 +412,12 @@ def render_bag(
                         if percept is not None and t_frame - percept[0] <= PERCEPT_SHOWN_S * NS_PER_S
                         else None
                     )
-                    frame = _draw_caption(frame, _caption((t_frame - times[0]) / NS_PER_S, scene, shown))
+                    frame = _draw_caption(frame, _caption((t_frame - first) / NS_PER_S, scene, shown))
                 video.append(frame)
                 if frame_index in keep:
                     result.stills.append(
                         rendering.write_png(
-                            stills_dir / f'{out.stem}_t{(t_frame - times[0]) / NS_PER_S:07.2f}s.png', frame
+                            stills_dir / f'{out.stem}_t{(t_frame - first) / NS_PER_S:07.2f}s.png', frame
                         )
                     )
                 frame_index += 1
