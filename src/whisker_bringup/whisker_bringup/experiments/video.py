@@ -109,10 +109,9 @@ def render_film(
     if not film.times:
         raise ValueError('render_film: the film has no frame (nothing was stepped while recording)')
     data = mujoco.MjData(model)
-    head = -1
-    head_body = int(model.body('head').id)
-    if head_body >= 0 and model.body_mocapid[head_body] >= 0:
-        head = int(model.body_mocapid[head_body])
+    # The G1 rig's head is a mocap body the film moves; the stage rig has none.
+    head_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, 'head')
+    head = int(model.body_mocapid[head_body]) if head_body >= 0 else -1
     addresses = np.array(model.jnt_qposadr, dtype=np.intp)  # joint_positions: the model's joint order
     output = Path(output)
     keep = set(np.linspace(0, len(film.times) - 1, stills).round().astype(int).tolist()) if stills else set()
