@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeGuard
 
@@ -196,16 +197,28 @@ def parse_profile(name: str, body: Any, *, source: str = '<profile>', pink_band:
 
 
 def _read(path: str | Path | None) -> tuple[str, dict[str, Any]]:
+    """The file's source name and its parsed YAML (read-only: shared between calls).
+
+    Parsed once per version of the file (its path, size and modification time): planning an
+    experiment asks for the profile of every run, and parsing the YAML each time cost seconds.
+    """
     path = default_variability_path() if path is None else Path(path)
     if not path.is_file():
         raise VariabilityError(f'variability file not found: {path}')
+    stat = path.stat()
+    return _parse(str(path), stat.st_size, stat.st_mtime_ns)
+
+
+@lru_cache(maxsize=8)
+def _parse(path: str, size: int, mtime_ns: int) -> tuple[str, dict[str, Any]]:
+    del size, mtime_ns  # the cache key: a changed file is parsed again
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.safe_load(Path(path).read_text())
     except yaml.YAMLError as exc:
         raise VariabilityError(f'{path}: not valid YAML: {exc}') from exc
     if not isinstance(data, dict) or not isinstance(data.get('profiles'), dict):
         raise VariabilityError(f'{path}: profiles: missing section (a mapping of profile names)')
-    return str(path), data
+    return path, data
 
 
 def _finite(x: Any) -> TypeGuard[float]:
