@@ -106,7 +106,11 @@ def main(argv: list[str] | None = None) -> int:
     _git('worktree', 'add', '--detach', str(base), base_commit)
     try:
         os.symlink(ROOT / '.venv', base / '.venv')
-        subprocess.run(['bash', str(base / 'scripts' / 'bootstrap.sh')], cwd=base, check=True, capture_output=True)
+        built = subprocess.run(
+            ['bash', str(base / 'scripts' / 'bootstrap.sh')], cwd=base, capture_output=True, text=True
+        )
+        if built.returncode:
+            raise SystemExit(f'building {base_commit[:12]} failed (exit {built.returncode}):\n{built.stderr[-2000:]}')
         base_runs, new_runs = [], []
         for i in range(a.repeats):
             print(f'round {i + 1} of {a.repeats}', flush=True)

@@ -4,20 +4,17 @@ from __future__ import annotations
 
 import importlib
 import math
-import os
 from pathlib import Path
 
 import pytest
+
+from whisker_common.package_files import installed_share
 
 PACKAGE = 'whisker_interfaces'
 
 
 def interface_share() -> Path:
-    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
-        path = Path(prefix, 'share', PACKAGE)
-        if (path / 'package.xml').is_file():
-            return path
-    raise FileNotFoundError(f'{PACKAGE} is not installed on AMENT_PREFIX_PATH')
+    return installed_share(PACKAGE)
 
 
 def interface_types() -> list[tuple[str, str]]:

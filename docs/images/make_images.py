@@ -52,7 +52,7 @@ def whisk(*, whisks: int = 2, fps: float = 200.0):
         filmed,
         rates=GraphRates.sim_defaults(),
         sink=None,
-        angle_limits=tuple(sim.config['g1_rig']['whisking']['angle_range']),
+        angle_limits=sim.config.g1_rig.whisking.angle_range,
     )
     stepper.hold(params.retracted_angle)
     stepper.advance(200)
@@ -165,9 +165,7 @@ def main(argv: list[str] | None = None) -> int:
     written = [
         still(sim, film, middle, 'g1_overview', out / 'g1_rig.png'),
         still(sim, film, peak, 'g1_whiskers', out / 'whiskers_bending.png'),
-        deflection_plot(
-            t, angle, bend, touch, sim.config['g1_rig']['whisker']['lengths'], out / 'whisk_deflections.png'
-        ),
+        deflection_plot(t, angle, bend, touch, sim.config.g1_rig.whisker.lengths, out / 'whisk_deflections.png'),
         *stage_stills(out),
     ]
     if args.videos:

@@ -291,12 +291,13 @@ class _RecordedPose:
         self.qpos_addr = np.zeros(0, dtype=np.intp)
 
     def set_joints(self, msg: Any, *, where: str) -> None:
-        """The positions of a JointState; its joint list is matched to the model when it changes."""
+        """The positions of a JointState; its joint list is matched to the model when it changes
+        (BagError ``where`` when none of its joints is in the model)."""
         names = list(msg.name)
         if names != self.names:
             pairs = [(i, self.qpos_of[n]) for i, n in enumerate(names) if n in self.qpos_of]
             if not pairs:
-                raise BagError(f'{where}: no joint is in the rebuilt model (names {names[:3]}...)')
+                raise BagError(f'{where} (names {names[:3]}...)')
             self.names = names
             self.columns = np.array([i for i, _ in pairs], dtype=np.intp)
             self.qpos_addr = np.array([a for _, a in pairs], dtype=np.intp)
@@ -309,14 +310,14 @@ class _RecordedPose:
             self.data.mocap_pos[self.head_mocap] = (p.x, p.y, p.z)
 
 
-def _render_span(bag: Any, joints_topic: str, *, start_s: float, duration_s: float | None) -> tuple[int, int, int]:
-    """The first joint state's time, and the span to render from it, ``[t0, t_end]`` [ns]."""
+def _render_span(bag: Any, joints_topic: str, *, start_s: float, duration_s: float | None) -> tuple[int, int, int, int]:
+    """The first and last joint states' times, and the span to render, ``[t0, t_end]`` [ns]."""
     times = [log_time for log_time, *_ in _raw_messages(bag, [joints_topic])]
     if not times:
         raise BagError(f'{bag.path}: {joints_topic} holds no message')
     t0 = times[0] + round(start_s * NS_PER_S)
     t_end = times[-1] if duration_s is None else min(times[-1], t0 + round(duration_s * NS_PER_S))
-    return times[0], t0, t_end
+    return times[0], times[-1], t0, t_end
 
 
 def render_bag(
@@ -362,13 +363,13 @@ def render_bag(
         percept_topic = _topic(bag, PERCEPT) if captions else None
         topics = [t for t in (joints_topic, pose_topic, percept_topic) if t is not None]
         decoders = _Decoders()
-        first, t0, t_end = _render_span(bag, joints_topic, start_s=start_s, duration_s=duration_s)
+        first, last, t0, t_end = _render_span(bag, joints_topic, start_s=start_s, duration_s=duration_s)
         step = NS_PER_S / fps
         total = 0 if t_end < t0 else int((t_end - t0) // step) + 1
         if total == 0:
             raise ValueError(
                 f'{bag.path}: nothing to render from {start_s} s (the joint states span '
-                f'{(t_end - first) / NS_PER_S:.2f} s, {bag.topics[joints_topic].message_count} messages)'
+                f'{(last - first) / NS_PER_S:.2f} s, {bag.topics[joints_topic].message_count} messages)'
             )
         keep = set(np.linspace(0, total - 1, min(stills, total)).round().astype(int).tolist()) if stills else set()
         stills_dir = out.parent / f'{out.stem}_frames'
@@ -400,7 +401,8 @@ def render_bag(
                     pending = next(messages, None)
                 if joints_topic in latest:
                     pose.set_joints(
-                        decoders.decode(*latest[joints_topic]), where=f'{bag.path}: {joints_topic} ({scene.rig} rig)'
+                        decoders.decode(*latest[joints_topic]),
+                        where=f'{bag.path}: no joint of {joints_topic} is in the rebuilt {scene.rig} model',
                     )
                 if pose_topic is not None and pose_topic in latest:
                     pose.set_head(decoders.decode(*latest[pose_topic]))

@@ -25,6 +25,14 @@ def test_unknown_package_or_executable_is_one_clear_error():
         package_executable('whisker_sim', 'no_such_exe')
 
 
+def test_without_the_environment_the_error_says_to_source_env_sh(monkeypatch):
+    monkeypatch.delenv('AMENT_PREFIX_PATH')
+    with pytest.raises(FileNotFoundError, match='source env.sh first'):
+        package_executable('whisker_sim', 'sim')
+    with pytest.raises(FileNotFoundError, match='source env.sh first'):
+        installed_share('whisker_interfaces')
+
+
 def test_config_files_and_defaults():
     assert config_file('whisker_sim', 'robot.yaml').name == 'robot.yaml'
     with pytest.raises(FileNotFoundError, match='config file not found'):

@@ -40,28 +40,29 @@ def share_dir(package: str) -> Path:
     raise FileNotFoundError(f'cannot find the share directory of package {package!r}')
 
 
-def installed_share(package: str) -> Path:
-    """``<prefix>/share/<package>`` of the ament prefix that registers ``package``."""
-    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-
+def _ament_prefix(package: str) -> str:
+    """The ament prefix registering ``package``; FileNotFoundError, one line, where there is none:
+    the package not built, AMENT_PREFIX_PATH unset (env.sh not sourced) or no ament index."""
     try:
-        return Path(get_package_share_directory(package))
-    except PackageNotFoundError:
+        from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+    except ImportError:
+        raise FileNotFoundError(f'package {package}: no ament_index_python (source env.sh first)') from None
+    try:
+        return str(get_package_prefix(package))
+    except (PackageNotFoundError, OSError, ValueError):  # OSError: AMENT_PREFIX_PATH unset; ValueError: bad name
         raise FileNotFoundError(
             f'package {package} is not in the ament index (AMENT_PREFIX_PATH): source env.sh first'
         ) from None
+
+
+def installed_share(package: str) -> Path:
+    """``<prefix>/share/<package>`` of the ament prefix that registers ``package``."""
+    return Path(_ament_prefix(package), 'share', package)
 
 
 def package_executable(package: str, name: str) -> Path:
     """``<prefix>/lib/<package>/<name>``: the executable ``ros2 run <package> <name>`` starts."""
-    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
-
-    try:
-        prefix = get_package_prefix(package)
-    except PackageNotFoundError:
-        raise FileNotFoundError(
-            f'package {package} is not in the ament index (AMENT_PREFIX_PATH): source env.sh first'
-        ) from None
+    prefix = _ament_prefix(package)
     path = Path(prefix, 'lib', package, name)
     if not path.is_file():
         raise FileNotFoundError(f'package {package} ({prefix}) has no executable {name}')

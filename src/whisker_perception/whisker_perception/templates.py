@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from whisker_perception.histogram_model import npz_save_path, read_npz
+from whisker_perception.npz_files import npz_save_path, read_npz
 
 FORMAT = 'whisker_perception.templates/1'
 ESTIMATORS = ('nearest', 'interpolated')

@@ -91,7 +91,8 @@ def test_typed_config_is_the_file_frozen():
     assert RobotConfig.from_dict(raw) == CONFIG and as_robot_config(raw) == CONFIG
     assert as_robot_config(None) == CONFIG and as_robot_config(CONFIG) is CONFIG
     assert isinstance(CONFIG.simulation.segments, int) and isinstance(CONFIG.g1_rig.hall.gain[0], float)
-    assert CONFIG.simulation.substeps == 2
+    legacy = {**CONFIG.to_dict(), '_source': '/old/robot.yaml'}  # as dicts of earlier versions carried it
+    assert RobotConfig.from_dict(legacy) == CONFIG and RobotConfig.from_dict(legacy).source == '/old/robot.yaml'
     with pytest.raises(dataclasses.FrozenInstanceError):
         CONFIG.g1_rig.head.max_rows = 3  # type: ignore[misc]
     assert CONFIG.stage_rig.follicle.joint_stiffness == CONFIG.stage_rig.follicle.stiffness

@@ -196,7 +196,7 @@ def test_fast_in_range_swing_stays_stable(ramp_ms, normal_whisking_jump):
 
 
 def test_unlimited_motors_destabilise_the_physics_and_the_warning_is_reported(tmp_path, monkeypatch, caplog):
-    """The same swing without the motor limits (a modified config dict): MuJoCo's solve diverges,
+    """The same swing without the motor limits (a config with overrides): MuJoCo's solve diverges,
     which comes back as a PhysicsWarning of the batch it happened in and as a message on the
     ``whisker_sim.physics`` logger, and no MUJOCO_LOG.TXT appears in the working directory."""
     monkeypatch.chdir(tmp_path)

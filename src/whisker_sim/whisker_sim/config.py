@@ -122,8 +122,7 @@ def _check_g1_rig(v: _Validator) -> None:
     """The G1 head, its whisking drives, the arm and the hemi-cylinders."""
     g = 'g1_rig'
     lengths = v.vector(f'{g}.whisker.lengths', None, positive=True)
-    tips = v.vector(f'{g}.head.tip_radial_distances', len(lengths), positive=True)
-    del tips
+    v.vector(f'{g}.head.tip_radial_distances', len(lengths), positive=True)
     for key in ('bottom_radius', 'top_radius', 'height', 'tip_plane_depth', 'module_mass'):
         v.positive(f'{g}.head.{key}')
     v.integer(f'{g}.head.max_rows', minimum=1)
@@ -284,11 +283,6 @@ class SimulationConfig(_Section):
     fast_forward: FastForwardConfig
     min_inertia: float  # [kg m^2]
     contact: ContactConfig
-
-    @property
-    def substeps(self) -> int:
-        """Physics steps per sample."""
-        return int(round(self.sample_period / self.timestep))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -473,11 +467,19 @@ class RobotConfig(_Section):
     simulation: SimulationConfig
     g1_rig: G1RigConfig
     stage_rig: StageRigConfig
-    source: str = dataclasses.field(default='<config>', compare=False)
+    source: str = dataclasses.field(default='<config dict>', compare=False)
 
     @classmethod
     def from_dict(cls, data: Any, *, source: str = '<config dict>') -> RobotConfig:
-        """Validate a robot.yaml mapping and build the typed config; ConfigError names the key."""
+        """Validate a robot.yaml mapping and build the typed config; ConfigError names the key.
+
+        A ``_source`` entry (the file path the dicts of earlier versions carried, as stored in the
+        provenance of older bags) is taken as ``source`` rather than refused as a section.
+        """
+        if isinstance(data, dict) and '_source' in data:
+            if source == '<config dict>':
+                source = str(data['_source'])
+            data = {k: v for k, v in data.items() if k != '_source'}
         validate_robot_config(data, source=source)
         built: RobotConfig = cls._from_mapping(data, 'robot', source)
         return dataclasses.replace(built, source=source)

@@ -737,7 +737,7 @@ class _Builder:
                 size=[0.016, 0.024, 0.016],
             )
         )
-        obj = self._stage_carriage()
+        obj = self._stage_axes_and_pole()
         self._stage_cameras(follicle_pos)
         return BuiltModel(
             spec=self.spec,
@@ -755,7 +755,7 @@ class _Builder:
             cameras=list(CAMERAS['stage']),
         )
 
-    def _stage_carriage(self) -> ObjectInfo:
+    def _stage_axes_and_pole(self) -> ObjectInfo:
         """The XY stage: two slide axes, each with a position servo and a velocity feed-forward
         actuator (critically damped at the servo frequency), carrying the pole if present."""
         cfg = self.config.stage_rig

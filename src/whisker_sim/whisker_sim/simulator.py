@@ -97,7 +97,8 @@ class WhiskerSimulator:
     """Simulate the G1 whisker head on its arm, or the stage-rig whisker with its pole.
 
     Args:
-        config: robot configuration dict, or a path to a robot.yaml, or None for the package's.
+        config: a ``RobotConfig`` (``load_robot_config``), a robot.yaml mapping, a path to a
+            robot.yaml, or None for the package's.
         rig: 'g1' or 'stage'.
         object_name: an object of the rig ('hemicylinder_30' ... 'hemicylinder_80', 'pole',
             'none'); None for the rig's default (robot.yaml).
@@ -424,7 +425,7 @@ class WhiskerSimulator:
         self.reset()
 
     def to_xml(self) -> str:
-        """The generated MJCF of the current scene."""
+        """The current scene's model as MJCF text (MuJoCo writes 6 significant digits)."""
         return self.built.xml
 
     @property

@@ -22,6 +22,7 @@ stream of the ``ideal`` profile is the one of a simulator without variability (b
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
@@ -197,7 +198,7 @@ def parse_profile(name: str, body: Any, *, source: str = '<profile>', pink_band:
 
 
 def _read(path: str | Path | None) -> tuple[str, dict[str, Any]]:
-    """The file's source name and its parsed YAML (read-only: shared between calls).
+    """The file's source name and its parsed YAML (a copy of the cached parse).
 
     Parsed once per version of the file (its path, size and modification time): planning an
     experiment asks for the profile of every run, and parsing the YAML each time cost seconds.
@@ -206,7 +207,8 @@ def _read(path: str | Path | None) -> tuple[str, dict[str, Any]]:
     if not path.is_file():
         raise VariabilityError(f'variability file not found: {path}')
     stat = path.stat()
-    return _parse(str(path), stat.st_size, stat.st_mtime_ns)
+    source, data = _parse(str(path), stat.st_size, stat.st_mtime_ns)
+    return source, copy.deepcopy(data)  # the cached parse stays as the file has it
 
 
 @lru_cache(maxsize=8)
@@ -334,7 +336,7 @@ class SessionDraw:
 # --------------------------------------------------------------------------------- model
 @dataclass(frozen=True)
 class ModelVariation:
-    """What the model builder changes in the generated MJCF: per-whisker beams, placements."""
+    """What the model builder changes in the composed model: per-whisker beams, placements."""
 
     whiskers: tuple[WhiskerDraw, ...]
     object_offset: tuple[float, float, float]

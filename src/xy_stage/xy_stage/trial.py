@@ -725,7 +725,7 @@ def run_trial(
 def _quantisation(sim: Any) -> float:
     """The simulator's ADC step [V]; 0 for a stand-in without a robot config."""
     config = getattr(sim, 'config', None)
-    return config.stage_rig.hall.quantisation if isinstance(config, RobotConfig) else 0.0
+    return 0.0 if config is None else float(config.stage_rig.hall.quantisation)
 
 
 def run_trials(

@@ -65,7 +65,7 @@ def interface_file(type_name: str, suffix: str) -> Path:
     if path is not None and path.is_file():
         return path
     raise DefinitionNotFoundError(
-        f'no {namespace}/{name}{suffix} of package {package!r} under AMENT_PREFIX_PATH '
+        f'no {namespace}/{name}{suffix} of package {package!r} in the ament index (AMENT_PREFIX_PATH) '
         f'({type_name}); is the package built and the workspace sourced?'
     )
 
