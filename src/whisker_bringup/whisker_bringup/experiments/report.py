@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -81,19 +82,21 @@ def provenance_section(config: dict[str, Any], bags_root: Path, out_dir: Path, c
     )
 
 
-def _finish_report(parts: list[str], summary: dict[str, Any], out_dir: Path, *, unit: str, files: str) -> Path:
+def _finish_report(parts: Sequence[str], summary: dict[str, Any], out_dir: Path, *, unit: str, files: str) -> Path:
     """Close a report and write it as ``<out_dir>/report.md``: the paper's trends as checked, the
     cost (``unit``: what one job of the experiment is) and the list of ``files`` the run wrote.
 
     Every experiment report ends with these three sections in this order; each part of ``parts``
     becomes one line or more (a newline is added where a part lacks its own).
     """
-    parts.append('\n## Trends of the paper, checked\n')
-    parts.append(table(['trend', 'holds'], [[k.replace('_', ' '), v] for k, v in summary['trends'].items()]))
-    parts.append('\n' + cost_section(summary['timing'], unit=unit))
-    parts.append(f'\n## Files\n\n{files}\n')
+    closing = [
+        '\n## Trends of the paper, checked\n',
+        table(['trend', 'holds'], [[k.replace('_', ' '), v] for k, v in summary['trends'].items()]),
+        '\n' + cost_section(summary['timing'], unit=unit),
+        f'\n## Files\n\n{files}\n',
+    ]
     path = out_dir / 'report.md'
-    path.write_text(''.join(p if p.endswith('\n') else p + '\n' for p in parts))
+    path.write_text(''.join(p if p.endswith('\n') else p + '\n' for p in [*parts, *closing]))
     return path
 
 
