@@ -29,15 +29,9 @@ def share_dir(package: str) -> Path:
             if (candidate / 'package.xml').is_file():
                 return candidate
     try:
-        from ament_index_python.packages import get_package_share_directory
-    except ImportError:
-        pass
-    else:
-        try:
-            return Path(get_package_share_directory(package))
-        except (LookupError, ValueError):
-            pass
-    raise FileNotFoundError(f'cannot find the share directory of package {package!r}')
+        return installed_share(package)
+    except FileNotFoundError:
+        raise FileNotFoundError(f'cannot find the share directory of package {package!r}') from None
 
 
 def _ament_prefix(package: str) -> str:

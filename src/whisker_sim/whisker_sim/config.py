@@ -203,24 +203,33 @@ class _Section:
     """Conversion between a robot.yaml mapping and the typed section."""
 
     @classmethod
+    def _keys(cls) -> list[str]:
+        """The section's keys in robot.yaml: its fields, less those marked ``described=False``."""
+        return [f.name for f in dataclasses.fields(cls) if f.metadata.get('described', True)]
+
+    @classmethod
     def _from_mapping(cls, data: Any, key: str, source: str) -> Any:
+        """The section ``key`` (dotted; '' for the file's top level) from its mapping."""
         if not isinstance(data, dict):
             raise ConfigError(f'{source}: {key}: must be a mapping')
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - names)
+        names = cls._keys()
+        unknown = sorted(set(data) - set(names))
+        if unknown and not key:
+            raise ConfigError(f'{source}: {unknown[0]}: unknown section; robot.yaml has {names}')
         if unknown:
             raise ConfigError(f'{source}: {key}.{unknown[0]}: unknown key; {key} takes {sorted(names)}')
         hints = typing.get_type_hints(cls)
         values: dict[str, Any] = {}
         for name in names:
+            path = f'{key}.{name}' if key else name
             if name not in data:
-                raise ConfigError(f'{source}: {key}.{name}: missing')
-            values[name] = _convert(hints[name], data[name], f'{key}.{name}', source)
+                raise ConfigError(f'{source}: {path}: missing')
+            values[name] = _convert(hints[name], data[name], path, source)
         return cls(**values)
 
     def to_dict(self) -> dict[str, Any]:
         """The section as robot.yaml lays it out (lists for vectors), e.g. for provenance."""
-        return {f.name: _plain(getattr(self, f.name)) for f in dataclasses.fields(self)}
+        return {name: _plain(getattr(self, name)) for name in self._keys()}
 
 
 def _convert(kind: Any, value: Any, key: str, source: str) -> Any:
@@ -467,7 +476,7 @@ class RobotConfig(_Section):
     simulation: SimulationConfig
     g1_rig: G1RigConfig
     stage_rig: StageRigConfig
-    source: str = dataclasses.field(default='<config dict>', compare=False)
+    source: str = dataclasses.field(default='<config dict>', compare=False, metadata={'described': False})
 
     @classmethod
     def from_dict(cls, data: Any, *, source: str = '<config dict>') -> RobotConfig:
@@ -481,25 +490,8 @@ class RobotConfig(_Section):
                 source = str(data['_source'])
             data = {k: v for k, v in data.items() if k != '_source'}
         validate_robot_config(data, source=source)
-        built: RobotConfig = cls._from_mapping(data, 'robot', source)
+        built: RobotConfig = cls._from_mapping(data, '', source)
         return dataclasses.replace(built, source=source)
-
-    @classmethod
-    def _from_mapping(cls, data: Any, key: str, source: str) -> Any:
-        hints = typing.get_type_hints(cls)
-        names = ('simulation', 'g1_rig', 'stage_rig')
-        unknown = sorted(set(data) - set(names))
-        if unknown:
-            raise ConfigError(f'{source}: {unknown[0]}: unknown section; robot.yaml has {list(names)}')
-        return cls(**{n: _convert(hints[n], data[n], n, source) for n in names})
-
-    def to_dict(self) -> dict[str, Any]:
-        """The description as robot.yaml lays it out (without ``source``)."""
-        return {
-            'simulation': self.simulation.to_dict(),
-            'g1_rig': self.g1_rig.to_dict(),
-            'stage_rig': self.stage_rig.to_dict(),
-        }
 
     def rig(self, rig: str) -> G1RigConfig | StageRigConfig:
         """The section of ``rig`` ('g1' or 'stage')."""
