@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Point, PoseStamped
+from ros_harness import wait_until
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from whisker_common.stamps import time_ns
@@ -106,6 +107,10 @@ def test_touching_whisker_deflects_far_above_noise_free_one_stays_within_it(grap
     start = sample_count(probe)
     # Protract all whiskers to 0.2 rad over 0.3 s and hold: the two long ones reach the object.
     pub = probe.publisher(JointTrajectory, 'whisk/trajectory')
+    # The sim runs as fast as it can: a trajectory published before discovery has matched the new
+    # publisher reaches it late (or, volatile, not at all), after the window below has gone by.
+    assert wait_until(lambda: pub.get_subscription_count() >= 1, timeout=30), 'whisk/trajectory not matched'
+    start = sample_count(probe)
     pub.publish(trajectory(['whisk'], [300], [[0.2]]))
     wait_samples(probe, graph, start + 2000)
     # Ground truth travels on its own topic: on a loaded machine it can arrive after the deflection.
