@@ -33,7 +33,7 @@ STOP_GRACE_S = 8.0
 def project_typestore() -> Any:
     """The project's one rosbags typestore (ROS 2 Jazzy and every whisker_interfaces message, from
     the installed ``.msg`` files): the tests read the bags with rosbags' reader, not the project's."""
-    from whisker_perception.bagio import typestore
+    from whisker_common.typestore import typestore
 
     return typestore()
 

@@ -3,7 +3,7 @@
 <package format="3">
   <name>whisker_common</name>
   <version>0.1.0</version>
-  <description>Shared ROS 2 plumbing of the whisker stack: the one node runtime (bounded spinning, signal policy, exit codes, ending with the parent process), parameters declared and validated from each package's defaults and rules files, QoS profiles, package data files and the launcher link.</description>
+  <description>Shared ROS 2 plumbing of the whisker stack: the one node runtime (bounded spinning, signal policy, exit codes, ending with the parent process), parameters declared and validated from each package's defaults and rules files, QoS profiles, package data files, the launcher link and the one rosbags typestore of the stack's messages.</description>
   <maintainer email="maintainers@whisker-robot.org">Whisker robot maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -13,6 +13,8 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>whisker_interfaces</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -71,7 +71,7 @@ def test_round_trip_through_open_bag(tmp_path):
     msgs = list(bag.messages(['/whiskers/deflection']))
     assert [m.data for m in msgs] == [deflection(i) for i in range(500)]
     assert [m.log_time for m in msgs] == [T0 + i * 1_000_000 for i in range(500)]
-    assert msgs[3].publish_time == T0 + 3_000_000 - 10 and msgs[3].sequence == 3
+    assert bag.decode(msgs[3]).first_sample_index == 3
     later = list(bag.messages(start_ns=T0 + 400_000_000))
     assert len(later) == 200 and later[0].log_time == T0 + 400_000_000
 
@@ -91,6 +91,7 @@ def test_independent_readers_read_every_message(tmp_path):
         header = reader.get_header()
         summary = reader.get_summary()
         decoded = [(ch.topic, msg) for _, ch, _, msg in reader.iter_decoded_messages()]
+        raw = [m for _, ch, m in reader.iter_messages(topics=['/whiskers/deflection'])]
         records = [m for m in reader.iter_metadata() if m.name == 'rosbag2']
     assert header.profile == 'ros2'
     assert {s.encoding for s in summary.schemas.values()} == {'ros2msg'}
@@ -99,6 +100,8 @@ def test_independent_readers_read_every_message(tmp_path):
     assert all(set(c.metadata) == keys for c in summary.channels.values())
     assert all(c.compression == 'zstd' for c in summary.chunk_indexes)
     assert len(decoded) == 1000 and decoded[-1][1].clock.nanosec == 499_000_000
+    # The writer's publish times and publisher sequence numbers, read by the mcap library.
+    assert raw[3].publish_time == T0 + 3_000_000 - 10 and raw[3].sequence == 3
     final = yaml.safe_load(records[-1].metadata['serialized_metadata'])
     assert final['message_count'] == 1000 and final['custom_data']['seed'] == '7'
 

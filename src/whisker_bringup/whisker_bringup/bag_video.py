@@ -3,7 +3,7 @@
     render_bag bags/demo/demo_20260101-120000            # -> bags/demo/demo_20260101-120000.mp4
     render_bag <bag> -o out.mp4 --fps 15 --camera g1_overview --start 10 --duration 5
 
-ROS-free (the bag library, ``mcap_ros2``'s decoder for the schemas recorded in the bag,
+ROS-free (the bag library, which decodes with rosbags and the definitions recorded in the bag,
 ``whisker_sim``'s model builder and renderer). The scene is rebuilt from the bag: the rig and
 object from its first ``sim/ground_truth`` message (else the custom data ``rig``/``object``;
 ``object_name`` overrides), the row and segment counts from the joint names, and the robot and
@@ -24,21 +24,18 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import heapq
 import json
 import math
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from mcap.reader import make_reader
-from mcap_ros2.decoder import DecoderFactory
 
-from whisker_bringup.bag import BagError, open_bag
+from whisker_bringup.bag import Bag, BagError, BagMessage, open_bag
 
 # Chooses MuJoCo's offscreen GL backend on import, so it must come before anything imports
 # mujoco (nothing above does).
@@ -102,41 +99,12 @@ def _topic(bag: Any, name: str) -> str | None:
     return found[0] if found else None
 
 
-class _Decoders:
-    """CDR decoders from the schemas recorded in the bag (cached per schema)."""
-
-    def __init__(self) -> None:
-        self._factory = DecoderFactory()
-        self._cache: dict[tuple[str, bytes], Callable[[bytes], Any]] = {}
-
-    def decode(self, schema: Any, encoding: str, data: bytes) -> Any:
-        key = (schema.name, bytes(schema.data))
-        decoder = self._cache.get(key)
-        if decoder is None:
-            decoder = self._factory.decoder_for(encoding, schema)
-            if decoder is None:
-                raise BagError(f'no decoder for {schema.name} ({encoding})')
-            self._cache[key] = decoder
-        return decoder(data)
-
-
-def _raw_messages(bag: Any, topics: list[str]) -> Iterator[tuple[int, str, Any, str, bytes]]:
-    """``(log_time, topic, schema, encoding, data)`` of ``topics`` over every file, in log-time order."""
-
-    def one(path: Path) -> Iterator[tuple[int, str, Any, str, bytes]]:
-        with path.open('rb') as stream:
-            for schema, channel, message in make_reader(stream).iter_messages(topics=topics, log_time_order=True):
-                yield message.log_time, channel.topic, schema, channel.message_encoding, message.data
-
-    yield from heapq.merge(*(one(f) for f in bag.files), key=lambda record: record[0])
-
-
-def _first(bag: Any, topic: str | None, decoders: _Decoders) -> Any:
+def _first(bag: Bag, topic: str | None) -> Any:
+    """The first message of ``topic``, decoded (None without the topic or a message)."""
     if topic is None:
         return None
-    for _, _, schema, encoding, data in _raw_messages(bag, [topic]):
-        return decoders.decode(schema, encoding, data)
-    return None
+    message = next(bag.messages([topic]), None)
+    return None if message is None else bag.decode(message)
 
 
 def _joint_layout(names: list[str]) -> tuple[str | None, int, int]:
@@ -154,7 +122,6 @@ def _joint_layout(names: list[str]) -> tuple[str | None, int, int]:
 def bag_scene(bag_path: str | Path, *, object_name: str | None = None) -> BagScene:
     """The scene of a recorded run (see the module docstring); BagError if it cannot be told."""
     with open_bag(bag_path) as bag:
-        decoders = _Decoders()
         custom = dict(bag.metadata.custom_data)
         joints_topic = _topic(bag, JOINT_STATES)
         if joints_topic is None:
@@ -162,10 +129,10 @@ def bag_scene(bag_path: str | Path, *, object_name: str | None = None) -> BagSce
                 f'{bag.path}: no {JOINT_STATES} topic: the run cannot be rendered '
                 "(record it with the simulator's joint states)"
             )
-        joints = _first(bag, joints_topic, decoders)
+        joints = _first(bag, joints_topic)
         if joints is None:
             raise BagError(f'{bag.path}: {joints_topic} holds no message')
-        truth = _first(bag, _topic(bag, GROUND_TRUTH), decoders)
+        truth = _first(bag, _topic(bag, GROUND_TRUTH))
     variability = None
     if custom.get('variability'):
         try:
@@ -310,9 +277,9 @@ class _RecordedPose:
             self.data.mocap_pos[self.head_mocap] = (p.x, p.y, p.z)
 
 
-def _render_span(bag: Any, joints_topic: str, *, start_s: float, duration_s: float | None) -> tuple[int, int, int, int]:
+def _render_span(bag: Bag, joints_topic: str, *, start_s: float, duration_s: float | None) -> tuple[int, int, int, int]:
     """The first and last joint states' times, and the span to render, ``[t0, t_end]`` [ns]."""
-    times = [log_time for log_time, *_ in _raw_messages(bag, [joints_topic])]
+    times = [message.log_time for message in bag.messages([joints_topic])]
     if not times:
         raise BagError(f'{bag.path}: {joints_topic} holds no message')
     t0 = times[0] + round(start_s * NS_PER_S)
@@ -362,7 +329,6 @@ def render_bag(
         pose_topic = _topic(bag, ARM_POSE) if built.head_body is not None else None
         percept_topic = _topic(bag, PERCEPT) if captions else None
         topics = [t for t in (joints_topic, pose_topic, percept_topic) if t is not None]
-        decoders = _Decoders()
         first, last, t0, t_end = _render_span(bag, joints_topic, start_s=start_s, duration_s=duration_s)
         step = NS_PER_S / fps
         total = 0 if t_end < t0 else int((t_end - t0) // step) + 1
@@ -373,7 +339,7 @@ def render_bag(
             )
         keep = set(np.linspace(0, total - 1, min(stills, total)).round().astype(int).tolist()) if stills else set()
         stills_dir = out.parent / f'{out.stem}_frames'
-        latest: dict[str, tuple[Any, str, bytes]] = {}
+        latest: dict[str, BagMessage] = {}
         percept: tuple[int, Any] | None = None
         frame_index = 0
         with (
@@ -388,24 +354,23 @@ def render_bag(
             ) as renderer,
             rendering.VideoWriter(out, fps=fps) as video,
         ):
-            messages = _raw_messages(bag, topics)
+            messages = bag.messages(topics)
             pending = next(messages, None)
             while frame_index < total:
                 t_frame = t0 + round(frame_index * step)
-                while pending is not None and pending[0] <= t_frame:
-                    log_time, topic, schema, encoding, payload = pending
-                    if topic == percept_topic:
-                        percept = (log_time, decoders.decode(schema, encoding, payload))
+                while pending is not None and pending.log_time <= t_frame:
+                    if pending.topic == percept_topic:
+                        percept = (pending.log_time, bag.decode(pending))
                     else:
-                        latest[topic] = (schema, encoding, payload)
+                        latest[pending.topic] = pending
                     pending = next(messages, None)
                 if joints_topic in latest:
                     pose.set_joints(
-                        decoders.decode(*latest[joints_topic]),
+                        bag.decode(latest[joints_topic]),
                         where=f'{bag.path}: no joint of {joints_topic} is in the rebuilt {scene.rig} model',
                     )
                 if pose_topic is not None and pose_topic in latest:
-                    pose.set_head(decoders.decode(*latest[pose_topic]))
+                    pose.set_head(bag.decode(latest[pose_topic]))
                 renderer.update_kinematics()
                 frame = renderer.render()
                 if captions:

@@ -1,23 +1,22 @@
 """Read (and write) rosbag2 bags of the whisker stack with rosbags, independent of any recorder.
 
-The whisker_interfaces message definitions are registered from the installed ``.msg`` files
-(``<prefix>/share/whisker_interfaces/msg/*.msg`` of the prefix the ament index gives for the
-package) into a ROS 2 Jazzy typestore. Topics are matched by name suffix, so bags recorded
-under a namespace (``/robot1/whiskers/deflection``) read the same.
+Messages are (de)serialised with the project's one typestore
+(:func:`whisker_common.typestore.typestore`: ROS 2 Jazzy plus the installed whisker_interfaces
+definitions). Topics are matched by name suffix, so bags recorded under a namespace
+(``/robot1/whiskers/deflection``) read the same.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from whisker_common.package_files import installed_share
 from whisker_common.stamps import time_ns
+from whisker_common.typestore import typestore
 from whisker_perception.segmentation import Cycle, sample_times_ns, unpack_samples
 
 DEFLECTION = 'whiskers/deflection'
@@ -35,27 +34,6 @@ MSG_TYPES = {
 }
 EVENT_CYCLE_END = 2
 KIND_ONSET = 0
-
-
-def interface_msg_dir() -> Path:
-    """The installed ``share/whisker_interfaces/msg`` directory (from the ament index)."""
-    d = installed_share('whisker_interfaces') / 'msg'
-    if not any(d.glob('*.msg')):
-        raise FileNotFoundError(f'no whisker_interfaces .msg files in {d}: is the workspace built?')
-    return d
-
-
-@lru_cache(maxsize=1)
-def typestore() -> Any:
-    """A ROS 2 Jazzy typestore with every whisker_interfaces message registered."""
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-
-    store = get_typestore(Stores.ROS2_JAZZY)
-    types: dict = {}
-    for f in sorted(interface_msg_dir().glob('*.msg')):
-        types.update(get_types_from_msg(f.read_text(), f'whisker_interfaces/msg/{f.stem}'))
-    store.register(types)
-    return store
 
 
 @dataclass

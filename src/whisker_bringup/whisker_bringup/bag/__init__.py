@@ -1,8 +1,9 @@
 """rosbag2 (Jazzy) MCAP bags without rosbag2: write, read, validate and reindex them.
 
-ROS-free (needs only ``mcap``, ``zstandard`` and PyYAML), so training and evaluation code can
-read the bags a user records without a ROS installation. The recorder and player nodes of
-this package are thin wrappers around it.
+ROS-free (needs only rosbags, ``mcap``, ``zstandard`` and PyYAML), so training and evaluation
+code can read the bags a user records without a ROS installation. Files are written with the
+``mcap`` library (time-based flushing, splitting) and read with rosbags' reader. The recorder
+and player nodes of this package are thin wrappers around it.
 """
 
 from whisker_bringup.bag.metadata import BagError, BagMetadata, FileInformation, TopicMetadata

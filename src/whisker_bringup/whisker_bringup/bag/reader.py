@@ -23,6 +23,9 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Channel, Footer, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
+from rosbags.interfaces import MessageDefinitionFormat
+from rosbags.rosbag2 import Reader, ReaderError
+from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
 
 from whisker_bringup.bag.metadata import (
     METADATA_FILENAME,
@@ -32,6 +35,7 @@ from whisker_bringup.bag.metadata import (
     TopicMetadata,
 )
 from whisker_bringup.bag.qos import load_qos_list
+from whisker_common.typestore import typestore as project_typestore
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 _FOOTER_LENGTH = 1 + 8 + 8 + 8 + 4  # opcode, record length, summary start, summary offset start, crc
@@ -39,13 +43,11 @@ _FOOTER_LENGTH = 1 + 8 + 8 + 8 + 4  # opcode, record length, summary start, summ
 
 @dataclass(frozen=True)
 class BagMessage:
-    """One recorded message: topic, type, times (ns), publisher sequence and CDR bytes."""
+    """One recorded message: topic, type, log time (ns) and CDR bytes."""
 
     topic: str
     type: str
     log_time: int
-    publish_time: int
-    sequence: int
     data: bytes
 
 
@@ -175,12 +177,17 @@ def topics_from_channels(
 
 
 class Bag:
-    """An opened, validated bag. Iterate :meth:`messages`; use as a context manager or ``close()``."""
+    """An opened, validated bag. Iterate :meth:`messages`; use as a context manager or ``close()``.
+
+    Messages are read with rosbags' reader, one ``.mcap`` file at a time, merged in log-time
+    order; :meth:`decode` deserialises them with the message definitions the bag recorded.
+    """
 
     def __init__(self, path: Path, metadata: BagMetadata, files: list[Path]) -> None:
         self.path = path
         self.metadata = metadata
         self.files = files
+        self._typestore: Any = None
 
     @property
     def topics(self) -> dict[str, TopicMetadata]:
@@ -201,25 +208,38 @@ class Bag:
     def _file_messages(
         self, path: Path, wanted: set[str] | None, start_ns: int | None, end_ns: int | None
     ) -> Iterator[BagMessage]:
-        with path.open('rb') as stream:
-            reader = make_reader(stream)
+        try:
+            with Reader(path) as reader:
+                connections = [c for c in reader.connections if wanted is None or c.topic in wanted]
+                if not connections:
+                    return
+                for connection, log_time, data in reader.messages(connections, start=start_ns, stop=end_ns):
+                    yield BagMessage(connection.topic, connection.msgtype, log_time, bytes(data))
+        except (ReaderError, struct.error, ValueError, EOFError) as exc:
+            raise BagError(f'{path}: unreadable MCAP data ({type(exc).__name__}: {exc})') from exc
+
+    def typestore(self) -> Any:
+        """A typestore with the message definitions this bag recorded (built on first use), so
+        that a bag of another version decodes as it was written; types it did not record come
+        from the project's typestore."""
+        if self._typestore is None:
+            store = get_typestore(Stores.ROS2_JAZZY)
             try:
-                for schema, channel, message in reader.iter_messages(
-                    topics=None if wanted is None else sorted(wanted),
-                    starting_at=start_ns,
-                    ending_before=end_ns,
-                    log_time_order=True,
-                ):
-                    yield BagMessage(
-                        topic=channel.topic,
-                        type=schema.name if schema else '',
-                        log_time=message.log_time,
-                        publish_time=message.publish_time,
-                        sequence=message.sequence,
-                        data=bytes(message.data),
-                    )
-            except (McapError, struct.error, ValueError, EOFError) as exc:
-                raise BagError(f'{path}: unreadable MCAP data ({type(exc).__name__}: {exc})') from exc
+                for path in self.files:
+                    with Reader(path) as reader:
+                        for connection in reader.connections:
+                            if connection.msgdef.format == MessageDefinitionFormat.MSG and connection.msgdef.data:
+                                store.register(get_types_from_msg(connection.msgdef.data, connection.msgtype))
+            except (ReaderError, TypesysError) as exc:
+                raise BagError(f'{self.path}: unreadable recorded message definitions ({exc})') from exc
+            project = project_typestore().fielddefs
+            store.register({name: fields for name, fields in project.items() if name not in store.fielddefs})
+            self._typestore = store
+        return self._typestore
+
+    def decode(self, message: BagMessage) -> Any:
+        """The message deserialised (rosbags) with the definition its bag recorded."""
+        return self.typestore().deserialize_cdr(message.data, message.type)
 
     def close(self) -> None:
         """Nothing stays open between iterations; kept for symmetry with file objects."""
