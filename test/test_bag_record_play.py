@@ -20,6 +20,7 @@ from pathlib import Path
 
 import pytest
 from ros_harness import diagnostics_report, wait_until
+from rosbags.interfaces import QosDurability
 
 HERE = Path(__file__).resolve()
 TOPIC = '/whiskers/deflection'
@@ -207,7 +208,7 @@ def test_record_play_record_is_byte_identical(graph, probe, tmp_path):
     assert bag_a.metadata.custom_data == {'seed': '3'}
     assert bag_a.topics[TOPIC].message_count == 600 and bag_a.topics['/config'].message_count == 1
     assert indices(a) == list(range(600))
-    assert bag_a.topics['/config'].offered_qos_profiles[0]['durability'] == 'transient_local'
+    assert bag_a.topics['/config'].offered_qos_profiles[0].durability == QosDurability.TRANSIENT_LOCAL
 
     rec_b = record(graph, b, ['whiskers/deflection', 'config', '/clock'], use_sim_time=True)
     player = graph.start('whisker_bringup', 'player', args=[str(a)], params={'delay_s': 3.0})
@@ -232,7 +233,7 @@ def test_record_play_record_is_byte_identical(graph, probe, tmp_path):
     lags = [mb.log_time - ma.log_time for ma, mb in zip(*by_topic[TOPIC], strict=True)]
     assert max(abs(x) for x in lags) < 500_000_000, (min(lags), max(lags))
     assert sorted(lags)[len(lags) // 2] < 50_000_000
-    assert open_bag(b).topics['/config'].offered_qos_profiles[0]['durability'] == 'transient_local'
+    assert open_bag(b).topics['/config'].offered_qos_profiles[0].durability == QosDurability.TRANSIENT_LOCAL
     clocks = read_all(b, ['/clock'])
     assert len(clocks) >= 600 and clocks[0].log_time >= msgs_a[0].log_time - 20_000_000
 

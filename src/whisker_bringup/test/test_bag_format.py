@@ -23,13 +23,14 @@ from whisker_bringup.bag.qos import (
     load_qos_list,
     make_qos,
     qos_from_rosbag2,
+    qos_mappings,
 )
 from whisker_bringup.bag.selection import TopicSelection, is_hidden
 
 
 def test_infinite_duration_is_rmw_duration_infinite():
-    assert duration_to_rosbag2(INFINITE_NS) == {'sec': 9223372036, 'nsec': 854775807}
-    assert duration_to_rosbag2(1_500_000_001) == {'sec': 1, 'nsec': 500_000_001}
+    assert duration_to_rosbag2(INFINITE_NS) == (9223372036, 854775807)
+    assert duration_to_rosbag2(1_500_000_001) == (1, 500_000_001)
     assert duration_from_rosbag2({'sec': 1, 'nsec': 500_000_001}) == 1_500_000_001
     # Foxy-era Fast DDS infinity reads back as infinity.
     assert duration_from_rosbag2({'sec': 2147483647, 'nsec': 4294967295}) == INFINITE_NS
@@ -50,14 +51,19 @@ def test_v8_integer_policies_normalise_to_v9_names():
         'avoid_ros_namespace_conventions': False,
     }
     q = qos_from_rosbag2(v8)
-    assert (q['history'], q['depth'], q['reliability'], q['durability'], q['liveliness']) == (
-        'keep_last',
+    assert (q.history.name, q.depth, q.reliability.name, q.durability.name, q.liveliness.name) == (
+        'KEEP_LAST',
         7,
-        'best_effort',
-        'transient_local',
-        'manual_by_topic',
+        'BEST_EFFORT',
+        'TRANSIENT_LOCAL',
+        'MANUAL_BY_TOPIC',
     )
-    assert q['deadline'] == {'sec': 0, 'nsec': 5} and q['lifespan'] == {'sec': 3, 'nsec': 0}
+    assert q.deadline == (0, 5) and q.lifespan == (3, 0)
+    # The v9 names of the same profile read back to the same profile.
+    assert qos_from_rosbag2(qos_mappings([q])[0]) == q
+    # Older recorders' infinity reads as rosbag2's.
+    legacy = qos_from_rosbag2({**v8, 'lifespan': {'sec': 2147483647, 'nsec': 4294967295}})
+    assert legacy.lifespan == (9223372036, 854775807)
     with pytest.raises(ValueError, match='reliability 9'):
         qos_from_rosbag2({**v8, 'reliability': 9})
     with pytest.raises(ValueError, match='unknown QoS durability'):

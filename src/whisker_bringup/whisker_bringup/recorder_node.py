@@ -32,6 +32,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.expand_topic_name import expand_topic_name
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
+from rosbags.interfaces import QosDurability, QosReliability
 from std_srvs.srv import Trigger
 
 from whisker_bringup.bag.rosqos import message_class, qos_to_rosbag2
@@ -152,8 +153,8 @@ class Recorder(ManagedNode):
     def _subscribe(self, topic: str, type_name: str, msg_type: type, endpoints: list) -> None:
         offered = [qos_to_rosbag2(e.qos_profile) for e in endpoints]
         hashes = {str(e.topic_type_hash) for e in endpoints} - {'INVALID', ''}
-        reliable = all(q['reliability'] == 'reliable' for q in offered)
-        latched = all(q['durability'] == 'transient_local' for q in offered)
+        reliable = all(q.reliability == QosReliability.RELIABLE for q in offered)
+        latched = all(q.durability == QosDurability.TRANSIENT_LOCAL for q in offered)
         qos = QoSProfile(
             history=HistoryPolicy.KEEP_LAST,
             depth=SENSOR_STREAM_DEPTH,

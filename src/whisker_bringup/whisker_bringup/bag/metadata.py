@@ -18,8 +18,9 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from rosbags.interfaces import Qos
 
-from whisker_bringup.bag.qos import dump_yaml, load_qos_list
+from whisker_bringup.bag.qos import dump_yaml, load_qos_list, qos_mappings
 
 METADATA_FILENAME = 'metadata.yaml'
 METADATA_VERSION = 9
@@ -32,12 +33,12 @@ class BagError(Exception):
 
 @dataclass
 class TopicMetadata:
-    """One recorded topic: name, type, serialization, offered QoS (v9 dicts) and type hash."""
+    """One recorded topic: name, type, serialization, offered QoS (rosbags profiles) and type hash."""
 
     name: str
     type: str
     serialization_format: str = 'cdr'
-    offered_qos_profiles: list[dict[str, Any]] = field(default_factory=list)
+    offered_qos_profiles: list[Qos] = field(default_factory=list)
     type_description_hash: str = ''
     message_count: int = 0
 
@@ -47,7 +48,7 @@ class TopicMetadata:
                 'name': self.name,
                 'type': self.type,
                 'serialization_format': self.serialization_format,
-                'offered_qos_profiles': list(self.offered_qos_profiles),
+                'offered_qos_profiles': qos_mappings(self.offered_qos_profiles),
                 'type_description_hash': self.type_description_hash,
             },
             'message_count': int(self.message_count),

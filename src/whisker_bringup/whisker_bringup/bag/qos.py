@@ -1,56 +1,74 @@
-"""Offered QoS profiles as rosbag2 (metadata version 9) stores them, without ROS.
+"""Offered QoS profiles as rosbag2 (metadata version 9) stores them: rosbags' ``Qos``, checked.
 
 rosbag2 keeps, for every recorded topic, the QoS profiles its publishers offered. In a
 version 9 ``metadata.yaml`` they are a YAML list of mappings whose policies are the rmw
 policy names (``keep_last``, ``reliable``, ``volatile``, ``automatic``, ...) and whose
 durations are ``{sec, nsec}``; in an MCAP channel's ``offered_qos_profiles`` metadata entry
 the same list is stored as YAML text (yaml-cpp block style, no trailing newline). Version 8
-and older bags stored the policies as the rmw enum integers; :func:`qos_from_rosbag2` reads
-both.
+and older bags stored the policies as the rmw enum integers.
 
-Profiles are plain dicts here (the exact rosbag2 mapping), so this module needs no rclpy;
+A profile is rosbags' :class:`rosbags.interfaces.Qos`; rosbags parses (``parse_qos``) and
+dumps (``dump_qos_v9``) the stored mappings. This module adds what rosbags leaves to its
+caller: a policy that is neither a known name nor an rmw value is refused with the key named
+(rosbags reads it as ``unknown``), the infinity encodings of older recorders read as
+rosbag2's infinity, and the YAML text is laid out as rosbag2 writes it. No rclpy needed;
 :mod:`whisker_bringup.bag.rosqos` converts to and from ``rclpy.qos.QoSProfile``.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Mapping
+from enum import Enum
+from typing import Any, TypeVar
 
 import yaml
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.rosbag2.metadata import dump_qos_v9, parse_qos
 
-# rmw enum values (rmw/types.h) and their names (rmw/qos_string_conversions.c).
-HISTORY = {0: 'system_default', 1: 'keep_last', 2: 'keep_all', 3: 'unknown'}
-RELIABILITY = {0: 'system_default', 1: 'reliable', 2: 'best_effort', 3: 'unknown', 4: 'best_available'}
-DURABILITY = {0: 'system_default', 1: 'transient_local', 2: 'volatile', 3: 'unknown', 4: 'best_available'}
-LIVELINESS = {0: 'system_default', 1: 'automatic', 3: 'manual_by_topic', 4: 'unknown', 5: 'best_available'}
-
-POLICIES = {
-    'history': HISTORY,
-    'reliability': RELIABILITY,
-    'durability': DURABILITY,
-    'liveliness': LIVELINESS,
+POLICIES: dict[str, type[Enum]] = {
+    'history': QosHistory,
+    'reliability': QosReliability,
+    'durability': QosDurability,
+    'liveliness': QosLiveliness,
 }
+Policy = TypeVar('Policy', bound=Enum)
 DURATIONS = ('deadline', 'lifespan', 'liveliness_lease_duration')
 
 #: RMW_DURATION_INFINITE (2**63 - 1 ns) as rmw_time_t, which is what rosbag2 writes for "no limit".
 INFINITE_NS = 2**63 - 1
-#: Infinity as Foxy-era recorders wrote it; read back as INFINITE_NS (rosbag2 does the same).
+INFINITE = QosTime(9223372036, 854775807)
+#: Infinity as Foxy-era recorders wrote it; read back as INFINITE (rosbag2 does the same).
 _LEGACY_INFINITE = {(0x7FFFFFFF, 0xFFFFFFFF), (0x7FFFFFFF, 0x7FFFFFFF), (9223372036, 854775807)}
 
 
-def duration_to_rosbag2(nanoseconds: int) -> dict[str, int]:
+def duration_to_rosbag2(nanoseconds: int) -> QosTime:
     """Split nanoseconds into rosbag2's ``{sec, nsec}`` (infinite stays 9223372036 s 854775807 ns)."""
     if nanoseconds < 0:
         raise ValueError(f'QoS duration must not be negative, got {nanoseconds} ns')
-    return {'sec': nanoseconds // 1_000_000_000, 'nsec': nanoseconds % 1_000_000_000}
+    return QosTime(nanoseconds // 1_000_000_000, nanoseconds % 1_000_000_000)
 
 
-def duration_from_rosbag2(value: dict[str, int]) -> int:
-    """Inverse of :func:`duration_to_rosbag2`; legacy infinity encodings map to INFINITE_NS."""
-    sec, nsec = int(value['sec']), int(value['nsec'])
+def duration_from_rosbag2(value: QosTime | Mapping[str, int]) -> int:
+    """Nanoseconds of a stored duration; legacy infinity encodings map to INFINITE_NS."""
+    sec, nsec = (value.sec, value.nsec) if isinstance(value, QosTime) else (int(value['sec']), int(value['nsec']))
     if (sec, nsec) in _LEGACY_INFINITE or sec * 1_000_000_000 + nsec >= INFINITE_NS:
         return INFINITE_NS
     return sec * 1_000_000_000 + nsec
+
+
+def _policy(enum: type[Policy], key: str, value: str | int) -> Policy:
+    """The ``enum`` member a name or an rmw value stands for; ValueError naming ``key`` otherwise."""
+    if isinstance(value, bool) or not isinstance(value, (int, str)):
+        raise TypeError(f'{key} {value!r} is neither a policy name nor an rmw enum value')
+    if isinstance(value, int):
+        if value not in enum._value2member_map_:
+            raise ValueError(f'{key} {value} is not an rmw enum value')
+        return enum(value)
+    try:
+        return enum[value.upper()]
+    except KeyError:
+        names = sorted(m.name.lower() for m in enum)
+        raise ValueError(f'unknown QoS {key} {value!r}; expected one of {names}') from None
 
 
 def make_qos(
@@ -64,49 +82,32 @@ def make_qos(
     liveliness: str = 'automatic',
     liveliness_lease_duration_ns: int = INFINITE_NS,
     avoid_ros_namespace_conventions: bool = False,
-) -> dict[str, Any]:
-    """Return one profile as the rosbag2 v9 mapping, keys in rosbag2's order; names are checked."""
-    for key, value in (
-        ('history', history),
-        ('reliability', reliability),
-        ('durability', durability),
-        ('liveliness', liveliness),
-    ):
-        if value not in POLICIES[key].values():
-            raise ValueError(f'unknown QoS {key} {value!r}; expected one of {sorted(POLICIES[key].values())}')
-    return {
-        'history': history,
-        'depth': int(depth),
-        'reliability': reliability,
-        'durability': durability,
-        'deadline': duration_to_rosbag2(deadline_ns),
-        'lifespan': duration_to_rosbag2(lifespan_ns),
-        'liveliness': liveliness,
-        'liveliness_lease_duration': duration_to_rosbag2(liveliness_lease_duration_ns),
-        'avoid_ros_namespace_conventions': bool(avoid_ros_namespace_conventions),
-    }
+) -> Qos:
+    """One profile from rmw policy names (checked) and durations in nanoseconds."""
+    return Qos(
+        history=_policy(QosHistory, 'history', history),
+        depth=int(depth),
+        reliability=_policy(QosReliability, 'reliability', reliability),
+        durability=_policy(QosDurability, 'durability', durability),
+        deadline=duration_to_rosbag2(deadline_ns),
+        lifespan=duration_to_rosbag2(lifespan_ns),
+        liveliness=_policy(QosLiveliness, 'liveliness', liveliness),
+        liveliness_lease_duration=duration_to_rosbag2(liveliness_lease_duration_ns),
+        avoid_ros_namespace_conventions=bool(avoid_ros_namespace_conventions),
+    )
 
 
-def qos_from_rosbag2(value: dict[str, Any]) -> dict[str, Any]:
-    """Normalise one stored profile (v9 names or pre-v9 integers) to the v9 mapping."""
+def qos_from_rosbag2(value: Mapping[str, Any]) -> Qos:
+    """One stored profile (v9 names or pre-v9 integers), checked and parsed by rosbags."""
     try:
-        kwargs: dict[str, Any] = {}
-        for key, names in POLICIES.items():
-            raw = value[key]
-            if isinstance(raw, bool) or not isinstance(raw, (int, str)):
-                raise TypeError(f'{key} {raw!r} is neither a policy name nor an rmw enum value')
-            if isinstance(raw, int):
-                if raw not in names:
-                    raise ValueError(f'{key} {raw} is not an rmw enum value')
-                raw = names[raw]
-            kwargs[key] = raw
-        for key in DURATIONS:
-            kwargs[f'{key}_ns'] = duration_from_rosbag2(value[key])
-        kwargs['depth'] = int(value['depth'])
-        kwargs['avoid_ros_namespace_conventions'] = bool(value.get('avoid_ros_namespace_conventions', False))
+        stored: dict[str, Any] = {key: _policy(enum, key, value[key]).value for key, enum in POLICIES.items()}
+        stored.update({key: duration_to_rosbag2(duration_from_rosbag2(value[key]))._asdict() for key in DURATIONS})
+        stored['depth'] = int(value['depth'])
+        stored['avoid_ros_namespace_conventions'] = bool(value.get('avoid_ros_namespace_conventions', False))
     except KeyError as exc:
-        raise ValueError(f'QoS profile lacks {exc.args[0]!r}: {value!r}') from None
-    return make_qos(**kwargs)
+        raise ValueError(f'QoS profile lacks {exc.args[0]!r}: {dict(value)!r}') from None
+    profile: Qos = parse_qos([stored])[0]  # type: ignore[list-item]
+    return profile
 
 
 class _Rosbag2Dumper(yaml.SafeDumper):
@@ -128,14 +129,19 @@ def dump_yaml(data: Any) -> str:
     return text
 
 
-def dump_qos_list(profiles: list[dict[str, Any]]) -> str:
+def qos_mappings(profiles: list[Qos]) -> list[dict[str, Any]]:
+    """The profiles as the v9 mappings of ``metadata.yaml`` (rosbags' ``dump_qos_v9``)."""
+    return [dict(item) for item in dump_qos_v9(list(profiles))]
+
+
+def dump_qos_list(profiles: list[Qos]) -> str:
     """YAML text of a profile list as rosbag2 stores it in MCAP channel metadata."""
     if not profiles:
         return '[]'
-    return dump_yaml(profiles).rstrip('\n')
+    return dump_yaml(qos_mappings(profiles)).rstrip('\n')
 
 
-def load_qos_list(text: str | list | None) -> list[dict[str, Any]]:
+def load_qos_list(text: str | list | None) -> list[Qos]:
     """Parse ``offered_qos_profiles`` (YAML text, an already parsed list, or empty)."""
     if text is None or text == '':
         return []
@@ -144,4 +150,7 @@ def load_qos_list(text: str | list | None) -> list[dict[str, Any]]:
         return []
     if not isinstance(data, list):
         raise TypeError(f'offered_qos_profiles is not a list: {text!r}')
+    for item in data:
+        if not isinstance(item, Mapping):
+            raise TypeError(f'offered_qos_profiles holds {item!r}, not a profile mapping')
     return [qos_from_rosbag2(item) for item in data]

@@ -1,4 +1,4 @@
-"""rclpy glue for bags: QoS profiles to and from the rosbag2 mapping, message classes by name.
+"""rclpy glue for bags: QoS profiles to and from rosbags' stored profiles, message classes by name.
 
 Kept apart from the ROS-free modules of this package: importing it needs rclpy.
 """
@@ -16,6 +16,7 @@ from rclpy.qos import (
     QoSProfile,
     ReliabilityPolicy,
 )
+from rosbags.interfaces import Qos, QosDurability, QosLiveliness, QosReliability, QosTime
 
 from whisker_bringup.bag.msgdef import split_type_name
 from whisker_bringup.bag.qos import INFINITE_NS, duration_from_rosbag2, make_qos
@@ -26,8 +27,8 @@ def _duration_ns(value: Any) -> int:
     return INFINITE_NS if ns >= INFINITE_NS or ns < 0 else ns
 
 
-def qos_to_rosbag2(profile: QoSProfile) -> dict[str, Any]:
-    """An rclpy profile (e.g. an endpoint's offered QoS) as the rosbag2 v9 mapping."""
+def qos_to_rosbag2(profile: QoSProfile) -> Qos:
+    """An rclpy profile (e.g. an endpoint's offered QoS) as the profile rosbag2 stores."""
     return make_qos(
         history=profile.history.name.lower(),
         depth=int(profile.depth),
@@ -41,12 +42,12 @@ def qos_to_rosbag2(profile: QoSProfile) -> dict[str, Any]:
     )
 
 
-def _rclpy_duration(value: dict[str, int]) -> Duration:
+def _rclpy_duration(value: QosTime) -> Duration:
     ns = duration_from_rosbag2(value)
     return Duration(nanoseconds=0) if ns >= INFINITE_NS else Duration(nanoseconds=ns)
 
 
-def replay_qos(offered: list[dict[str, Any]], *, depth: int) -> QoSProfile:
+def replay_qos(offered: list[Qos], *, depth: int) -> QoSProfile:
     """The profile to publish a recorded topic with, adapted from its recorded offers.
 
     Reliable only if every recorded publisher offered reliable; transient-local only if every
@@ -57,9 +58,9 @@ def replay_qos(offered: list[dict[str, Any]], *, depth: int) -> QoSProfile:
     """
     if not offered:
         return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth)
-    reliable = all(q['reliability'] == 'reliable' for q in offered)
-    latched = all(q['durability'] == 'transient_local' for q in offered)
-    recorded_depth = max(int(q['depth']) for q in offered)
+    reliable = all(q.reliability == QosReliability.RELIABLE for q in offered)
+    latched = all(q.durability == QosDurability.TRANSIENT_LOCAL for q in offered)
+    recorded_depth = max(int(q.depth) for q in offered)
     profile = QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
         depth=max(1, recorded_depth) if latched else depth,
@@ -67,16 +68,16 @@ def replay_qos(offered: list[dict[str, Any]], *, depth: int) -> QoSProfile:
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
     )
     first = offered[0]
-    if all(q['deadline'] == first['deadline'] for q in offered):
-        profile.deadline = _rclpy_duration(first['deadline'])
-    if all(q['lifespan'] == first['lifespan'] for q in offered):
-        profile.lifespan = _rclpy_duration(first['lifespan'])
-    if all(q['liveliness'] == first['liveliness'] for q in offered) and first['liveliness'] in (
-        'automatic',
-        'manual_by_topic',
+    if all(q.deadline == first.deadline for q in offered):
+        profile.deadline = _rclpy_duration(first.deadline)
+    if all(q.lifespan == first.lifespan for q in offered):
+        profile.lifespan = _rclpy_duration(first.lifespan)
+    if all(q.liveliness == first.liveliness for q in offered) and first.liveliness in (
+        QosLiveliness.AUTOMATIC,
+        QosLiveliness.MANUAL_BY_TOPIC,
     ):
-        profile.liveliness = LivelinessPolicy[first['liveliness'].upper()]
-        profile.liveliness_lease_duration = _rclpy_duration(first['liveliness_lease_duration'])
+        profile.liveliness = LivelinessPolicy[first.liveliness.name]
+        profile.liveliness_lease_duration = _rclpy_duration(first.liveliness_lease_duration)
     return profile
 
 

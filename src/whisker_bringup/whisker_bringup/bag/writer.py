@@ -33,13 +33,14 @@ import io
 import os
 import shutil
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Self
+from typing import Self
 
 from mcap import __version__ as MCAP_VERSION
 from mcap.writer import CompressionType, Writer
+from rosbags.interfaces import Qos
 
 from whisker_bringup.bag.metadata import (
     METADATA_FILENAME,
@@ -301,7 +302,7 @@ class BagWriter:
         name: str,
         msg_type: str,
         *,
-        offered_qos_profiles: list[dict[str, Any]] | tuple = (),
+        offered_qos_profiles: Sequence[Qos] = (),
         type_description_hash: str | None = None,
         definition: str | None = None,
         serialization_format: str = MESSAGE_ENCODING,
