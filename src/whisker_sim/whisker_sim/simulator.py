@@ -222,6 +222,8 @@ class WhiskerSimulator:
         self._nominal_follicle_stiffness = model.jnt_stiffness[self._follicle_joints].copy()
         self._arm_error = (np.zeros(3), np.zeros(3), self._tracker.position.copy() if self._tracker else None)
         self._scene_shapes = self._scene_shapes_in_bodies()
+        # The last reset's settling (see _settle): the model, key, model binary and settled mjData.
+        self._settle_cache: tuple[mujoco.MjModel, tuple[int, bytes, bytes, bytes], np.ndarray | None, Any] | None = None
 
     def _prepare_rollout(self) -> None:
         """The state and control layout and the reusable buffers of :meth:`step_samples`' rollouts."""
@@ -350,11 +352,7 @@ class WhiskerSimulator:
             self._stage_vel = np.zeros(2)
             self._stage_set_time = 0.0
             self._stage_ff_active = False
-        mujoco.mj_forward(model, data)
-        settle = self.config.simulation.settle_time
-        steps = int(round(settle / self.timestep))
-        if steps:
-            mujoco.mj_step(model, data, nstep=steps)
+        self._settle(int(round(self.config.simulation.settle_time / self.timestep)))
         self._warnings.check(0.0)  # the settling (and mj_forward) counted at time zero
         data.time = 0.0
         self.sample_index = 0
@@ -362,6 +360,46 @@ class WhiskerSimulator:
         if self._tracker is not None:
             self._arm_error = (np.zeros(3), np.zeros(3), self._tracker.position.copy())
         self.begin_trial()
+
+    def _settle(self, steps: int) -> None:
+        """Settle the whiskers from the reset state ``data`` holds: ``mj_forward``, then ``steps`` physics steps.
+
+        The settling is deterministic: the same model and the same start state give the same
+        ``mjData`` to the bit. So the result of the last settling is kept (a copy of the whole
+        ``mjData``: state, warm start, derived quantities, contacts, sleep state and warning
+        counters) and copied back when a reset starts from the same state with the same model,
+        instead of stepping again (the ideal robot: every reset of a trial grid). The key: the
+        model object, the step count, the start state (``mjSTATE_INTEGRATION``: time, qpos,
+        qvel, controls, mocap, applied forces, warm start) and the parameters ``begin_trial``
+        varies (friction, follicle stiffness), which change on every reset of the realistic
+        robot; where they match, the whole model's binary (every parameter and option, whoever
+        changed it) is compared too, so a changed model is never answered from the cache.
+        """
+        model, data = self.model, self.data
+        start = np.empty(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_INTEGRATION))
+        mujoco.mj_getState(model, data, start, mujoco.mjtState.mjSTATE_INTEGRATION)
+        key = (steps, start.tobytes(), model.geom_friction.tobytes(), model.jnt_stiffness.tobytes())
+        cache = self._settle_cache
+        binary = None
+        if cache is not None and cache[0] is model and cache[1] == key:
+            binary = self._model_binary()
+            if cache[2] is not None and np.array_equal(cache[2], binary):
+                mujoco.mj_copyData(data, model, cache[3])
+                return
+        mujoco.mj_forward(model, data)
+        if steps:
+            mujoco.mj_step(model, data, nstep=steps)
+        settled = cache[3] if cache is not None and cache[0] is model else mujoco.MjData(model)
+        mujoco.mj_copyData(settled, model, data)
+        # The binary is taken only once a key recurs: a key that never does (the realistic robot's
+        # friction and stiffness change every trial) costs no model serialisation.
+        self._settle_cache = (model, key, binary, settled)
+
+    def _model_binary(self) -> np.ndarray:
+        """The model as MuJoCo's binary format (every array and option): to compare two versions."""
+        binary = np.empty(mujoco.mj_sizeModel(self.model), dtype=np.uint8)
+        mujoco.mj_saveModel(self.model, None, binary)
+        return binary
 
     def begin_trial(self) -> dict[str, float]:
         """Draw a new trial: contact friction and, on the stage rig, the follicle's creep (a
