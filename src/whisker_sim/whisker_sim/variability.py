@@ -611,20 +611,22 @@ class SensorNoise:
 
         Each pole runs its recursion ``x_t = a x_(t-1) + e_t`` one sample after the other (a
         closed form over a batch would round differently for every way of cutting the stream);
-        the loop costs under a microsecond per sample, a small part of the physics.
+        the loop costs under a microsecond per sample, a small part of the physics. It runs in
+        place on a copy of the innovations (``row += a * previous``, the same product and sum),
+        with the ufuncs' output given positionally: the cheapest per-sample form found.
         """
-        inputs = e.reshape(e.shape[0], -1)  # one row per sample: (W, 2, K) flat
-        x = np.empty_like(inputs)
-        previous = self.state.reshape(-1)
+        x: np.ndarray = e.reshape(e.shape[0], -1).copy()  # one row per sample: (W, 2, K) flat, the innovations
+        previous: np.ndarray = self.state.reshape(-1)
         poles = self._poles_flat
+        product = np.empty_like(previous)
         multiply, add = np.multiply, np.add
-        for row, inp in zip(x, inputs):
-            multiply(previous, poles, out=row)
-            add(row, inp, out=row)
+        for row in x:
+            multiply(previous, poles, product)
+            add(product, row, row)
             previous = row
-        x = x.reshape(e.shape)
-        self.state = x[-1].copy()
-        pink: np.ndarray = x.sum(axis=-1)  # per sample and axis over the poles: the same for any batch
+        rows = x.reshape(e.shape)
+        self.state = rows[-1].copy()
+        pink: np.ndarray = rows.sum(axis=-1)  # per sample and axis over the poles: the same for any batch
         return pink
 
     def _walk(self, steps: np.ndarray) -> np.ndarray:
