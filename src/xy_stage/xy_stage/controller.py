@@ -197,7 +197,7 @@ class StageController:
         Calls less than a duty cycle after the previous tick return the previous setpoint (the
         controller only acts once per duty cycle); the finished goals are returned once.
         """
-        if not self.ready:
+        if self._hold is None:
             raise RuntimeError('StageController.tick() before any position was measured')
         if not self.acts_at(now):
             finished, self._finished = self._finished, []
@@ -205,10 +205,12 @@ class StageController:
             return self._last.setpoint, finished
         self._apply_due(now)
         self._check_active(now)
-        p, _ = self.commanded(now)
-        p_next, _ = self.commanded(now + self.duty_cycle)
-        v = (p_next - p) / self.duty_cycle
-        setpoint = Setpoint(float(now), float(p[0]), float(p[1]), float(v[0]), float(v[1]))
+        # The profile's position now and a duty cycle on, per axis on floats: the same IEEE
+        # differences and quotients as on arrays, without creating any (a tick per duty cycle).
+        dt = self.duty_cycle
+        x, y = self._position_at(now)
+        x_next, y_next = self._position_at(now + dt)
+        setpoint = Setpoint(float(now), x, y, (x_next - x) / dt, (y_next - y) / dt)
         self._last = _Tick(now, setpoint)
         finished, self._finished = self._finished, []
         return setpoint, finished
@@ -251,6 +253,15 @@ class StageController:
         if self._hold is None:
             raise RuntimeError('StageController.commanded() before any position was measured')
         return self._hold.copy(), np.zeros(2)
+
+    def _position_at(self, now: float) -> tuple[float, float]:
+        """The position of :meth:`commanded` at ``now`` as two floats."""
+        if self._plan is not None:
+            return self._plan.position_at(now)
+        hold = self._hold
+        if hold is None:
+            raise RuntimeError('StageController.commanded() before any position was measured')
+        return float(hold[0]), float(hold[1])
 
     @property
     def active_goal(self) -> StageGoal | None:

@@ -131,6 +131,12 @@ class Segment:
             np.array([vx + ax * tau, vy + ay * tau]),
         )
 
+    def position_at(self, t: float) -> tuple[float, float]:
+        """The position of :meth:`at` as two floats (the same operations), without the arrays."""
+        tau = min(max(t - self.t0, 0.0), self.duration)
+        (px, py), (vx, vy), (ax, ay) = self.p0, self.v0, self.a
+        return px + vx * tau + 0.5 * ax * tau * tau, py + vy * tau + 0.5 * ay * tau * tau
+
 
 class MotionPlan:
     """A timed sequence of constant-acceleration segments ending at rest at ``target``."""
@@ -176,6 +182,18 @@ class MotionPlan:
             if t < seg.t0 + seg.duration:
                 return seg.at(t)
         return self.target.copy(), np.zeros(2)
+
+    def position_at(self, t: float) -> tuple[float, float]:
+        """The position of :meth:`sample` at ``t`` as two floats, the same numbers: the stage
+        controller samples a profile twice per duty cycle and needs no arrays for it."""
+        if not self.segments:
+            return float(self.target[0]), float(self.target[1])
+        if t <= self.start_time:
+            return float(self.start[0]), float(self.start[1])
+        for seg in self.segments:
+            if t < seg.t0 + seg.duration:
+                return seg.position_at(t)
+        return float(self.target[0]), float(self.target[1])
 
     def finished(self, t: float) -> bool:
         return t >= self.end_time

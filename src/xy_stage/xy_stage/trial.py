@@ -530,16 +530,20 @@ class DirectStage:
         first one searched from ``guess``); returns the batch length (the offset of the first
         tick that is not quiet, or that a command after the batch's first sample could reach;
         at most ``cap``) and those ticks' setpoints ``(offset, x, y, vx, vy)``."""
-        earliest = self.sim.time_after(1) if commands else math.inf  # stamp of a command after the batch
+        time_after = self.sim.time_after
+        earliest = time_after(1) if commands else math.inf  # stamp of a command after the batch
         setpoints: list[tuple[int, float, float, float, float]] = []
-        m = self._next_tick(0, guess)
+        # Bound once: this loop runs once per duty cycle of the whole trial.
+        controller, next_tick, duty = self.controller, self._next_tick, self._duty_samples
+        quiet_at, takes_effect_by, tick = controller.quiet_at, controller.takes_effect_by, controller.tick
+        m = next_tick(0, guess)
         while m < cap:
-            t = self.sim.time_after(m)
-            if not self.controller.quiet_at(t) or self.controller.takes_effect_by(earliest, t):
+            t = time_after(m)
+            if not quiet_at(t) or takes_effect_by(earliest, t):
                 return m, setpoints
-            setpoint, _ = self.controller.tick(t)
+            setpoint = tick(t)[0]
             setpoints.append((m, setpoint.x, setpoint.y, setpoint.vx, setpoint.vy))
-            m = self._next_tick(m, m + self._duty_samples)
+            m = next_tick(m, m + duty)
         return cap, setpoints
 
     def batches(self, n: int) -> Iterator[tuple[int, np.ndarray]]:
@@ -554,13 +558,14 @@ class DirectStage:
     def _next_tick(self, after: int, guess: int) -> int:
         """The first sample offset beyond ``after`` at which the controller ticks (searched from
         ``guess``: whether a sample ticks is monotone in its time)."""
+        ticks_at, time_after = self._ticks_at, self.sim.time_after
         m = max(after + 1, guess)
-        if self._ticks_at(self.sim.time_after(m)):
-            while m - 1 > after and self._ticks_at(self.sim.time_after(m - 1)):
+        if ticks_at(time_after(m)):
+            while m - 1 > after and ticks_at(time_after(m - 1)):
                 m -= 1
         else:
             m += 1
-            while not self._ticks_at(self.sim.time_after(m)):
+            while not ticks_at(time_after(m)):
                 m += 1
         return m
 
