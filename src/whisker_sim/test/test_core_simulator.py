@@ -332,3 +332,30 @@ def test_model_dump_from_the_command_line(tmp_path):
     whisker = model.geom_contype == 2
     assert np.all(model.geom_conaffinity[whisker] == 0)
     assert np.all(model.geom_contype[~whisker] == 0)
+
+
+def _settled(sim: WhiskerSimulator) -> np.ndarray:
+    """The full integration state right after a reset's settling."""
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    state = np.empty(mujoco.mj_stateSize(sim.model, spec))
+    mujoco.mj_getState(sim.model, sim.data, state, spec)
+    return state
+
+
+def test_reset_reuses_the_settling_only_while_the_model_and_start_state_are_the_same():
+    sim = WhiskerSimulator(rig='stage', object_name='pole')  # ideal: every reset settles alike
+    sim.reset(1)
+    first = _settled(sim)
+    sim.reset(2)
+    sim.reset(3)  # answered from the kept settling, confirmed against the model's binary
+    assert sim._settle_cache is not None and sim._settle_cache[2] is not None
+    assert np.array_equal(_settled(sim), first)
+    assert np.array_equal(sim.data.sensordata, WhiskerSimulator(rig='stage', object_name='pole').data.sensordata)
+    # A model changed behind the simulator's back settles afresh, as a new simulator with that change does.
+    sim.model.opt.gravity[2] = -5.0
+    sim.reset(4)
+    fresh = WhiskerSimulator(rig='stage', object_name='pole')
+    fresh.model.opt.gravity[2] = -5.0
+    fresh.reset(4)
+    assert not np.array_equal(_settled(sim), first)
+    assert np.array_equal(_settled(sim), _settled(fresh))
