@@ -352,6 +352,9 @@ class WhiskerSimulator:
             self._stage_vel = np.zeros(2)
             self._stage_set_time = 0.0
             self._stage_ff_active = False
+        # The session's robot as built settles, not the previous trial's draws (friction,
+        # follicle creep): a trial then does not depend on the trial that ran before it.
+        self._undo_trial_draws()
         self._settle(int(round(self.config.simulation.settle_time / self.timestep)))
         self._warnings.check(0.0)  # the settling (and mj_forward) counted at time zero
         data.time = 0.0
@@ -368,12 +371,12 @@ class WhiskerSimulator:
         ``mjData`` to the bit. So the result of the last settling is kept (a copy of the whole
         ``mjData``: state, warm start, derived quantities, contacts, sleep state and warning
         counters) and copied back when a reset starts from the same state with the same model,
-        instead of stepping again (the ideal robot: every reset of a trial grid). The key: the
+        instead of stepping again (every reset of a session's trial grid). The key: the
         model object, the step count, the start state (``mjSTATE_INTEGRATION``: time, qpos,
         qvel, controls, mocap, applied forces, warm start) and the parameters ``begin_trial``
-        varies (friction, follicle stiffness), which change on every reset of the realistic
-        robot; where they match, the whole model's binary (every parameter and option, whoever
-        changed it) is compared too, so a changed model is never answered from the cache.
+        varies (friction, follicle stiffness; ``reset`` puts back the session's before it
+        settles); where they match, the whole model's binary (every parameter and option,
+        whoever changed it) is compared too, so a changed model is never answered from the cache.
         """
         model, data = self.model, self.data
         start = np.empty(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_INTEGRATION))
@@ -400,6 +403,14 @@ class WhiskerSimulator:
         binary = np.empty(mujoco.mj_sizeModel(self.model), dtype=np.uint8)
         mujoco.mj_saveModel(self.model, None, binary)
         return binary
+
+    def _undo_trial_draws(self) -> None:
+        """Back to the session's contact friction and follicle stiffness (before ``begin_trial``)."""
+        if self.variability.is_ideal:
+            return
+        self.model.geom_friction[:, 0] = self._nominal_friction[:, 0]
+        if self.rig == 'stage':
+            self.model.jnt_stiffness[self._follicle_joints] = self._nominal_follicle_stiffness
 
     def begin_trial(self) -> dict[str, float]:
         """Draw a new trial: contact friction and, on the stage rig, the follicle's creep (a

@@ -271,3 +271,28 @@ def test_the_readme_states_the_quick_grid_trial_count():
     readme = (Path(__file__).resolve().parents[1] / 'README.md').read_text()
     stated = int(re.search(r'--grid quick .*# direct path, (\d+) trials', readme).group(1))
     assert stated == len(GRIDS['quick']().trials(seed=0, shuffle=False))
+
+
+@pytest.mark.parametrize('fast_forward', [True, False])
+def test_a_realistic_trial_does_not_depend_on_the_trial_before_it(fast_forward):
+    """Every reset settles the session's robot, not the previous trial's friction and follicle
+    creep: a trial run after another gives the record it gives first on a fresh simulator of the
+    same session (so shards, resumed runs and single re-runs all give the same trials)."""
+    from whisker_sim.simulator import WhiskerSimulator
+
+    def session() -> WhiskerSimulator:
+        return WhiskerSimulator(
+            rig='stage', object_name='pole', variability='realistic', seed=0, fast_forward=fast_forward
+        )
+
+    first, second = TrialGrid.paper().trials(seed=0)[:2]
+    settings = ControlSettings.from_defaults()
+    after = session()
+    kw = dict(
+        settings=settings,
+        geometry=StageGeometry.from_robot_config(after.config),
+        limits=load_stage_limits(after.config),
+    )
+    run_trial(first, sim=after, **kw)
+    assert after.model.jnt_stiffness.tobytes() != session().model.jnt_stiffness.tobytes()  # the first trial's creep
+    assert_same_records(run_trial(second, sim=after, **kw), run_trial(second, sim=session(), **kw))
