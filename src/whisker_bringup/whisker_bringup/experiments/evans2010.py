@@ -476,9 +476,7 @@ def summarise(
 ) -> dict[str, Any]:
     """summary.json of the analysis: counts, each set's scores, the paper's trends, timing, code."""
     confound = speed_confound(records)
-    return {
-        'experiment': EXPERIMENT,
-        'variant': config['variant'],
+    fields = {
         'trials': len(records),
         'contacts': int(sum(r.onset_index >= 0 for r in records)),
         'usable_trials': int(usable),
@@ -487,9 +485,8 @@ def summarise(
         'results': [{k: v for k, v in r.items() if k not in PER_TRIAL_KEYS} for r in results],
         'peak_deflection': confound,
         'trends': _trends(results, confound),
-        'timing': timing,
-        'code': code if code is not None else provenance.code_version(),
     }
+    return provenance.analysis_summary(EXPERIMENT, config, fields, timing=timing, code=code)
 
 
 def analyse(

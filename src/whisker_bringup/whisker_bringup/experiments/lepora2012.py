@@ -446,9 +446,7 @@ def summarise(
 ) -> dict[str, Any]:
     """summary.json: the classes, whisk counts, the paper's trends and comparison, timing, code."""
     comparison = paper_comparison(res, model.classes, null_map)
-    return {
-        'experiment': EXPERIMENT,
-        'variant': config['variant'],
+    fields = {
         'classes': len(model.classes),
         'n_shapes': model.classes.n_shapes,
         'n_positions': model.classes.n_positions,
@@ -461,9 +459,8 @@ def summarise(
             ),
         },
         'paper_comparison': comparison,
-        'timing': timing,
-        'code': code if code is not None else provenance.code_version(),
     }
+    return provenance.analysis_summary(EXPERIMENT, config, fields, timing=timing, code=code)
 
 
 def analyse(

@@ -68,6 +68,23 @@ def code_version() -> dict[str, str]:
     }
 
 
+def analysis_summary(
+    experiment: str, config: dict[str, Any], fields: dict[str, Any], *, timing: dict, code: dict[str, str] | None
+) -> dict[str, Any]:
+    """An analysis' ``summary.json`` document: ``experiment`` and ``variant`` first, then the
+    experiment's own ``fields``, then ``timing`` and ``code`` (:func:`code_version` now if None).
+
+    One frame for every experiment, so that each summary names what produced it in the same keys.
+    """
+    return {
+        'experiment': experiment,
+        'variant': config['variant'],
+        **fields,
+        'timing': timing,
+        'code': code if code is not None else code_version(),
+    }
+
+
 @dataclass(frozen=True)
 class RunContext:
     """What every run of one experiment invocation gets: the configuration and the code version."""
