@@ -300,6 +300,19 @@ def _as_model(model: HistogramModel | str | Path) -> HistogramModel:
     return model if isinstance(model, HistogramModel) else HistogramModel.load(model)
 
 
+def _model_and_out(model: HistogramModel | str | Path, out_dir: str | Path) -> tuple[HistogramModel, Path]:
+    """The model to evaluate (loaded when given as a file) and the folder its results go to, created."""
+    model = _as_model(model)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    return model, out
+
+
+def _online_method(method: str, rule: StoppingRule, motion_noise: float) -> dict[str, Any]:
+    """The leading keys of an online evaluation's results: the method, its stopping rule, its motion noise."""
+    return {'method': method, 'rule': dataclasses.asdict(rule), 'motion_noise': motion_noise}
+
+
 def score_test_whisks(
     model: HistogramModel | str | Path,
     bags: Sequence[str | Path],
@@ -412,9 +425,7 @@ def evaluate_tracking(
     ``position_mean`` (tracking) and of the class centre, and the reliability table of the
     decisions (:func:`whisker_perception.calibration.reliability_table`).
     """
-    model = _as_model(model)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    model, out = _model_and_out(model, out_dir)
     bin_ = float(model.metadata.get('position_bin', 0.005))
     diam = np.asarray(model.classes.shape_diameters)
     rows = []
@@ -462,9 +473,7 @@ def evaluate_tracking(
     named = [r for r in rows if not r['is_null']]
     in_range = [r for r in named if r['true_class'] >= 0]
     res = {
-        'method': method,
-        'rule': dataclasses.asdict(rule),
-        'motion_noise': motion_noise,
+        **_online_method(method, rule, motion_noise),
         'decisions': len(rows),
         'null_rate': 1 - len(named) / len(rows),
         'mean_whisks': float(np.mean([r['whisks'] for r in named])) if named else math.nan,
@@ -588,9 +597,7 @@ def evaluate_protocols(
     ``protocols.md`` and one reliability diagram per protocol to ``out_dir``."""
     from whisker_perception import protocols
 
-    model = _as_model(model)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    model, out = _model_and_out(model, out_dir)
     # In sorted order: the draws then do not depend on how a shell's glob (its locale) listed them.
     test_bags, parked = sorted(map(str, test_bags)), sorted(map(str, parked))
     data = scored_test_whisks(
@@ -609,9 +616,7 @@ def evaluate_protocols(
                 figs.reliability_diagram_from_table(ok_rate, out=png, title=f'{method}, {name.replace("_", " ")}')
                 r['reliability']['png'] = str(png)
     summary = {
-        'method': method,
-        'rule': dataclasses.asdict(rule),
-        'motion_noise': motion_noise,
+        **_online_method(method, rule, motion_noise),
         'test_bags': [str(b) for b in test_bags],
         'parked_bags': [str(b) for b in parked],
         'whisks': int(len(data.shape)),
@@ -676,9 +681,7 @@ def evaluate_model(
     ``reaction_times.csv``, ``null_by_class.csv`` and the PNG figures of
     :mod:`whisker_perception.figures`. Returns the results dict (with ``files``).
     """
-    model = _as_model(model)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    model, out = _model_and_out(model, out_dir)
     ll, truth = score_test_whisks(model, test_bags, protraction_joint=protraction_joint, progress=progress)
     res = montecarlo.evaluate_suite(
         ll,
