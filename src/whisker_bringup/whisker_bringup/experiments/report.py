@@ -82,6 +82,17 @@ def provenance_section(config: dict[str, Any], bags_root: Path, out_dir: Path, c
     )
 
 
+def _report_head(
+    paper: str, config: dict[str, Any], summary: dict[str, Any], *, bags_root: Path, out_dir: Path
+) -> list[str]:
+    """The opening parts of an experiment report: its title (the ``paper`` in simulation, which
+    variant) and where its data and code came from (:func:`provenance_section`)."""
+    return [
+        f'# {paper} in simulation (`{config["variant"]}` variant)\n',
+        provenance_section(config, bags_root, out_dir, summary['code']),
+    ]
+
+
 def _finish_report(parts: Sequence[str], summary: dict[str, Any], out_dir: Path, *, unit: str, files: str) -> Path:
     """Close a report and write it as ``<out_dir>/report.md``: the paper's trends as checked, the
     cost (``unit``: what one job of the experiment is) and the list of ``files`` the run wrote.
@@ -157,8 +168,7 @@ def write_lepora_report(
     sweep = config['sweep']
     files = {Path(f).name: Path(f) for f in res.get('files', [])}
     parts = [
-        f'# Lepora et al. 2012 in simulation (`{config["variant"]}` variant)\n',
-        provenance_section(config, bags_root, out_dir, summary['code']),
+        *_report_head('Lepora et al. 2012', config, summary, bags_root=bags_root, out_dir=out_dir),
         f'\n{len(config["objects"])} hemi-cylinders, one sweep each in each of '
         f'{config["sessions"]["train"]} training and {config["sessions"]["test"]} test recording session(s): '
         f'{sweep["whisks"]} whisks at {sweep["speed"] * 1000:g} mm/s, the test sweep with another noise seed '
@@ -332,8 +342,7 @@ def write_evans_report(
     """``<out_dir>/report.md`` of an evans2010 run."""
     tol = config['score']
     parts = [
-        f'# Evans et al. 2010 in simulation (`{config["variant"]}` variant)\n',
-        provenance_section(config, bags_root, out_dir, summary['code']),
+        *_report_head('Evans et al. 2010', config, summary, bags_root=bags_root, out_dir=out_dir),
         _evans_setup(config, summary),
         '\n## The simulated rig and its signals\n',
         image(figure_files['rig'], out_dir, 'stage rig'),
