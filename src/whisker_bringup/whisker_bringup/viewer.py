@@ -596,8 +596,12 @@ def foxglove_scene_update(update: SceneUpdateData) -> Any:
     def colour(c: Rgba) -> Any:
         return fm.Color(r=c[0], g=c[1], b=c[2], a=c[3])
 
-    def points(p: Primitive) -> list[Any]:
-        return [fm.Point3(x=x, y=y, z=z) for x, y, z in p.points]
+    def vertices(p: Primitive) -> dict[str, Any]:
+        """The points of a line or triangle list and their own colours (None: all in the primitive's colour)."""
+        return {
+            'points': [fm.Point3(x=x, y=y, z=z) for x, y, z in p.points],
+            'colors': [colour(c) for c in p.colors] or None,
+        }
 
     entities = []
     for entity in update.entities:
@@ -611,49 +615,24 @@ def foxglove_scene_update(update: SceneUpdateData) -> Any:
         }
         for p in entity.primitives:
             size = fm.Vector3(x=p.size[0], y=p.size[1], z=p.size[2])
+            placed = {'pose': pose(p), 'color': colour(p.color)}  # every primitive has a pose and a colour
             if p.kind == 'cube':
-                prims['cubes'].append(fm.CubePrimitive(pose=pose(p), size=size, color=colour(p.color)))
+                prims['cubes'].append(fm.CubePrimitive(size=size, **placed))
             elif p.kind == 'sphere':
-                prims['spheres'].append(fm.SpherePrimitive(pose=pose(p), size=size, color=colour(p.color)))
+                prims['spheres'].append(fm.SpherePrimitive(size=size, **placed))
             elif p.kind == 'cylinder':
-                prims['cylinders'].append(
-                    fm.CylinderPrimitive(
-                        pose=pose(p), size=size, bottom_scale=1.0, top_scale=1.0, color=colour(p.color)
-                    )
-                )
+                prims['cylinders'].append(fm.CylinderPrimitive(size=size, bottom_scale=1.0, top_scale=1.0, **placed))
             elif p.kind in ('line_strip', 'line_list'):
                 line_types = fm.LinePrimitiveLineType
                 kind = line_types.LineStrip if p.kind == 'line_strip' else line_types.LineList
                 prims['lines'].append(
-                    fm.LinePrimitive(
-                        type=kind,
-                        pose=pose(p),
-                        thickness=p.size[0],
-                        scale_invariant=False,
-                        points=points(p),
-                        color=colour(p.color),
-                        colors=[colour(c) for c in p.colors] or None,
-                    )
+                    fm.LinePrimitive(type=kind, thickness=p.size[0], scale_invariant=False, **placed, **vertices(p))
                 )
             elif p.kind == 'triangles':
-                prims['triangles'].append(
-                    fm.TriangleListPrimitive(
-                        pose=pose(p),
-                        points=points(p),
-                        color=colour(p.color),
-                        colors=[colour(c) for c in p.colors] or None,
-                    )
-                )
+                prims['triangles'].append(fm.TriangleListPrimitive(**placed, **vertices(p)))
             elif p.kind == 'text':
                 prims['texts'].append(
-                    fm.TextPrimitive(
-                        pose=pose(p),
-                        billboard=True,
-                        font_size=p.size[2],
-                        scale_invariant=False,
-                        color=colour(p.color),
-                        text=p.text,
-                    )
+                    fm.TextPrimitive(billboard=True, font_size=p.size[2], scale_invariant=False, text=p.text, **placed)
                 )
         entities.append(
             fm.SceneEntity(
