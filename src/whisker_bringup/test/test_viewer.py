@@ -19,24 +19,10 @@ from geometry_msgs.msg import Point
 from rclpy.serialization import serialize_message
 from visualization_msgs.msg import Marker
 
-from whisker_bringup import viewer_layouts
+from whisker_bringup import viewer, viewer_layouts
 from whisker_bringup.bag.msgdef import message_definition
 from whisker_bringup.graph import VIEWER_NODE, load_graph, with_viewer
 from whisker_bringup.launcher import Launcher
-from whisker_bringup.viewer import (
-    DeflectionReader,
-    HallDecimator,
-    RateLimiter,
-    SceneConverter,
-    ViewerConfigError,
-    cdr_stamp_ns,
-    foxglove_scene_update,
-    hall_block_samples,
-    hall_json,
-    rotate,
-    stamp_leads,
-    start_server,
-)
 from whisker_common.package_files import config_file, load_defaults
 from whisker_interfaces.msg import ContactEvent, GroundTruth, StageState, WhiskerDeflection
 from whisker_sim.messages import deflection_message, marker_array
@@ -52,8 +38,8 @@ NS = 1_000_000_000
 def test_the_header_stamp_is_read_from_the_serialized_bytes(msg):
     msg.header.stamp = Time(sec=12, nanosec=345_678_901)
     msg.header.frame_id = 'world'
-    assert cdr_stamp_ns(serialize_message(msg)) == 12 * NS + 345_678_901
-    assert cdr_stamp_ns(b'\x00\x01') is None
+    assert viewer.cdr_stamp_ns(serialize_message(msg)) == 12 * NS + 345_678_901
+    assert viewer.cdr_stamp_ns(b'\x00\x01') is None
 
 
 @pytest.mark.parametrize(
@@ -69,19 +55,19 @@ def test_the_header_stamp_is_read_from_the_serialized_bytes(msg):
     ],
 )
 def test_which_definitions_start_with_a_stamp(type_name, leads):
-    assert stamp_leads(message_definition(type_name)) is leads
+    assert viewer.stamp_leads(message_definition(type_name)) is leads
 
 
 def test_the_rate_limiter_keeps_one_message_per_slot_and_restarts_when_time_goes_back():
-    limiter = RateLimiter(20.0)  # slots of 50 ms
+    limiter = viewer.RateLimiter(20.0)  # slots of 50 ms
     times = [t * 10_000_000 for t in range(16, 41)]  # 160 ms ... 400 ms every 10 ms
     admitted = [t for t in times if limiter.admit(t)]
     assert admitted == [160_000_000, 200_000_000, 250_000_000, 300_000_000, 350_000_000, 400_000_000]
     assert limiter.admit(10_000_000)  # a reset: back to the start
     assert not limiter.admit(20_000_000)
-    assert all(RateLimiter(0.0).admit(t) for t in times)  # 0: everything
+    assert all(viewer.RateLimiter(0.0).admit(t) for t in times)  # 0: everything
     with pytest.raises(ValueError):
-        RateLimiter(math.nan)
+        viewer.RateLimiter(math.nan)
 
 
 # ----------------------------------------------------------------------------- Hall
@@ -97,7 +83,7 @@ def _stream(n_messages: int, *, per_message: int = 10, whiskers: int = 4, start:
 
 
 def test_hall_blocks_of_one_message_are_the_messages_means_at_their_stamps():
-    decimator = HallDecimator(hall_block_samples(100.0, 0.001))
+    decimator = viewer.HallDecimator(viewer.hall_block_samples(100.0, 0.001))
     assert decimator.block == 10
     for first, stamp, part, _ in _stream(5):
         (block,) = decimator.add(part, first_sample_index=first, stamp_ns=stamp, sample_period_ns=1_000_000)
@@ -108,7 +94,7 @@ def test_hall_blocks_of_one_message_are_the_messages_means_at_their_stamps():
 
 
 def test_hall_blocks_span_messages_align_on_sample_indices_and_drop_what_is_incomplete():
-    decimator = HallDecimator(hall_block_samples(25.0, 0.001))  # 40 samples
+    decimator = viewer.HallDecimator(viewer.hall_block_samples(25.0, 0.001))  # 40 samples
     blocks = []
     # Joins at sample 30: block 0 (0..39) is incomplete and dropped; 40..79 and 80..119 come out.
     for first, stamp, part, hall in _stream(9, start=30):
@@ -142,7 +128,7 @@ def test_deflection_messages_are_read_from_their_bytes(names, frame):
         whisker_names=names,
         frame_id=frame,
     )
-    read = DeflectionReader()
+    read = viewer.DeflectionReader()
     for _ in range(2):  # the second time with the names remembered
         got = read(serialize_message(msg))
         assert (got.stamp_ns, got.whisker_names, got.sample_period, got.first_sample_index) == (
@@ -164,10 +150,10 @@ def test_deflection_messages_are_read_from_their_bytes(names, frame):
 
 
 def test_the_hall_json_names_every_whisker_at_the_blocks_stamp():
-    decimator = HallDecimator(10)
+    decimator = viewer.HallDecimator(10)
     first, stamp, part, _ = next(_stream(1, whiskers=2))
     (block,) = decimator.add(part, first_sample_index=first, stamp_ns=stamp, sample_period_ns=1_000_000)
-    message = json.loads(hall_json(block, ['w0', 'w1']))
+    message = json.loads(viewer.hall_json(block, ['w0', 'w1']))
     assert message['timestamp'] == {'sec': 0, 'nsec': 1_000_000}
     assert message['first_sample_index'] == 0 and message['samples'] == 10
     assert set(message['whiskers']) == {'w0', 'w1'}
@@ -177,8 +163,10 @@ def test_the_hall_json_names_every_whisker_at_the_blocks_stamp():
     assert w1['y'] == pytest.approx(float(part[:, 1, 1].astype(np.float64).mean()), rel=1e-6)
     assert w1['x_max'] == pytest.approx(float(part[:, 1, 0].max()), rel=1e-6)
     # Not a number is null (JSON has no NaN), the rest stays.
-    bad = HallDecimator(10).add(np.full((10, 1, 2), np.nan), first_sample_index=0, stamp_ns=1, sample_period_ns=1)[0]
-    assert json.loads(hall_json(bad, ['w0']))['whiskers']['w0']['x'] is None
+    bad = viewer.HallDecimator(10).add(
+        np.full((10, 1, 2), np.nan), first_sample_index=0, stamp_ns=1, sample_period_ns=1
+    )[0]
+    assert json.loads(viewer.hall_json(bad, ['w0']))['whiskers']['w0']['x'] is None
 
 
 # ----------------------------------------------------------------------------- the scene
@@ -200,7 +188,7 @@ def _sim_markers(rig: str = 'g1', stamp_ns: int = 3 * NS + 5):
 
 def test_the_sims_markers_become_entities_of_the_whole_scene():
     sim, msg = _sim_markers()
-    update = SceneConverter().update(msg.markers)
+    update = viewer.SceneConverter().update(msg.markers)
     assert update.delete_all and update.stamp_ns == 3 * NS + 5 and update.deletions == ()
     entities = {e.id: e for e in update.entities}
     assert set(entities) == {
@@ -231,7 +219,7 @@ def test_the_sims_markers_become_entities_of_the_whole_scene():
 
 def test_the_stage_scene_has_the_pole():
     _, msg = _sim_markers('stage')
-    ids = {e.id for e in SceneConverter().update(msg.markers).entities}
+    ids = {e.id for e in viewer.SceneConverter().update(msg.markers).entities}
     assert {'whiskers/0', 'contacts/0', 'follicle_case/0', 'pole/1'} == ids
 
 
@@ -244,7 +232,7 @@ def _marker(action: int, *, ns: str = 'm', id_: int = 0, type_: int = Marker.CUB
 
 
 def test_marker_actions_follow_rviz():
-    converter = SceneConverter()
+    converter = viewer.SceneConverter()
     # Markers before a DELETEALL are gone with it; DELETE removes one id; arrows are skipped.
     update = converter.update(
         [
@@ -267,15 +255,15 @@ def test_list_markers_are_placed_by_the_markers_pose():
     m.pose.orientation.z, m.pose.orientation.w = math.sin(math.pi / 4), math.cos(math.pi / 4)  # 90 deg about z
     m.points = [Point(x=1.0, y=0.0, z=0.0)]
     m.scale.x = m.scale.y = m.scale.z = 0.01
-    (p,) = SceneConverter().update([m]).entities[0].primitives
+    (p,) = viewer.SceneConverter().update([m]).entities[0].primitives
     np.testing.assert_allclose(p.position, [1.0, 1.0, 0.0], atol=1e-12)
-    np.testing.assert_allclose(rotate((0.0, 0.0, 0.0, 1.0), (1.0, 2.0, 3.0)), (1.0, 2.0, 3.0))
+    np.testing.assert_allclose(viewer.rotate((0.0, 0.0, 0.0, 1.0), (1.0, 2.0, 3.0)), (1.0, 2.0, 3.0))
 
 
 def test_the_foxglove_scene_update_encodes_every_entity():
     _, msg = _sim_markers()
-    update = SceneConverter().update(msg.markers)
-    data = foxglove_scene_update(update).encode()
+    update = viewer.SceneConverter().update(msg.markers)
+    data = viewer.foxglove_scene_update(update).encode()
     for entity in update.entities:
         assert entity.id.encode() in data
     assert b'world' in data
@@ -289,11 +277,11 @@ def test_a_port_in_use_or_out_of_range_is_one_sentence():
         taken.bind(('127.0.0.1', 0))
         taken.listen()
         port = taken.getsockname()[1]
-        with pytest.raises(ViewerConfigError, match=f'cannot serve on 127.0.0.1:{port}: the port is in use'):
-            start_server(host='127.0.0.1', port=port, name='test')
-    with pytest.raises(ViewerConfigError, match='port 70000 is out of range'):
-        start_server(host='127.0.0.1', port=70000, name='test')
-    server = start_server(host='127.0.0.1', port=0, name='test')
+        with pytest.raises(viewer.ViewerConfigError, match=f'cannot serve on 127.0.0.1:{port}: the port is in use'):
+            viewer.start_server(host='127.0.0.1', port=port, name='test')
+    with pytest.raises(viewer.ViewerConfigError, match='port 70000 is out of range'):
+        viewer.start_server(host='127.0.0.1', port=70000, name='test')
+    server = viewer.start_server(host='127.0.0.1', port=0, name='test')
     try:
         assert server.port > 0
     finally:
@@ -330,7 +318,6 @@ def test_the_live_layouts_use_what_the_bridge_serves_and_the_bag_layout_what_bag
 def test_every_plotted_path_names_a_field_of_its_message():
     from geometry_msgs.msg import PoseStamped
 
-    from whisker_bringup.viewer import HALL_SCHEMA
     from whisker_interfaces.msg import Percept, Posterior
 
     types = {
@@ -342,7 +329,7 @@ def test_every_plotted_path_names_a_field_of_its_message():
         '/mi/contact': ContactEvent,
         '/whiskers/deflection': WhiskerDeflection,
     }
-    hall_fields = set(HALL_SCHEMA['properties']['whiskers']['additionalProperties']['properties'])
+    hall_fields = set(viewer.HALL_SCHEMA['properties']['whiskers']['additionalProperties']['properties'])
     whiskers = {*viewer_layouts.G1_WHISKERS, viewer_layouts.STAGE_WHISKER}
     for name, make in viewer_layouts.LAYOUTS.items():
         for config in make()['configById'].values():
