@@ -296,24 +296,11 @@ def _add_appearance(spec: mujoco.MjSpec) -> None:
     """Textures and materials, for rendering only (whisker_sim.rendering): a sky gradient and a
     5 cm checker on the table for scale. Textures, lights and cameras change no physics."""
     texture, builtin = mujoco.mjtTexture, mujoco.mjtBuiltin
-    spec.add_texture(
-        name='sky',
-        type=texture.mjTEXTURE_SKYBOX,
-        builtin=builtin.mjBUILTIN_GRADIENT,
-        rgb1=[0.93, 0.95, 0.98],
-        rgb2=[0.62, 0.68, 0.78],
-        width=256,
-        height=256,
-    )
-    spec.add_texture(
-        name='table_grid',
-        type=texture.mjTEXTURE_2D,
-        builtin=builtin.mjBUILTIN_CHECKER,
-        rgb1=[0.78, 0.78, 0.80],
-        rgb2=[0.70, 0.70, 0.73],
-        width=256,
-        height=256,
-    )
+    for name, kind, pattern, rgb1, rgb2 in (
+        ('sky', texture.mjTEXTURE_SKYBOX, builtin.mjBUILTIN_GRADIENT, [0.93, 0.95, 0.98], [0.62, 0.68, 0.78]),
+        ('table_grid', texture.mjTEXTURE_2D, builtin.mjBUILTIN_CHECKER, [0.78, 0.78, 0.80], [0.70, 0.70, 0.73]),
+    ):
+        spec.add_texture(name=name, type=kind, builtin=pattern, rgb1=rgb1, rgb2=rgb2, width=256, height=256)
     spec.add_material(name='whisker', rgba=[0.15, 0.15, 0.15, 1.0])
     spec.add_material(name='object', rgba=[0.85, 0.6, 0.2, 1.0])
     spec.add_material(name='head', rgba=[0.95, 0.85, 0.1, 1.0])
