@@ -9,4 +9,5 @@
 * :mod:`whisker_common.qos`: the named QoS profiles.
 * :mod:`whisker_common.package_files`: a package's config files, found with or without ROS.
 * :mod:`whisker_common.launcher_link`: a node ends with the launcher that started it.
+* :mod:`whisker_common.closing`: ``with`` support for objects released by ``close()``; ROS-free.
 """

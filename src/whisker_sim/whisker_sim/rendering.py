@@ -32,10 +32,11 @@ import sys
 import warnings
 from functools import lru_cache
 from pathlib import Path
-from types import TracebackType
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+from whisker_common.closing import ClosedOnExit
 
 if TYPE_CHECKING:
     import mujoco
@@ -179,7 +180,7 @@ def default_camera(model: mujoco.MjModel) -> str:
     return mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, 0) or ''
 
 
-class SceneRenderer:
+class SceneRenderer(ClosedOnExit):
     """Draw a model's current state offscreen from a named camera; frames are (H, W, 3) uint8 RGB.
 
     Args:
@@ -281,14 +282,6 @@ class SceneRenderer:
     def close(self) -> None:
         self._renderer.close()
 
-    def __enter__(self) -> SceneRenderer:
-        return self
-
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.close()
-
 
 def render_frame(
     sim: WhiskerSimulator,
@@ -326,7 +319,7 @@ def _ffmpeg_exe() -> str | None:
         return None
 
 
-class VideoWriter:
+class VideoWriter(ClosedOnExit):
     """Write RGB frames to an MP4 file (H.264, yuv420p: plays in browsers and players).
 
     ``path`` ending in ``.gif``, or no ffmpeg (``imageio-ffmpeg`` missing), writes an animated
@@ -395,11 +388,3 @@ class VideoWriter:
             first, *rest = self._gif
             first.save(self.path, save_all=True, append_images=rest, duration=round(1000.0 / self.fps), loop=0)
             self._gif = []
-
-    def __enter__(self) -> VideoWriter:
-        return self
-
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.close()

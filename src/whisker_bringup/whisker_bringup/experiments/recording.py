@@ -22,6 +22,7 @@ from rclpy.serialization import serialize_message
 
 from whisker_bringup.bag import BagWriter
 from whisker_bringup.bag.rosqos import qos_to_rosbag2
+from whisker_common.closing import ClosedOnExit
 from whisker_common.qos import COMMAND, SENSOR_STREAM
 
 #: Topic (absolute, as a recorder stores it), message type and the QoS its publisher offers.
@@ -36,7 +37,7 @@ TOPICS: dict[str, tuple[str, QoSProfile]] = {
 }
 
 
-class GraphBag:
+class GraphBag(ClosedOnExit):
     """A bag of (a subset of) the graph's topics; ``write(topic, msg, log_time_ns)`` serialises.
 
     Use as a context manager; the bag (``metadata.yaml`` included) is complete after close.
@@ -61,9 +62,3 @@ class GraphBag:
 
     def close(self) -> None:
         self._writer.close()
-
-    def __enter__(self) -> GraphBag:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
