@@ -21,7 +21,7 @@ from whisker_common.package_files import load_defaults
 from whisker_sim.config import ConfigError, load_robot_config
 from whisker_sim.physics_log import LOGGER_NAME, PhysicsWarning, set_physics_log_sink
 from whisker_sim.simulator import WhiskerSimulator
-from whisker_sim.whisk_command import WHOLE_ROW_JOINT, WhiskCommand, WhiskRateLimiter, parse_trajectory
+from whisker_sim.whisk_command import WhiskCommand, WhiskRateLimiter, parse_row_trajectory
 from whisker_sim.whisk_pattern import WhiskParameters, WhiskPattern
 
 CONFIG = load_robot_config()
@@ -283,15 +283,7 @@ def _default_pattern_run(
 
     def send(trajectories, now: int) -> None:
         for traj in trajectories:
-            parsed = parse_trajectory(
-                [WHOLE_ROW_JOINT],
-                sim.whisker_names,
-                traj.stamp_ns,
-                traj.offsets_ns.tolist(),
-                traj.angles[:, None].tolist(),
-                now_ns=now,
-                angle_limits=(LO, HI),
-            )
+            parsed = parse_row_trajectory(traj, sim.whisker_names, now_ns=now, angle_limits=(LO, HI))
             command.apply(sim.vary_whisk(parsed), now)
 
     angles, volts = [], []

@@ -26,8 +26,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from whisker_sim.whisk_pattern import Trajectory
 
 WHOLE_ROW_JOINT = 'whisk'
 JOINT_SUFFIX = '_whisk'
@@ -106,6 +110,23 @@ def parse_trajectory(
         angles = np.repeat(angles, len(indices), axis=1)  # 'whisk': one column for every whisker
     base = now_ns if stamp_ns == 0 else stamp_ns
     return WhiskTrajectory(whisker_indices=indices, times_ns=base + offsets, angles=angles)
+
+
+def parse_row_trajectory(
+    traj: Trajectory, whisker_names: Sequence[str], *, now_ns: int, angle_limits: tuple[float, float]
+) -> WhiskTrajectory:
+    """:func:`parse_trajectory` of a whisk pattern's whole-row trajectory, as the sim node gets it
+    from the generator (joint ``whisk``, one angle a way-point): for the drivers that step the
+    simulator without the ROS graph and must see the same checks and times as the node."""
+    return parse_trajectory(
+        [WHOLE_ROW_JOINT],
+        whisker_names,
+        traj.stamp_ns,
+        traj.offsets_ns.tolist(),
+        traj.angles[:, None].tolist(),
+        now_ns=now_ns,
+        angle_limits=angle_limits,
+    )
 
 
 class WhiskCommand:

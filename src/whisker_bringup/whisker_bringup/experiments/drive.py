@@ -8,7 +8,7 @@ batch to a sink with everything the graph would publish at that moment (the
 ``whiskers/deflection`` message stamped with its first sample's time, ``sim/ground_truth`` and
 ``arm/pose`` at their rates, and the whisk cycle events the pattern generator emits when it sees
 the new clock). Trajectories from the pattern reach the command track through
-:func:`whisker_sim.whisk_command.parse_trajectory`, as they reach the sim node, so whisking is
+:func:`whisker_sim.whisk_command.parse_row_trajectory`, as they reach the sim node, so whisking is
 the same waveform, to the sample, as in the graph; each parsed cycle passes through
 ``WhiskerSimulator.vary_whisk`` (the per-whisk amplitude and timing jitter of the robot's
 whisking motors; identity on the ideal profile), as in the sim node.
@@ -26,7 +26,7 @@ from whisker_common.package_files import load_defaults
 from whisker_sim import messages
 from whisker_sim.messages import cycle_message
 from whisker_sim.stepping import RIG_FRAMES, MessageSlot, RateGate, message_slots
-from whisker_sim.whisk_command import WHOLE_ROW_JOINT, WhiskCommand, parse_trajectory
+from whisker_sim.whisk_command import WhiskCommand, parse_row_trajectory
 from whisker_sim.whisk_pattern import NS_PER_S, EventKind, WhiskParameters, WhiskPattern
 
 if TYPE_CHECKING:
@@ -124,15 +124,7 @@ class GraphStepper:
                     f'a whisk trajectory from {traj.stamp_ns + int(traj.offsets_ns[0])} ns came after the batch '
                     f'that should have played it (to {batch_end_ns} ns): step shorter batches'
                 )
-            parsed = parse_trajectory(
-                [WHOLE_ROW_JOINT],
-                self.names,
-                traj.stamp_ns,
-                traj.offsets_ns.tolist(),
-                traj.angles[:, None].tolist(),
-                now_ns=now_ns,
-                angle_limits=self.angle_limits,
-            )
+            parsed = parse_row_trajectory(traj, self.names, now_ns=now_ns, angle_limits=self.angle_limits)
             # As the sim node does: the robot's whisking motors play each cycle with its jitter.
             self.command.apply(self.sim.vary_whisk(parsed), now_ns)
         for event in events:
