@@ -19,6 +19,17 @@ per sample: whatever in-range command arrives, the modules swing no faster than 
 and the physics stays stable. The default whisk patterns are well inside the limits and pass
 unchanged, to the bit.
 
+Fast-forward (``fast_forward=True``): in a batch under which nothing is commanded to move
+(the head still, the controls held from some step on), the held part is stepped in chunks
+of ``simulation.fast_forward.check_samples``; from the first chunk boundary at which
+everything is at rest (every awake joint slower than ``rest_speed`` and accelerating
+less than ``rest_acceleration``, no whisker in contact, no applied force) the rest of
+the batch is not simulated: time advances, the state stays as it is with the velocities
+zeroed, and the Hall model turns the resting deflection into the samples (white and 1/f
+noise, drift, quantisation as always). While the pole or head moves, the physics runs,
+with a resting whisker without actuators asleep in MuJoCo until a contact wakes it.
+Contact is always simulated in full.
+
 Physics health: after every physics call (a batch's rollout, the settling of a reset) MuJoCo's
 warning counters are read; :meth:`WhiskerSimulator.take_physics_warnings` returns what they
 raised (an unstable solve, a full contact buffer, ...) as ``PhysicsWarning`` records for the
@@ -110,7 +121,7 @@ class WhiskerSimulator:
         robot_seed: which robot instance of the profile (per-module spread).
         session_seed: which session of that robot; :meth:`new_session` starts another.
         variability_file: the variability.yaml to read a profile name from (None: the package's).
-        fast_forward: skip the physics where nothing can happen (see :meth:`step_samples`):
+        fast_forward: skip the physics where nothing can happen (the module docstring's Fast-forward):
             within the noise floor of the full simulation, not bit for bit; off by default.
     """
 
@@ -547,70 +558,100 @@ class WhiskerSimulator:
         then runs alongside the stepping instead of contending with this thread's Python part.
 
         Everything is computed for the whole batch first: the servo targets of every sample,
-        the head positions while the arm moves, the stage's feed-forward setpoints. Then one
-        ``mujoco.rollout`` call steps the batch in C, each sample's controls (and head mocap
-        position) held for its physics substeps, starting from the current full physics state
-        and solver warm start, so the result is bit for bit that of a loop of ``mj_step`` calls
-        (tested) while Python runs once per batch instead of once per sample, and the GIL is
-        released for the whole batch (another thread, e.g. the sim node's publisher, runs
-        meanwhile instead of stalling each step). ``data`` holds the state after the batch.
-        The Hall model converts the batch at once. MuJoCo's warnings of the batch are recorded
-        for :meth:`take_physics_warnings`.
-
-        Fast-forward (``fast_forward=True``): in a batch under which nothing is commanded to move
-        (the head still, the controls held from some step on), the held part is stepped in chunks
-        of ``simulation.fast_forward.check_samples``; from the first chunk boundary at which
-        everything is at rest (every awake joint slower than ``rest_speed`` and accelerating
-        less than ``rest_acceleration``, no whisker in contact, no applied force) the rest of
-        the batch is not simulated: time advances, the state stays as it is with the velocities
-        zeroed, and the Hall model turns the resting deflection into the samples (white and 1/f
-        noise, drift, quantisation as always). While the pole or head moves, the physics runs,
-        with a resting whisker without actuators asleep in MuJoCo until a contact wakes it.
-        Contact is always simulated in full.
+        the head positions while the arm moves, the stage's feed-forward setpoints
+        (:meth:`_batch_controls`, :meth:`_batch_head_rows`). Then one ``mujoco.rollout`` call
+        steps the batch in C (:meth:`_fill_batch_controls`, :meth:`_step_batch`), so the result
+        is bit for bit that of a loop of ``mj_step`` calls (tested) while Python runs once per
+        batch instead of once per sample, and the GIL is released for the whole batch (another
+        thread, e.g. the sim node's publisher, runs meanwhile instead of stalling each step).
+        ``data`` holds the state after the batch. The Hall model converts the batch at once.
+        MuJoCo's warnings of the batch are recorded for :meth:`take_physics_warnings`. With
+        ``fast_forward=True``, the part of a batch under which everything rests is not simulated
+        (see Fast-forward in the module docstring).
         """
         n = int(n)
         if n < 0:
             raise ValueError(f'n must be >= 0, got {n}')
-        model, data = self.model, self.data
-        ctrl_rows = ctrl_columns = None
-        if whisk_angles is not None:
-            if not self.can_whisk:
-                raise ValueError(f'the {self.rig} rig has no whisking actuators')
-            angles = np.broadcast_to(np.asarray(whisk_angles, dtype=float).reshape(n, -1), (n, self._n_whiskers))
-            if not np.all(np.isfinite(angles)):
-                raise ValueError('whisk_angles must be finite')
-            commanded = np.clip(angles, *self._whisk_range)
-            if n:
-                self._whisk_hold = commanded[-1].copy()
-            assert self._whisk_limiter is not None  # can_whisk: the G1 rig, which has the limiter
-            ctrl_rows, ctrl_columns = self._whisk_limiter.limit(commanded), self._whisk_act
-        elif stage_setpoints:
-            if self.rig != 'stage':
-                raise ValueError(f'the {self.rig} rig has no XY stage')
-            ctrl_rows, ctrl_columns = self._scheduled_stage_rows(n, stage_setpoints), self._stage_ctrl
-        elif self._stage_ff_active:
-            ctrl_rows, ctrl_columns = self._stage_setpoint_rows(n), self._stage_ctrl
-        elif self._whisk_limiter is not None and n and not self._whisk_limiter.at_rest_on(self._whisk_hold):
-            # A held command the servo targets have not reached yet (set_whisk_angle, or the
-            # last angle of a batch the limits held back).
-            held = np.broadcast_to(self._whisk_hold, (n, self._n_whiskers))
-            ctrl_rows, ctrl_columns = self._whisk_limiter.limit(held), self._whisk_act
-        mocap_rows = head_rows = None
-        tracker = self._tracker
-        if tracker is not None and tracker.moving:
-            head_rows = mocap_rows = tracker.advance(n, self.sample_period)
-            if not self.variability.is_ideal:
-                mocap_rows = head_rows + self._arm_error_rows(head_rows)
+        ctrl_rows, ctrl_columns = self._batch_controls(n, whisk_angles, stage_setpoints)
+        head_rows, mocap_rows = self._batch_head_rows(n)
         if n == 0:
             if before_stepping is not None:
                 before_stepping()
             self._last_batch = None
             return self.hall(np.zeros((0, self._n_whiskers, 2)))
-        # One rollout of n * substeps physics steps: each sample's controls held for its substeps.
+        control, states, sensordata = self._fill_batch_controls(n, ctrl_rows, ctrl_columns, mocap_rows)
+        self._capture_state()
+        if before_stepping is not None:
+            before_stepping()
+        self._step_batch(control, states, sensordata, ctrl_rows, head_moves=mocap_rows is not None)
+        self.sample_index += n
+        self._last_batch = (n, states, sensordata, head_rows)
+        return self._batch_hall(n, states)
+
+    def _batch_controls(
+        self, n: int, whisk_angles: np.ndarray | None, stage_setpoints: Sequence[Sequence[float]] | None
+    ) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The actuator controls of the batch's ``n`` samples: rows (n, k) for the actuators
+        ``columns`` (k,), or (None, None) where every control stays as ``data.ctrl`` holds it.
+
+        The first that applies: the ``whisk_angles`` (:meth:`_whisk_angle_rows`), the
+        ``stage_setpoints`` (:meth:`_scheduled_stage_rows`), the current stage setpoint's
+        feed-forward while it plays, the held whisk command while the servo targets move to it.
+        """
+        if whisk_angles is not None:
+            return self._whisk_angle_rows(n, whisk_angles), self._whisk_act
+        if stage_setpoints:
+            if self.rig != 'stage':
+                raise ValueError(f'the {self.rig} rig has no XY stage')
+            return self._scheduled_stage_rows(n, stage_setpoints), self._stage_ctrl
+        if self._stage_ff_active:
+            return self._stage_setpoint_rows(n), self._stage_ctrl
+        if self._whisk_limiter is not None and n and not self._whisk_limiter.at_rest_on(self._whisk_hold):
+            # A held command the servo targets have not reached yet (set_whisk_angle, or the
+            # last angle of a batch the limits held back).
+            held = np.broadcast_to(self._whisk_hold, (n, self._n_whiskers))
+            return self._whisk_limiter.limit(held), self._whisk_act
+        return None, None
+
+    def _whisk_angle_rows(self, n: int, whisk_angles: np.ndarray) -> np.ndarray:
+        """The servo targets (n, W) of ``n`` samples commanded ``whisk_angles`` ((n,) or (n, W)):
+        checked, clipped to the angle range, through the motors' rate limits; the last command
+        becomes the held one (:attr:`whisk_target`)."""
+        if not self.can_whisk:
+            raise ValueError(f'the {self.rig} rig has no whisking actuators')
+        angles = np.broadcast_to(np.asarray(whisk_angles, dtype=float).reshape(n, -1), (n, self._n_whiskers))
+        if not np.all(np.isfinite(angles)):
+            raise ValueError('whisk_angles must be finite')
+        commanded = np.clip(angles, *self._whisk_range)
+        if n:
+            self._whisk_hold = commanded[-1].copy()
+        assert self._whisk_limiter is not None  # can_whisk: the G1 rig, which has the limiter
+        return self._whisk_limiter.limit(commanded)
+
+    def _batch_head_rows(self, n: int) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """While the G1 head moves: its positions after each of the ``n`` samples (n, 3) (the
+        nominal ones, the labels) and the mocap positions the physics gets (with the arm's
+        repeatability error, :meth:`_arm_error_rows`, where the profile has one); advances the
+        arm's tracker. (None, None) while the head stands still and on the stage rig."""
+        tracker = self._tracker
+        if tracker is None or not tracker.moving:
+            return None, None
+        head_rows = tracker.advance(n, self.sample_period)
+        if self.variability.is_ideal:
+            return head_rows, head_rows
+        return head_rows, head_rows + self._arm_error_rows(head_rows)
+
+    def _fill_batch_controls(
+        self, n: int, ctrl_rows: np.ndarray | None, ctrl_columns: np.ndarray | None, mocap_rows: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The rollout's buffers (:meth:`_batch_buffers`) for ``n`` samples, the control input
+        filled: per physics step the current controls and applied forces, each sample's
+        actuator controls ``ctrl_rows`` (in ``ctrl_columns``) and head ``mocap_rows`` where
+        given, held for its physics substeps. Returns (control, states, sensordata)."""
+        model = self.model
         substeps = self._substeps
-        nstep = n * substeps
-        control, states, sensordata = self._batch_buffers(nstep)
-        mujoco.mj_getState(model, data, self._control_now, self._control_spec)
+        control, states, sensordata = self._batch_buffers(n * substeps)
+        mujoco.mj_getState(model, self.data, self._control_now, self._control_spec)
         steps = control[0]  # (nstep, ncontrol)
         steps[:] = self._control_now
         if ctrl_rows is not None:
@@ -619,18 +660,31 @@ class WhiskerSimulator:
         if mocap_rows is not None:
             column = self._mocap_in_control + 3 * self._head_mocap
             steps[:, column : column + 3] = np.repeat(mocap_rows, substeps, axis=0)
-        self._capture_state()
-        if before_stepping is not None:
-            before_stepping()
-        if self.fast_forward and mocap_rows is None:
+        return control, states, sensordata
+
+    def _step_batch(
+        self,
+        control: np.ndarray,
+        states: np.ndarray,
+        sensordata: np.ndarray,
+        ctrl_rows: np.ndarray | None,
+        *,
+        head_moves: bool,
+    ) -> None:
+        """Step the filled batch, starting from the captured full physics state and solver warm
+        start (:meth:`_capture_state`): fast-forwarded (:meth:`_physics_or_rest`) where the
+        simulator fast-forwards and the head stands still, else in one rollout."""
+        if self.fast_forward and not head_moves:
             self._physics_or_rest(control, states, sensordata, held_from=self._held_from(ctrl_rows))
         else:
-            self._physics(control, states, sensordata, 0, nstep)
-        self.sample_index += n
-        self._last_batch = (n, states, sensordata, head_rows)
+            self._physics(control, states, sensordata, 0, control.shape[1])
+
+    def _batch_hall(self, n: int, states: np.ndarray) -> np.ndarray:
+        """The Hall volts (n, W, 2) of the batch's ``n`` samples from the rollout's ``states``."""
         if self._follicle_qpos is None:
             return self.hall(np.zeros((n, self._n_whiskers, 2)))
         # The state after each sample's last substep; data holds the state after the batch.
+        substeps = self._substeps
         return self.hall(states[0, substeps - 1 :: substeps][:, self._qpos_in_state + self._follicle_qpos])
 
     def _held_from(self, ctrl_rows: np.ndarray | None) -> int:
