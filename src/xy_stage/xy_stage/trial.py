@@ -645,7 +645,8 @@ def run_trial(
     from one controller tick that changes something to the next (:class:`DirectStage`; before
     the MI onset, batches also end within the latency of their first sample, so the retraction
     reaches the tick it would sample by sample); ``batched=False`` steps it sample by sample,
-    to the same record.
+    to the same record. The steps: the placement (:func:`_place_pole`), the resting output
+    (:func:`_resting_output`), the recording (:func:`_record_trial`).
     """
     settings = settings or ControlSettings.from_defaults()
     protocol = protocol or TrialProtocol()
@@ -654,11 +655,7 @@ def run_trial(
     sim.reset(seed=spec.seed)
     draws = draw_trial(sim)
     latency = trial_latency(settings, draws)
-    dt = sim.sample_period
-    # Placement is set-up, not part of the experiment: no latency, top speed.
-    placer = DirectStage(sim, limits, settings, latency=0.0, batched=batched)
-    start = start_position(spec, geometry, protocol)
-    placer.move(route(sim.stage_position, start, geometry, protocol), speed=limits.max_speed)
+    _place_pole(sim, spec, settings, protocol, geometry, limits, batched=batched)
     stage = DirectStage(
         sim,
         limits,
@@ -667,9 +664,79 @@ def run_trial(
         first_tick_delay=draws.duty_cycle_phase * settings.duty_cycle,
         batched=batched,
     )
-    settle = max(round(protocol.settle_time / dt), settings.baseline_samples)
+    resting = _resting_output(stage, settings, protocol, whisker)
+    recording = _record_trial(stage, spec, settings, protocol, geometry, resting=resting, whisker=whisker)
+    return finish_record(
+        spec=spec,
+        hall=recording.hall,
+        resting=resting,
+        stage=recording.stage,
+        deflection=recording.deflection,
+        onset_index=recording.onset_index,
+        retract_index=recording.retract_index,
+        sample_period=sim.sample_period,
+        quantisation=_quantisation(sim),
+        threshold=settings.threshold,
+        command_latency=latency,
+        mirror_axes=protocol.mirror_axes,
+        in_contact=recording.in_contact,
+        draws=draws,
+    )
+
+
+@dataclass
+class _Recording:
+    """One trial's samples of the recorded whisker as :func:`_record_trial` fills them."""
+
+    hall: np.ndarray  # (n, 2) [V]
+    deflection: np.ndarray  # (n, 2) [rad]
+    stage: np.ndarray  # (n, 2) [m]
+    in_contact: np.ndarray  # (n,) bool
+    onset_index: int = -1  # the MI onset's sample (-1: none yet)
+    retract_index: int = -1  # the sample at which the retraction started (-1: not yet)
+
+
+def _place_pole(
+    sim: Any,
+    spec: TrialSpec,
+    settings: ControlSettings,
+    protocol: TrialProtocol,
+    geometry: StageGeometry,
+    limits: StageLimits,
+    *,
+    batched: bool,
+) -> None:
+    """Move the pole to the trial's start position (:func:`start_position`, along :func:`route`).
+
+    Placement is set-up, not part of the experiment: no latency, top speed."""
+    placer = DirectStage(sim, limits, settings, latency=0.0, batched=batched)
+    start = start_position(spec, geometry, protocol)
+    placer.move(route(sim.stage_position, start, geometry, protocol), speed=limits.max_speed)
+
+
+def _resting_output(stage: DirectStage, settings: ControlSettings, protocol: TrialProtocol, whisker: int) -> np.ndarray:
+    """The whisker's resting Hall output (2,) [V]: the settle time (at least the baseline) stepped
+    with the stage at rest, then the mean of the last ``baseline_samples``."""
+    settle = max(round(protocol.settle_time / stage.sim.sample_period), settings.baseline_samples)
     rest = np.concatenate([h[:, whisker] for _, h in stage.batches(settle)])[-settings.baseline_samples :]
-    resting = rest.mean(axis=0)
+    resting: np.ndarray = rest.mean(axis=0)
+    return resting
+
+
+def _record_trial(
+    stage: DirectStage,
+    spec: TrialSpec,
+    settings: ControlSettings,
+    protocol: TrialProtocol,
+    geometry: StageGeometry,
+    *,
+    resting: np.ndarray,
+    whisker: int,
+) -> _Recording:
+    """Record ``protocol.duration`` of the trial: the approach is commanded at the start, then
+    the simulator steps in batches, each batch's readings of ``whisker`` are stored, and until
+    the MI onset each batch is searched for it (:func:`_retract_at_onset`)."""
+    sim = stage.sim
     detector = ContactDetector(
         threshold=settings.threshold,
         baseline_samples=settings.baseline_samples,
@@ -677,54 +744,51 @@ def run_trial(
         release_samples=settings.release_samples,
         resting=tuple(resting),
     )
-    n = round(protocol.duration / dt)
-    hall = np.empty((n, 2))
-    bend = np.empty((n, 2))
-    pos = np.empty((n, 2))
-    touching = np.zeros(n, dtype=bool)
-    direction = np.array([spec.direction, 0.0])
+    n = round(protocol.duration / sim.sample_period)
+    rec = _Recording(np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2)), np.zeros(n, dtype=bool))
     stage.controller.submit(*approach_target(spec, geometry, protocol), spec.speed, stamp=sim.time)
-    onset_index = retract_index = -1
-    retract_goal = None
+    retract_goal: StageGoal | None = None
     k = 0
     while k < n:
-        volts = stage.step(n - k, commands=onset_index < 0)
+        volts = stage.step(n - k, commands=rec.onset_index < 0)
         m = len(volts)
         h = volts[:, whisker]
         readings = sim.batch_readings()
-        hall[k : k + m] = h
-        bend[k : k + m] = readings.base_deflection[:, whisker]
-        pos[k : k + m] = readings.stage_position
-        touching[k : k + m] = readings.in_contact[:, whisker]
+        rec.hall[k : k + m] = h
+        rec.deflection[k : k + m] = readings.base_deflection[:, whisker]
+        rec.stage[k : k + m] = readings.stage_position
+        rec.in_contact[k : k + m] = readings.in_contact[:, whisker]
         # Goals change state only at ticks, and a batch starts at one: the retraction started here.
-        if retract_index < 0 and retract_goal is not None and retract_goal.state is not GoalState.PENDING:
-            retract_index = k
-        if onset_index < 0:
-            # MI: the first sample at the threshold; the retraction is commanded as it ends.
-            events = detector.update(h, first_index=k, first_time=sim.time_after(1 - m), sample_period=dt)
-            onset = next((e.sample_index for e in events if e.kind == ONSET), -1)
-            if onset >= 0:
-                onset_index = onset
-                back = pos[onset] - settings.retract_distance * direction
-                retract_goal = stage.controller.retract(*back, stamp=sim.time_after(onset + 1 - (k + m)))
+        if rec.retract_index < 0 and retract_goal is not None and retract_goal.state is not GoalState.PENDING:
+            rec.retract_index = k
+        if rec.onset_index < 0:
+            retract_goal = _retract_at_onset(stage, detector, rec, h, k, settings, spec.direction)
         k += m
-    quant = _quantisation(sim)
-    return finish_record(
-        spec=spec,
-        hall=hall,
-        resting=resting,
-        stage=pos,
-        deflection=bend,
-        onset_index=onset_index,
-        retract_index=retract_index,
-        sample_period=dt,
-        quantisation=quant,
-        threshold=settings.threshold,
-        command_latency=latency,
-        mirror_axes=protocol.mirror_axes,
-        in_contact=touching,
-        draws=draws,
-    )
+    return rec
+
+
+def _retract_at_onset(
+    stage: DirectStage,
+    detector: ContactDetector,
+    rec: _Recording,
+    h: np.ndarray,
+    k: int,
+    settings: ControlSettings,
+    direction: int,
+) -> StageGoal | None:
+    """MI: the first sample at the threshold among the batch ``h`` (m, 2) of samples ``k`` on
+    (just stepped); the retraction is commanded as it ends, ``retract_distance`` back along
+    ``direction`` from the stage position there. Sets ``rec.onset_index``; returns the
+    retraction goal, None without an onset in the batch."""
+    sim = stage.sim
+    m = len(h)
+    events = detector.update(h, first_index=k, first_time=sim.time_after(1 - m), sample_period=sim.sample_period)
+    onset = next((e.sample_index for e in events if e.kind == ONSET), -1)
+    if onset < 0:
+        return None
+    rec.onset_index = onset
+    back = rec.stage[onset] - settings.retract_distance * np.array([direction, 0.0])
+    return stage.controller.retract(*back, stamp=sim.time_after(onset + 1 - (k + m)))
 
 
 def _quantisation(sim: Any) -> float:
