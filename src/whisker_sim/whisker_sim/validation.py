@@ -221,26 +221,10 @@ def stage_push_and_retract(
     """
     stage = sim.config.stage_rig.stage
     accel, top = stage.max_acceleration, stage.max_speed
-    base = sim.built.whiskers[0].base_position
-    radius = sim.config.stage_rig.pole.radius
-    sim.reset()
-    x = float(base[0]) - direction * (start_gap + radius)
-    y = float(base[1]) + radial_distance
-    sim.set_stage_setpoint(x, y, 0.0, 0.0)
-    sim.step_samples(int(round(settle / sim.sample_period)))
-    rest = sim.step_samples(50).mean(axis=0)[0]
+    x, y, rest = _place_beside_whisker(sim, radial_distance, direction, start_gap, settle)
     dt = sim.sample_period
     n = int(round(duration / dt))
-    out: dict[str, Any] = dict(
-        hall=np.empty((n, 2)),
-        deflection=np.empty((n, 2)),
-        touching=np.zeros(n, dtype=bool),
-        pole_x=np.empty(n),
-        onset=-1,
-        reversal=-1,
-        slipped=False,
-        max_penetration=0.0,
-    )
+    out = _empty_push_record(n)
     v, target_v, goal = 0.0, direction * speed, None
     for k in range(n):
         if goal is not None and out['reversal'] < 0 and k * dt >= out['onset'] * dt + latency:
@@ -253,19 +237,65 @@ def stage_push_and_retract(
         x += v * dt
         sim.set_stage_setpoint(x, y, v, 0.0)
         volts = sim.step_samples(1)[0, 0]
-        out['hall'][k], out['deflection'][k] = volts, sim.base_deflection()[0]
-        out['touching'][k], out['pole_x'][k] = bool(sim.in_contact()[0]), x
-        if sim.data.ncon:
-            deepest = float(-sim.data.contact.dist[: sim.data.ncon].min())
-            out['max_penetration'] = max(out['max_penetration'], deepest)
+        _record_push_sample(sim, out, k, volts, x)
         if goal is None and np.hypot(*(volts - rest)) >= threshold:
             out['onset'], goal = k, x - direction * retract_distance
     if out['onset'] >= 0:
-        back = np.nonzero(np.diff(out['pole_x'][out['onset'] :]) * direction < 0.0)[0]
-        end = out['onset'] + int(back[0]) + 1 if back.size else n
-        lost = ~out['touching'][out['onset'] : end]
-        run = 0
-        for value in lost:
-            run = run + 1 if value else 0
-            out['slipped'] = out['slipped'] or run >= 5
+        out['slipped'] = _slipped_before_moving_back(out['touching'], out['pole_x'], out['onset'], direction)
     return out
+
+
+def _place_beside_whisker(
+    sim: WhiskerSimulator, radial_distance: float, direction: int, start_gap: float, settle: float
+) -> tuple[float, float, np.ndarray]:
+    """Reset ``sim`` and hold the pole ``start_gap`` (surface to shaft) beside the first whisker,
+    on the side it pushes from in ``direction``, at ``radial_distance`` from the base, for
+    ``settle`` s; returns the pole's (x, y) [m] and the whisker's resting Hall output (2,) [V]
+    (the mean of 50 more samples)."""
+    base = sim.built.whiskers[0].base_position
+    radius = sim.config.stage_rig.pole.radius
+    sim.reset()
+    x = float(base[0]) - direction * (start_gap + radius)
+    y = float(base[1]) + radial_distance
+    sim.set_stage_setpoint(x, y, 0.0, 0.0)
+    sim.step_samples(int(round(settle / sim.sample_period)))
+    rest: np.ndarray = sim.step_samples(50).mean(axis=0)[0]
+    return x, y, rest
+
+
+def _empty_push_record(n: int) -> dict[str, Any]:
+    """The result of :func:`stage_push_and_retract` for ``n`` samples before any is recorded."""
+    return dict(
+        hall=np.empty((n, 2)),
+        deflection=np.empty((n, 2)),
+        touching=np.zeros(n, dtype=bool),
+        pole_x=np.empty(n),
+        onset=-1,
+        reversal=-1,
+        slipped=False,
+        max_penetration=0.0,
+    )
+
+
+def _record_push_sample(sim: WhiskerSimulator, out: dict[str, Any], k: int, volts: np.ndarray, x: float) -> None:
+    """Store sample ``k`` of the first whisker in ``out``: Hall ``volts``, base deflection,
+    contact, the pole's ``x``; and the deepest penetration of any contact so far."""
+    out['hall'][k], out['deflection'][k] = volts, sim.base_deflection()[0]
+    out['touching'][k], out['pole_x'][k] = bool(sim.in_contact()[0]), x
+    if sim.data.ncon:
+        deepest = float(-sim.data.contact.dist[: sim.data.ncon].min())
+        out['max_penetration'] = max(out['max_penetration'], deepest)
+
+
+def _slipped_before_moving_back(touching: np.ndarray, pole_x: np.ndarray, onset: int, direction: int) -> bool:
+    """Whether the contact was lost for 5 samples or more from the ``onset`` on, before the pole
+    first moves back (against ``direction``): the whisker went past the pole."""
+    back = np.nonzero(np.diff(pole_x[onset:]) * direction < 0.0)[0]
+    end = onset + int(back[0]) + 1 if back.size else len(pole_x)
+    lost = ~touching[onset:end]
+    run = 0
+    slipped = False
+    for value in lost:
+        run = run + 1 if value else 0
+        slipped = slipped or run >= 5
+    return slipped
