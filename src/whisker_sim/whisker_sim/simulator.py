@@ -160,6 +160,45 @@ class WhiskerSimulator:
 
     # -- construction ------------------------------------------------------------------------
     def _build(self, rig: str, object_name: str | None, rows: int) -> None:
+        """Build the model of ``rig`` with ``object_name`` and ``rows`` (:meth:`_compile`) and bind
+        the simulator to it: the model's layout (:meth:`_prepare_rollout`, :meth:`_bind_readings`),
+        the rig's actuated parts, the Hall sensors and the parameters a trial varies. A
+        :meth:`reset` follows."""
+        built, model = self._compile(rig, object_name, rows)
+        data = mujoco.MjData(model)
+        self.built: BuiltModel = built
+        self.model, self.data = model, data
+        self._warnings.bind(data)
+        self.rig = built.rig
+        self.object_name = built.object.name
+        self.rows = built.rows
+        self.segments = built.segments
+        self.timestep = float(model.opt.timestep)
+        self._substeps = int(round(self.sample_period / self.timestep))
+        self.whisker_names = [w.name for w in built.whiskers]
+        self._bind_readings(built)
+        self._prepare_rollout()
+        self._last_batch: tuple[int, np.ndarray, np.ndarray, np.ndarray | None] | None = None
+        if rig == 'g1':
+            self._bind_g1(built)
+        else:
+            self._bind_stage(built)
+        self._stage_ff_active = False  # stage rig: a setpoint's feed-forward velocity is playing
+        self._hall_config = self.config.rig(rig).hall
+        self._n_whiskers = len(built.whiskers)
+        self.hall = self._hall_model()
+        self._nominal_friction = model.geom_friction.copy()
+        # The follicles' stiffness as built (this robot's modules); a stage trial's creep scales it.
+        self._follicle_joints = _ids(model.joint, [j for w in built.whiskers for j in (w.follicle_joints or ())])
+        self._nominal_follicle_stiffness = model.jnt_stiffness[self._follicle_joints].copy()
+        self._arm_error = (np.zeros(3), np.zeros(3), self._tracker.position.copy() if self._tracker else None)
+        self._scene_shapes = self._scene_shapes_in_bodies()
+        # The last reset's settling (see _settle): the model, key, model binary and settled mjData.
+        self._settle_cache: tuple[mujoco.MjModel, tuple[int, bytes, bytes, bytes], np.ndarray | None, Any] | None = None
+
+    def _compile(self, rig: str, object_name: str | None, rows: int) -> tuple[BuiltModel, mujoco.MjModel]:
+        """The generated model of ``rig`` with ``object_name`` and ``rows``, shaped by this robot and
+        session (their variability on that rig), and its compiled MuJoCo model."""
         if self.variability.rig != rig:  # the other rig's modules, same robot and session seeds
             self.variability = Variability.create(
                 self.variability.profile,
@@ -183,25 +222,18 @@ class WhiskerSimulator:
             # an awake tree (the moving pole) or a force wakes it.
             model.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
             model.opt.sleep_tolerance = self._rest_rules.sleep_tolerance
-        data = mujoco.MjData(model)
-        self.built: BuiltModel = built
-        self.model, self.data = model, data
-        self._warnings.bind(data)
-        self.rig = built.rig
-        self.object_name = built.object.name
-        self.rows = built.rows
-        self.segments = built.segments
-        self.timestep = float(model.opt.timestep)
-        self._substeps = int(round(self.sample_period / self.timestep))
-        self.whisker_names = [w.name for w in built.whiskers]
-        n_w = len(built.whiskers)
+        return built, model
+
+    def _bind_readings(self, built: BuiltModel) -> None:
+        """Where the readings are in the model: the follicle angles, the joints, the whisker geoms,
+        the whiskers' contact sensors and the bodies of their polylines."""
+        model = self.model
         if all(w.follicle_joints is not None for w in built.whiskers):
             self._follicle_qpos: np.ndarray | None = np.array(
                 [model.jnt_qposadr[_ids(model.joint, w.follicle_joints or ())] for w in built.whiskers], dtype=np.intp
             )
         else:
             self._follicle_qpos = None  # rigid follicle: the magnet never moves
-        self._prepare_rollout()
         self.joint_names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, i) for i in range(model.njnt)]
         self._joint_qpos = np.array(model.jnt_qposadr, dtype=np.intp)
         self._joint_qvel = np.array(model.jnt_dofadr, dtype=np.intp)
@@ -214,27 +246,10 @@ class WhiskerSimulator:
             [model.sensor(w.contact_sensor).adr[0] for w in built.whiskers],
             dtype=np.intp,
         )
-        self._last_batch: tuple[int, np.ndarray, np.ndarray, np.ndarray | None] | None = None
         # Polyline: the element boundaries x = j h (j = 0..N); x = 0 is the follicle origin, x = (j+1) h
         # lies h/2 beyond the spring of segment j (the last one: the tip).
         self._poly_bodies = np.array([_ids(model.body, w.segment_bodies) for w in built.whiskers], dtype=np.intp)
         self._poly_offsets = np.array([[0.0] + [w.chain.element_length / 2.0] * self.segments for w in built.whiskers])
-        if rig == 'g1':
-            self._bind_g1(built)
-        else:
-            self._bind_stage(built)
-        self._stage_ff_active = False  # stage rig: a setpoint's feed-forward velocity is playing
-        self._hall_config = self.config.rig(rig).hall
-        self._n_whiskers = n_w
-        self.hall = self._hall_model()
-        self._nominal_friction = model.geom_friction.copy()
-        # The follicles' stiffness as built (this robot's modules); a stage trial's creep scales it.
-        self._follicle_joints = _ids(model.joint, [j for w in built.whiskers for j in (w.follicle_joints or ())])
-        self._nominal_follicle_stiffness = model.jnt_stiffness[self._follicle_joints].copy()
-        self._arm_error = (np.zeros(3), np.zeros(3), self._tracker.position.copy() if self._tracker else None)
-        self._scene_shapes = self._scene_shapes_in_bodies()
-        # The last reset's settling (see _settle): the model, key, model binary and settled mjData.
-        self._settle_cache: tuple[mujoco.MjModel, tuple[int, bytes, bytes, bytes], np.ndarray | None, Any] | None = None
 
     def _prepare_rollout(self) -> None:
         """The state and control layout and the reusable buffers of :meth:`step_samples`' rollouts."""
