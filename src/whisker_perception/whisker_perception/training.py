@@ -402,6 +402,118 @@ def _head_positions(data: BagData, cycles: Sequence[Cycle]) -> list[np.ndarray |
     return [row if np.isfinite(row).all() else None for row in h]
 
 
+def _decision_row(bag: str | Path, d: dict, w: labels.Whisk, classes: ClassTable, bin_: float) -> dict:
+    """One row of ``tracking_decisions.csv``: decision ``d`` of :func:`stream_decisions` beside the
+    truth of its last whisk ``w``.
+
+    The true shape is the model's nearest diameter and the true class that shape at the position
+    group of the whisk's displacement (``-1`` outside the model's positions): training's labelling.
+    """
+    s_true = int(np.argmin(np.abs(np.asarray(classes.shape_diameters) - w.diameter)))
+    g = int(labels.position_group([w.displacement], bin_)[0])
+    null = d['class_index'] < 0
+    return {
+        'bag': str(bag),
+        'last_cycle': d['last_cycle'],
+        'whisks': d['whisks'],
+        'is_null': null,
+        'true_shape': s_true,
+        'true_position_m': w.displacement,
+        'true_class': classes.index(s_true, g) if 0 <= g < classes.n_positions else -1,
+        'class_index': d['class_index'],
+        'probability': d['probability'],
+        'shape_index': -1 if null else int(classes.shape_index[d['class_index']]),
+        'position_m': math.nan if null else float(classes.centre_positions[d['class_index']]),
+        'shape_probability': d.get('shape_probability', math.nan),
+        'confidence': d.get('confidence', math.nan),
+        'position_mean_m': d.get('position_mean', math.nan),
+        'position_std_m': d.get('position_std', math.nan),
+    }
+
+
+def _bag_decision_rows(
+    model: HistogramModel,
+    bag: str | Path,
+    rule: StoppingRule,
+    *,
+    method: str,
+    motion_noise: float,
+    position_axis: Sequence[float] | np.ndarray | None,
+    protraction_joint: str | None,
+) -> list[dict]:
+    """The decisions streamed from one test bag, each beside its truth (:func:`_decision_row`).
+
+    A decision is matched to its last whisk by the cycle's start time; one whose whisk has no
+    label (e.g. no object) is left out.
+    """
+    decisions = stream_decisions(
+        model,
+        bag,
+        rule,
+        protraction_joint=protraction_joint,
+        method=method,
+        motion_noise=motion_noise,
+        position_axis=position_axis,
+    )
+    data = _read(bag, protraction_joint)
+    ws = {w.cycle.start_ns: w for w in labels.whisks(data, protraction_joint=protraction_joint)}
+    bin_ = float(model.metadata.get('position_bin', 0.005))
+    rows = []
+    for d in decisions:
+        w = ws.get(d['last_cycle_start_ns'])
+        if w is not None:
+            rows.append(_decision_row(bag, d, w, model.classes, bin_))
+    return rows
+
+
+def _mean_or_nan(values: Sequence[float | bool]) -> float:
+    """The mean of ``values`` as a float; NaN when there are none."""
+    return float(np.mean(values)) if values else math.nan
+
+
+def _decision_scores(rows: list[dict]) -> dict[str, Any]:
+    """The scores of :func:`evaluate_tracking` over its decision rows (the keys after the method's).
+
+    Rates and means are over the named (non-null) decisions; class accuracy over those whose true
+    class is one of the model's; NaN where there is no such decision.
+    """
+    named = [r for r in rows if not r['is_null']]
+    in_range = [r for r in named if r['true_class'] >= 0]
+    return {
+        'decisions': len(rows),
+        'null_rate': 1 - len(named) / len(rows),
+        'mean_whisks': _mean_or_nan([r['whisks'] for r in named]),
+        'shape_accuracy': _mean_or_nan([r['shape_index'] == r['true_shape'] for r in named]),
+        'class_accuracy': _mean_or_nan([r['class_index'] == r['true_class'] for r in in_range]),
+        'position_mean_abs_error_m': _mean_or_nan([abs(r['position_mean_m'] - r['true_position_m']) for r in named]),
+        'class_centre_abs_error_m': _mean_or_nan([abs(r['position_m'] - r['true_position_m']) for r in named]),
+    }
+
+
+def _decision_reliability(rows: list[dict], *, method: str, figures: bool, out: Path) -> tuple[dict, str]:
+    """The reliability table of what the method reports, and what that is.
+
+    Tracking reports the decided shape with its calibrated probability (``confidence``), over the
+    named decisions; lepora2012 the chosen class with its posterior, over the named decisions whose
+    true class is one of the model's. With ``figures``, the diagram is drawn to ``reliability.png``.
+    """
+    named = [r for r in rows if not r['is_null']]
+    if method == 'tracking':
+        conf = [r['confidence'] for r in named]
+        ok = [r['shape_index'] == r['true_shape'] for r in named]
+        what = 'decided shape'
+    else:
+        in_range = [r for r in named if r['true_class'] >= 0]
+        conf = [r['probability'] for r in in_range]
+        ok = [r['class_index'] == r['true_class'] for r in in_range]
+        what = 'chosen class'
+    if figures and conf:
+        from whisker_perception import figures as figs
+
+        return figs.reliability_diagram(conf, ok, out=out / 'reliability.png', title=f'{method}: {what}'), what
+    return calibration.reliability_table(conf, ok), what
+
+
 def evaluate_tracking(
     model: HistogramModel | str | Path,
     test_bags: Sequence[str | Path],
@@ -426,85 +538,21 @@ def evaluate_tracking(
     decisions (:func:`whisker_perception.calibration.reliability_table`).
     """
     model, out = _model_and_out(model, out_dir)
-    bin_ = float(model.metadata.get('position_bin', 0.005))
-    diam = np.asarray(model.classes.shape_diameters)
     rows = []
     for bag in test_bags:
-        decisions = stream_decisions(
+        rows += _bag_decision_rows(
             model,
             bag,
             rule,
-            protraction_joint=protraction_joint,
             method=method,
             motion_noise=motion_noise,
             position_axis=position_axis,
+            protraction_joint=protraction_joint,
         )
-        data = _read(bag, protraction_joint)
-        ws = {w.cycle.start_ns: w for w in labels.whisks(data, protraction_joint=protraction_joint)}
-        for d in decisions:
-            w = ws.get(d['last_cycle_start_ns'])
-            if w is None:
-                continue
-            s_true = int(np.argmin(np.abs(diam - w.diameter)))
-            g = int(labels.position_group([w.displacement], bin_)[0])
-            null = d['class_index'] < 0
-            cls = model.classes
-            rows.append(
-                {
-                    'bag': str(bag),
-                    'last_cycle': d['last_cycle'],
-                    'whisks': d['whisks'],
-                    'is_null': null,
-                    'true_shape': s_true,
-                    'true_position_m': w.displacement,
-                    'true_class': cls.index(s_true, g) if 0 <= g < cls.n_positions else -1,
-                    'class_index': d['class_index'],
-                    'probability': d['probability'],
-                    'shape_index': -1 if null else int(cls.shape_index[d['class_index']]),
-                    'position_m': math.nan if null else float(cls.centre_positions[d['class_index']]),
-                    'shape_probability': d.get('shape_probability', math.nan),
-                    'confidence': d.get('confidence', math.nan),
-                    'position_mean_m': d.get('position_mean', math.nan),
-                    'position_std_m': d.get('position_std', math.nan),
-                }
-            )
     if not rows:
         raise ValueError('no decision in the test bags')
-    named = [r for r in rows if not r['is_null']]
-    in_range = [r for r in named if r['true_class'] >= 0]
-    res = {
-        **_online_method(method, rule, motion_noise),
-        'decisions': len(rows),
-        'null_rate': 1 - len(named) / len(rows),
-        'mean_whisks': float(np.mean([r['whisks'] for r in named])) if named else math.nan,
-        'shape_accuracy': float(np.mean([r['shape_index'] == r['true_shape'] for r in named])) if named else math.nan,
-        'class_accuracy': float(np.mean([r['class_index'] == r['true_class'] for r in in_range]))
-        if in_range
-        else math.nan,
-        'position_mean_abs_error_m': float(np.mean([abs(r['position_mean_m'] - r['true_position_m']) for r in named]))
-        if named
-        else math.nan,
-        'class_centre_abs_error_m': float(np.mean([abs(r['position_m'] - r['true_position_m']) for r in named]))
-        if named
-        else math.nan,
-    }
-    # Reliability of what is reported: the decided shape's calibrated probability (tracking) or the
-    # class posterior (lepora2012).
-    if method == 'tracking':
-        conf = [r['confidence'] for r in named]
-        ok = [r['shape_index'] == r['true_shape'] for r in named]
-        what = 'decided shape'
-    else:
-        conf = [r['probability'] for r in in_range]
-        ok = [r['class_index'] == r['true_class'] for r in in_range]
-        what = 'chosen class'
-    if figures and conf:
-        from whisker_perception import figures as figs
-
-        res['reliability'] = figs.reliability_diagram(conf, ok, out=out / 'reliability.png', title=f'{method}: {what}')
-    else:
-        res['reliability'] = calibration.reliability_table(conf, ok)
-    res['reliability_of'] = what
+    res = {**_online_method(method, rule, motion_noise), **_decision_scores(rows)}
+    res['reliability'], res['reliability_of'] = _decision_reliability(rows, method=method, figures=figures, out=out)
     _write_csv(out / 'tracking_decisions.csv', rows)
     (out / 'tracking_results.json').write_text(json.dumps(res, indent=1))
     return res
