@@ -215,6 +215,96 @@ def within_session_folds(class_index: np.ndarray) -> np.ndarray:
     return fold
 
 
+def _folds_and_bandwidths(
+    class_index: np.ndarray, session: np.ndarray, bandwidths: Sequence[float], default_bandwidth: float
+) -> tuple[np.ndarray, str, tuple[float, ...]]:
+    """The whisks' cross-validation folds, the method's name and the candidate bandwidths [V].
+
+    Two or more sessions: a fold per session and every bandwidth of ``bandwidths`` tried
+    (``cross-session``); one session: the halves of :func:`within_session_folds` and the default
+    bandwidth alone (``within-session``).
+    """
+    sessions = np.unique(session)
+    cands: tuple[float, ...]
+    if sessions.size >= 2:
+        fold, method, cands = np.searchsorted(sessions, session), 'cross-session', tuple(bandwidths)
+    else:
+        fold, method, cands = within_session_folds(class_index), 'within-session', (default_bandwidth,)
+    if not cands or any(not (math.isfinite(b) and b >= 0) for b in cands):
+        raise ValueError(f'bandwidths must be >= 0 V, got {cands}')
+    return fold, method, cands
+
+
+def _held_out_scores(
+    whisks: list[np.ndarray],
+    class_index: np.ndarray,
+    fold: np.ndarray,
+    bandwidths: tuple[float, ...],
+    *,
+    classes: ClassTable,
+    **fit_opts: Any,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Every whisk scored by histograms of the other folds: its summed log-likelihoods per bandwidth
+    ``(bandwidths, N, C)`` (untempered) and its count of values ``(N,)``.
+
+    ``fit_opts`` are the histogram options of :meth:`HistogramModel.fit`.
+    """
+    n = len(whisks)
+    summed = np.empty((len(bandwidths), n, len(classes)))
+    n_values = np.empty(n)
+    for f in np.unique(fold):
+        held = np.flatnonzero(fold == f)
+        train = np.flatnonzero(fold != f)
+        model = HistogramModel.fit([whisks[i] for i in train], class_index[train], classes=classes, **fit_opts)
+        counts = [model.bin_counts(whisks[i]) for i in held]
+        n_values[held] = [c.sum() for _, c in counts]
+        for b, bw in enumerate(bandwidths):
+            lik = TemperedLikelihood(model, bandwidth=bw, temperature=None)
+            summed[b, held] = [lik.summed_from_counts(u, c) for u, c in counts]
+    return summed, n_values
+
+
+def _bandwidth_scores(
+    summed: np.ndarray,
+    class_index: np.ndarray,
+    rows: np.ndarray,
+    shifts: np.ndarray,
+    bandwidths: tuple[float, ...],
+    *,
+    n_values: np.ndarray,
+    **filter_opts: Any,
+) -> list[dict]:
+    """Per candidate bandwidth, its fitted temperature and the held-out log loss at it.
+
+    The temperature is searched (:func:`fit_temperature`, with the tracking filter's options
+    ``filter_opts``) between ``1e-2`` over the median whisk's count of values and 1.
+    """
+    bounds = (1e-2 / float(np.median(n_values)), 1.0)
+    scores = []
+    for b, bw in enumerate(bandwidths):
+        tau, loss = fit_temperature(summed[b], class_index, rows, shifts, bounds=bounds, **filter_opts)
+        scores.append({'bandwidth': float(bw), 'temperature': tau, 'log_loss': loss})
+    return scores
+
+
+def _checked_labels(
+    whisks: list[np.ndarray],
+    class_index: Sequence[int] | np.ndarray,
+    session: Sequence[int] | np.ndarray,
+    sweep: Sequence[int] | np.ndarray,
+    displacement: Sequence[float] | np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The whisks' labels of :func:`calibrate` as arrays, refused unless there is one of each per whisk."""
+    class_index = np.asarray(class_index, dtype=np.int64)
+    session = np.asarray(session)
+    sweep = np.asarray(sweep)
+    disp = np.asarray(displacement, dtype=np.float64)
+    n = len(whisks)
+    if not (class_index.size == session.size == sweep.size == disp.size == n) or n == 0:
+        raise ValueError('whisks, class_index, session, sweep and displacement must be non-empty and alike')
+    return class_index, session, sweep, disp
+
+
 def calibrate(
     whisks: list[np.ndarray],
     class_index: Sequence[int] | np.ndarray,
@@ -241,69 +331,23 @@ def calibrate(
     head ``displacement`` [m] along the sweep. The histogram options are those of
     :meth:`HistogramModel.fit`.
     """
-    class_index = np.asarray(class_index, dtype=np.int64)
-    session = np.asarray(session)
-    sweep = np.asarray(sweep)
-    disp = np.asarray(displacement, dtype=np.float64)
-    n = len(whisks)
-    if not (class_index.size == session.size == sweep.size == disp.size == n) or n == 0:
-        raise ValueError('whisks, class_index, session, sweep and displacement must be non-empty and alike')
-    sessions = np.unique(session)
-    if sessions.size >= 2:
-        fold, method, cands = np.searchsorted(sessions, session), 'cross-session', tuple(bandwidths)
-    else:
-        fold, method, cands = within_session_folds(class_index), 'within-session', (default_bandwidth,)
-    if not cands or any(not (math.isfinite(b) and b >= 0) for b in cands):
-        raise ValueError(f'bandwidths must be >= 0 V, got {cands}')
+    class_index, session, sweep, disp = _checked_labels(whisks, class_index, session, sweep, displacement)
+    fold, method, cands = _folds_and_bandwidths(class_index, session, bandwidths, default_bandwidth)
     step = position_step(classes, default=1.0)
-    # Held-out scores of every whisk, per bandwidth: (bandwidth, N, C), and each whisk's value count.
-    summed = np.empty((len(cands), n, len(classes)))
-    n_values = np.empty(n)
-    fit_opts: dict[str, Any] = dict(
-        classes=classes, whisker_names=whisker_names, axes=axes, bin_width=bin_width, smoothing=smoothing
-    )
-    for f in np.unique(fold):
-        held = np.flatnonzero(fold == f)
-        train = np.flatnonzero(fold != f)
-        model = HistogramModel.fit([whisks[i] for i in train], class_index[train], **fit_opts)
-        counts = [model.bin_counts(whisks[i]) for i in held]
-        n_values[held] = [c.sum() for _, c in counts]
-        for b, bw in enumerate(cands):
-            lik = TemperedLikelihood(model, bandwidth=bw, temperature=None)
-            summed[b, held] = [lik.summed_from_counts(u, c) for u, c in counts]
+    fit_opts: dict[str, Any] = dict(whisker_names=whisker_names, axes=axes, bin_width=bin_width, smoothing=smoothing)
+    summed, n_values = _held_out_scores(whisks, class_index, fold, cands, classes=classes, **fit_opts)
+    # Windows of consecutive whisks of one sweep and fold: for the temperature, then the confidence map.
     runs = _runs([sweep, fold])
-    rows, shifts = recorded_windows(
-        runs, disp, length=min(horizon, int(np.bincount(runs).max())), stride=stride, step=step
+    longest = int(np.bincount(runs).max())
+    rows, shifts = recorded_windows(runs, disp, length=min(horizon, longest), stride=stride, step=step)
+    filter_opts: dict[str, Any] = dict(sigma_bins=motion_noise / step, boundary=boundary)
+    scores = _bandwidth_scores(
+        summed, class_index, rows, shifts, cands, n_values=n_values, n_shapes=classes.n_shapes, **filter_opts
     )
-    n_ref = float(np.median(n_values))
-    bounds = (1e-2 / n_ref, 1.0)
-    scores = []
-    for b, bw in enumerate(cands):
-        tau, loss = fit_temperature(
-            summed[b],
-            class_index,
-            rows,
-            shifts,
-            n_shapes=classes.n_shapes,
-            sigma_bins=motion_noise / step,
-            bounds=bounds,
-            boundary=boundary,
-        )
-        scores.append({'bandwidth': float(bw), 'temperature': tau, 'log_loss': loss})
     best = min(scores, key=lambda s: s['log_loss'])
-    chosen = scores.index(best)
-    d_rows, d_shifts = recorded_windows(
-        runs, disp, length=min(CONFIDENCE_HORIZON, int(np.bincount(runs).max())), stride=stride, step=step
-    )
-    confidence = fit_confidence_map(
-        best['temperature'] * summed[chosen],
-        class_index,
-        d_rows,
-        d_shifts,
-        classes=classes,
-        sigma_bins=motion_noise / step,
-        boundary=boundary,
-    )
+    tempered = best['temperature'] * summed[scores.index(best)]
+    d_rows, d_shifts = recorded_windows(runs, disp, length=min(CONFIDENCE_HORIZON, longest), stride=stride, step=step)
+    confidence = fit_confidence_map(tempered, class_index, d_rows, d_shifts, classes=classes, **filter_opts)
     return Calibration(
         bandwidth=best['bandwidth'],
         temperature=best['temperature'],
