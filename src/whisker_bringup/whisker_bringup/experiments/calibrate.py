@@ -140,6 +140,122 @@ def plot_fit(
     return path
 
 
+def _run_at_scale(
+    experiment: str,
+    scale: float,
+    *,
+    rig: str,
+    variant: str,
+    source: Path,
+    root: Path,
+    report: Path | None,
+    quick: bool,
+    jobs: int | None,
+    replicates: int,
+    progress: bool | None,
+) -> tuple[float, Any]:
+    """Run ``experiment`` with the rig's calibration scale set to ``scale``: the fitted quantity's
+    simulated value and spread (its row of the run's ``fidelity.json``).
+
+    The run reads a copy of the variability file ``source`` with the scale written in (the
+    workspace's ``results/calibration/<experiment>/<variant>/scale_<s>/variability.yaml``), so
+    ``source`` is left alone until the fit. Its report goes beside the copy (``report/``) unless
+    ``report`` is given; its bags go to ``bags/calibration/<experiment>/<variant>/scale_<s>``.
+    """
+    work = root / 'results' / 'calibration' / experiment / variant / f'scale_{scale:g}'
+    variability = work / 'variability.yaml'
+    variability.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(source, variability)
+    write_scale(variability, profile=PROFILE, rig=rig, scale=float(scale), fitted_note='trial scale')
+    result = run_experiment(
+        experiment,
+        quick=quick,
+        jobs=jobs,
+        replicates=replicates,
+        progress=progress,
+        bags=root / 'bags' / 'calibration' / experiment / variant / f'scale_{scale:g}',
+        out=report if report is not None else work / 'report',
+        overrides={'variability': {'profile': PROFILE, 'file': str(variability)}},
+    )
+    if result.fidelity is None:
+        raise RuntimeError(f'calibration run at scale {scale:g} did not finish; run the command again to resume')
+    row = next(r for r in json.loads(result.fidelity.read_text())['quantities'] if r['fitted'])
+    return float(row['simulation']), row['spread']
+
+
+def _run_scales(
+    experiment: str,
+    scales: Sequence[float],
+    quantity: fidelity.Quantity,
+    *,
+    rig: str,
+    variant: str,
+    source: Path,
+    root: Path,
+    report: Path | None,
+    quick: bool,
+    jobs: int | None,
+    replicates: int,
+    progress: bool | None,
+) -> tuple[list[float], list[Any]]:
+    """Run ``experiment`` at each scale in turn (:func:`_run_at_scale`), printing each value as it
+    comes: the fitted quantity's values and spreads, one per scale. ``report`` takes the last
+    scale's report."""
+    values, spreads = [], []
+    for s in scales:
+        value, spread = _run_at_scale(
+            experiment,
+            s,
+            rig=rig,
+            variant=variant,
+            source=source,
+            root=root,
+            report=report if s == scales[-1] else None,
+            quick=quick,
+            jobs=jobs,
+            replicates=replicates,
+            progress=progress,
+        )
+        values.append(value)
+        spreads.append(spread)
+        print(f'calibrate {experiment}: scale {s:g} -> {quantity.quantity} = {value:.3g} {quantity.unit}', flush=True)
+    return values, spreads
+
+
+def _fit_scale(scales: Sequence[float], values: Sequence[float], quantity: fidelity.Quantity) -> tuple[float, bool]:
+    """The scale meeting the paper's value and whether the runs bracket it (:func:`solve_scale`).
+
+    One scale alone is a confirmation: it is the scale only if its value is within the quantity's
+    tolerance of the paper's.
+    """
+    target = float(quantity.paper)
+    if len(scales) > 1:
+        return solve_scale(scales, values, target)
+    scale = float(scales[0])
+    if not quantity.tolerance or abs(values[0] - target) > quantity.tolerance:
+        raise ValueError(
+            f'scale {scale:g} gives {quantity.quantity} = {values[0]:.3g} {quantity.unit}, '
+            f"outside the tolerance of the paper's {target:g}: run two or more scales"
+        )
+    return scale, False
+
+
+def _write_fit(record: dict[str, Any], quantity: fidelity.Quantity, out: Path) -> None:
+    """The fit's record as ``<experiment>.json`` and its plot as ``<experiment>.png`` in ``out``."""
+    experiment = record['experiment']
+    (out / f'{experiment}.json').write_text(json.dumps(record, indent=1))
+    plot_fit(
+        record['scales'],
+        record['values'],
+        record['spreads'],
+        target=record['paper'],
+        scale=record['fitted_scale'],
+        quantity=quantity,
+        path=out / f'{experiment}.png',
+        title=f'{experiment} ({record["variant"]}): calibration of the {record["rig"]} rig',
+    )
+
+
 def calibrate(
     experiment: str,
     *,
@@ -160,56 +276,25 @@ def calibrate(
     from whisker_sim.variability import default_variability_path, load_profile
 
     variant = 'quick' if quick else 'full'
-    spec = fidelity.load_spec(experiment)
-    rig = spec['rig']
+    rig = fidelity.load_spec(experiment)['rig']
     quantity = fitted_quantity(experiment)
-    target = float(quantity.paper)
     root = workspace_root()
     out = out or (root / ('docs/results/calibration' if not quick else 'results/calibration'))
-    work = root / 'results' / 'calibration' / experiment / variant
     source = default_variability_path()
     from whisker_bringup.experiments import provenance
 
     code = provenance.code_version()  # before the runs: what they ran (the scale is written after)
-    values, spreads = [], []
-    for s in scales:
-        variability = work / f'scale_{s:g}' / 'variability.yaml'
-        variability.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(source, variability)
-        write_scale(variability, profile=PROFILE, rig=rig, scale=float(s), fitted_note='trial scale')
-        result = run_experiment(
-            experiment,
-            quick=quick,
-            jobs=jobs,
-            replicates=replicates,
-            progress=progress,
-            bags=root / 'bags' / 'calibration' / experiment / variant / f'scale_{s:g}',
-            out=report if report is not None and s == scales[-1] else work / f'scale_{s:g}' / 'report',
-            overrides={'variability': {'profile': PROFILE, 'file': str(variability)}},
-        )
-        if result.fidelity is None:
-            raise RuntimeError(f'calibration run at scale {s:g} did not finish; run the command again to resume')
-        row = next(r for r in json.loads(result.fidelity.read_text())['quantities'] if r['fitted'])
-        values.append(float(row['simulation']))
-        spreads.append(row['spread'])
-        print(
-            f'calibrate {experiment}: scale {s:g} -> {quantity.quantity} = {values[-1]:.3g} {quantity.unit}', flush=True
-        )
-    if len(scales) == 1:
-        scale, bracketed = float(scales[0]), False
-        if not quantity.tolerance or abs(values[0] - target) > quantity.tolerance:
-            raise ValueError(
-                f'scale {scale:g} gives {quantity.quantity} = {values[0]:.3g} {quantity.unit}, '
-                f"outside the tolerance of the paper's {target:g}: run two or more scales"
-            )
-    else:
-        scale, bracketed = solve_scale(scales, values, target)
-    out.mkdir(parents=True, exist_ok=True)
-    note = (
-        f'calibrate {experiment} ({variant}), scales {list(scales)}, {replicates} session seed(s), '
-        f'code {code.get("code_version")}'
+    runs: dict[str, Any] = dict(quick=quick, jobs=jobs, replicates=replicates, progress=progress)
+    values, spreads = _run_scales(
+        experiment, scales, quantity, rig=rig, variant=variant, source=source, root=root, report=report, **runs
     )
+    scale, bracketed = _fit_scale(scales, values, quantity)
+    out.mkdir(parents=True, exist_ok=True)
     if write:
+        note = (
+            f'calibrate {experiment} ({variant}), scales {list(scales)}, {replicates} session seed(s), '
+            f'code {code.get("code_version")}'
+        )
         write_scale(source, profile=PROFILE, rig=rig, scale=scale, fitted_note=note)
         assert abs(load_profile(PROFILE, source).calibration[rig] - float(f'{scale:.4g}')) < 1e-12
     record = {
@@ -218,7 +303,7 @@ def calibrate(
         'rig': rig,
         'quantity': quantity.quantity,
         'unit': quantity.unit,
-        'paper': target,
+        'paper': float(quantity.paper),
         'scales': list(scales),
         'values': values,
         'spreads': spreads,
@@ -229,17 +314,7 @@ def calibrate(
         'replicates': replicates,
         'code_version': code.get('code_version'),
     }
-    (out / f'{experiment}.json').write_text(json.dumps(record, indent=1))
-    plot_fit(
-        scales,
-        values,
-        spreads,
-        target=target,
-        scale=scale,
-        quantity=quantity,
-        path=out / f'{experiment}.png',
-        title=f'{experiment} ({variant}): calibration of the {rig} rig',
-    )
+    _write_fit(record, quantity, out)
     return record
 
 
