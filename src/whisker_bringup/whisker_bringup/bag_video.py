@@ -287,6 +287,121 @@ def _render_span(bag: Bag, joints_topic: str, *, start_s: float, duration_s: flo
     return times[0], times[-1], t0, t_end
 
 
+def _render_topics(bag: Bag, *, head: bool, captions: bool) -> tuple[str, str | None, str | None]:
+    """The topics a video is drawn from: the joint states, the head's pose (``head``: a rig whose
+    head moves) and the percepts (``captions``); None for one not wanted or not in the bag."""
+    joints_topic = _topic(bag, JOINT_STATES)
+    assert joints_topic is not None  # bag_scene checked the bag has one
+    pose_topic = _topic(bag, ARM_POSE) if head else None
+    percept_topic = _topic(bag, PERCEPT) if captions else None
+    return joints_topic, pose_topic, percept_topic
+
+
+def _frame_times(
+    bag: Bag, joints_topic: str, *, fps: float, start_s: float, duration_s: float | None
+) -> tuple[int, list[int], float]:
+    """The first joint state's time [ns], the times of the frames [ns] (``fps`` in the span of
+    :func:`_render_span`) and the span's length [s]; ValueError when there is no frame."""
+    first, last, t0, t_end = _render_span(bag, joints_topic, start_s=start_s, duration_s=duration_s)
+    step = NS_PER_S / fps
+    total = 0 if t_end < t0 else int((t_end - t0) // step) + 1
+    if total == 0:
+        raise ValueError(
+            f'{bag.path}: nothing to render from {start_s} s (the joint states span '
+            f'{(last - first) / NS_PER_S:.2f} s, {bag.topics[joints_topic].message_count} messages)'
+        )
+    return first, [t0 + round(i * step) for i in range(total)], (t_end - t0) / NS_PER_S
+
+
+class _Playback:
+    """The bag's messages taken in log-time order up to each frame's time, posing the rebuilt model.
+
+    Before each frame the latest joint state and head pose are put into the model
+    (:class:`_RecordedPose`); the latest percept is kept for the caption, which gives the time
+    since ``t_first`` [ns] (the first joint state).
+    """
+
+    def __init__(
+        self,
+        bag: Bag,
+        pose: _RecordedPose,
+        topics: tuple[str, str | None, str | None],
+        *,
+        scene: BagScene,
+        t_first: int,
+    ) -> None:
+        self.bag = bag
+        self.pose = pose
+        self.joints_topic, self.pose_topic, self.percept_topic = topics
+        self.scene = scene
+        self.t_first = t_first
+        self.where = f'{bag.path}: no joint of {self.joints_topic} is in the rebuilt {scene.rig} model'
+        self.latest: dict[str, BagMessage] = {}
+        self.percept: tuple[int, Any] | None = None
+        self.messages = bag.messages([t for t in topics if t is not None])
+        self.pending = next(self.messages, None)
+
+    def seek(self, t_ns: int) -> None:
+        """Take in the messages logged up to ``t_ns`` and pose the model as recorded then."""
+        while self.pending is not None and self.pending.log_time <= t_ns:
+            if self.pending.topic == self.percept_topic:
+                self.percept = (self.pending.log_time, self.bag.decode(self.pending))
+            else:
+                self.latest[self.pending.topic] = self.pending
+            self.pending = next(self.messages, None)
+        if self.joints_topic in self.latest:
+            self.pose.set_joints(self.bag.decode(self.latest[self.joints_topic]), where=self.where)
+        if self.pose_topic is not None and self.pose_topic in self.latest:
+            self.pose.set_head(self.bag.decode(self.latest[self.pose_topic]))
+
+    def shown_percept(self, t_ns: int) -> Any:
+        """The latest percept while it is shown (up to PERCEPT_SHOWN_S after it), else None."""
+        if self.percept is not None and t_ns - self.percept[0] <= PERCEPT_SHOWN_S * NS_PER_S:
+            return self.percept[1]
+        return None
+
+    def caption(self, t_ns: int) -> str:
+        """The caption of the frame at ``t_ns``: the time since the first joint state, the scene, the percept shown."""
+        return _caption((t_ns - self.t_first) / NS_PER_S, self.scene, self.shown_percept(t_ns))
+
+
+def _still_paths(out: Path, times: list[int], t_first: int, stills: int) -> dict[int, Path]:
+    """The PNGs of ``stills`` frames spread evenly over ``times`` [ns], by frame number:
+    ``<out stem>_frames/<out stem>_t<s since t_first>s.png``."""
+    if not stills:
+        return {}
+    keep = np.linspace(0, len(times) - 1, min(stills, len(times))).round().astype(int).tolist()
+    folder = out.parent / f'{out.stem}_frames'
+    return {i: folder / f'{out.stem}_t{(times[i] - t_first) / NS_PER_S:07.2f}s.png' for i in sorted(set(keep))}
+
+
+def _write_frames(
+    renderer: rendering.SceneRenderer,
+    video: rendering.VideoWriter,
+    playback: _Playback,
+    times: list[int],
+    *,
+    captions: bool,
+    stills: dict[int, Path],
+    progress: Progress | None,
+) -> list[Path]:
+    """Draw the frames at ``times`` [ns] into ``video``, the model posed as recorded then (with
+    the caption: ``captions``); the frames numbered in ``stills`` also to their PNGs, returned."""
+    written = []
+    for frame_index, t_frame in enumerate(times):
+        playback.seek(t_frame)
+        renderer.update_kinematics()
+        frame = renderer.render()
+        if captions:
+            frame = _draw_caption(frame, playback.caption(t_frame))
+        video.append(frame)
+        if frame_index in stills:
+            written.append(rendering.write_png(stills[frame_index], frame))
+        if progress is not None:
+            progress(frame_index + 1, len(times))
+    return written
+
+
 def render_bag(
     bag_path: str | Path,
     *,
@@ -324,24 +439,9 @@ def render_bag(
     out = Path(output) if output is not None else default_output(bag_path)
     result = RenderResult(video=out, scene=scene)
     with open_bag(bag_path) as bag:
-        joints_topic = _topic(bag, JOINT_STATES)
-        assert joints_topic is not None  # bag_scene checked the bag has one
-        pose_topic = _topic(bag, ARM_POSE) if built.head_body is not None else None
-        percept_topic = _topic(bag, PERCEPT) if captions else None
-        topics = [t for t in (joints_topic, pose_topic, percept_topic) if t is not None]
-        first, last, t0, t_end = _render_span(bag, joints_topic, start_s=start_s, duration_s=duration_s)
-        step = NS_PER_S / fps
-        total = 0 if t_end < t0 else int((t_end - t0) // step) + 1
-        if total == 0:
-            raise ValueError(
-                f'{bag.path}: nothing to render from {start_s} s (the joint states span '
-                f'{(last - first) / NS_PER_S:.2f} s, {bag.topics[joints_topic].message_count} messages)'
-            )
-        keep = set(np.linspace(0, total - 1, min(stills, total)).round().astype(int).tolist()) if stills else set()
-        stills_dir = out.parent / f'{out.stem}_frames'
-        latest: dict[str, BagMessage] = {}
-        percept: tuple[int, Any] | None = None
-        frame_index = 0
+        topics = _render_topics(bag, head=built.head_body is not None, captions=captions)
+        first, times, sim_seconds = _frame_times(bag, topics[0], fps=fps, start_s=start_s, duration_s=duration_s)
+        stills_at = _still_paths(out, times, first, stills)
         with (
             rendering.SceneRenderer(
                 model,
@@ -354,45 +454,13 @@ def render_bag(
             ) as renderer,
             rendering.VideoWriter(out, fps=fps) as video,
         ):
-            messages = bag.messages(topics)
-            pending = next(messages, None)
-            while frame_index < total:
-                t_frame = t0 + round(frame_index * step)
-                while pending is not None and pending.log_time <= t_frame:
-                    if pending.topic == percept_topic:
-                        percept = (pending.log_time, bag.decode(pending))
-                    else:
-                        latest[pending.topic] = pending
-                    pending = next(messages, None)
-                if joints_topic in latest:
-                    pose.set_joints(
-                        bag.decode(latest[joints_topic]),
-                        where=f'{bag.path}: no joint of {joints_topic} is in the rebuilt {scene.rig} model',
-                    )
-                if pose_topic is not None and pose_topic in latest:
-                    pose.set_head(bag.decode(latest[pose_topic]))
-                renderer.update_kinematics()
-                frame = renderer.render()
-                if captions:
-                    shown = (
-                        percept[1]
-                        if percept is not None and t_frame - percept[0] <= PERCEPT_SHOWN_S * NS_PER_S
-                        else None
-                    )
-                    frame = _draw_caption(frame, _caption((t_frame - first) / NS_PER_S, scene, shown))
-                video.append(frame)
-                if frame_index in keep:
-                    result.stills.append(
-                        rendering.write_png(
-                            stills_dir / f'{out.stem}_t{(t_frame - first) / NS_PER_S:07.2f}s.png', frame
-                        )
-                    )
-                frame_index += 1
-                if progress is not None:
-                    progress(frame_index, total)
+            playback = _Playback(bag, pose, topics, scene=scene, t_first=first)
+            result.stills = _write_frames(
+                renderer, video, playback, times, captions=captions, stills=stills_at, progress=progress
+            )
         result.video = video.path
-    result.frames = total
-    result.sim_seconds = (t_end - t0) / NS_PER_S
+    result.frames = len(times)
+    result.sim_seconds = sim_seconds
     result.wall_seconds = time.monotonic() - started
     return result
 
