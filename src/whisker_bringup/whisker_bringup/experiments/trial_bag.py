@@ -32,12 +32,95 @@ from whisker_bringup.experiments.recording import GraphBag
 
 if TYPE_CHECKING:
     from whisker_sim.config import RobotConfig
+    from whisker_sim.messages import DeflectionMessages, PoseMessages
 
 TOPICS = ['/whiskers/deflection', '/xy_stage/pose', '/mi/contact']
 #: The records of a shard beside its bag (``xy_stage.trial.save_records``).
 SHARD_FILE = 'trials.npz'
 STAGE_FRAME = 'table'
 GAP_S = 1.0
+
+
+def _trial_label(rec: Any, start_time: float) -> dict[str, Any]:
+    """The metadata entry of one trial: its start time [s] in the bag, its labels and the
+    simulated robot's draws for it."""
+    return {
+        'start_time': start_time,
+        'samples': len(rec.hall),
+        'radial_distance': float(rec.radial_distance),
+        'speed': float(rec.speed),
+        'direction': int(rec.direction),
+        'repeat': int(rec.repeat),
+        'seed': int(rec.seed),
+        'onset_index': int(rec.onset_index),
+        'peak_index': int(rec.peak_index),
+        # the trial's draws of the simulated robot (nominal on the ideal profile)
+        'command_latency': float(rec.command_latency),
+        'latency_delta': float(rec.latency_delta),
+        'duty_cycle_phase': float(rec.duty_cycle_phase),
+        'friction_factor': float(rec.friction_factor),
+        'follicle_factor': float(rec.follicle_factor),
+    }
+
+
+def _onset_event(rec: Any, hall: np.ndarray, resting: np.ndarray, *, first: int, period: float) -> Any:
+    """The ``mi_controller``'s onset event of a trial whose first sample is ``first`` on the bag's
+    timeline: at the onset sample, with its magnitude above ``resting`` as the peak so far."""
+    from xy_stage.mi import ONSET, ContactEventData
+
+    onset = int(rec.onset_index)
+    t = (first + onset + 1) * period
+    magnitude = float(np.hypot(*(hall[onset] - resting)))
+    return ContactEventData(
+        kind=ONSET,
+        sample_index=first + onset,
+        time=t,
+        magnitude=magnitude,
+        threshold=float(rec.threshold),
+        onset_index=first + onset,
+        onset_time=t,
+        peak_magnitude=magnitude,
+        peak_index=first + onset,
+        peak_time=t,
+    )
+
+
+def _write_trial(
+    bag: GraphBag,
+    rec: Any,
+    first: int,
+    *,
+    period: float,
+    deflection: DeflectionMessages,
+    pose: PoseMessages,
+    whisker_name: str,
+    quantisation: float,
+    samples_per_message: int,
+    counts: dict[str, int],
+) -> None:
+    """Write one trial's messages, its first sample ``first`` on the bag's timeline, and count them
+    in ``counts``: a deflection and a pose per ``samples_per_message`` samples, stamped at the
+    batch's last sample, and the onset event in the batch holding the onset."""
+    from xy_stage.messages import contact_event_message
+    from xy_stage.trial import unmirrored_streams
+
+    period_ns = round(period * 1e9)
+    hall, _, resting = unmirrored_streams(rec, quantisation=quantisation)
+    stage = np.asarray(rec.stage, dtype=float)
+    n = len(hall)
+    onset = int(rec.onset_index)
+    for i0 in range(0, n, samples_per_message):
+        i1 = min(n, i0 + samples_per_message)
+        end_ns = (first + i1) * period_ns  # stamp of the batch's last sample
+        batch = deflection(hall[i0:i1, None, :], first_sample_index=first + i0, stamp_ns=(first + i0 + 1) * period_ns)
+        bag.write('/whiskers/deflection', batch, end_ns)
+        counts['/whiskers/deflection'] += 1
+        bag.write('/xy_stage/pose', pose(stage[i1 - 1], stamp_ns=end_ns), end_ns)
+        counts['/xy_stage/pose'] += 1
+        if i0 <= onset < i1:
+            event = _onset_event(rec, hall, resting, first=first, period=period)
+            bag.write('/mi/contact', contact_event_message(event, whisker_name=whisker_name, whisker_index=0), end_ns)
+            counts['/mi/contact'] += 1
 
 
 def write_trial_bag(
@@ -55,87 +138,39 @@ def write_trial_bag(
     Returns the number of messages written per topic.
     """
     from whisker_sim.messages import DeflectionMessages, PoseMessages
-    from xy_stage.messages import contact_event_message
-    from xy_stage.mi import ONSET, ContactEventData
-    from xy_stage.trial import unmirrored_streams
 
     if samples_per_message < 1:
         raise ValueError(f'samples_per_message must be >= 1, got {samples_per_message}')
     if not records:
         raise ValueError('write_trial_bag: no records')
     period = float(records[0].sample_period)
-    period_ns = round(period * 1e9)
     gap_samples = max(0, round(gap_s / period))
+    # The labels go to the metadata, which is written on close: collect them first. A trial starts
+    # gap_samples after the end of the one before; start is its first sample's index.
+    starts = []
+    start = 0
+    for rec in records:
+        starts.append(start)
+        start += len(rec.hall) + gap_samples
+    meta = {str(k): str(v) for k, v in custom_data.items()}
+    meta['trials'] = json.dumps([_trial_label(rec, round((s + 1) * period, 9)) for rec, s in zip(records, starts)])
+    counts = dict.fromkeys(TOPICS, 0)
     deflection = DeflectionMessages(whisker_names=[whisker_name], sample_period=period, frame_id=STAGE_FRAME)
     pose = PoseMessages(STAGE_FRAME)
-    counts = dict.fromkeys(TOPICS, 0)
-    labels: list[dict[str, Any]] = []
-    meta = {str(k): str(v) for k, v in custom_data.items()}
-    start = 0  # sample index of the current trial's first sample
-    # The labels go to the metadata, which is written on close: collect them first.
-    plan = []
-    for rec in records:
-        n = len(rec.hall)
-        plan.append((rec, start))
-        labels.append(
-            {
-                'start_time': round((start + 1) * period, 9),
-                'samples': n,
-                'radial_distance': float(rec.radial_distance),
-                'speed': float(rec.speed),
-                'direction': int(rec.direction),
-                'repeat': int(rec.repeat),
-                'seed': int(rec.seed),
-                'onset_index': int(rec.onset_index),
-                'peak_index': int(rec.peak_index),
-                # the trial's draws of the simulated robot (nominal on the ideal profile)
-                'command_latency': float(rec.command_latency),
-                'latency_delta': float(rec.latency_delta),
-                'duty_cycle_phase': float(rec.duty_cycle_phase),
-                'friction_factor': float(rec.friction_factor),
-                'follicle_factor': float(rec.follicle_factor),
-            }
-        )
-        start += n + gap_samples
-    meta['trials'] = json.dumps(labels)
     with GraphBag(path, TOPICS, custom_data=meta) as bag:
-        for rec, first in plan:
-            hall, _, resting = unmirrored_streams(rec, quantisation=quantisation)
-            stage = np.asarray(rec.stage, dtype=float)
-            n = len(hall)
-            onset = int(rec.onset_index)
-            for i0 in range(0, n, samples_per_message):
-                i1 = min(n, i0 + samples_per_message)
-                end_ns = (first + i1) * period_ns  # stamp of the batch's last sample
-                bag.write(
-                    '/whiskers/deflection',
-                    deflection(
-                        hall[i0:i1, None, :], first_sample_index=first + i0, stamp_ns=(first + i0 + 1) * period_ns
-                    ),
-                    end_ns,
-                )
-                counts['/whiskers/deflection'] += 1
-                bag.write('/xy_stage/pose', pose(stage[i1 - 1], stamp_ns=end_ns), end_ns)
-                counts['/xy_stage/pose'] += 1
-                if i0 <= onset < i1:
-                    t = (first + onset + 1) * period
-                    magnitude = float(np.hypot(*(hall[onset] - resting)))
-                    event = ContactEventData(
-                        kind=ONSET,
-                        sample_index=first + onset,
-                        time=t,
-                        magnitude=magnitude,
-                        threshold=float(rec.threshold),
-                        onset_index=first + onset,
-                        onset_time=t,
-                        peak_magnitude=magnitude,
-                        peak_index=first + onset,
-                        peak_time=t,
-                    )
-                    bag.write(
-                        '/mi/contact', contact_event_message(event, whisker_name=whisker_name, whisker_index=0), end_ns
-                    )
-                    counts['/mi/contact'] += 1
+        for rec, first in zip(records, starts):
+            _write_trial(
+                bag,
+                rec,
+                first,
+                period=period,
+                whisker_name=whisker_name,
+                quantisation=quantisation,
+                samples_per_message=samples_per_message,
+                deflection=deflection,
+                pose=pose,
+                counts=counts,
+            )
     return counts
 
 
