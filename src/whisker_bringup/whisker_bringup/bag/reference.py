@@ -103,6 +103,56 @@ def _wait_sim_time(
         rclpy.try_shutdown(context=context)
 
 
+def _recorder_command(output: Path, *, exclude_regex: str, custom: str) -> list[str]:
+    """The recorder's command line: every topic but ``exclude_regex`` to ``output`` on sim time,
+    with ``custom`` (JSON) as the bag's custom data."""
+    return [
+        str(package_executable('whisker_bringup', 'recorder')),
+        str(output),
+        '--ros-args',
+        '-p',
+        'use_sim_time:=true',
+        '-p',
+        f'exclude_regex:={yaml_string(exclude_regex)}',
+        '-p',
+        f'custom_data:={yaml_string(custom)}',
+        '-p',
+        'discovery_period_s:=0.1',
+    ]
+
+
+def _sim_command(*, object_name: str, seed: int) -> list[str]:
+    """The simulator's command line: the G1 rig with ``object_name``, seeded, at real time."""
+    return [
+        str(package_executable('whisker_sim', 'sim')),
+        '--ros-args',
+        '-p',
+        'rig:=g1',
+        '-p',
+        f'object:={object_name}',
+        '-p',
+        f'seed:={seed}',
+        '-p',
+        'real_time_factor:=1.0',
+    ]
+
+
+def _report_bag(output: Path) -> None:
+    """Print the recorded bag's message count, duration, size and topics; warn on stderr when it
+    is larger than MAX_REFERENCE_BYTES (too large to commit)."""
+    bag = open_bag(output)
+    size = sum(f.stat().st_size for f in output.iterdir())
+    print(
+        f'{output}: {bag.metadata.message_count} messages, {bag.metadata.duration_ns / 1e9:.2f} s, '
+        f'{size / 1024:.0f} KiB; topics: {sorted(bag.topics)}'
+    )
+    if size > MAX_REFERENCE_BYTES:
+        print(
+            f'warning: {output} is larger than {MAX_REFERENCE_BYTES // 1024} KiB: shorten --duration or exclude topics',
+            file=sys.stderr,
+        )
+
+
 def record_reference(
     output: str | os.PathLike[str],
     *,
@@ -111,7 +161,11 @@ def record_reference(
     seed: int = 1,
     exclude_regex: str = '^/(rosout|parameter_events)$',
 ) -> Path:
-    """Record the reference bag to ``output`` (must not exist); returns its path."""
+    """Record the reference bag to ``output`` (must not exist); returns its path.
+
+    The recorder and the whisk generator are started, and given time to come up, before the
+    simulator whose clock drives them; the simulator stops first and the recorder last.
+    """
     output = Path(output)
     if output.exists():
         raise FileExistsError(f'{output} already exists; refusing to overwrite it')
@@ -125,23 +179,7 @@ def record_reference(
             'duration_s': str(duration_s),
         }
     )
-    recorder = _start(
-        [
-            str(package_executable('whisker_bringup', 'recorder')),
-            str(output),
-            '--ros-args',
-            '-p',
-            'use_sim_time:=true',
-            '-p',
-            f'exclude_regex:={yaml_string(exclude_regex)}',
-            '-p',
-            f'custom_data:={yaml_string(custom)}',
-            '-p',
-            'discovery_period_s:=0.1',
-        ],
-        log_dir,
-        'recorder',
-    )
+    recorder = _start(_recorder_command(output, exclude_regex=exclude_regex, custom=custom), log_dir, 'recorder')
     time.sleep(2.0)
     generator = _start(
         [str(package_executable('whisker_sim', 'whisk_generator')), '--ros-args', '-p', 'use_sim_time:=true'],
@@ -149,22 +187,7 @@ def record_reference(
         'whisk_generator',
     )
     time.sleep(1.0)
-    sim = _start(
-        [
-            str(package_executable('whisker_sim', 'sim')),
-            '--ros-args',
-            '-p',
-            'rig:=g1',
-            '-p',
-            f'object:={object_name}',
-            '-p',
-            f'seed:={seed}',
-            '-p',
-            'real_time_factor:=1.0',
-        ],
-        log_dir,
-        'sim',
-    )
+    sim = _start(_sim_command(object_name=object_name, seed=seed), log_dir, 'sim')
     try:
         _wait_sim_time(
             duration_s,
@@ -179,17 +202,7 @@ def record_reference(
         code = _stop(recorder)
     if code != 0:
         raise RuntimeError(f'recorder exited with {code}; see {log_dir}/recorder.log')
-    bag = open_bag(output)
-    size = sum(f.stat().st_size for f in output.iterdir())
-    print(
-        f'{output}: {bag.metadata.message_count} messages, {bag.metadata.duration_ns / 1e9:.2f} s, '
-        f'{size / 1024:.0f} KiB; topics: {sorted(bag.topics)}'
-    )
-    if size > MAX_REFERENCE_BYTES:
-        print(
-            f'warning: {output} is larger than {MAX_REFERENCE_BYTES // 1024} KiB: shorten --duration or exclude topics',
-            file=sys.stderr,
-        )
+    _report_bag(output)
     return output
 
 
