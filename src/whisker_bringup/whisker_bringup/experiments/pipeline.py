@@ -122,6 +122,34 @@ def execution_timing(
     return timing
 
 
+def _replicate_seeds(
+    spec: dict[str, Any],
+    name: str,
+    variant: str,
+    *,
+    replicates: int | None,
+    seed: int | None,
+    path: str | None,
+    overrides: dict[str, Any] | None,
+) -> list[int]:
+    """The seeds of the replicates: ``replicates`` (default: the fidelity ``spec``'s for the
+    variant) consecutive seeds from ``seed`` (default: the configuration's)."""
+    replicates = spec['replicates'][variant] if replicates is None else int(replicates)
+    if replicates < 1:
+        raise ValueError(f'replicates must be >= 1, got {replicates}')
+    base = load_experiment_config(name, variant, path=path, overrides=overrides)
+    base_seed = int(base['seed']) if seed is None else int(seed)
+    return [base_seed + r for r in range(replicates)]
+
+
+def _experiment_dirs(
+    name: str, variant: str, *, bags: str | os.PathLike[str] | None, out: str | os.PathLike[str] | None
+) -> tuple[Path, Path]:
+    """The bags and results directories of replicate 0: ``bags`` and ``out``, else :func:`default_dirs`."""
+    bags_default, out_default = default_dirs(name, variant)
+    return Path(bags) if bags is not None else bags_default, Path(out) if out is not None else out_default
+
+
 def run_experiment(
     name: str,
     *,
@@ -156,24 +184,20 @@ def run_experiment(
 
     variant = 'quick' if quick else 'full'
     spec = fidelity.load_spec(name)
-    replicates = spec['replicates'][variant] if replicates is None else int(replicates)
-    if replicates < 1:
-        raise ValueError(f'replicates must be >= 1, got {replicates}')
-    base = load_experiment_config(name, variant, path=config_path, overrides=overrides)
-    base_seed = int(base['seed']) if seed is None else int(seed)
-    bags_default, out_default = default_dirs(name, variant)
-    bags_root = Path(bags) if bags is not None else bags_default
-    out_dir = Path(out) if out is not None else out_default
+    seeds = _replicate_seeds(
+        spec, name, variant, replicates=replicates, seed=seed, path=config_path, overrides=overrides
+    )
+    bags_root, out_dir = _experiment_dirs(name, variant, bags=bags, out=out)
     code = provenance.code_version()  # once: every run of this invocation records the same
     results = []
-    for r in range(replicates):
+    for r, replicate_seed in enumerate(seeds):
         results.append(
             _run_replicate(
                 name,
                 variant,
                 bags=bags_root if r == 0 else bags_root.with_name(f'{bags_root.name}-r{r}'),
                 out=out_dir if r == 0 else out_dir / f'replicate_{r}',
-                overrides={**(overrides or {}), 'seed': base_seed + r},
+                overrides={**(overrides or {}), 'seed': replicate_seed},
                 jobs=jobs,
                 config_path=config_path,
                 executor=executor,
@@ -188,21 +212,39 @@ def run_experiment(
     if any(res.report is None for res in results):
         first.report = None
         return first
+    first.fidelity = _write_fidelity(results, spec, out_dir, experiment=name, variant=variant, seeds=seeds, code=code)
+    return first
+
+
+def _write_fidelity(
+    results: list[ExperimentResult],
+    spec: dict[str, Any],
+    out_dir: Path,
+    *,
+    experiment: str,
+    variant: str,
+    seeds: list[int],
+    code: dict[str, str],
+) -> Path:
+    """The fidelity table over the replicates' summaries, written to ``out_dir`` and appended to
+    the first replicate's report; returns its ``fidelity.json``. Every replicate has a report."""
+    from whisker_bringup.experiments import fidelity
+
+    first = results[0]
     summaries = [json.loads((res.out / 'summary.json').read_text()) for res in results]
     rows = fidelity.evaluate(spec, summaries)
     files = fidelity.write(
         rows,
         out_dir,
-        experiment=name,
+        experiment=experiment,
         variant=variant,
-        seeds=[base_seed + r for r in range(replicates)],
+        seeds=seeds,
         code=code,
         calibration_scale=_calibration_scale(first.config, spec['rig']),
     )
-    assert first.report is not None  # every replicate has a report (checked above)
+    assert first.report is not None  # the caller checked every replicate has a report
     fidelity.append_to_report(first.report, files['md'].read_text(), files['png'])
-    first.fidelity = files['json']
-    return first
+    return files['json']
 
 
 def _calibration_scale(config: dict[str, Any], rig: str) -> float | None:
