@@ -98,7 +98,8 @@ def parse_rows(text: str | None) -> int | None:
     return rows
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parser() -> argparse.ArgumentParser:
+    """The demo's command line (see the module docstring)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--object', default='hemicylinder_50', help='object under the sweep')
     parser.add_argument(
@@ -123,7 +124,54 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         '--video-fps', type=float, default=VIDEO_FPS, help=f'video frames per second of sim time ({VIDEO_FPS:g})'
     )
-    args = parser.parse_args(argv)
+    return parser
+
+
+def _overrides(args: argparse.Namespace, *, rows: int | None, model: Path, bag: Path, summary_path: Path) -> dict:
+    """The demo graph's parameters from the command line: the simulator's object, real-time factor
+    and rows, the decision node's model and threshold, the recorder's bag with the run's custom
+    data, and the sweep node's summary file. Options not given keep the graph's values."""
+    decision = {'model_path': str(model)}
+    if args.threshold is not None:
+        decision['threshold'] = args.threshold
+    sim = {'object': args.object}
+    if args.rtf is not None:
+        sim['real_time_factor'] = args.rtf
+    if rows is not None:
+        sim['rows'] = rows
+    custom = {'job': 'demo', 'object': args.object, 'model': str(model)}
+    if rows is not None:
+        custom['rows'] = str(rows)
+    return {
+        'sim': sim,
+        'decision': decision,
+        'recorder': {'output': str(bag), 'custom_data': json.dumps(custom)},
+        'sweep': {'summary_path': str(summary_path)},
+    }
+
+
+def _print_results(summary: dict, *, bag: Path, summary_path: Path, wall: float) -> bool:
+    """Print the run's results: the percepts against the truth (:func:`summarise`), the wall time
+    [s], the bag with its topics' message counts and the summary file. False, with one line on
+    stderr, when the bag cannot be read."""
+    print('[demo] ---------------------------------------------------------------')
+    for line in summarise(summary):
+        print(f'[demo] {line}')
+    print(f'[demo] wall time {wall:.0f} s')
+    print(f'[demo] bag:      {bag}')
+    try:
+        metadata = open_bag(bag).metadata
+    except BagError as exc:
+        print(f'[demo] the bag cannot be read: {exc}', file=sys.stderr)
+        return False
+    for topic in sorted(metadata.topics, key=lambda t: t.name):
+        print(f'[demo]           {topic.message_count:7d}  {topic.name}  ({topic.type})')
+    print(f'[demo] percepts: {summary_path}')
+    return True
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
     try:
         rows = parse_rows(args.rows)
     except ValueError as exc:
@@ -143,23 +191,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     bag.parent.mkdir(parents=True, exist_ok=True)
     summary_path = bag.parent / f'{bag.name}_summary.json'
-    decision = {'model_path': str(model)}
-    if args.threshold is not None:
-        decision['threshold'] = args.threshold
-    sim = {'object': args.object}
-    if args.rtf is not None:
-        sim['real_time_factor'] = args.rtf
-    if rows is not None:
-        sim['rows'] = rows
-    custom = {'job': 'demo', 'object': args.object, 'model': str(model)}
-    if rows is not None:
-        custom['rows'] = str(rows)
-    overrides = {
-        'sim': sim,
-        'decision': decision,
-        'recorder': {'output': str(bag), 'custom_data': json.dumps(custom)},
-        'sweep': {'summary_path': str(summary_path)},
-    }
+    overrides = _overrides(args, rows=rows, model=model, bag=bag, summary_path=summary_path)
     head = 'G1 head' if rows is None else f'G1 head ({rows} row(s), {4 * rows} whiskers)'
     print(f'[demo] {head} sweeping over {args.object}, whisking at 2 Hz; model {model.name}', flush=True)
     started = time.monotonic()
@@ -174,19 +206,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f'[demo] the sweep node wrote no summary ({summary_path}); see the node logs above', file=sys.stderr)
         return 1
     summary = json.loads(summary_path.read_text())
-    print('[demo] ---------------------------------------------------------------')
-    for line in summarise(summary):
-        print(f'[demo] {line}')
-    print(f'[demo] wall time {wall:.0f} s')
-    print(f'[demo] bag:      {bag}')
-    try:
-        metadata = open_bag(bag).metadata
-    except BagError as exc:
-        print(f'[demo] the bag cannot be read: {exc}', file=sys.stderr)
+    if not _print_results(summary, bag=bag, summary_path=summary_path, wall=wall):
         return 1
-    for topic in sorted(metadata.topics, key=lambda t: t.name):
-        print(f'[demo]           {topic.message_count:7d}  {topic.name}  ({topic.type})')
-    print(f'[demo] percepts: {summary_path}')
     if code == 0 and not args.no_video:
         return render_video(bag, fps=args.video_fps)
     return 0 if code == 0 else code
