@@ -6,13 +6,14 @@ import shutil
 from functools import lru_cache
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.highlevel import AnyReader
-from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosgraph_msgs.msg import Clock
 
 from whisker_bringup.bag import BagError, BagWriter, open_bag, read_all, scan_mcap
@@ -215,6 +216,25 @@ def test_decoded_payloads_match_rclpy(tmp_path):
     msg = deserialize_message(read_all(tmp_path / 'bag', ['/whiskers/deflection'])[2].data, WhiskerDeflection)
     assert msg.first_sample_index == 2 and list(msg.hall_y) == [0.25, 0.0]
     assert msg.header.stamp.nanosec == 2_000_000
+
+
+def test_decode_uses_the_definitions_the_bag_recorded(tmp_path):
+    """A type this workspace does not have (a message of another version or package) decodes
+    from the definition its bag recorded, and the project's types still decode beside it."""
+    definition = 'float64 value\nstring label\nint32[] counts\n'
+    store = get_typestore(Stores.ROS2_JAZZY)
+    store.register(get_types_from_msg(definition, 'old_pkg/msg/Reading'))
+    reading = store.types['old_pkg/msg/Reading'](value=1.5, label='left', counts=np.array([3, 4], dtype=np.int32))
+    with BagWriter(tmp_path / 'bag') as writer:
+        old = writer.add_topic('/reading', 'old_pkg/msg/Reading', definition=definition)
+        new = writer.add_topic('/whiskers/deflection', DEFLECTION)
+        writer.write(old, T0, bytes(store.serialize_cdr(reading, 'old_pkg/msg/Reading')))
+        writer.write(new, T0 + 1, deflection(5))
+    bag = open_bag(tmp_path / 'bag')
+    first, second = bag.messages()
+    decoded = bag.decode(first)
+    assert (decoded.value, decoded.label, decoded.counts.tolist()) == (1.5, 'left', [3, 4])
+    assert bag.decode(second).first_sample_index == 5
 
 
 def test_custom_data_set_while_recording_survives_a_kill(tmp_path):
