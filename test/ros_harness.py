@@ -330,10 +330,17 @@ class Probe:
         finally:
             self.node.destroy_client(client)
 
-    def publisher(self, msg_type: type, topic: str, qos: Any = None) -> Any:
+    def publisher(self, msg_type: type, topic: str, qos: Any = None, *, matched: bool = False) -> Any:
+        """A publisher on ``topic`` (COMMAND QoS unless given). With ``matched``, return it only once
+        discovery has matched it to a subscription: under a volatile QoS a message published before
+        the match is dropped, so a test that publishes at once waits for the match first."""
         if qos is None:
             from whisker_common.qos import COMMAND as qos
-        return self.node.create_publisher(msg_type, topic, qos)
+        pub = self.node.create_publisher(msg_type, topic, qos)
+        if matched:
+            matches = wait_until(lambda: pub.get_subscription_count() >= 1, timeout=30)
+            assert matches, f'{topic}: no subscription matched'
+        return pub
 
     def close(self) -> None:
         try:

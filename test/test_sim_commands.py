@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Point, PoseStamped
-from ros_harness import wait_until
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from whisker_common.stamps import time_ns
@@ -72,12 +71,13 @@ def test_head_follows_arm_command_at_the_commanded_speed(graph, probe, real_time
     probe.subscribe('arm/pose', PoseStamped)
     graph.start('whisker_sim', 'sim', params={'real_time_factor': real_time_factor})
     wait_samples(probe, graph, 200)
-    cmd = probe.publisher(ArmCommand, 'arm/command')
+    # COMMAND is volatile: a command published before discovery has matched the new publisher to
+    # the sim's subscription would be dropped, so publish once it has matched.
+    cmd = probe.publisher(ArmCommand, 'arm/command', matched=True)
     target = (HOME[0] + 0.020, HOME[1], HOME[2])
     cmd.publish(ArmCommand(target=Point(x=target[0], y=target[1], z=target[2]), max_speed=0.02))
-    # The command reaches the sim once discovery has matched the new publisher (a fraction of a
-    # second on a loaded machine), so wait on the poses until the head has held the target for
-    # 0.2 s of sim time; a head that stops short times out with the poses that arrived.
+    # Wait on the poses until the head has held the target for 0.2 s of sim time; a head that
+    # stops short times out with the poses that arrived.
     probe.wait_for('arm/pose', timeout=60, graph=graph, predicate=lambda m: _held_at(m, target[0], 0.2))
     poses = probe.messages('arm/pose')
     t = np.array([time_ns(p.header.stamp) for p in poses]) * 1e-9
@@ -106,10 +106,9 @@ def test_touching_whisker_deflects_far_above_noise_free_one_stays_within_it(grap
     wait_samples(probe, graph, 500)
     start = sample_count(probe)
     # Protract all whiskers to 0.2 rad over 0.3 s and hold: the two long ones reach the object.
-    pub = probe.publisher(JointTrajectory, 'whisk/trajectory')
     # The sim runs as fast as it can: a trajectory published before discovery has matched the new
     # publisher reaches it late (or, volatile, not at all), after the window below has gone by.
-    assert wait_until(lambda: pub.get_subscription_count() >= 1, timeout=30), 'whisk/trajectory not matched'
+    pub = probe.publisher(JointTrajectory, 'whisk/trajectory', matched=True)
     start = sample_count(probe)
     pub.publish(trajectory(['whisk'], [300], [[0.2]]))
     wait_samples(probe, graph, start + 2000)
@@ -138,12 +137,14 @@ def test_bad_commands_are_rejected_with_a_reason_and_samples_keep_flowing(graph,
     probe.subscribe('whiskers/deflection', WhiskerDeflection)
     sim = graph.start('whisker_sim', 'sim', params={'real_time_factor': 0.0})
     wait_samples(probe, graph, 200)
-    arm = probe.publisher(ArmCommand, 'arm/command')
+    # Each publisher publishes once discovery has matched it (COMMAND is volatile: earlier
+    # messages would be dropped and their rejections never logged).
+    arm = probe.publisher(ArmCommand, 'arm/command', matched=True)
     arm.publish(ArmCommand(target=Point(x=float('nan'), y=0.0, z=0.1), max_speed=0.1))
     arm.publish(ArmCommand(target=Point(x=0.0, y=0.0, z=2.0), max_speed=0.1))
     arm.publish(ArmCommand(target=Point(x=0.0, y=0.0, z=0.2), max_speed=-1.0))
-    probe.publisher(StageSetpoint, 'xy_stage/command').publish(StageSetpoint(x=0.0, y=0.1))
-    whisk = probe.publisher(JointTrajectory, 'whisk/trajectory')
+    probe.publisher(StageSetpoint, 'xy_stage/command', matched=True).publish(StageSetpoint(x=0.0, y=0.1))
+    whisk = probe.publisher(JointTrajectory, 'whisk/trajectory', matched=True)
     whisk.publish(trajectory(['r0w9_whisk'], [100], [[0.1]]))
     whisk.publish(trajectory(['whisk'], [100], [[float('nan')]]))
     whisk.publish(trajectory(['whisk'], [100], [[3.0]]))
