@@ -193,8 +193,9 @@ class WhiskerSimulator:
         self._nominal_follicle_stiffness = model.jnt_stiffness[self._follicle_joints].copy()
         self._arm_error = (np.zeros(3), np.zeros(3), self._tracker.position.copy() if self._tracker else None)
         self._scene_shapes = self._scene_shapes_in_bodies()
-        # The last reset's settling (see _settle): the model, key, model binary and settled mjData.
-        self._settle_cache: tuple[mujoco.MjModel, tuple[int, bytes, bytes, bytes], np.ndarray | None, Any] | None = None
+        # The last reset's settling (see _settle): the model, step count and start state, the
+        # model's binary and the settled mjData.
+        self._settle_cache: tuple[mujoco.MjModel, tuple[int, bytes], np.ndarray, Any] | None = None
 
     def _compile(self, rig: str, object_name: str | None, rows: int) -> tuple[BuiltModel, mujoco.MjModel]:
         """The generated model of ``rig`` with ``object_name`` and ``rows``, shaped by this robot and
@@ -397,31 +398,26 @@ class WhiskerSimulator:
         ``mjData`` to the bit. So the result of the last settling is kept (a copy of the whole
         ``mjData``: state, warm start, derived quantities, contacts, sleep state and warning
         counters) and copied back when a reset starts from the same state with the same model,
-        instead of stepping again (every reset of a session's trial grid). The key: the
-        model object, the step count, the start state (``mjSTATE_INTEGRATION``: time, qpos,
-        qvel, controls, mocap, applied forces, warm start) and the parameters ``begin_trial``
-        varies (friction, follicle stiffness; ``reset`` puts back the session's before it
-        settles); where they match, the whole model's binary (every parameter and option,
-        whoever changed it) is compared too, so a changed model is never answered from the cache.
+        instead of stepping again (every reset of a session's trial grid: ``reset`` puts back
+        the session's friction and follicle stiffness before it settles). The key: the model
+        object, the step count and the start state (``mjSTATE_INTEGRATION``: time, qpos, qvel,
+        controls, mocap, applied forces, warm start), and the whole model's binary (every
+        parameter and option, whoever changed it), so a changed model is never answered from
+        the cache.
         """
         model, data = self.model, self.data
         start = np.empty(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_INTEGRATION))
         mujoco.mj_getState(model, data, start, mujoco.mjtState.mjSTATE_INTEGRATION)
-        key = (steps, start.tobytes(), model.geom_friction.tobytes(), model.jnt_stiffness.tobytes())
+        key, binary = (steps, start.tobytes()), self._model_binary()
         cache = self._settle_cache
-        binary = None
-        if cache is not None and cache[0] is model and cache[1] == key:
-            binary = self._model_binary()
-            if cache[2] is not None and np.array_equal(cache[2], binary):
-                mujoco.mj_copyData(data, model, cache[3])
-                return
+        if cache is not None and cache[0] is model and cache[1] == key and np.array_equal(cache[2], binary):
+            mujoco.mj_copyData(data, model, cache[3])
+            return
         mujoco.mj_forward(model, data)
         if steps:
             mujoco.mj_step(model, data, nstep=steps)
         settled = cache[3] if cache is not None and cache[0] is model else mujoco.MjData(model)
         mujoco.mj_copyData(settled, model, data)
-        # The binary is taken only once a key recurs: a key that never does (the realistic robot's
-        # friction and stiffness change every trial) costs no model serialisation.
         self._settle_cache = (model, key, binary, settled)
 
     def _model_binary(self) -> np.ndarray:

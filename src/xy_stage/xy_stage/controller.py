@@ -197,7 +197,7 @@ class StageController:
         Calls less than a duty cycle after the previous tick return the previous setpoint (the
         controller only acts once per duty cycle); the finished goals are returned once.
         """
-        if self._hold is None:
+        if not self.ready:
             raise RuntimeError('StageController.tick() before any position was measured')
         if not self.acts_at(now):
             finished, self._finished = self._finished, []
@@ -250,18 +250,20 @@ class StageController:
         """Position and velocity of the motion profile at ``now``."""
         if self._plan is not None:
             return self._plan.sample(now)
-        if self._hold is None:
-            raise RuntimeError('StageController.commanded() before any position was measured')
-        return self._hold.copy(), np.zeros(2)
+        return self._held().copy(), np.zeros(2)
 
     def _position_at(self, now: float) -> tuple[float, float]:
         """The position of :meth:`commanded` at ``now`` as two floats."""
         if self._plan is not None:
             return self._plan.position_at(now)
-        hold = self._hold
-        if hold is None:
-            raise RuntimeError('StageController.commanded() before any position was measured')
+        hold = self._held()
         return float(hold[0]), float(hold[1])
+
+    def _held(self) -> np.ndarray:
+        """The held position (no plan playing); RuntimeError before any position was measured."""
+        if self._hold is None:
+            raise RuntimeError('StageController.commanded() before any position was measured')
+        return self._hold
 
     @property
     def active_goal(self) -> StageGoal | None:

@@ -121,21 +121,20 @@ class Segment:
     a: tuple[float, float]
 
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Position and velocity at ``t`` (held at the segment's ends). Computed per axis on
-        floats, the same IEEE operations in the same order as on arrays, at a third of the cost
-        (the stage controller samples a profile twice per duty cycle)."""
-        tau = min(max(t - self.t0, 0.0), self.duration)
-        (px, py), (vx, vy), (ax, ay) = self.p0, self.v0, self.a
-        return (
-            np.array([px + vx * tau + 0.5 * ax * tau * tau, py + vy * tau + 0.5 * ay * tau * tau]),
-            np.array([vx + ax * tau, vy + ay * tau]),
-        )
+        """Position and velocity at ``t`` (held at the segment's ends), as arrays."""
+        (vx, vy), (ax, ay), tau = self.v0, self.a, self._elapsed(t)
+        return np.array(self.position_at(t)), np.array([vx + ax * tau, vy + ay * tau])
 
     def position_at(self, t: float) -> tuple[float, float]:
-        """The position of :meth:`at` as two floats (the same operations), without the arrays."""
-        tau = min(max(t - self.t0, 0.0), self.duration)
-        (px, py), (vx, vy), (ax, ay) = self.p0, self.v0, self.a
+        """Position at ``t`` (held at the segment's ends). Computed per axis on floats, the same
+        IEEE operations in the same order as on arrays, at a third of the cost (the stage
+        controller samples a profile twice per duty cycle)."""
+        (px, py), (vx, vy), (ax, ay), tau = self.p0, self.v0, self.a, self._elapsed(t)
         return px + vx * tau + 0.5 * ax * tau * tau, py + vy * tau + 0.5 * ay * tau * tau
+
+    def _elapsed(self, t: float) -> float:
+        """Time into the segment at ``t``, held to ``[0, duration]``."""
+        return min(max(t - self.t0, 0.0), self.duration)
 
 
 class MotionPlan:
@@ -174,26 +173,35 @@ class MotionPlan:
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Position and velocity of the plan at time ``t`` (held at the ends)."""
-        if not self.segments:
-            return self.target.copy(), np.zeros(2)
-        if t <= self.start_time:
+        seg = self._segment_at(t)
+        if seg is not None:
+            return seg.at(t)
+        if self._before_start(t):
             return self.start.copy(), np.asarray(self.segments[0].v0, dtype=float)
-        for seg in self.segments:
-            if t < seg.t0 + seg.duration:
-                return seg.at(t)
         return self.target.copy(), np.zeros(2)
 
     def position_at(self, t: float) -> tuple[float, float]:
         """The position of :meth:`sample` at ``t`` as two floats, the same numbers: the stage
         controller samples a profile twice per duty cycle and needs no arrays for it."""
-        if not self.segments:
-            return float(self.target[0]), float(self.target[1])
+        seg = self._segment_at(t)
+        if seg is not None:
+            return seg.position_at(t)
+        held = self.start if self._before_start(t) else self.target
+        return float(held[0]), float(held[1])
+
+    def _before_start(self, t: float) -> bool:
+        """Whether ``t`` is at or before the start of a plan that moves."""
+        return bool(self.segments) and t <= self.start_time
+
+    def _segment_at(self, t: float) -> Segment | None:
+        """The segment in progress at ``t``; None before the start, after the end, or for a plan
+        that does not move."""
         if t <= self.start_time:
-            return float(self.start[0]), float(self.start[1])
+            return None
         for seg in self.segments:
             if t < seg.t0 + seg.duration:
-                return seg.position_at(t)
-        return float(self.target[0]), float(self.target[1])
+                return seg
+        return None
 
     def finished(self, t: float) -> bool:
         return t >= self.end_time
