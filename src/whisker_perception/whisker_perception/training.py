@@ -337,7 +337,7 @@ def score_test_whisks(
 
 def stream_decisions(
     model: HistogramModel | str | Path,
-    bag: str | Path,
+    bag: str | Path | BagData,
     rule: StoppingRule,
     *,
     protraction_joint: str | None = None,
@@ -345,7 +345,8 @@ def stream_decisions(
     motion_noise: float = DEFAULT_MOTION_NOISE,
     position_axis: Sequence[float] | np.ndarray | None = None,
 ) -> list[dict]:
-    """Decisions over every whisk of ``bag`` in recorded order, exactly as the decision node makes them.
+    """Decisions over every whisk of ``bag`` (a bag directory, or its streams already read) in
+    recorded order, exactly as the decision node makes them.
 
     ``method='lepora2012'`` (the paper's; the default here, as before the tracking method) or
     ``'tracking'`` (:mod:`whisker_perception.online`). The tracking method takes the head
@@ -357,7 +358,7 @@ def stream_decisions(
     decisions), ``first_cycle``/``last_cycle`` (cycle indices) and ``last_cycle_start_ns``.
     """
     model = _as_model(model)
-    data = _read(bag, protraction_joint)
+    data = bag if isinstance(bag, BagData) else _read(bag, protraction_joint)
     model.check_whiskers(data.whisker_names, source='model')
     cycles = labels.bag_cycles(data, protraction_joint=protraction_joint)
     slices = [(c, s) for c, s in zip(cycles, segment_by_cycles(data.times_ns, cycles)) if s.stop > s.start]
@@ -446,16 +447,16 @@ def _bag_decision_rows(
     A decision is matched to its last whisk by the cycle's start time; one whose whisk has no
     label (e.g. no object) is left out.
     """
+    data = _read(bag, protraction_joint)  # once: the decisions and their labels
     decisions = stream_decisions(
         model,
-        bag,
+        data,
         rule,
         protraction_joint=protraction_joint,
         method=method,
         motion_noise=motion_noise,
         position_axis=position_axis,
     )
-    data = _read(bag, protraction_joint)
     ws = {w.cycle.start_ns: w for w in labels.whisks(data, protraction_joint=protraction_joint)}
     bin_ = float(model.metadata.get('position_bin', 0.005))
     rows = []

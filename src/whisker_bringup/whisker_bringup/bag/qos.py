@@ -7,11 +7,11 @@ durations are ``{sec, nsec}``; in an MCAP channel's ``offered_qos_profiles`` met
 the same list is stored as YAML text (yaml-cpp block style, no trailing newline). Version 8
 and older bags stored the policies as the rmw enum integers.
 
-A profile is rosbags' :class:`rosbags.interfaces.Qos`; rosbags parses (``parse_qos``) and
-dumps (``dump_qos_v9``) the stored mappings. This module adds what rosbags leaves to its
-caller: a policy that is neither a known name nor an rmw value is refused with the key named
-(rosbags reads it as ``unknown``), the infinity encodings of older recorders read as
-rosbag2's infinity, and the YAML text is laid out as rosbag2 writes it. No rclpy needed;
+A profile is rosbags' :class:`rosbags.interfaces.Qos`, dumped to the stored mappings by
+rosbags (``dump_qos_v9``). Stored profiles are read here rather than with rosbags'
+``parse_qos``, which reads a policy that is neither a known name nor an rmw value as
+``unknown``: here it is refused with the key named. Older recorders' infinity encodings read
+as rosbag2's infinity, and the YAML text is laid out as rosbag2 writes it. No rclpy needed;
 :mod:`whisker_bringup.bag.rosqos` converts to and from ``rclpy.qos.QoSProfile``.
 """
 
@@ -23,7 +23,7 @@ from typing import Any, TypeVar
 
 import yaml
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
-from rosbags.rosbag2.metadata import dump_qos_v9, parse_qos
+from rosbags.rosbag2.metadata import dump_qos_v9
 
 POLICIES: dict[str, type[Enum]] = {
     'history': QosHistory,
@@ -73,17 +73,17 @@ def _policy(enum: type[Policy], key: str, value: str | int) -> Policy:
 
 def make_qos(
     *,
-    history: str = 'keep_last',
+    history: str | int = 'keep_last',
     depth: int = 10,
-    reliability: str = 'reliable',
-    durability: str = 'volatile',
+    reliability: str | int = 'reliable',
+    durability: str | int = 'volatile',
     deadline_ns: int = INFINITE_NS,
     lifespan_ns: int = INFINITE_NS,
-    liveliness: str = 'automatic',
+    liveliness: str | int = 'automatic',
     liveliness_lease_duration_ns: int = INFINITE_NS,
     avoid_ros_namespace_conventions: bool = False,
 ) -> Qos:
-    """One profile from rmw policy names (checked) and durations in nanoseconds."""
+    """One profile from rmw policy names or enum values (checked) and durations in nanoseconds."""
     return Qos(
         history=_policy(QosHistory, 'history', history),
         depth=int(depth),
@@ -98,16 +98,16 @@ def make_qos(
 
 
 def qos_from_rosbag2(value: Mapping[str, Any]) -> Qos:
-    """One stored profile (v9 names or pre-v9 integers), checked and parsed by rosbags."""
+    """One stored profile (v9 names or pre-v9 integers), checked (:func:`make_qos`)."""
     try:
-        stored: dict[str, Any] = {key: _policy(enum, key, value[key]).value for key, enum in POLICIES.items()}
-        stored.update({key: duration_to_rosbag2(duration_from_rosbag2(value[key]))._asdict() for key in DURATIONS})
-        stored['depth'] = int(value['depth'])
-        stored['avoid_ros_namespace_conventions'] = bool(value.get('avoid_ros_namespace_conventions', False))
+        return make_qos(
+            **{key: value[key] for key in POLICIES},
+            depth=int(value['depth']),
+            **{f'{key}_ns': duration_from_rosbag2(value[key]) for key in DURATIONS},
+            avoid_ros_namespace_conventions=bool(value.get('avoid_ros_namespace_conventions', False)),
+        )
     except KeyError as exc:
         raise ValueError(f'QoS profile lacks {exc.args[0]!r}: {dict(value)!r}') from None
-    profile: Qos = parse_qos([stored])[0]  # type: ignore[list-item]
-    return profile
 
 
 class _Rosbag2Dumper(yaml.SafeDumper):
